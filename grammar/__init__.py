@@ -1,0 +1,1 @@
+"""The shipped Lark grammar (this folder is installed as inspectlang.grammar)."""

@@ -1,0 +1,53 @@
+"""The `inspectlang` command: argparse only; every command is a thin call into the API.
+
+Each module in this package registers its subcommands with ``register(subparsers)``
+and sets ``func`` on its parsers; ``func(args)`` returns the exit code. Modules
+import heavy libraries inside their handlers so that start-up stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import pkgutil
+import sys
+
+from inspectlang import __version__
+from inspectlang.errors import InspectError
+
+
+def _command_modules():
+    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
+        if not info.name.startswith("_"):
+            yield importlib.import_module(f"{__name__}.{info.name}")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="inspectlang",
+        description="Learn an inspection route from demonstrations, write it as a "
+        ".insp program, check it, and run it on the simulated rig.",
+    )
+    parser.add_argument("--version", action="version", version=f"inspectlang {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for module in _command_modules():
+        module.register(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not hasattr(args, "func"):
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except InspectError as err:
+        print(err, file=sys.stderr)
+        return err.exit_code
+    except KeyboardInterrupt:
+        print("inspectlang: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0

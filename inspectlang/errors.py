@@ -1,0 +1,136 @@
+"""One error base class with a source position; a subclass per pipeline stage."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class SourcePos:
+    """Where something is in a file; lines and columns count from 1."""
+
+    line: int
+    column: int
+    end_line: int | None = None
+    end_column: int | None = None
+
+
+class InspectError(Exception):
+    """Base of every user-facing error.
+
+    ``str(err)`` is the full message a user sees: ``FILE:LINE:COL: error: ...``
+    followed, when the source line is known, by that line and a caret, and by
+    a hint saying what to do.
+    """
+
+    kind = "error"
+    exit_code = 1  # what the CLI exits with when this error reaches it
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | None = None,
+        line: int | None = None,
+        column: int | None = None,
+        source_line: str | None = None,
+        hint: str | None = None,
+        label: str | None = None,
+    ):
+        super().__init__(message)
+        self.message = message
+        self.file = file
+        self.line = line
+        self.column = column
+        self.source_line = source_line
+        self.hint = hint
+        self.label = label
+
+    @property
+    def location(self) -> str:
+        parts = [self.file or "<input>"]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.column is not None:
+                parts.append(str(self.column))
+        return ":".join(parts)
+
+    def __str__(self) -> str:
+        text = f"{self.location}: {self.kind}: {self.message}"
+        if self.source_line is not None and self.column is not None:
+            line = self.source_line.rstrip("\n").expandtabs(1)
+            text += f"\n    {line}\n    {' ' * (self.column - 1)}^"
+        if self.hint:
+            text += f"\n  hint: {self.hint}"
+        return text
+
+
+class ParseError(InspectError):
+    """A .insp text that does not follow the grammar."""
+
+
+class SemanticError(InspectError):
+    """A .insp program that parses but breaks a language rule (break outside repeat, ...)."""
+
+
+class ErrorGroup(InspectError):
+    """Several errors reported at once (every semantic error, not only the first)."""
+
+    def __init__(self, errors: list[InspectError]):
+        self.errors = list(errors)
+        first = self.errors[0]
+        super().__init__(first.message, file=first.file, line=first.line, column=first.column,
+                         source_line=first.source_line, hint=first.hint, label=first.label)
+
+    def __str__(self) -> str:
+        return "\n".join(str(e) for e in self.errors)
+
+
+class ExpansionError(InspectError):
+    """A dry run that cannot finish (too many executes, undefined names)."""
+
+
+class InduceError(InspectError):
+    """An induction request that cannot be met (empty input, bad label, disagreeing sequences)."""
+
+
+class LibraryError(InspectError):
+    """A library.toml (or its folder) that is missing, malformed or inconsistent."""
+
+    exit_code = 2
+
+
+class CheckError(InspectError):
+    """A program the static checker rejects."""
+
+
+class RigError(InspectError):
+    """A rig TOML that is missing, malformed or physically inconsistent."""
+
+
+class SimulationError(InspectError):
+    """Something the simulator or the scripted operator cannot do (impossible route, ...)."""
+
+
+class DemoError(InspectError):
+    """A demonstration file that is missing, truncated, corrupted or inconsistent."""
+
+
+class InferenceError(InspectError):
+    """Goal inference that cannot run on the given input."""
+
+
+class ModelError(InspectError):
+    """A model file that is missing, corrupted, unsafe or does not fit its use."""
+
+
+class RuntimeFault(InspectError):
+    """A program run that stopped early: time limit, stuck robot, collisions, interrupt."""
+
+    kind = "fault"
+
+
+class UsageError(InspectError):
+    """Bad command-line use that argparse itself cannot see (exit code 2)."""
+
+    exit_code = 2

@@ -1,0 +1,1 @@
+"""Experiments against the simulator's ground truth: ours vs the baseline, as tables and figures."""

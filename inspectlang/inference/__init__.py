@@ -1,0 +1,1 @@
+"""Goal inference: sequential importance sampling with an attribution prior."""

@@ -1,0 +1,1 @@
+"""The .insp language: AST (the embedded DSL), parser, printer, dry-run expansion."""

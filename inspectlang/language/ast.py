@@ -1,0 +1,196 @@
+"""AST of .insp programs: frozen dataclasses that are also the embedded Python DSL.
+
+Build programs directly::
+
+    Program([Execute("1"), Repeat(2, [Palindrome(["2", "3", "4", "1"]), Execute("1")])])
+
+Source positions (``pos``) and trivia (comments, blank lines) are keyword-only
+fields left out of equality and hashing, so ``parse(pretty(p)) == p`` is a
+plain ``==``. Lists given to constructors are stored as tuples, so every node
+is hashable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import KW_ONLY, dataclass, field
+from typing import Union
+
+from inspectlang.errors import SourcePos
+
+
+def _trivia(default=None):
+    return field(default=default, compare=False, hash=False, repr=False)
+
+
+@dataclass(frozen=True)
+class Comments:
+    """Comments that belong to a statement.
+
+    ``leading``: whole-line comments above it (text after ``#``, stripped of the
+    newline); ``trailing``: a comment at the end of its (first) line;
+    ``blank_before``: a blank line separated it from what came before.
+    """
+
+    leading: tuple[str, ...] = ()
+    trailing: str | None = None
+    blank_before: bool = False
+
+
+@dataclass(frozen=True)
+class Node:
+    _: KW_ONLY
+    pos: SourcePos | None = _trivia()
+
+
+def _as_tuple(node: Node, name: str) -> None:
+    value = getattr(node, name)
+    if value is not None and not isinstance(value, tuple):
+        object.__setattr__(node, name, tuple(value))
+
+
+# --- statements -------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Stmt(Node):
+    _: KW_ONLY
+    comments: Comments | None = _trivia()
+
+
+@dataclass(frozen=True)
+class Execute(Stmt):
+    """``execute(goal)``: run the controller from the current goal to ``goal``."""
+
+    goal: str
+
+
+@dataclass(frozen=True)
+class Palindrome(Stmt):
+    """``palindrome(g1, ..., gk)``: g1 .. gk then g(k-1) .. g1 (2k-1 executes)."""
+
+    goals: tuple[str, ...]
+
+    def __post_init__(self):
+        _as_tuple(self, "goals")
+
+
+@dataclass(frozen=True)
+class Repeat(Stmt):
+    """``repeat count { body }``; ``count`` is an int >= 1 or the name of a ``const``."""
+
+    count: Union[int, str]
+    body: tuple[Stmt, ...]
+    _: KW_ONLY
+    end_comments: tuple[str, ...] = _trivia(())  # comments before the closing ``}``
+
+    def __post_init__(self):
+        _as_tuple(self, "body")
+        _as_tuple(self, "end_comments")
+
+
+@dataclass(frozen=True)
+class If(Stmt):
+    """``if cond { then } else { orelse }``; ``orelse`` is None when there is no else."""
+
+    cond: Cond
+    then: tuple[Stmt, ...]
+    orelse: tuple[Stmt, ...] | None = None
+    _: KW_ONLY
+    then_end_comments: tuple[str, ...] = _trivia(())
+    else_end_comments: tuple[str, ...] = _trivia(())
+
+    def __post_init__(self):
+        for name in ("then", "orelse", "then_end_comments", "else_end_comments"):
+            _as_tuple(self, name)
+
+
+@dataclass(frozen=True)
+class Break(Stmt):
+    """``break``: leave the innermost ``repeat``."""
+
+
+@dataclass(frozen=True)
+class Const(Stmt):
+    """``const NAME = NUMBER`` (top level only, before use)."""
+
+    name: str
+    value: Union[int, float]
+
+
+@dataclass(frozen=True)
+class Def(Stmt):
+    """``def NAME { body }``: a procedure (top level only, no recursion)."""
+
+    name: str
+    body: tuple[Stmt, ...]
+    _: KW_ONLY
+    end_comments: tuple[str, ...] = _trivia(())
+
+    def __post_init__(self):
+        _as_tuple(self, "body")
+        _as_tuple(self, "end_comments")
+
+
+@dataclass(frozen=True)
+class Call(Stmt):
+    """``NAME()``: run the procedure ``NAME``."""
+
+    name: str
+
+
+# --- conditions ---------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Cond(Node):
+    pass
+
+
+@dataclass(frozen=True)
+class Compare(Cond):
+    """``timer() op value``; ``op`` is one of ``< <= > >=``; ``value`` a number or const name."""
+
+    op: str
+    value: Union[int, float, str]
+
+
+@dataclass(frozen=True)
+class And(Cond):
+    left: Cond
+    right: Cond
+
+
+@dataclass(frozen=True)
+class Or(Cond):
+    left: Cond
+    right: Cond
+
+
+@dataclass(frozen=True)
+class Not(Cond):
+    operand: Cond
+
+
+# --- the program ----------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Program(Node):
+    """A whole .insp file: top-level statements (including ``const`` and ``def``) in order."""
+
+    body: tuple[Stmt, ...]
+    _: KW_ONLY
+    end_comments: tuple[str, ...] = _trivia(())  # comments after the last statement
+    filename: str | None = _trivia()
+
+    def __post_init__(self):
+        _as_tuple(self, "body")
+        _as_tuple(self, "end_comments")
+
+
+COMPARE_OPS = ("<", "<=", ">", ">=")
+
+__all__ = [
+    "Comments", "Node", "Stmt", "Execute", "Palindrome", "Repeat", "If", "Break",
+    "Const", "Def", "Call", "Cond", "Compare", "And", "Or", "Not", "Program", "COMPARE_OPS",
+]

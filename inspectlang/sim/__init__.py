@@ -1,0 +1,1 @@
+"""The simulated oil-rig deck: rigs, pymunk physics, sensors, operators, demonstrations."""

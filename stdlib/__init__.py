@@ -1,0 +1,1 @@
+"""Shipped rigs, example programs and models (installed as inspectlang.stdlib)."""
