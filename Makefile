@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup test tour models bench clean
+.PHONY: setup test tour models bench docs clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -25,6 +25,9 @@ models: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
+
+docs: $(STAMP)
+	$(PY) -m inspectlang.cli._reference docs/cli.md
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info tour-out
