@@ -1,0 +1,423 @@
+"""The controller library (library.toml): goals, controllers seen in demonstrations, load/validate/save."""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import tempfile
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import Any, Iterable
+
+from inspectlang.errors import LibraryError
+
+FILENAME = "library.toml"
+ORIGIN = "origin"  # the pseudo-goal "wherever the robot stands"; needs no declaration
+GOAL_KINDS = ("visiting", "transit")
+DEFAULT_RADIUS = 1.0
+_LABEL = re.compile(r"[A-Za-z0-9_]+\Z")
+
+_TOP_KEYS = ("start", "rig", "goals", "controllers")
+_GOAL_KEYS = ("x", "y", "kind", "radius")
+_CONTROLLER_KEYS = ("from", "to", "model", "duration")
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A named place on the deck: an inspection area ("visiting") or a waypoint ("transit")."""
+
+    name: str
+    x: float
+    y: float
+    kind: str = "visiting"
+    radius: float = DEFAULT_RADIUS
+
+
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A controller switch a->b seen in the demonstrations; ``model`` is relative to the library folder."""
+
+    from_: str
+    to: str
+    model: str | None = None
+    duration: float | None = None
+
+
+@dataclass(frozen=True)
+class Library:
+    """Goals and controllers taught by the demonstrations (SPEC section 3).
+
+    Construct directly (nothing is validated) or through ``Library.load`` /
+    ``Library.from_dict`` (everything is). ``transitions`` is derived from
+    ``controllers``.
+    """
+
+    goals: dict[str, Goal]
+    controllers: dict[tuple[str, str], ControllerSpec]
+    start: str = ORIGIN
+    rig: str | None = None
+    root: Path | None = None
+    transitions: frozenset[tuple[str, str]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "transitions", frozenset(self.controllers))
+
+    # --- constructing ------------------------------------------------------------
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> Library:
+        """Read and validate ``path`` (a library.toml, or a folder holding one)."""
+        path = Path(path)
+        file = path / FILENAME if path.is_dir() else path
+        if not file.is_file():
+            where = f"{path} holds no {FILENAME}" if path.is_dir() else f"{file} does not exist"
+            raise LibraryError(
+                f"no library here: {where}", file=str(file),
+                hint="pass a library.toml or the folder holding one (build one with `inspectlang infer`)",
+            )
+        raw = file.read_bytes()
+        try:
+            text = raw.decode("utf-8")
+        except UnicodeDecodeError as err:
+            raise LibraryError(f"not UTF-8 text (byte {err.start})", file=str(file),
+                               hint="save the library as UTF-8 TOML") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as err:
+            raise _toml_syntax_error(err, file, text) from None
+        return cls.from_dict(data, file=str(file), root=file.parent.resolve(), text=text)
+
+    @classmethod
+    def from_dict(cls, data: dict, *, file: str | None = None, root: Path | None = None,
+                  text: str | None = None) -> Library:
+        """Validate a parsed library.toml (``text``, when given, lets errors point at lines)."""
+        return _Validator(file, text, root).library(data)
+
+    @classmethod
+    def from_transitions(cls, transitions: Iterable[tuple[str, str]], *, start: str = ORIGIN,
+                         goals: dict[str, Goal] | None = None) -> Library:
+        """A library for the given a->b pairs; undeclared goals are placed round a circle."""
+        pairs = list(dict.fromkeys((str(a), str(b)) for a, b in transitions))
+        names = sorted(({n for pair in pairs for n in pair} | {start}) - {ORIGIN}, key=_natural)
+        goals = dict(goals or {})
+        for i, name in enumerate(names):
+            if name not in goals:
+                angle = 2 * math.pi * i / max(len(names), 1)
+                goals[name] = Goal(name, round(10 + 8 * math.cos(angle), 3),
+                                   round(10 + 8 * math.sin(angle), 3))
+        controllers = {(a, b): ControllerSpec(a, b) for a, b in pairs}
+        library = cls(goals=goals, controllers=controllers, start=start)
+        return cls.from_dict(library.to_dict())
+
+    # --- reading -----------------------------------------------------------------
+
+    @property
+    def goal_names(self) -> tuple[str, ...]:
+        """Every goal a program may name: the declared ones, and origin."""
+        return tuple(self.goals) + (() if ORIGIN in self.goals else (ORIGIN,))
+
+    def successors(self, goal: str) -> tuple[str, ...]:
+        """Goals with a controller from ``goal``, in declaration order."""
+        return tuple(b for a, b in self.controllers if a == goal)
+
+    def predecessors(self, goal: str) -> tuple[str, ...]:
+        """Goals with a controller to ``goal``, in declaration order."""
+        return tuple(a for a, b in self.controllers if b == goal)
+
+    def durations(self) -> dict[tuple[str, str], float]:
+        """Mean demonstrated seconds per transition, for the dry-run clock of ``expand``."""
+        return {k: c.duration for k, c in self.controllers.items() if c.duration is not None}
+
+    def model_path(self, a: str, b: str) -> Path | None:
+        """The resolved model file of controller a->b, or None when it has none (or is unknown)."""
+        spec = self.controllers.get((a, b))
+        if spec is None or spec.model is None:
+            return None
+        root = (self.root or Path.cwd()).resolve()
+        path = (root / spec.model).resolve()
+        if not path.is_relative_to(root):
+            raise LibraryError(
+                f"model of controller {a} -> {b} ({spec.model!r}) resolves outside the library folder {root}",
+                hint="keep model files inside the library folder and give their paths relative to it",
+            )
+        return path
+
+    # --- writing -----------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The library as TOML-ready data (defaults left out)."""
+        data: dict[str, Any] = {"start": self.start}
+        if self.rig is not None:
+            data["rig"] = self.rig
+        goals = {}
+        for name, goal in self.goals.items():
+            entry = {"x": float(goal.x), "y": float(goal.y), "kind": goal.kind}
+            if goal.radius != DEFAULT_RADIUS:
+                entry["radius"] = float(goal.radius)
+            goals[name] = entry
+        data["goals"] = goals
+        controllers = []
+        for spec in self.controllers.values():
+            entry = {"from": spec.from_, "to": spec.to}
+            if spec.model is not None:
+                entry["model"] = spec.model
+            if spec.duration is not None:
+                entry["duration"] = float(spec.duration)
+            controllers.append(entry)
+        data["controllers"] = controllers
+        return data
+
+    def to_toml(self) -> str:
+        import tomli_w
+
+        # Dumped piecewise so that each controller gets its own [[controllers]] table
+        # (tomli_w would write short ones as one inline array, which reads badly).
+        data = self.to_dict()
+        controllers = data.pop("controllers")
+        goals = data.pop("goals")
+        parts = ["# inspectlang controller library: goals and every controller switch seen.\n",
+                 tomli_w.dumps(data)]
+        if goals:
+            parts.append("\n" + tomli_w.dumps({"goals": goals}))
+        for entry in controllers:
+            parts.append("\n[[controllers]]\n" + tomli_w.dumps(entry))
+        return "".join(parts)
+
+    def save(self, folder: str | os.PathLike) -> Path:
+        """Write ``folder/library.toml`` atomically (temp file + rename); returns its path."""
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        target = folder / FILENAME
+        text = self.to_toml()
+        fd, tmp = tempfile.mkstemp(prefix=".library-", suffix=".toml.tmp", dir=folder)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as out:
+                out.write(text)
+                out.flush()
+                os.fsync(out.fileno())
+            os.replace(tmp, target)
+        except BaseException:
+            Path(tmp).unlink(missing_ok=True)
+            raise
+        return target
+
+
+def _natural(name: str):
+    return (0, int(name), "") if name.isdigit() else (1, 0, name)
+
+
+def _toml_syntax_error(err: tomllib.TOMLDecodeError, file: Path, text: str) -> LibraryError:
+    line = getattr(err, "lineno", None)
+    column = getattr(err, "colno", None)
+    message = getattr(err, "msg", None) or str(err)
+    match = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
+    if line is None and match:
+        line, column = int(match.group(1)), int(match.group(2))
+        message = str(err)[: match.start()].strip()
+    lines = text.splitlines()
+    source = lines[line - 1] if line and 0 < line <= len(lines) else None
+    return LibraryError(f"not valid TOML: {message}", file=str(file), line=line, column=column,
+                        source_line=source, hint="fix the TOML syntax at the marked place")
+
+
+class _Locator:
+    """Finds the line of a table or key in library.toml text, so errors can point at it."""
+
+    _HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?")
+    _KEY = re.compile(r"""^\s*(?:"([^"]*)"|'([^']*)'|([A-Za-z0-9_-]+))\s*=""")
+
+    def __init__(self, text: str | None):
+        self.lines = text.splitlines() if text else []
+        self.sections: dict[tuple, int] = {}  # ("goals", "1") or ("controllers", i) -> line index
+        self.keys: dict[tuple, tuple[int, int]] = {}  # section + (key,) -> (line index, column)
+        counts: dict[str, int] = {}
+        section: tuple = ()
+        for i, line in enumerate(self.lines):
+            header = self._HEADER.match(line)
+            if header:
+                parts = tuple(p.strip().strip("\"'") for p in header.group(2).split("."))
+                if header.group(1) == "[[":
+                    counts[parts[0]] = counts.get(parts[0], -1) + 1
+                    parts = (parts[0], counts[parts[0]])
+                section = parts
+                self.sections.setdefault(section, i)
+                continue
+            key = self._KEY.match(line)
+            if key:
+                name = next(g for g in key.groups() if g is not None)
+                column = len(line) - len(line.lstrip()) + 1
+                self.keys.setdefault(section + (name,), (i, column))
+
+    def find(self, path: tuple) -> tuple[int | None, int | None, str | None]:
+        if path in self.keys:
+            index, column = self.keys[path]
+        elif path in self.sections:
+            index, column = self.sections[path], 1
+        elif path[:-1] in self.sections:
+            index, column = self.sections[path[:-1]], 1
+        else:
+            return None, None, None
+        return index + 1, column, self.lines[index]
+
+
+def _describe(path: tuple) -> str:
+    if not path:
+        return "the top level"
+    if path[0] == "controllers" and len(path) >= 2:
+        text = f"controllers[{path[1] + 1}]"
+        return text + (f".{path[2]}" if len(path) > 2 else "")
+    return ".".join(str(p) for p in path)
+
+
+def _is_number(value) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def _type_name(value) -> str:
+    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
+            list: "an array", dict: "a table"}.get(type(value), type(value).__name__)
+
+
+class _Validator:
+    """Turns parsed TOML into a Library, raising LibraryError (file, key, fix) on the first problem."""
+
+    def __init__(self, file: str | None, text: str | None, root: Path | None):
+        self.file = file
+        self.root = root
+        self.locator = _Locator(text)
+
+    def fail(self, path: tuple, message: str, fix: str) -> LibraryError:
+        line, column, source = self.locator.find(path)
+        return LibraryError(f"{_describe(path)}: {message}", file=self.file or "library.toml",
+                            line=line, column=column, source_line=source, hint=fix)
+
+    def check_keys(self, table: dict, path: tuple, allowed: tuple[str, ...], what: str) -> None:
+        for key in table:
+            if key not in allowed:
+                raise self.fail(path + (key,), f"unknown key {key!r} in {what}",
+                                f"the keys of {what} are {', '.join(allowed)}; remove or rename {key!r}")
+
+    def library(self, data: dict) -> Library:
+        if not isinstance(data, dict):
+            raise self.fail((), "a library must be a TOML table", "start from the example in docs/checker.md")
+        self.check_keys(data, (), _TOP_KEYS, "a library")
+        goals = self.goals(data.get("goals", {}))
+        start = data.get("start", ORIGIN)
+        if not isinstance(start, str):
+            raise self.fail(("start",), f"must be a goal name (a string), not {_type_name(start)}",
+                            'write for example start = "origin"')
+        if start != ORIGIN and start not in goals:
+            raise self.fail(("start",), f"start goal {start!r} is not declared",
+                            f'declare [goals.{start}] or use start = "origin"')
+        rig = data.get("rig")
+        if rig is not None and not isinstance(rig, str):
+            raise self.fail(("rig",), f"must be a rig name or path (a string), not {_type_name(rig)}",
+                            'write for example rig = "default"')
+        controllers = self.controllers(data.get("controllers", []), goals)
+        return Library(goals=goals, controllers=controllers, start=start, rig=rig, root=self.root)
+
+    def goals(self, table) -> dict[str, Goal]:
+        if not isinstance(table, dict):
+            raise self.fail(("goals",), f"must be a table of goals, not {_type_name(table)}",
+                            "declare each goal as its own [goals.NAME] table")
+        goals = {}
+        for name, entry in table.items():
+            path = ("goals", name)
+            if not _LABEL.match(name):
+                raise self.fail(path, f"goal name {name!r} is not a label",
+                                "goal names use only letters, digits and _ (for example 1, 2N, dock)")
+            if not isinstance(entry, dict):
+                raise self.fail(path, f"must be a table, not {_type_name(entry)}",
+                                f"write [goals.{name}] with x, y and kind")
+            self.check_keys(entry, path, _GOAL_KEYS, "a goal")
+            for key in ("x", "y"):
+                if key not in entry:
+                    raise self.fail(path, f"missing {key!r}", f"give goal {name} its position: x = ..., y = ... (metres)")
+                self.finite(entry[key], path + (key,), "a number of metres")
+            kind = entry.get("kind", "visiting")
+            if kind not in GOAL_KINDS:
+                raise self.fail(path + ("kind",), f"kind must be \"visiting\" or \"transit\", not {kind!r}",
+                                'write kind = "visiting" (an inspection area) or kind = "transit" (a waypoint)')
+            radius = entry.get("radius", DEFAULT_RADIUS)
+            self.finite(radius, path + ("radius",), "a positive number of metres")
+            if radius <= 0:
+                raise self.fail(path + ("radius",), f"radius must be positive, not {radius}",
+                                f"leave radius out (default {DEFAULT_RADIUS} m) or give a positive number")
+            goals[name] = Goal(name, float(entry["x"]), float(entry["y"]), kind, float(radius))
+        return goals
+
+    def finite(self, value, path: tuple, what: str) -> None:
+        if not _is_number(value) or not math.isfinite(value):
+            shown = _type_name(value) if not _is_number(value) else repr(value)
+            raise self.fail(path, f"must be {what}, not {shown}", f"write {path[-1]} = 2.5 (a finite number)")
+
+    def controllers(self, entries, goals: dict[str, Goal]) -> dict[tuple[str, str], ControllerSpec]:
+        if not isinstance(entries, list):
+            raise self.fail(("controllers",), f"must be an array of tables, not {_type_name(entries)}",
+                            "write each controller as its own [[controllers]] table")
+        known = set(goals) | {ORIGIN}
+        controllers: dict[tuple[str, str], ControllerSpec] = {}
+        first_seen: dict[tuple[str, str], int] = {}
+        for i, entry in enumerate(entries):
+            path = ("controllers", i)
+            if not isinstance(entry, dict):
+                raise self.fail(path, f"must be a table, not {_type_name(entry)}",
+                                "write each controller as [[controllers]] with from and to")
+            self.check_keys(entry, path, _CONTROLLER_KEYS, "a controller")
+            ends = []
+            for key in ("from", "to"):
+                if key not in entry:
+                    raise self.fail(path, f"missing {key!r}", 'give both ends: from = "1" and to = "2"')
+                value = entry[key]
+                if not isinstance(value, str):
+                    raise self.fail(path + (key,), f"must be a goal name (a string), not {_type_name(value)}",
+                                    f'quote goal names: {key} = "{value}"')
+                if value not in known or (key == "to" and value == ORIGIN and ORIGIN not in goals):
+                    raise self.fail(path + (key,), f"goal {value!r} is not declared",
+                                    f"declare [goals.{value}] with its position, or fix the name "
+                                    f"(declared: {', '.join(sorted(goals, key=_natural)) or 'none'})")
+                ends.append(value)
+            pair = (ends[0], ends[1])
+            if pair in controllers:
+                raise self.fail(path, f"duplicate controller {pair[0]} -> {pair[1]} "
+                                f"(already controllers[{first_seen[pair] + 1}])",
+                                "keep one [[controllers]] entry per transition")
+            model = self.model(entry.get("model"), path + ("model",))
+            duration = entry.get("duration")
+            if duration is not None:
+                self.finite(duration, path + ("duration",), "a positive number of seconds")
+                if duration <= 0:
+                    raise self.fail(path + ("duration",), f"duration must be positive, not {duration}",
+                                    "give the mean seconds the transition took, or leave duration out")
+                duration = float(duration)
+            controllers[pair] = ControllerSpec(pair[0], pair[1], model, duration)
+            first_seen[pair] = i
+        return controllers
+
+    def model(self, value, path: tuple) -> str | None:
+        if value is None:
+            return None
+        if not isinstance(value, str) or not value:
+            raise self.fail(path, f"must be a relative file path (a string), not {_type_name(value)}",
+                            'write for example model = "models/1-2.pt"')
+        posix, windows = PurePosixPath(value), PureWindowsPath(value)
+        if posix.is_absolute() or windows.is_absolute() or windows.drive:
+            raise self.fail(path, f"model path {value!r} is absolute",
+                            "give the model path relative to the library folder, e.g. models/1-2.pt")
+        depth = 0
+        for part in PurePosixPath(value.replace("\\", "/")).parts:
+            depth += -1 if part == ".." else (0 if part == "." else 1)
+            if depth < 0:
+                raise self.fail(path, f"model path {value!r} escapes the library folder",
+                                "keep model files inside the library folder (no leading ..)")
+        if self.root is not None:
+            resolved = (self.root / value).resolve()
+            if not resolved.is_relative_to(self.root.resolve()):
+                raise self.fail(path, f"model path {value!r} leads outside the library folder (through a link)",
+                                "copy the model file into the library folder")
+        return value
+
+
+__all__ = ["Library", "Goal", "ControllerSpec", "ORIGIN", "FILENAME", "GOAL_KINDS", "DEFAULT_RADIUS"]
