@@ -82,6 +82,7 @@ class Repeat(Stmt):
     body: tuple[Stmt, ...]
     _: KW_ONLY
     end_comments: tuple[str, ...] = _trivia(())  # comments before the closing ``}``
+    close_comment: str | None = _trivia()  # a comment after the closing ``}``
 
     def __post_init__(self):
         _as_tuple(self, "body")
@@ -98,6 +99,8 @@ class If(Stmt):
     _: KW_ONLY
     then_end_comments: tuple[str, ...] = _trivia(())
     else_end_comments: tuple[str, ...] = _trivia(())
+    then_close_comment: str | None = _trivia()  # after the ``}`` (or ``} else {``) of ``then``
+    else_close_comment: str | None = _trivia()  # after the final ``}`` of ``else``
 
     def __post_init__(self):
         for name in ("then", "orelse", "then_end_comments", "else_end_comments"):
@@ -125,6 +128,7 @@ class Def(Stmt):
     body: tuple[Stmt, ...]
     _: KW_ONLY
     end_comments: tuple[str, ...] = _trivia(())
+    close_comment: str | None = _trivia()  # a comment after the closing ``}``
 
     def __post_init__(self):
         _as_tuple(self, "body")

@@ -1,0 +1,150 @@
+"""Dry-run expansion: the flat goal sequence a program executes, on a deterministic clock.
+
+The clock starts at 0 and advances by one execute's duration at a time
+(``durations[(from_goal, to_goal)]``, 1 s when absent), so ``timer()`` in an
+``if`` is the clock value when the ``if`` is reached. Executes are counted as
+they happen and the run stops with :class:`ExpansionError` once it would pass
+``limit``, before any large list is built.
+"""
+
+from __future__ import annotations
+
+import operator
+from typing import Callable, Mapping
+
+from inspectlang.errors import ErrorGroup, ExpansionError
+from inspectlang.language.ast import (
+    And, Break, Call, Compare, Const, Def, Execute, If, Not, Or, Palindrome, Program, Repeat,
+)
+from inspectlang.language.semantic import validate
+
+DEFAULT_DURATION = 1.0
+_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+
+
+class InvalidProgramError(ErrorGroup, ExpansionError):
+    """A program handed to ``expand`` that breaks a language rule (catchable as either base)."""
+
+
+class _BreakSignal(Exception):
+    """Unwinds to the innermost repeat when a ``break`` runs."""
+
+
+class _DryRun:
+    def __init__(self, program: Program, durations, start: str, limit: int, decide):
+        self.durations = durations or {}
+        self.position = start
+        self.time = 0.0
+        self.limit = limit
+        self.decide = decide
+        self.goals: list[str] = []
+        self.budget = limit  # executes (and, with `decide`, idle loop rounds) still allowed
+        self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
+        self.procedures = {s.name: s.body for s in program.body if isinstance(s, Def)}
+
+    def execute(self, goal: str, node) -> None:
+        if self.budget <= 0:
+            self.over_limit(node)
+        self.budget -= 1
+        self.time += self.durations.get((self.position, goal), DEFAULT_DURATION)
+        self.position = goal
+        self.goals.append(goal)
+
+    def over_limit(self, node):
+        pos = node.pos
+        raise ExpansionError(
+            f"expansion exceeds the limit of {self.limit:,} executes",
+            line=pos.line if pos else None, column=pos.column if pos else None,
+            hint="the program loops more than intended: lower a repeat count, "
+                 "or pass a larger limit",
+            label="limit",
+        )
+
+    def block(self, stmts) -> None:
+        for stmt in stmts:
+            self.stmt(stmt)
+
+    def stmt(self, stmt) -> None:
+        match stmt:
+            case Execute(goal=goal):
+                self.execute(goal, stmt)
+            case Palindrome(goals=goals):
+                for goal in goals + goals[-2::-1]:
+                    self.execute(goal, stmt)
+            case Repeat(count=count, body=body):
+                self.repeat(self.consts[count] if isinstance(count, str) else count, body, stmt)
+            case If(cond=cond, then=then, orelse=orelse):
+                if self.decide is not None:
+                    taken = bool(self.decide(stmt, self.time))
+                else:
+                    taken = self.holds(cond)
+                if taken:
+                    self.block(then)
+                elif orelse is not None:
+                    self.block(orelse)
+            case Break():
+                raise _BreakSignal
+            case Call(name=name):
+                self.block(self.procedures[name])
+            case Const() | Def():
+                pass  # definitions run nothing
+
+    def repeat(self, count: int, body, node) -> None:
+        for _ in range(count):
+            before = len(self.goals)
+            try:
+                self.block(body)
+            except _BreakSignal:
+                return
+            if len(self.goals) == before:
+                # A round that executed nothing left clock and position unchanged, so
+                # without `decide` every later round is the same: skip them. With a
+                # `decide` callback the rounds may differ; charge them to the budget.
+                if self.decide is None:
+                    return
+                if self.budget <= 0:
+                    self.over_limit(node)
+                self.budget -= 1
+
+    def holds(self, cond) -> bool:
+        match cond:
+            case Compare(op=op, value=value):
+                threshold = self.consts[value] if isinstance(value, str) else value
+                return _COMPARE[op](self.time, threshold)
+            case And(left=left, right=right):
+                return self.holds(left) and self.holds(right)
+            case Or(left=left, right=right):
+                return self.holds(left) or self.holds(right)
+            case Not(operand=operand):
+                return not self.holds(operand)
+        raise TypeError(f"{type(cond).__name__} is not a condition")
+
+
+def expand(
+    program: Program,
+    durations: Mapping[tuple[str, str], float] | None = None,
+    *,
+    start: str = "origin",
+    limit: int = 1_000_000,
+    decide: Callable[[If, float], bool] | None = None,
+) -> list[str]:
+    """The goals ``program`` executes, in order, from ``start``.
+
+    ``durations`` maps ``(from_goal, to_goal)`` to seconds (1 s when absent).
+    ``decide(if_node, time)``, when given, replaces every ``if`` condition (the
+    checker enumerates outcomes with it). Raises :class:`ExpansionError` past
+    ``limit`` executes and :class:`InvalidProgramError` (an ``ExpansionError``
+    and an ``ErrorGroup``) for a program that breaks a language rule.
+    """
+    errors = validate(program)
+    if errors:
+        raise InvalidProgramError(errors)
+    run = _DryRun(program, durations, start, limit, decide)
+    try:
+        run.block(program.body)
+    except _BreakSignal:  # validate() rules this out; kept so a break can never escape
+        pass
+    except RecursionError:
+        raise ExpansionError("program nests procedure calls too deeply to expand",
+                             hint="flatten some procedures") from None
+    return run.goals

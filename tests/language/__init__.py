@@ -1,0 +1,1 @@
+"""Tests of the .insp language: parser, printer, expansion, CLI, highlighting."""
