@@ -1,0 +1,214 @@
+"""Training pairs per transition a->b: (robot-centred crop, state) -> future displacements.
+
+Labels come from ``segments.json`` (written by ``library build``): each segment
+is the stretch of a demonstration from arriving at goal a until arriving at
+goal b. For every step i of a segment the input is the 100 x 100 crop of the
+top view centred on the robot and the state (x, y, cos θ, sin θ, vx, vy, ω);
+the target is the robot's displacement in the world frame at i + 10, 20, ...,
+50 steps. Targets past the segment's end are the position at its end: once at
+b the controller hands over, so "where the robot will be" is b.
+
+Augmentation is limited to what does not change the physics the labels
+describe (see ``augment``): sensor noise on the image and on the measured
+velocities. No flips, rotations or shifts: the deck, its goals and the world
+frame of the targets are not symmetric, so a flipped sample would teach a
+route nobody drove.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from inspectlang.control.models import HORIZONS
+from inspectlang.errors import ModelError
+
+SEGMENTS_FILE = "segments.json"
+PIXEL_NOISE = 0.02  # std of additive image noise (fraction of full scale)
+VELOCITY_NOISE = 0.02  # std of additive velocity noise (m/s, rad/s)
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One labelled stretch of a demonstration: steps [start, end) drive from ``from_`` to ``to``."""
+
+    demo: str  # path relative to the library folder
+    from_: str
+    to: str
+    start: int
+    end: int
+
+
+@dataclass(frozen=True)
+class Pairs:
+    """Training pairs of one transition; ``demo`` says which demonstration each pair came from."""
+
+    transition: tuple[str, str]
+    crops: np.ndarray  # (N, C, H, W) float32 in [0, 1]
+    states: np.ndarray  # (N, 7) float32
+    targets: np.ndarray  # (N, len(horizons), 2) float32 metres, world frame
+    demo: np.ndarray  # (N,) int index into ``demos``
+    demos: tuple[str, ...]
+    durations: tuple[float, ...]  # seconds of each segment used
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    def subset(self, mask: np.ndarray) -> "Pairs":
+        return Pairs(self.transition, self.crops[mask], self.states[mask], self.targets[mask],
+                     self.demo[mask], self.demos, self.durations)
+
+
+def state_features(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
+    """(T, 3) poses and (T, 3) world-frame velocities -> (T, 7) state features."""
+    pose = np.atleast_2d(np.asarray(pose, dtype=np.float64))
+    velocity = np.atleast_2d(np.asarray(velocity, dtype=np.float64))
+    theta = pose[:, 2]
+    return np.column_stack([pose[:, 0], pose[:, 1], np.cos(theta), np.sin(theta),
+                            velocity[:, 0], velocity[:, 1], velocity[:, 2]]).astype(np.float32)
+
+
+def future_offsets(xy: np.ndarray, start: int, end: int,
+                   horizons: tuple[int, ...] = HORIZONS) -> np.ndarray:
+    """Displacements from each step of [start, end) to ``h`` steps later, clamped at end - 1."""
+    steps = np.arange(start, end)
+    ahead = np.minimum(steps[:, None] + np.asarray(horizons)[None, :], end - 1)
+    return (xy[ahead] - xy[steps][:, None, :]).astype(np.float32)
+
+
+def segment_arrays(pose: np.ndarray, velocity: np.ndarray, start: int, end: int,
+                   horizons: tuple[int, ...] = HORIZONS) -> tuple[np.ndarray, np.ndarray]:
+    """States (N, 7) and targets (N, H, 2) for one segment of a demonstration's arrays."""
+    if not 0 <= start < end <= len(pose):
+        raise ModelError(f"segment [{start}, {end}) lies outside a demonstration of "
+                         f"{len(pose)} steps", hint="rebuild the library with `library build`")
+    return (state_features(pose[start:end], velocity[start:end]),
+            future_offsets(np.asarray(pose)[:, :2], start, end, horizons))
+
+
+def augment(crops: np.ndarray, states: np.ndarray, rng: np.random.Generator,
+            pixel_noise: float = PIXEL_NOISE, velocity_noise: float = VELOCITY_NOISE):
+    """Sensor noise only: the image and the velocity readings a real robot would see vary this much.
+
+    Poses and targets are untouched, so every augmented pair still describes a
+    motion that was demonstrated.
+    """
+    noisy_crops = np.clip(crops + rng.normal(0.0, pixel_noise, crops.shape).astype(np.float32),
+                          0.0, 1.0)
+    noisy_states = states.copy()
+    noisy_states[:, 4:] += rng.normal(0.0, velocity_noise, (len(states), 3)).astype(np.float32)
+    return noisy_crops, noisy_states
+
+
+# --- segments.json -----------------------------------------------------------------
+
+
+def load_segments(root: str | Path) -> list[Segment]:
+    """Read and validate ``root/segments.json``; demo paths must stay inside ``root``."""
+    root = Path(root)
+    path = root / SEGMENTS_FILE
+    try:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ModelError(f"the library has no {SEGMENTS_FILE}: nothing labels the "
+                         "demonstrations", file=str(path),
+                         hint="build the library from demonstrations with `inspectlang library build`"
+                         ) from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ModelError(f"{SEGMENTS_FILE} is not valid JSON ({err})", file=str(path)) from None
+    if not isinstance(data, dict) or data.get("version") != 1 or not isinstance(data.get("demos"), list):
+        raise ModelError(f"{SEGMENTS_FILE} is not a version-1 segment file", file=str(path),
+                         hint="rebuild the library with `inspectlang library build`")
+    segments = []
+    for entry in data["demos"]:
+        demo = _demo_file(entry, root, path)
+        for seg in entry.get("segments", []):
+            segments.append(_segment(seg, demo, path))
+    return segments
+
+
+def _demo_file(entry, root: Path, where: Path) -> str:
+    if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
+        raise ModelError(f"a demo entry in {SEGMENTS_FILE} has no `file`", file=str(where))
+    name = entry["file"]
+    resolved = (root / name).resolve()
+    if not resolved.is_relative_to(root.resolve()):
+        raise ModelError(f"demo path {name!r} leaves the library folder", file=str(where),
+                         hint="paths in a library are relative to its folder")
+    return name
+
+
+def _segment(seg, demo: str, where: Path) -> Segment:
+    try:
+        result = Segment(demo, str(seg["from"]), str(seg["to"]), int(seg["start"]), int(seg["end"]))
+    except (TypeError, KeyError, ValueError):
+        raise ModelError(f"a segment of {demo} is malformed (needs from, to, start, end)",
+                         file=str(where)) from None
+    if not 0 <= result.start < result.end:
+        raise ModelError(f"segment {result.from_}->{result.to} of {demo} has an empty or negative "
+                         f"range [{result.start}, {result.end})", file=str(where))
+    return result
+
+
+# --- assembling a transition's pairs ----------------------------------------------------
+
+
+def transitions_in(segments: list[Segment]) -> list[tuple[str, str]]:
+    """The labelled transitions, in order of first appearance."""
+    return list(dict.fromkeys((s.from_, s.to) for s in segments))
+
+
+def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str, str],
+                crop_size: int = 100, horizons: tuple[int, ...] = HORIZONS, demos=None) -> Pairs:
+    """Load every segment of ``transition`` with its demonstration and render the crops.
+
+    ``demos``, when given, maps a segment's demo path to an already loaded
+    Demonstration (saves reloading one file per transition).
+    """
+    from inspectlang.sim.demo import Demonstration
+    from inspectlang.sim.sensors import crop, render_top_view
+
+    chosen = [s for s in segments if (s.from_, s.to) == tuple(transition)]
+    if not chosen:
+        raise ModelError(f"no demonstration step is labelled {'->'.join(transition)}",
+                         hint="record a demonstration that drives this transition")
+    names = tuple(dict.fromkeys(s.demo for s in chosen))
+    crops, states, targets, demo_idx, durations = [], [], [], [], []
+    loaded = dict(demos or {})
+    for seg in chosen:
+        demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
+        loaded[seg.demo] = demo
+        s, t = segment_arrays(demo.pose, demo.velocity, seg.start, seg.end, horizons)
+        view = render_top_view(demo.rig)
+        crops.append(np.stack([_channels_first(crop(view, p, size=crop_size))
+                               for p in demo.pose[seg.start:seg.end]]))
+        states.append(s)
+        targets.append(t)
+        demo_idx.append(np.full(len(s), names.index(seg.demo)))
+        durations.append(float(demo.t[seg.end - 1] - demo.t[seg.start]))
+    return Pairs(tuple(transition), np.concatenate(crops), np.concatenate(states),
+                 np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations))
+
+
+def _channels_first(image: np.ndarray) -> np.ndarray:
+    image = np.asarray(image, dtype=np.float32)
+    if image.ndim == 2:
+        return image[None]
+    return np.moveaxis(image, -1, 0) if image.shape[-1] in (1, 3) else image
+
+
+def split_validation(pairs: Pairs) -> tuple[Pairs, Pairs]:
+    """Hold out one whole demonstration for validation (the last one); with a single
+    demonstration, hold out its last 20 % of steps instead (never a random mix of
+    neighbouring steps, which would leak)."""
+    if len(pairs.demos) > 1:
+        held = pairs.demo == len(pairs.demos) - 1
+    else:
+        cut = int(len(pairs) * 0.8)
+        held = np.arange(len(pairs)) >= cut
+    if held.all() or not held.any():
+        held = np.zeros(len(pairs), dtype=bool)
+    return pairs.subset(~held), pairs.subset(held)

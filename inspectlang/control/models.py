@@ -1,0 +1,257 @@
+"""The behaviour CNN of SPEC §6 and its file format (state dict + JSON metadata, loaded safely)."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from inspectlang.errors import ModelError
+from inspectlang.fileio import atomic_path
+
+FORMAT = "inspectlang-behaviour-model"
+VERSION = 1
+HORIZONS = (10, 20, 30, 40, 50)  # control steps (0.1 s) ahead, as in the paper
+STATE_FEATURES = ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")
+BASE_FILTERS = 3  # the paper's three filters per convolution
+BASE_HIDDEN = 32
+
+
+@dataclass(frozen=True)
+class ModelSpec:
+    """Everything needed to rebuild a model and feed it: shapes, features, normalisation.
+
+    Inputs are a crop (``channels`` x ``crop_size`` x ``crop_size``, float in
+    [0, 1]) and the state vector ``STATE_FEATURES`` standardised with
+    ``state_mean``/``state_std``. Outputs are the robot's displacement
+    (dx, dy) in the world frame at each of ``horizons``, divided by
+    ``target_scale`` metres.
+    """
+
+    transition: tuple[str, str]
+    crop_size: int = 100
+    channels: int = 1
+    width: int = 1
+    horizons: tuple[int, ...] = HORIZONS
+    state_features: tuple[str, ...] = STATE_FEATURES
+    state_mean: tuple[float, ...] = (0.0,) * len(STATE_FEATURES)
+    state_std: tuple[float, ...] = (1.0,) * len(STATE_FEATURES)
+    target_scale: float = 1.0
+    crop_resolution: float | None = None  # metres per pixel, when known
+
+    def __post_init__(self):
+        for name in ("transition", "horizons", "state_features", "state_mean", "state_std"):
+            object.__setattr__(self, name, tuple(getattr(self, name)))
+
+    @property
+    def outputs(self) -> int:
+        return 2 * len(self.horizons)
+
+    def to_json(self) -> dict:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict, where: str) -> "ModelSpec":
+        try:
+            spec = cls(**data)
+        except TypeError as err:
+            raise ModelError(f"model metadata has unexpected fields ({err})", file=where,
+                             hint="retrain with `inspectlang train LIB`") from None
+        spec.validate(where)
+        return spec
+
+    def validate(self, where: str) -> None:
+        problems = []
+        if len(self.transition) != 2 or not all(isinstance(g, str) for g in self.transition):
+            problems.append("transition must be two goal labels")
+        if not (isinstance(self.crop_size, int) and 16 <= self.crop_size <= 1024):
+            problems.append("crop_size must be an integer in 16..1024")
+        if self.channels not in (1, 3):
+            problems.append("channels must be 1 or 3")
+        if not (isinstance(self.width, int) and 1 <= self.width <= 16):
+            problems.append("width must be an integer in 1..16")
+        if not self.horizons or any(not isinstance(h, int) or h < 1 for h in self.horizons):
+            problems.append("horizons must be positive step counts")
+        n = len(self.state_features)
+        if len(self.state_mean) != n or len(self.state_std) != n:
+            problems.append("state normalisation does not match the state features")
+        if any(not math.isfinite(s) or s <= 0 for s in self.state_std):
+            problems.append("state_std must be positive")
+        if not (math.isfinite(self.target_scale) and self.target_scale > 0):
+            problems.append("target_scale must be positive")
+        if problems:
+            raise ModelError("model metadata is inconsistent: " + "; ".join(problems), file=where,
+                             hint="retrain with `inspectlang train LIB`")
+
+
+class BehaviourNet(nn.Module):
+    """Three convolutions (3 filters; kernels 7, 5, 3; ReLU; dropout 0.5), a dense join, 10 outputs.
+
+    The convolutions use stride 2 so that the dense layer sees 3 x 10 x 10
+    features rather than 3 x 88 x 88 (the paper does not give strides); the
+    dense layer joins those with the state vector and has a ReLU so that the
+    pose can modulate the image features; the output layer is linear.
+    ``width`` multiplies the filters and the dense units (1 = the paper's shape).
+    """
+
+    def __init__(self, spec: ModelSpec):
+        super().__init__()
+        filters = BASE_FILTERS * spec.width
+        layers, channels, size = [], spec.channels, spec.crop_size
+        for kernel in (7, 5, 3):
+            layers += [nn.Conv2d(channels, filters, kernel, stride=2), nn.ReLU(), nn.Dropout(0.5)]
+            channels, size = filters, (size - kernel) // 2 + 1
+        self.features = nn.Sequential(*layers, nn.Flatten())
+        hidden = BASE_HIDDEN * spec.width
+        self.join = nn.Sequential(nn.Linear(filters * size * size + len(spec.state_features), hidden),
+                                  nn.ReLU())
+        self.head = nn.Linear(hidden, spec.outputs)
+
+    def forward(self, crop: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
+
+
+@dataclass
+class BehaviourModel:
+    """A trained network with its spec; ``predict`` maps raw crops and states to world offsets."""
+
+    spec: ModelSpec
+    net: BehaviourNet
+    training: dict = field(default_factory=dict)
+
+    @classmethod
+    def new(cls, spec: ModelSpec, seed: int = 0) -> "BehaviourModel":
+        # Initialise under a private generator so that global RNG state is never used.
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            net = BehaviourNet(spec)
+        return cls(spec, net)
+
+    def encode_states(self, states: np.ndarray) -> torch.Tensor:
+        """(N, 7) raw state features -> standardised float tensor."""
+        mean = np.asarray(self.spec.state_mean, dtype=np.float32)
+        std = np.asarray(self.spec.state_std, dtype=np.float32)
+        return torch.from_numpy(((np.asarray(states, dtype=np.float32) - mean) / std))
+
+    def encode_crops(self, crops: np.ndarray) -> torch.Tensor:
+        """(N, H, W) or (N, C, H, W) crops -> float tensor (N, C, H, W)."""
+        crops = np.asarray(crops, dtype=np.float32)
+        if crops.ndim == 3:
+            crops = crops[:, None]
+        expected = (self.spec.channels, self.spec.crop_size, self.spec.crop_size)
+        if crops.shape[1:] != expected:
+            raise ModelError(f"crop of shape {crops.shape[1:]} does not fit model "
+                             f"{'-'.join(self.spec.transition)}, which expects {expected}",
+                             hint="retrain the model for this rig's sensors")
+        return torch.from_numpy(np.ascontiguousarray(crops))
+
+    def predict(self, crops: np.ndarray, states: np.ndarray) -> np.ndarray:
+        """Batched prediction: (N, H, W[, C]) crops and (N, 7) states -> (N, len(horizons), 2) metres."""
+        self.net.eval()
+        with torch.inference_mode():
+            out = self.net(self.encode_crops(crops), self.encode_states(states))
+        return out.numpy().reshape(len(out), len(self.spec.horizons), 2) * self.spec.target_scale
+
+    # --- files ------------------------------------------------------------------
+
+    def save(self, path: str | os.PathLike) -> Path:
+        """Write ``path`` (.pt, tensors only) and its ``.json`` metadata, each atomically."""
+        path = Path(path)
+        path.parent.mkdir(parents=True, exist_ok=True)
+        state = {k: v.detach().cpu().contiguous() for k, v in self.net.state_dict().items()}
+        weights = _atomic_write(path, lambda f: torch.save(state, f))
+        meta = {"format": FORMAT, "version": VERSION, "weights": path.name,
+                "sha256": hashlib.sha256(weights).hexdigest(), "spec": self.spec.to_json(),
+                "training": self.training}
+        _atomic_write(metadata_path(path), lambda f: f.write(json.dumps(meta, indent=2).encode()))
+        return path
+
+    @classmethod
+    def load(cls, path: str | os.PathLike, transition: tuple[str, str] | None = None) -> "BehaviourModel":
+        """Read a model safely; any missing, corrupted, unsafe or mismatched file is a ModelError."""
+        path = Path(path)
+        where = str(path)
+        meta = _read_metadata(path)
+        spec = ModelSpec.from_json(meta["spec"], where)
+        if transition is not None and spec.transition != tuple(transition):
+            raise ModelError(f"model is for transition {'->'.join(spec.transition)}, "
+                             f"not {'->'.join(transition)}", file=where,
+                             hint="the library's `model` field points at the wrong file")
+        try:
+            raw = path.read_bytes()
+        except OSError as err:
+            raise ModelError(f"cannot read model weights ({err.strerror})", file=where,
+                             hint="run `inspectlang train LIB` to create it") from None
+        if hashlib.sha256(raw).hexdigest() != meta.get("sha256"):
+            raise ModelError("model weights do not match their metadata checksum (corrupted or "
+                             "replaced file)", file=where, hint="retrain with `inspectlang train LIB`")
+        state = _load_tensors(path, where)
+        net = BehaviourNet(spec)
+        try:
+            net.load_state_dict(state, strict=True)
+        except (RuntimeError, TypeError) as err:
+            first = str(err).strip().splitlines()[0]
+            raise ModelError(f"model weights do not fit the network in their metadata ({first})",
+                             file=where, hint="retrain with `inspectlang train LIB`") from None
+        net.eval()
+        return cls(spec, net, dict(meta.get("training") or {}))
+
+
+def metadata_path(path: str | os.PathLike) -> Path:
+    return Path(path).with_suffix(".json")
+
+
+def _read_metadata(path: Path) -> dict:
+    meta_file = metadata_path(path)
+    try:
+        meta = json.loads(meta_file.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ModelError(f"model metadata {meta_file.name} is missing", file=str(path),
+                         hint="run `inspectlang train LIB` to create the model") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ModelError(f"model metadata {meta_file.name} is not valid JSON ({err})",
+                         file=str(path), hint="retrain with `inspectlang train LIB`") from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ModelError(f"{meta_file.name} is not an inspectlang behaviour model", file=str(path))
+    if meta.get("version") != VERSION:
+        raise ModelError(f"model format version {meta.get('version')!r} is not supported "
+                         f"(this build reads version {VERSION})", file=str(path),
+                         hint="retrain with `inspectlang train LIB`")
+    if not isinstance(meta.get("spec"), dict):
+        raise ModelError("model metadata has no `spec`", file=str(path))
+    return meta
+
+
+def _load_tensors(path: Path, where: str) -> dict:
+    import pickle
+
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except pickle.UnpicklingError as err:
+        first = str(err).strip().splitlines()[0]
+        raise ModelError(f"model file holds something other than plain tensors; refused to load "
+                         f"it ({first})", file=where,
+                         hint="only load models written by `inspectlang train`") from None
+    except Exception as err:  # torch raises assorted types for truncated or foreign files
+        raise ModelError(f"model file is not a readable tensor file ({type(err).__name__}: "
+                         f"{str(err).strip().splitlines()[0] if str(err).strip() else 'corrupted'})",
+                         file=where, hint="retrain with `inspectlang train LIB`") from None
+    if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
+        raise ModelError("model file is not a state dict of tensors", file=where,
+                         hint="retrain with `inspectlang train LIB`")
+    return state
+
+
+def _atomic_write(path: Path, write) -> bytes:
+    """Write through ``fileio.atomic_path`` with a file-object writer; returns the bytes written."""
+    with atomic_path(path) as tmp:
+        with open(tmp, "wb") as f:
+            write(f)
+        return tmp.read_bytes()

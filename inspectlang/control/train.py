@@ -1,0 +1,316 @@
+"""Training behaviour models: Adam on MSE, a held-out demonstration, early stopping, resumable."""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments,
+                                         split_validation, transitions_in)
+from inspectlang.control.models import BehaviourModel, ModelSpec, _atomic_write
+from inspectlang.errors import ModelError
+
+MODELS_DIR = "models"
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Hyper-parameters; the defaults are the ones the benchmark and docs report."""
+
+    epochs: int = 40
+    batch_size: int = 64
+    learning_rate: float = 1e-3
+    patience: int = 6  # epochs without a better validation loss before stopping
+    width: int = 1  # 1 = the paper's network; larger multiplies filters and dense units
+    seed: int = 0
+    augment: bool = True
+    max_pairs: int | None = None  # cap per transition (evenly thinned), for quick runs
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+
+@dataclass(frozen=True)
+class TransitionReport:
+    transition: tuple[str, str]
+    model: str | None  # path relative to the library, None when skipped
+    pairs: int
+    epochs: int
+    val_loss: float | None
+    seconds: float
+    skipped: str | None = None  # why nothing was trained
+
+
+@dataclass(frozen=True)
+class TrainReport:
+    library: Path
+    transitions: tuple[TransitionReport, ...] = field(default_factory=tuple)
+
+
+def model_filename(transition: tuple[str, str]) -> str:
+    return f"{transition[0]}-{transition[1]}.pt"
+
+
+# --- one transition ---------------------------------------------------------------------
+
+
+def fit(pairs: Pairs, config: TrainConfig = TrainConfig(), *, checkpoint: Path | None = None,
+        fingerprint: str = "", progress: bool = True) -> BehaviourModel:
+    """Train one model on ``pairs``; validation is a held-out demonstration.
+
+    With ``checkpoint``, the state after every epoch is saved there and a
+    matching checkpoint found at start is resumed; the file is removed once
+    training finishes.
+    """
+    pairs = _thin(pairs, config.max_pairs)
+    train, val = split_validation(pairs)
+    if len(train) == 0:
+        raise ModelError(f"no training pairs for {'->'.join(pairs.transition)}")
+    spec = _spec_for(pairs, train, config.width)
+    model = BehaviourModel.new(spec, seed=config.seed)
+    optimiser = torch.optim.Adam(model.net.parameters(), lr=config.learning_rate)
+    state = _TrainingState.fresh(config.seed)
+    if checkpoint is not None:
+        state = _resume(checkpoint, fingerprint, model, optimiser) or state
+    started = time.perf_counter() - state.seconds
+    inputs = _tensors(model, train), _tensors(model, val) if len(val) else None
+    bar = tqdm(total=config.epochs, initial=state.epoch, desc="->".join(pairs.transition),
+               unit="epoch", disable=not progress, leave=False)
+    try:
+        with torch.random.fork_rng(devices=[]):  # dropout draws from torch's RNG; keep it private
+            torch.set_rng_state(state.torch_rng)
+            while state.epoch < config.epochs and state.since_best < config.patience:
+                rng = _generator(state.numpy_rng)
+                train_loss = _epoch(model, optimiser, train, inputs[0], config, rng)
+                val_loss = _evaluate(model, inputs[1]) if inputs[1] is not None else train_loss
+                state = state.after_epoch(train_loss, val_loss, model, rng)
+                state = dataclasses.replace(state, torch_rng=torch.get_rng_state(),
+                                            seconds=time.perf_counter() - started)
+                if checkpoint is not None:
+                    _save_checkpoint(checkpoint, fingerprint, state, optimiser, model)
+                bar.update(1)
+                bar.set_postfix(train=f"{train_loss:.4f}", val=f"{val_loss:.4f}")
+    finally:
+        bar.close()
+    model.net.load_state_dict(state.best_state)
+    model.training = _figures(pairs, train, val, state, config, model, inputs[1])
+    return model
+
+
+@dataclass(frozen=True)
+class _TrainingState:
+    epoch: int
+    best_loss: float
+    best_epoch: int
+    since_best: int
+    best_state: dict | None
+    history: tuple[tuple[float, float], ...]
+    numpy_rng: dict
+    torch_rng: torch.Tensor
+    seconds: float
+
+    @classmethod
+    def fresh(cls, seed: int) -> "_TrainingState":
+        with torch.random.fork_rng(devices=[]):
+            torch.manual_seed(seed)
+            torch_rng = torch.get_rng_state()
+        return cls(0, float("inf"), -1, 0, None, (),
+                   np.random.PCG64(seed).state, torch_rng, 0.0)
+
+    def after_epoch(self, train_loss, val_loss, model, rng) -> "_TrainingState":
+        better = val_loss < self.best_loss
+        best_state = ({k: v.detach().clone() for k, v in model.net.state_dict().items()}
+                      if better else self.best_state)
+        return dataclasses.replace(
+            self, epoch=self.epoch + 1, best_loss=min(val_loss, self.best_loss),
+            best_epoch=self.epoch if better else self.best_epoch,
+            since_best=0 if better else self.since_best + 1, best_state=best_state,
+            history=self.history + ((train_loss, val_loss),), numpy_rng=rng.bit_generator.state)
+
+
+def _generator(bit_state: dict) -> np.random.Generator:
+    bits = np.random.PCG64()
+    bits.state = bit_state
+    return np.random.Generator(bits)
+
+
+def _thin(pairs: Pairs, cap: int | None) -> Pairs:
+    if cap is None or len(pairs) <= cap:
+        return pairs
+    keep = np.zeros(len(pairs), dtype=bool)
+    keep[np.linspace(0, len(pairs) - 1, cap).round().astype(int)] = True
+    return pairs.subset(keep)
+
+
+def _spec_for(pairs: Pairs, train: Pairs, width: int) -> ModelSpec:
+    std = train.states.std(axis=0)
+    std = np.where(std < 1e-3, 1.0, std)  # constant features (e.g. a fixed heading) stay as is
+    scale = float(np.sqrt(np.mean(train.targets.astype(np.float64) ** 2)))
+    return ModelSpec(transition=pairs.transition, crop_size=pairs.crops.shape[-1],
+                     channels=pairs.crops.shape[1], width=width, state_mean=tuple(map(float, train.states.mean(0))),
+                     state_std=tuple(map(float, std)), target_scale=max(scale, 0.1))
+
+
+def _tensors(model: BehaviourModel, pairs: Pairs):
+    targets = torch.from_numpy(pairs.targets.reshape(len(pairs), -1) / model.spec.target_scale)
+    return model.encode_crops(pairs.crops), model.encode_states(pairs.states), targets.float()
+
+
+def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) -> float:
+    crops, states, targets = tensors
+    model.net.train()
+    order = rng.permutation(len(pairs))
+    total = 0.0
+    for first in range(0, len(order), config.batch_size):
+        idx = order[first:first + config.batch_size]
+        batch_crops, batch_states = crops[idx], states[idx]
+        if config.augment:
+            noisy_crops, noisy_raw = augment(pairs.crops[idx], pairs.states[idx], rng)
+            batch_crops, batch_states = model.encode_crops(noisy_crops), model.encode_states(noisy_raw)
+        loss = torch.nn.functional.mse_loss(model.net(batch_crops, batch_states), targets[idx])
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+        total += float(loss.detach()) * len(idx)
+    return total / len(order)
+
+
+def _evaluate(model, tensors) -> float:
+    crops, states, targets = tensors
+    model.net.eval()
+    with torch.inference_mode():
+        return float(torch.nn.functional.mse_loss(model.net(crops, states), targets))
+
+
+def _figures(pairs, train, val, state, config, model, val_tensors) -> dict:
+    figures = {"pairs": len(pairs), "train_pairs": len(train), "val_pairs": len(val),
+               "demos": list(pairs.demos), "validation_demo": pairs.demos[-1] if len(pairs.demos) > 1 else None,
+               "epochs": state.epoch, "best_epoch": state.best_epoch,
+               "train_loss": [h[0] for h in state.history], "val_loss": [h[1] for h in state.history],
+               "seconds": round(state.seconds, 3), "config": config.to_json(),
+               "mean_duration_s": float(np.mean(pairs.durations)) if pairs.durations else None}
+    if val_tensors is not None:
+        predicted = model.predict(val.crops, val.states)
+        error = np.linalg.norm(predicted - val.targets, axis=-1).mean(axis=0)
+        figures["val_error_m"] = {str(h): round(float(e), 4) for h, e in zip(model.spec.horizons, error)}
+    return figures
+
+
+# --- checkpoints ------------------------------------------------------------------------------
+
+
+def _save_checkpoint(path: Path, fingerprint: str, state: _TrainingState, optimiser, model) -> None:
+    payload = {"fingerprint": fingerprint, "epoch": state.epoch, "best_loss": state.best_loss,
+               "best_epoch": state.best_epoch, "since_best": state.since_best,
+               "best_state": state.best_state, "history": [list(h) for h in state.history],
+               "numpy_rng": json.dumps(state.numpy_rng), "torch_rng": state.torch_rng,
+               "seconds": state.seconds, "optimiser": optimiser.state_dict(),
+               "last_state": model.net.state_dict()}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _atomic_write(path, lambda f: torch.save(payload, f))
+
+
+def _resume(path: Path, fingerprint: str, model, optimiser) -> _TrainingState | None:
+    """The state saved in ``path`` when it belongs to this very training run, else None."""
+    if not path.exists():
+        return None
+    try:
+        data = torch.load(path, map_location="cpu", weights_only=True)
+        if data.get("fingerprint") != fingerprint or data.get("best_state") is None:
+            return None
+        optimiser.load_state_dict(data["optimiser"])
+        model.net.load_state_dict(data["last_state"])
+        return _TrainingState(int(data["epoch"]), float(data["best_loss"]), int(data["best_epoch"]),
+                              int(data["since_best"]), data["best_state"],
+                              tuple(tuple(h) for h in data["history"]),
+                              json.loads(data["numpy_rng"]), data["torch_rng"], float(data["seconds"]))
+    except Exception:  # an unreadable checkpoint only costs the epochs it held
+        return None
+
+
+# --- a whole library ----------------------------------------------------------------------------
+
+
+def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
+                  transitions: list[tuple[str, str]] | None = None, force: bool = False,
+                  progress: bool = True) -> TrainReport:
+    """Train a model for every labelled transition of the library in ``folder``.
+
+    Each finished model is written to ``models/a-b.pt`` (+ ``.json``) and the
+    library's ``model`` field updated at once (atomically), so an interrupted
+    run keeps every finished model; a model whose data and settings have not
+    changed is skipped unless ``force``; an interrupted transition resumes from
+    its checkpoint.
+    """
+    from inspectlang.library import Library
+    from inspectlang.sim.demo import Demonstration
+
+    library = Library.load(folder)
+    root = Path(library.root)
+    segments = load_segments(root)
+    wanted = transitions or [t for t in transitions_in(segments) if t in library.controllers]
+    demos = {name: Demonstration.load(root / name) for name in dict.fromkeys(s.demo for s in segments)}
+    reports = []
+    outer = tqdm(wanted, desc="training", unit="model", disable=not progress)
+    for transition in outer:
+        outer.set_postfix_str("->".join(transition))
+        reports.append(_train_one(root, segments, demos, transition, config, force, progress))
+        if reports[-1].model is not None and reports[-1].skipped is None:
+            library = _with_model(library, transition, reports[-1].model, root)
+    outer.close()
+    return TrainReport(root, tuple(reports))
+
+
+def _train_one(root, segments, demos, transition, config, force, progress) -> TransitionReport:
+    relative = f"{MODELS_DIR}/{model_filename(transition)}"
+    target = root / relative
+    chosen = [s for s in segments if (s.from_, s.to) == tuple(transition)]
+    fingerprint = _fingerprint(chosen, config, root)
+    if not force and _is_current(target, fingerprint):
+        return TransitionReport(transition, relative, 0, 0, None, 0.0, skipped="up to date")
+    pairs = build_pairs(root, segments, transition, demos=demos)
+    checkpoint = target.with_name(f".{target.stem}.ckpt")
+    model = fit(pairs, config, checkpoint=checkpoint, fingerprint=fingerprint, progress=progress)
+    model.training["fingerprint"] = fingerprint
+    model.save(target)
+    checkpoint.unlink(missing_ok=True)
+    val = model.training["val_loss"][model.training["best_epoch"]]
+    return TransitionReport(transition, relative, len(pairs), model.training["epochs"], val,
+                            model.training["seconds"])
+
+
+def _fingerprint(segments, config: TrainConfig, root: Path) -> str:
+    """Changes whenever the labels, the demonstrations' files or the settings change."""
+    digest = hashlib.sha256(json.dumps(config.to_json(), sort_keys=True).encode())
+    for seg in segments:
+        digest.update(json.dumps(dataclasses.asdict(seg), sort_keys=True).encode())
+        stat = (root / seg.demo).stat()
+        digest.update(f"{stat.st_size}:{stat.st_mtime_ns}".encode())
+    return digest.hexdigest()[:16]
+
+
+def _is_current(target: Path, fingerprint: str) -> bool:
+    try:
+        meta = json.loads(target.with_suffix(".json").read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return False
+    return target.exists() and meta.get("training", {}).get("fingerprint") == fingerprint
+
+
+def _with_model(library, transition, relative: str, root: Path):
+    """Point the library's controller at its new model and save library.toml atomically."""
+    spec = library.controllers[transition]
+    controllers = dict(library.controllers)
+    controllers[transition] = dataclasses.replace(spec, model=relative)
+    updated = dataclasses.replace(library, controllers=controllers)
+    updated.save(root)
+    return updated
+

@@ -1,0 +1,111 @@
+"""Training pairs: future offsets clamped at the segment's end, honest augmentation, labels read safely."""
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from inspectlang.control.dataset import (
+    Pairs, augment, future_offsets, load_segments, segment_arrays, split_validation, state_features,
+    transitions_in,
+)
+from inspectlang.errors import ModelError
+
+
+@given(arrays(np.float64, st.tuples(st.integers(2, 80), st.just(2)),
+              elements=st.floats(-50, 50)), st.data())
+def test_offsets_are_displacements_clamped_at_segment_end(xy, data):
+    start = data.draw(st.integers(0, len(xy) - 2))
+    end = data.draw(st.integers(start + 1, len(xy)))
+    offsets = future_offsets(xy, start, end, (1, 10, 50))
+    assert offsets.shape == (end - start, 3, 2)
+    for row, i in enumerate(range(start, end)):
+        for col, h in enumerate((1, 10, 50)):
+            expected = xy[min(i + h, end - 1)] - xy[i]
+            assert np.allclose(offsets[row, col], expected, atol=1e-4)
+
+
+def test_last_step_of_a_segment_predicts_staying_put():
+    xy = np.column_stack([np.arange(30.0), np.zeros(30)])
+    offsets = future_offsets(xy, 5, 20)
+    assert np.allclose(offsets[-1], 0.0)
+    assert np.allclose(offsets[0, 0], [10.0, 0.0])  # 10 steps ahead
+    assert np.allclose(offsets[0, -1], [14.0, 0.0])  # 50 steps ahead, clamped to step 19
+
+
+def test_state_features_encode_heading_as_cos_sin():
+    pose = np.array([[1.0, 2.0, np.pi / 2]])
+    velocity = np.array([[0.1, 0.2, 0.3]])
+    assert np.allclose(state_features(pose, velocity), [[1, 2, 0, 1, 0.1, 0.2, 0.3]], atol=1e-6)
+
+
+def test_segment_outside_the_demo_is_an_error():
+    with pytest.raises(ModelError, match="outside a demonstration of 10 steps"):
+        segment_arrays(np.zeros((10, 3)), np.zeros((10, 3)), 5, 12)
+
+
+def test_augmentation_is_seeded_sensor_noise_only():
+    rng = np.random.default_rng(0)
+    crops = rng.random((4, 1, 20, 20), dtype=np.float32)
+    states = rng.random((4, 7), dtype=np.float32)
+    a = augment(crops, states, np.random.default_rng(7))
+    b = augment(crops, states, np.random.default_rng(7))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert np.array_equal(a[1][:, :4], states[:, :4])  # pose untouched
+    assert 0 < np.abs(a[1][:, 4:] - states[:, 4:]).max() < 0.2
+    assert a[0].min() >= 0 and a[0].max() <= 1
+
+
+def _pairs(demo_of_each):
+    n = len(demo_of_each)
+    return Pairs(("1", "2"), np.zeros((n, 1, 4, 4), np.float32), np.zeros((n, 7), np.float32),
+                 np.zeros((n, 5, 2), np.float32), np.asarray(demo_of_each),
+                 tuple(f"d{i}" for i in range(max(demo_of_each) + 1)), (1.0,))
+
+
+def test_validation_holds_out_a_whole_demonstration():
+    train, val = split_validation(_pairs([0, 0, 1, 1, 2, 2, 2]))
+    assert set(val.demo) == {2} and len(val) == 3
+    assert 2 not in set(train.demo)
+
+
+def test_single_demonstration_holds_out_its_tail():
+    train, val = split_validation(_pairs([0] * 10))
+    assert len(train) == 8 and len(val) == 2
+
+
+def _write(tmp_path, data):
+    (tmp_path / "segments.json").write_text(json.dumps(data))
+    return tmp_path
+
+
+def test_segments_are_read_in_order(tmp_path):
+    root = _write(tmp_path, {"version": 1, "demos": [
+        {"file": "demos/a.npz", "segments": [{"from": "origin", "to": "1", "start": 0, "end": 40},
+                                             {"from": "1", "to": "2", "start": 40, "end": 90}]},
+        {"file": "demos/b.npz", "segments": [{"from": "1", "to": "2", "start": 3, "end": 50}]}]})
+    segments = load_segments(root)
+    assert [(s.demo, s.from_, s.to, s.start, s.end) for s in segments] == [
+        ("demos/a.npz", "origin", "1", 0, 40), ("demos/a.npz", "1", "2", 40, 90),
+        ("demos/b.npz", "1", "2", 3, 50)]
+    assert transitions_in(segments) == [("origin", "1"), ("1", "2")]
+
+
+@pytest.mark.parametrize("data, message", [
+    ({"version": 2, "demos": []}, "not a version-1 segment file"),
+    ({"version": 1, "demos": [{"file": "../../etc/x.npz", "segments": []}]}, "leaves the library"),
+    ({"version": 1, "demos": [{"file": "a.npz", "segments": [{"from": "1"}]}]}, "malformed"),
+    ({"version": 1, "demos": [{"file": "a.npz", "segments": [
+        {"from": "1", "to": "2", "start": 9, "end": 9}]}]}, "empty or negative"),
+])
+def test_bad_segment_files_are_rejected(tmp_path, data, message):
+    with pytest.raises(ModelError, match=message):
+        load_segments(_write(tmp_path, data))
+
+
+def test_missing_segments_file_says_how_to_make_one(tmp_path):
+    with pytest.raises(ModelError) as info:
+        load_segments(tmp_path)
+    assert "library build" in info.value.hint

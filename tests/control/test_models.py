@@ -1,0 +1,141 @@
+"""Behaviour model files: the paper's network shape, round trips, and every bad file refused."""
+
+import hashlib
+import json
+import os
+
+import numpy as np
+import pytest
+import torch
+
+from inspectlang.control.models import BehaviourModel, BehaviourNet, ModelSpec, metadata_path
+from inspectlang.errors import ModelError
+
+SPEC = ModelSpec(transition=("1", "2"))
+
+
+@pytest.fixture
+def saved(tmp_path):
+    model = BehaviourModel.new(SPEC, seed=3)
+    model.training = {"epochs": 1}
+    return model, model.save(tmp_path / "1-2.pt")
+
+
+def _rewrite_weights(path, payload):
+    """Replace the weights and re-sign the metadata, so only the payload itself is wrong."""
+    torch.save(payload, path)
+    meta = json.loads(metadata_path(path).read_text())
+    meta["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    metadata_path(path).write_text(json.dumps(meta))
+
+
+def test_network_has_the_papers_shape():
+    net = BehaviourNet(SPEC)
+    convs = [m for m in net.modules() if isinstance(m, torch.nn.Conv2d)]
+    assert [c.kernel_size for c in convs] == [(7, 7), (5, 5), (3, 3)]
+    assert [c.out_channels for c in convs] == [3, 3, 3]
+    assert [m.p for m in net.modules() if isinstance(m, torch.nn.Dropout)] == [0.5] * 3
+    assert net.head.out_features == 10
+    out = net(torch.zeros(2, 1, 100, 100), torch.zeros(2, 7))
+    assert out.shape == (2, 10)
+
+
+def test_width_flag_widens_the_filters():
+    net = BehaviourNet(ModelSpec(transition=("1", "2"), width=2))
+    assert [m.out_channels for m in net.modules() if isinstance(m, torch.nn.Conv2d)] == [6, 6, 6]
+
+
+def test_initialisation_is_seeded():
+    a = BehaviourModel.new(SPEC, seed=5).net.state_dict()
+    b = BehaviourModel.new(SPEC, seed=5).net.state_dict()
+    c = BehaviourModel.new(SPEC, seed=6).net.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_round_trip_predicts_the_same(saved):
+    model, path = saved
+    loaded = BehaviourModel.load(path, ("1", "2"))
+    crops = np.random.default_rng(0).random((3, 100, 100), dtype=np.float32)
+    states = np.random.default_rng(1).random((3, 7), dtype=np.float32)
+    assert np.array_equal(loaded.predict(crops, states), model.predict(crops, states))
+    assert loaded.predict(crops, states).shape == (3, 5, 2)
+    assert loaded.training == {"epochs": 1}
+    meta = json.loads(metadata_path(path).read_text())
+    assert meta["spec"]["horizons"] == [10, 20, 30, 40, 50]
+
+
+class _Payload:
+    def __reduce__(self):
+        return (os.system, ("echo pwned > /dev/null",))
+
+
+def test_pickled_object_payload_is_refused(saved):
+    _, path = saved
+    _rewrite_weights(path, {"weight": _Payload()})
+    with pytest.raises(ModelError, match="refused to load"):
+        BehaviourModel.load(path)
+
+
+def test_corrupted_weights_fail_the_checksum(saved):
+    _, path = saved
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 2])
+    with pytest.raises(ModelError, match="checksum"):
+        BehaviourModel.load(path)
+
+
+def test_truncated_but_resigned_file_is_unreadable(saved):
+    _, path = saved
+    path.write_bytes(path.read_bytes()[:100])
+    meta = json.loads(metadata_path(path).read_text())
+    meta["sha256"] = hashlib.sha256(path.read_bytes()).hexdigest()
+    metadata_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="not a readable tensor file"):
+        BehaviourModel.load(path)
+
+
+def test_weights_of_another_shape_are_a_mismatch(saved):
+    _, path = saved
+    wide = BehaviourModel.new(ModelSpec(transition=("1", "2"), width=2))
+    _rewrite_weights(path, wide.net.state_dict())
+    with pytest.raises(ModelError, match="do not fit the network"):
+        BehaviourModel.load(path)
+
+
+def test_model_for_another_transition_is_refused(saved):
+    _, path = saved
+    with pytest.raises(ModelError, match="transition 1->2, not 2->3"):
+        BehaviourModel.load(path, ("2", "3"))
+
+
+@pytest.mark.parametrize("text, message", [
+    (None, "metadata 1-2.json is missing"),
+    ("{not json", "not valid JSON"),
+    ('{"format": "something else"}', "not an inspectlang behaviour model"),
+    ('{"format": "inspectlang-behaviour-model", "version": 99}', "version 99"),
+])
+def test_bad_metadata_is_a_clear_error(saved, text, message):
+    _, path = saved
+    if text is None:
+        metadata_path(path).unlink()
+    else:
+        metadata_path(path).write_text(text)
+    with pytest.raises(ModelError, match=message) as info:
+        BehaviourModel.load(path)
+    assert str(path) in str(info.value)
+
+
+def test_inconsistent_spec_is_reported(saved):
+    _, path = saved
+    meta = json.loads(metadata_path(path).read_text())
+    meta["spec"]["state_std"] = [0.0] * 7
+    metadata_path(path).write_text(json.dumps(meta))
+    with pytest.raises(ModelError, match="state_std must be positive"):
+        BehaviourModel.load(path)
+
+
+def test_crop_of_the_wrong_size_is_a_model_error():
+    model = BehaviourModel.new(SPEC)
+    with pytest.raises(ModelError, match="expects"):
+        model.predict(np.zeros((1, 64, 64)), np.zeros((1, 7)))

@@ -1,0 +1,71 @@
+"""Training on synthetic pairs: it learns, is deterministic under a seed, and resumes exactly."""
+
+import numpy as np
+import pytest
+import torch
+
+from inspectlang.control.dataset import Pairs, segment_arrays
+from inspectlang.control.train import TrainConfig, fit
+
+
+def _synthetic_pairs(size=32, steps=150):
+    """Two demos driving along a sine; the crop brightness tells the direction, so both inputs matter."""
+    rng = np.random.default_rng(0)
+    t = np.arange(steps) * 0.1
+    pose = np.column_stack([t * 0.8, np.sin(t * 0.5), np.zeros(steps)])
+    velocity = np.gradient(pose, 0.1, axis=0)
+    states, targets = zip(*(segment_arrays(pose, velocity, a, b) for a, b in [(0, 75), (75, 150)]))
+    crops = rng.random((steps, 1, size, size), dtype=np.float32) * 0.1
+    return Pairs(("a", "b"), crops, np.concatenate(states), np.concatenate(targets),
+                 np.repeat([0, 1], 75), ("d0", "d1"), (7.5, 7.5))
+
+
+CONFIG = TrainConfig(epochs=4, batch_size=32, patience=100, learning_rate=3e-3, seed=1)
+
+
+def _weights(model):
+    return {k: v.clone() for k, v in model.net.state_dict().items()}
+
+
+def test_training_reduces_the_loss_and_reports_figures():
+    model = fit(_synthetic_pairs(), CONFIG, progress=False)
+    figures = model.training
+    assert figures["epochs"] == 4 and figures["train_pairs"] == 75 and figures["val_pairs"] == 75
+    assert figures["validation_demo"] == "d1"
+    assert figures["train_loss"][-1] < figures["train_loss"][0]
+    assert set(figures["val_error_m"]) == {"10", "20", "30", "40", "50"}
+
+
+def test_training_is_deterministic_under_a_seed():
+    a = _weights(fit(_synthetic_pairs(), CONFIG, progress=False))
+    b = _weights(fit(_synthetic_pairs(), CONFIG, progress=False))
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_early_stopping_keeps_the_best_epoch():
+    model = fit(_synthetic_pairs(), TrainConfig(epochs=30, patience=1, learning_rate=0.3, seed=2),
+                progress=False)
+    figures = model.training
+    assert figures["epochs"] < 30
+    assert figures["val_loss"][figures["best_epoch"]] == min(figures["val_loss"])
+
+
+def test_interrupted_training_resumes_to_the_same_weights(tmp_path):
+    checkpoint = tmp_path / ".a-b.ckpt"
+    straight = _weights(fit(_synthetic_pairs(), CONFIG, progress=False))
+    fit(_synthetic_pairs(), TrainConfig(**{**CONFIG.to_json(), "epochs": 2}),
+        checkpoint=checkpoint, fingerprint="same", progress=False)
+    assert checkpoint.exists()
+    resumed = fit(_synthetic_pairs(), CONFIG, checkpoint=checkpoint, fingerprint="same",
+                  progress=False)
+    assert resumed.training["epochs"] == 4
+    weights = _weights(resumed)
+    assert all(torch.equal(straight[k], weights[k]) for k in straight)
+
+
+def test_a_checkpoint_of_other_data_is_ignored(tmp_path):
+    checkpoint = tmp_path / ".a-b.ckpt"
+    fit(_synthetic_pairs(), TrainConfig(**{**CONFIG.to_json(), "epochs": 2}),
+        checkpoint=checkpoint, fingerprint="old", progress=False)
+    model = fit(_synthetic_pairs(), CONFIG, checkpoint=checkpoint, fingerprint="new", progress=False)
+    assert len(model.training["train_loss"]) == 4
