@@ -80,6 +80,7 @@ class Controller(ABC):
     """Drives toward one ``target``; ``needs_crop`` says whether observations must carry the crop."""
 
     needs_crop = False
+    crop_size = 100
     kind = "controller"
 
     def __init__(self, target: Target):
@@ -135,6 +136,7 @@ class MPCController(Controller):
         from inspectlang.control.dataset import state_features
 
         self.model = model
+        self.crop_size = model.spec.crop_size
         self.steering = steering or Steering()
         self.lookahead = lookahead
         self.capture = capture

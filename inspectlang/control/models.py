@@ -141,11 +141,13 @@ class BehaviourModel:
         return torch.from_numpy(((np.asarray(states, dtype=np.float32) - mean) / std))
 
     def encode_crops(self, crops: np.ndarray) -> torch.Tensor:
-        """(N, H, W) or (N, C, H, W) crops -> float tensor (N, C, H, W)."""
+        """(N, H, W), (N, H, W, C) (as the sensors render) or (N, C, H, W) crops -> (N, C, H, W)."""
         crops = np.asarray(crops, dtype=np.float32)
         if crops.ndim == 3:
             crops = crops[:, None]
         expected = (self.spec.channels, self.spec.crop_size, self.spec.crop_size)
+        if crops.ndim == 4 and crops.shape[1:] != expected and crops.shape[-1] == expected[0]:
+            crops = np.moveaxis(crops, -1, 1)
         if crops.shape[1:] != expected:
             raise ModelError(f"crop of shape {crops.shape[1:]} does not fit model "
                              f"{'-'.join(self.spec.transition)}, which expects {expected}",

@@ -1,0 +1,139 @@
+"""`inspectlang train` (behaviour models for a library) and `inspectlang run` (a program on the rig)."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    train = sub.add_parser(
+        "train", help="learn one behaviour model per controller of a library",
+        description="Train a behaviour model (SPEC §6) for every labelled transition a->b of the "
+                    "library from its demonstrations and segments.json; writes LIB/models/a-b.pt "
+                    "(+ .json) and points library.toml at them. Interrupted runs resume.")
+    train.add_argument("library", metavar="LIB", help="library folder (holding library.toml)")
+    train.add_argument("--epochs", type=int, default=40, help="most epochs per model (default 40)")
+    train.add_argument("--patience", type=int, default=6,
+                       help="stop after this many epochs without a better validation loss (default 6)")
+    train.add_argument("--batch-size", type=int, default=64, help="default 64")
+    train.add_argument("--learning-rate", type=float, default=1e-3, help="Adam's (default 0.001)")
+    train.add_argument("--width", type=int, default=1,
+                       help="multiply the network's filters and dense units (1 = the paper's shape)")
+    train.add_argument("--seed", type=int, default=0, help="default 0")
+    train.add_argument("--max-pairs", type=int, default=None,
+                       help="use at most this many pairs per transition (evenly thinned)")
+    train.add_argument("--transition", action="append", metavar="A-B",
+                       help="train only this transition (repeatable)")
+    train.add_argument("--force", action="store_true", help="retrain models that are up to date")
+    train.add_argument("--no-progress", action="store_true", help="hide progress bars")
+    train.set_defaults(func=_train)
+
+    run = sub.add_parser(
+        "run", help="run a checked program on the simulated rig",
+        description="Play a .insp program on the simulated robot with the library's controllers: "
+                    "behaviour models (mpc) or the proportional baseline. Exits 1 on a runtime "
+                    "fault (time limit, stuck, collisions), 130 on Ctrl-C; the trace is written "
+                    "either way.")
+    run.add_argument("file", metavar="FILE", help="the .insp program")
+    run.add_argument("--library", required=True, metavar="LIB", help="library folder or library.toml")
+    run.add_argument("--rig", required=True, metavar="R", help="shipped rig name or rig .toml")
+    run.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    run.add_argument("--controller", choices=("mpc", "proportional"), default="mpc",
+                     help="mpc: behaviour models (default); proportional: the baseline")
+    run.add_argument("--trace", metavar="OUT.jsonl", help="write events (JSON Lines) and OUT.npz poses")
+    run.add_argument("--plot", metavar="OUT.png", help="draw the deck with the run's path")
+    run.add_argument("--gif", metavar="OUT.gif", help="animate the run")
+    run.add_argument("--unchecked", action="store_true", help="run even if the checker rejects it")
+    run.add_argument("--collision-budget", type=int, default=None, metavar="N",
+                     help="contacts allowed before the run stops (default 5)")
+    run.add_argument("--limit-factor", type=float, default=None, metavar="F",
+                     help="controller time limit as a multiple of its demonstrated duration (default 3)")
+    run.add_argument("--quiet", action="store_true", help="do not print stages as they start")
+    run.set_defaults(func=_run)
+
+
+def _train(args) -> int:
+    from inspectlang.control.train import TrainConfig, train_library
+    from inspectlang.errors import UsageError
+
+    for name in ("epochs", "patience", "batch_size", "width"):
+        if getattr(args, name) < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be at least 1")
+    transitions = [_transition(t) for t in args.transition] if args.transition else None
+    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
+                         learning_rate=args.learning_rate, patience=args.patience,
+                         width=args.width, seed=args.seed, max_pairs=args.max_pairs)
+    report = train_library(args.library, config, transitions=transitions, force=args.force,
+                           progress=not args.no_progress)
+    for item in report.transitions:
+        name = "->".join(item.transition)
+        if item.skipped:
+            print(f"{name}: {item.skipped} ({item.model})")
+        else:
+            print(f"{name}: {item.pairs} pairs, {item.epochs} epochs, validation loss "
+                  f"{item.val_loss:.4f}, {item.seconds:.1f} s -> {item.model}")
+    return 0
+
+
+def _transition(text: str) -> tuple[str, str]:
+    from inspectlang.errors import UsageError
+
+    parts = text.split("-")
+    if len(parts) != 2 or not all(parts):
+        raise UsageError(f"--transition {text!r} is not of the form A-B", hint="e.g. --transition 1-2")
+    return parts[0], parts[1]
+
+
+def _run(args) -> int:
+    import dataclasses
+
+    from inspectlang.interpreter import Limits, run
+    from inspectlang.language.parser import parse
+
+    program = parse(_read(args.file), filename=args.file)
+    limits = Limits()
+    if args.collision_budget is not None:
+        limits = dataclasses.replace(limits, collision_budget=args.collision_budget)
+    if args.limit_factor is not None:
+        limits = dataclasses.replace(limits, limit_factor=args.limit_factor)
+    result = run(program, args.library, args.rig, controller=args.controller, seed=args.seed,
+                 unchecked=args.unchecked, trace=args.trace, limits=limits,
+                 on_event=None if args.quiet else _print_stage)
+    _pictures(args, result)
+    status = "completed" if result.completed else f"stopped ({result.fault.reason})"
+    print(f"{status}: {len(result.arrivals)} goals reached in {result.time:.1f} s simulated, "
+          f"{result.collisions} collisions")
+    if result.fault is not None:
+        print(result.fault, file=sys.stderr)
+        return 130 if result.fault.reason == "interrupted" else result.fault.exit_code
+    return 0
+
+
+def _read(path: str) -> bytes:
+    from inspectlang.errors import UsageError
+
+    try:
+        with open(path, "rb") as f:
+            return f.read()
+    except OSError as err:
+        raise UsageError(f"cannot read {path}: {err.strerror}") from None
+
+
+def _print_stage(event: dict) -> None:
+    if event["event"] == "controller_started":
+        line = f" (line {event['line']})" if event.get("line") else ""
+        print(f"[{event['time']:8.1f} s] {event['from']} -> {event['to']}{line} [{event['kind']}]",
+              file=sys.stderr)
+
+
+def _pictures(args, result) -> None:
+    if not (args.plot or args.gif):
+        return
+    from inspectlang.plots.control import animate_run, plot_run
+    from inspectlang.sim.rig import Rig
+
+    rig = Rig.load(args.rig)
+    if args.plot:
+        plot_run(result, rig, args.plot)
+    if args.gif:
+        animate_run(result, rig, args.gif)

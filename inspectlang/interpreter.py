@@ -1,0 +1,457 @@
+"""Runs a checked program on the simulated robot: walks the AST and dispatches controllers.
+
+``execute(g)`` runs the controller for (current goal -> g) until the robot is
+within g's radius; ``timer()`` is simulated seconds since the program began;
+``repeat``, ``palindrome``, ``break``, ``if``/``else`` and procedures behave as
+in ``expand`` (SPEC §2). A run stops with a fault, never hangs: each controller
+has a time limit (default 3x its demonstrated duration), a robot that makes no
+progress for ``stuck_after`` seconds is stuck, contacts beyond the collision
+budget end the run, and Ctrl-C ends it cleanly. The trace (JSON Lines events
+plus an .npz of poses) is written whatever the outcome, and ``stage`` always
+says which controller is running.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import operator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from inspectlang.errors import CheckError, RuntimeFault
+from inspectlang.language.ast import (
+    And, Break, Call, Compare, Const, Def, Execute, If, Not, Or, Palindrome, Program, Repeat,
+)
+
+ORIGIN = "origin"
+DEFAULT_LIMIT_FACTOR = 3.0
+DEFAULT_TIME_LIMIT = 120.0  # s, for a controller with no demonstrated duration
+STUCK_AFTER = 10.0  # s without moving STUCK_DISTANCE
+STUCK_DISTANCE = 0.3  # m
+COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
+_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+
+
+class ControllerFault(RuntimeFault):
+    """A run that stopped early; ``reason`` is one of the REASONS below, ``stage`` where it was."""
+
+    REASONS = ("time_limit", "stuck", "collisions", "interrupted", "no_controller")
+
+    def __init__(self, message: str, *, reason: str, stage: "Stage | None", time: float, **kw):
+        super().__init__(message, **kw)
+        self.reason = reason
+        self.stage = stage
+        self.time = time
+
+
+@dataclass(frozen=True)
+class Stage:
+    """What the robot is doing: driving from ``origin`` to ``destination`` for a source line."""
+
+    origin: str
+    destination: str
+    line: int | None
+    started: float  # simulated seconds since the program began
+
+    def describe(self) -> str:
+        where = f" (line {self.line})" if self.line else ""
+        return f"{self.origin} -> {self.destination}{where}"
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What happened. ``path`` (T, 3) poses and ``times`` (T,) every control step; ``aims``
+    (T, 2) the point steered to and ``predicted`` (T, H, 2) the model's predictions (NaN
+    where the controller predicts nothing); ``arrivals`` the goals reached, in order."""
+
+    completed: bool
+    fault: ControllerFault | None
+    time: float
+    collisions: int
+    path: np.ndarray
+    events: tuple[dict, ...]
+    times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    aims: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    predicted: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    arrivals: tuple[str, ...] = ()
+    stages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # index into events
+    trace: Path | None = None
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Bounds that turn a bad run into a fault instead of an endless one."""
+
+    limit_factor: float = DEFAULT_LIMIT_FACTOR
+    default_time_limit: float = DEFAULT_TIME_LIMIT
+    stuck_after: float = STUCK_AFTER
+    stuck_distance: float = STUCK_DISTANCE
+    collision_budget: int = COLLISION_BUDGET
+
+
+class _BreakSignal(Exception):
+    """Unwinds to the innermost repeat when a ``break`` runs."""
+
+
+ControllerFactory = Callable[[tuple[str, str], object, object], object]
+
+
+def run(program: Program | str, library, rig, controller: str | ControllerFactory = "mpc", seed: int = 0,
+        *, unchecked: bool = False, trace: str | Path | None = None, limits: Limits = Limits(),
+        on_event: Callable[[dict], None] | None = None, progress: bool = False) -> RunResult:
+    """Run ``program`` on ``rig`` with the library's controllers; see the module docstring.
+
+    ``controller`` is "mpc" (behaviour models where the library has them,
+    the proportional controller elsewhere), "proportional" (the baseline
+    everywhere) or a factory ``(transition, target, library) -> Controller``.
+    ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
+    a program the checker rejects unless ``unchecked``.
+    """
+    from inspectlang.library import Library
+    from inspectlang.sim.rig import Rig
+
+    program = _as_program(program)
+    library = library if isinstance(library, Library) else Library.load(library)
+    rig = rig if isinstance(rig, Rig) else Rig.load(rig)
+    if not unchecked:
+        _refuse_if_rejected(program, library)
+    runner = Runner(program, library, rig, controller, seed, limits, on_event, progress)
+    return runner.run(trace)
+
+
+def _as_program(program) -> Program:
+    if isinstance(program, Program):
+        return program
+    from inspectlang.language.parser import parse
+
+    path = Path(program)
+    if path.suffix == ".insp" and path.is_file():
+        return parse(path.read_bytes(), filename=str(path))
+    return parse(program)
+
+
+def _refuse_if_rejected(program: Program, library) -> None:
+    from inspectlang.checker import check
+
+    errors = [d for d in check(program, library) if d.severity == "error"]
+    if errors:
+        first = errors[0]
+        listing = "; ".join(f"line {d.line}: {d.message}" for d in errors)
+        raise CheckError(f"the checker rejects this program ({len(errors)} error"
+                         f"{'s' if len(errors) > 1 else ''}): {listing}",
+                         file=program.filename, line=first.line, column=first.column,
+                         hint="fix the program (see `inspectlang check`), or pass --unchecked "
+                              "to run it anyway")
+
+
+class Runner:
+    """One run of one program: the simulator, the current goal and stage, the record."""
+
+    def __init__(self, program: Program, library, rig, controller, seed: int, limits: Limits,
+                 on_event=None, progress: bool = False):
+        from inspectlang.sim.physics import Simulator
+
+        self.program = program
+        self.library = library
+        self.limits = limits
+        self.controller = controller
+        self.on_event = on_event
+        self.position = library.start
+        self.rig = rig
+        self.sim = Simulator(rig, seed=seed, start=_start_pose(rig, library))
+        self.seed = seed
+        self.t0 = self.sim.time
+        self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
+        self.procedures = {s.name: s.body for s in program.body if isinstance(s, Def)}
+        self.stage: Stage | None = None
+        self._stage_event = -1
+        self._node = None
+        self.events: list[dict] = []
+        self.arrivals: list[str] = []
+        self._models: dict = {}
+        self._record = _Record()
+        self._bar = _progress_bar(progress)
+
+    # --- the walk ---------------------------------------------------------------------------
+
+    @property
+    def time(self) -> float:
+        return float(self.sim.time - self.t0)
+
+    def run(self, trace: str | Path | None = None) -> RunResult:
+        self.emit("program_started", program=self.program.filename, rig=self.rig.name,
+                  seed=self.seed, start=self.position, controller=_controller_name(self.controller))
+        self._record.add(self.sim, self.stage_index(), None, None)
+        fault = None
+        try:
+            self.block(self.program.body)
+        except _BreakSignal:  # the language rules this out at top level
+            pass
+        except ControllerFault as err:
+            fault = err
+        except KeyboardInterrupt:
+            fault = self.fault("interrupted", "run interrupted (Ctrl-C)")
+        if fault is not None:
+            self.emit("fault", reason=fault.reason, message=fault.message,
+                      **self._stage_fields(), line=fault.line)
+        self.emit("finished", completed=fault is None, collisions=self.collisions,
+                  arrivals=list(self.arrivals))
+        self._bar.close()
+        result = self._result(fault)
+        if trace is not None:
+            result = dataclasses.replace(result, trace=write_trace(result, trace))
+        return result
+
+    def block(self, stmts) -> None:
+        for stmt in stmts:
+            self.stmt(stmt)
+
+    def stmt(self, stmt) -> None:
+        match stmt:
+            case Execute(goal=goal):
+                self.execute(goal, stmt)
+            case Palindrome(goals=goals):
+                for goal in goals + goals[-2::-1]:
+                    self.execute(goal, stmt)
+            case Repeat(count=count, body=body):
+                self.repeat(self.consts[count] if isinstance(count, str) else count, body)
+            case If(cond=cond, then=then, orelse=orelse):
+                taken = self.holds(cond)
+                self.emit("condition", line=_line(stmt), value=taken)
+                if taken:
+                    self.block(then)
+                elif orelse is not None:
+                    self.block(orelse)
+            case Break():
+                self.emit("break", line=_line(stmt))
+                raise _BreakSignal
+            case Call(name=name):
+                self.block(self.procedures[name])
+            case Const() | Def():
+                pass
+
+    def repeat(self, count: int, body) -> None:
+        for _ in range(count):
+            try:
+                self.block(body)
+            except _BreakSignal:
+                return
+
+    def holds(self, cond) -> bool:
+        match cond:
+            case Compare(op=op, value=value):
+                threshold = self.consts[value] if isinstance(value, str) else value
+                return _COMPARE[op](self.time, threshold)
+            case And(left=left, right=right):
+                return self.holds(left) and self.holds(right)
+            case Or(left=left, right=right):
+                return self.holds(left) or self.holds(right)
+            case Not(operand=operand):
+                return not self.holds(operand)
+        raise TypeError(f"{type(cond).__name__} is not a condition")
+
+    # --- one controller ----------------------------------------------------------------------
+
+    def execute(self, goal: str, node) -> None:
+        transition = (self.position, goal)
+        self.stage = Stage(self.position, goal, _line(node), self.time)
+        self._node = node
+        controller, kind, limit = self.make_controller(transition)
+        self._stage_event = len(self.events)
+        self.emit("controller_started", **self._stage_fields(), line=_line(node), kind=kind,
+                  model=self._model_name(transition, kind), time_limit=round(limit, 3))
+        self.drive(controller, limit)
+        self.position = goal
+        self.arrivals.append(goal)
+        self.emit("controller_ended", **self._stage_fields(), line=_line(node),
+                  duration=round(self.time - self.stage.started, 3))
+        self.stage = None
+
+    def make_controller(self, transition):
+        from inspectlang.control.controllers import ProportionalController, Target
+
+        goal = self.library.goals.get(transition[1])
+        if goal is None:
+            raise self.fault("no_controller", f"goal {transition[1]!r} is not in the library, so "
+                             "the robot has nowhere to drive", hint="add the goal to library.toml")
+        target = Target(goal.name, goal.x, goal.y, goal.radius)
+        spec = self.library.controllers.get(transition)
+        limit = self.time_limit(spec)
+        if callable(self.controller):
+            made = self.controller(transition, target, self.library)
+            return made, getattr(made, "kind", type(made).__name__), limit
+        if self.controller == "mpc" and spec is not None and spec.model is not None:
+            from inspectlang.control.controllers import MPCController
+
+            return MPCController(target, self.model(transition)), "mpc", limit
+        if self.controller not in ("mpc", "proportional"):
+            raise ValueError(f"unknown controller kind {self.controller!r}")
+        return ProportionalController(target), "proportional", limit
+
+    def time_limit(self, spec) -> float:
+        if spec is not None and spec.duration:
+            return self.limits.limit_factor * spec.duration
+        return self.limits.default_time_limit
+
+    def model(self, transition):
+        if transition not in self._models:
+            from inspectlang.control.models import BehaviourModel
+
+            self._models[transition] = BehaviourModel.load(self.library.model_path(*transition),
+                                                           transition)
+        return self._models[transition]
+
+    def drive(self, controller, limit: float) -> None:
+        from inspectlang.control.controllers import Observation
+
+        started = self.time
+        anchor, anchor_time = self.sim.pose[:2], self.time
+        while True:
+            pose = tuple(float(v) for v in self.sim.pose)
+            crop = self._crop(controller, pose)
+            command = controller.act(Observation(self.time, pose, tuple(self.sim.velocity), crop))
+            if controller.done:
+                return
+            before = self.collisions
+            self.sim.step(command)
+            self._record.add(self.sim, self.stage_index(), controller.aim, controller.predicted)
+            self._bar.update(1)
+            if self.collisions > before:
+                self.emit("collision", count=self.collisions, x=round(self.sim.pose[0], 3),
+                          y=round(self.sim.pose[1], 3))
+            if self.collisions > self.limits.collision_budget:
+                raise self.fault("collisions", f"{self.collisions} collisions exceed the budget of "
+                                 f"{self.limits.collision_budget}",
+                                 hint="the controller is driving into things; check the layout or "
+                                      "retrain on demonstrations closer to it")
+            if self.time - started > limit:
+                raise self.fault("time_limit", f"controller {self.stage.describe()} did not arrive "
+                                 f"within its time limit of {limit:.1f} s",
+                                 hint="the goal may be blocked; raise the limit with "
+                                      "Limits(limit_factor=...) if the route is just slow")
+            if math.dist(self.sim.pose[:2], anchor) > self.limits.stuck_distance:
+                anchor, anchor_time = self.sim.pose[:2], self.time
+            elif self.time - anchor_time > self.limits.stuck_after:
+                raise self.fault("stuck", f"robot stuck: it moved less than "
+                                 f"{self.limits.stuck_distance} m in {self.limits.stuck_after:.0f} s",
+                                 hint="something blocks the way to the goal")
+
+    def _crop(self, controller, pose):
+        if not getattr(controller, "needs_crop", False):
+            return None
+        return self.sim.crop(size=getattr(controller, "crop_size", 100))
+
+    # --- record -------------------------------------------------------------------------------
+
+    @property
+    def collisions(self) -> int:
+        return int(self.sim.collisions)
+
+    def stage_index(self) -> int:
+        """Index of the event that started the current stage (-1 between stages)."""
+        return -1 if self.stage is None else self._stage_event
+
+    def fault(self, reason: str, message: str, hint: str | None = None) -> ControllerFault:
+        stage = self.stage
+        node = self._node if stage is not None else None
+        pos = node.pos if node is not None else None
+        where = f" during {stage.describe()}" if stage else ""
+        return ControllerFault(f"{message}{where} at t = {self.time:.1f} s", reason=reason,
+                               stage=stage, time=self.time, file=self.program.filename,
+                               line=pos.line if pos else None, column=pos.column if pos else None,
+                               hint=hint)
+
+    def emit(self, event: str, **data) -> None:
+        record = {"event": event, "time": round(self.time, 3), **data}
+        self.events.append(record)
+        if self.on_event is not None:
+            self.on_event(record)
+
+    def _stage_fields(self) -> dict:
+        if self.stage is None:
+            return {}
+        return {"from": self.stage.origin, "to": self.stage.destination}
+
+    def _model_name(self, transition, kind) -> str | None:
+        spec = self.library.controllers.get(transition)
+        return spec.model if kind == "mpc" and spec is not None else None
+
+    def _result(self, fault) -> RunResult:
+        times, poses, aims, predicted, stages = self._record.arrays()
+        return RunResult(completed=fault is None, fault=fault, time=self.time,
+                         collisions=self.collisions, path=poses, events=tuple(self.events),
+                         times=times, aims=aims, predicted=predicted,
+                         arrivals=tuple(self.arrivals), stages=stages)
+
+
+class _Record:
+    """Per-step arrays, kept as lists while running."""
+
+    def __init__(self):
+        self.times, self.poses, self.aims, self.predicted, self.stages = [], [], [], [], []
+
+    def add(self, sim, stage: int, aim, predicted) -> None:
+        self.times.append(float(sim.time))
+        self.poses.append(np.asarray(sim.pose, dtype=np.float64)[:3])
+        self.aims.append((math.nan, math.nan) if aim is None else aim)
+        self.predicted.append(predicted)
+        self.stages.append(stage)
+
+    def arrays(self):
+        horizons = max((len(p) for p in self.predicted if p is not None), default=0)
+        predicted = np.full((len(self.predicted), horizons, 2), np.nan)
+        for i, p in enumerate(self.predicted):
+            if p is not None:
+                predicted[i] = p
+        return (np.asarray(self.times), np.asarray(self.poses).reshape(-1, 3),
+                np.asarray(self.aims, dtype=np.float64).reshape(-1, 2), predicted,
+                np.asarray(self.stages, dtype=int))
+
+
+def _start_pose(rig, library):
+    """The library's start goal, facing as the rig's start does (the rig's own start for origin)."""
+    if library.start == ORIGIN or library.start not in library.goals:
+        return None
+    goal = library.goals[library.start]
+    return (goal.x, goal.y, rig.start[2])
+
+
+def _line(node) -> int | None:
+    return node.pos.line if node.pos is not None else None
+
+
+def _controller_name(controller) -> str:
+    return controller if isinstance(controller, str) else getattr(controller, "__name__", "custom")
+
+
+def _progress_bar(enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(desc="running", unit="step", disable=not enabled, leave=False)
+
+
+# --- trace files -------------------------------------------------------------------------------
+
+
+def write_trace(result: RunResult, path: str | Path) -> Path:
+    """Write the events as JSON Lines at ``path`` and the per-step arrays beside it (.npz)."""
+    from inspectlang.fileio import atomic_path, write_atomic
+
+    path = Path(path)
+    write_atomic(path, "".join(json.dumps(e, default=_json_default) + "\n" for e in result.events))
+    with atomic_path(path.with_suffix(".npz")) as tmp:
+        with open(tmp, "wb") as f:
+            np.savez_compressed(f, t=result.times, pose=result.path, aim=result.aims,
+                                predicted=result.predicted, stage=result.stages)
+    return path
+
+
+def _json_default(value):
+    if isinstance(value, (np.floating, np.integer)):
+        return value.item()
+    raise TypeError(f"cannot write {type(value).__name__} to a trace")

@@ -1,0 +1,114 @@
+"""Pictures of program runs: the deck with predicted (yellow) and actual (red) positions, and a GIF."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+PREDICTED = "#f2c200"
+ACTUAL = "#d62728"
+BASELINE = "#1f77b4"
+
+
+def _figure(rig, size=6.0):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from inspectlang.plots.deck import draw_deck
+
+    fig, ax = plt.subplots(figsize=(size, size * rig.height / rig.width))
+    draw_deck(ax, rig)
+    ax.set_xlim(0, rig.width)
+    ax.set_ylim(0, rig.height)
+    ax.set_aspect("equal")
+    return fig, ax, plt
+
+
+def _save(fig, plt, path) -> Path:
+    from inspectlang.fileio import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
+def draw_run(ax, result, every: int = 5, color: str = ACTUAL, label: str | None = None,
+             predictions: bool = True) -> None:
+    """Actual positions (dots every ``every`` steps) and, for MPC runs, the points steered to."""
+    xy = result.path[::every, :2]
+    ax.plot(result.path[:, 0], result.path[:, 1], color=color, lw=0.6, alpha=0.5)
+    ax.scatter(xy[:, 0], xy[:, 1], s=6, color=color, zorder=4, label=label or "actual position")
+    aims = result.aims[::every]
+    aims = aims[np.isfinite(aims).all(axis=1)]
+    if predictions and len(aims) and np.isfinite(result.predicted).any():
+        ax.scatter(aims[:, 0], aims[:, 1], s=6, color=PREDICTED, zorder=3,
+                   label="predicted position (MPC)")
+    if result.fault is not None and len(result.path):
+        x, y = result.path[-1, :2]
+        ax.scatter([x], [y], marker="x", s=80, color="black", zorder=5,
+                   label=f"fault: {result.fault.reason}")
+
+
+def plot_run(result, rig, path, title: str | None = None, library=None) -> Path:
+    """The deck with the run: predicted points in yellow, actual positions in red (paper, Fig. 7)."""
+    fig, ax, plt = _figure(rig)
+    if library is not None:
+        _draw_goals(ax, library)
+    draw_run(ax, result)
+    outcome = "completed" if result.completed else f"fault: {result.fault.reason}"
+    ax.set_title(title or f"{rig.name}: {outcome}, {result.time:.0f} s, "
+                          f"{result.collisions} collisions", fontsize=9)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    return _save(fig, plt, path)
+
+
+def plot_comparison(runs: dict, rig, path, title: str | None = None) -> Path:
+    """Several runs on one deck (e.g. MPC in red, the proportional baseline in blue)."""
+    fig, ax, plt = _figure(rig)
+    colours = [ACTUAL, BASELINE, "#2ca02c", "#9467bd"]
+    for (name, result), colour in zip(runs.items(), colours):
+        draw_run(ax, result, color=colour, label=name, predictions=False)
+    ax.set_title(title or rig.name, fontsize=9)
+    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    return _save(fig, plt, path)
+
+
+def _draw_goals(ax, library) -> None:
+    for goal in library.goals.values():
+        ax.annotate(goal.name, (goal.x, goal.y), fontsize=7, ha="center", va="center",
+                    color="black", zorder=6)
+
+
+def animate_run(result, rig, path, frames: int = 120, fps: int = 12) -> Path:
+    """A GIF of the robot's path growing over time, with the current aim point."""
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    from inspectlang.fileio import atomic_path
+
+    fig, ax, plt = _figure(rig, size=4.5)
+    steps = np.unique(np.linspace(0, max(len(result.path) - 1, 0), frames).round().astype(int))
+    trail, = ax.plot([], [], color=ACTUAL, lw=1.2)
+    robot = ax.scatter([], [], s=40, color=ACTUAL, zorder=5)
+    aim = ax.scatter([], [], s=30, color=PREDICTED, zorder=5)
+    clock = ax.text(0.02, 0.97, "", transform=ax.transAxes, va="top", fontsize=8)
+
+    def frame(i):
+        step = steps[i]
+        trail.set_data(result.path[: step + 1, 0], result.path[: step + 1, 1])
+        robot.set_offsets(result.path[step : step + 1, :2])
+        point = result.aims[step : step + 1]
+        aim.set_offsets(point if np.isfinite(point).all() else np.empty((0, 2)))
+        clock.set_text(f"t = {result.times[step] - result.times[0]:.1f} s" if len(result.times) else "")
+        return trail, robot, aim, clock
+
+    animation = FuncAnimation(fig, frame, frames=len(steps), blit=False)
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        animation.save(str(tmp), writer=PillowWriter(fps=fps))
+    plt.close(fig)
+    return path

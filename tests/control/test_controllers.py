@@ -1,0 +1,67 @@
+"""Controllers: the baseline steers at the goal, MPC at the model's predicted point, both stop inside b."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from inspectlang.control.controllers import (
+    MPCController, Observation, ProportionalController, Target,
+)
+from inspectlang.control.models import BehaviourModel, ModelSpec
+
+GOAL = Target("2", 10.0, 0.0, radius=1.0)
+
+
+def _obs(x, y, theta, crop=None):
+    return Observation(0.0, (x, y, theta), (0.0, 0.0, 0.0), crop)
+
+
+def test_baseline_turns_in_place_when_facing_away():
+    v, omega = ProportionalController(GOAL).act(_obs(0, 0, math.pi))
+    assert v == 0.0 and omega != 0.0
+
+
+def test_baseline_drives_at_full_speed_when_facing_the_goal():
+    controller = ProportionalController(GOAL)
+    v, omega = controller.act(_obs(0, 0, 0.0))
+    assert v == pytest.approx(1.0) and omega == pytest.approx(0.0)
+    assert controller.aim == (10.0, 0.0) and not controller.done
+
+
+def test_inside_the_goal_radius_is_done_and_still():
+    controller = ProportionalController(GOAL)
+    assert controller.act(_obs(9.3, 0.5, 1.0)) == (0.0, 0.0)
+    assert controller.done
+
+
+def _constant_model(offsets):
+    """A real model whose output ignores its input: zero weights, the offsets as bias."""
+    model = BehaviourModel.new(ModelSpec(transition=("1", "2"), channels=3))
+    with torch.no_grad():
+        model.net.head.weight.zero_()
+        model.net.head.bias.copy_(torch.tensor(np.ravel(offsets), dtype=torch.float32))
+    return model
+
+
+def test_mpc_aims_at_the_first_prediction_beyond_the_lookahead():
+    north = [(0.0, 0.5 * k) for k in range(1, 6)]  # 0.5 .. 2.5 m north of the robot
+    controller = MPCController(GOAL, _constant_model(north), lookahead=1.2)
+    crop = np.zeros((100, 100, 3), np.float32)
+    v, omega = controller.act(_obs(0, 0, math.pi / 2, crop))
+    assert controller.aim == pytest.approx((0.0, 1.5))
+    assert controller.predicted.shape == (5, 2) and controller.predicted[-1] == pytest.approx([0, 2.5])
+    assert v > 0.9 and abs(omega) < 1e-6  # heading north already; the goal east is ignored
+
+
+def test_mpc_captures_the_goal_when_close():
+    controller = MPCController(GOAL, _constant_model([(0.0, 1.0)] * 5), capture=1.5)
+    controller.act(_obs(8.8, 0.0, 0.0, np.zeros((100, 100, 3), np.float32)))
+    assert controller.aim == (10.0, 0.0)
+
+
+def test_mpc_without_a_crop_is_a_programming_error():
+    controller = MPCController(GOAL, _constant_model([(1.0, 0.0)] * 5))
+    with pytest.raises(ValueError, match="crop"):
+        controller.act(_obs(0, 0, 0))
