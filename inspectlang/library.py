@@ -5,13 +5,13 @@ from __future__ import annotations
 import math
 import os
 import re
-import tempfile
 import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any, Iterable
 
 from inspectlang.errors import LibraryError
+from inspectlang.fileio import write_atomic
 
 FILENAME = "library.toml"
 ORIGIN = "origin"  # the pseudo-goal "wherever the robot stands"; needs no declaration
@@ -187,20 +187,8 @@ class Library:
 
     def save(self, folder: str | os.PathLike) -> Path:
         """Write ``folder/library.toml`` atomically (temp file + rename); returns its path."""
-        folder = Path(folder)
-        folder.mkdir(parents=True, exist_ok=True)
-        target = folder / FILENAME
-        text = self.to_toml()
-        fd, tmp = tempfile.mkstemp(prefix=".library-", suffix=".toml.tmp", dir=folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as out:
-                out.write(text)
-                out.flush()
-                os.fsync(out.fileno())
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        target = Path(folder) / FILENAME
+        write_atomic(target, self.to_toml())
         return target
 
 

@@ -1,0 +1,507 @@
+"""Static checker: may every controller a program calls run? (abstract interpretation over goal sets).
+
+The abstract state is the set of goals the robot may be at, held as a bit mask
+(one bit per goal). ``execute(g)`` from a state S needs a seen controller a->g
+for every a in S; afterwards the robot is at g whether or not it was allowed
+(so one mistake gives one error). Both branches of every ``if`` are taken
+(timer values are unknown statically); a ``repeat`` re-enters its body with
+the entry state joined with the body's fall-through state, but only when a
+second iteration can happen; ``break`` flows to the loop's exit; procedures
+are analysed once per distinct entry state and their errors name the calls
+that lead to them.
+
+Every block's effect on a non-empty entry set E has the form ``E | C`` or
+``C`` (an execute forgets where the robot came from), so the loop fixed point
+is reached after one re-entry and is computed directly from a block summary:
+the whole check is linear in the program size (times the number of distinct
+procedure entry states).
+"""
+
+from __future__ import annotations
+
+import difflib
+from dataclasses import asdict, dataclass
+from typing import Iterator
+
+from inspectlang.language.ast import (
+    Break, Call, Const, Def, Execute, If, Palindrome, Program, Repeat,
+)
+from inspectlang.library import ORIGIN, Library, _natural
+
+ERROR = "error"
+WARNING = "warning"
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One finding: ``severity`` is "error" or "warning"; line/column count from 1 (None: unknown)."""
+
+    severity: str
+    line: int | None
+    column: int | None
+    message: str
+    hint: str | None = None
+
+    def format(self, file: str | None = None, source: str | None = None) -> str:
+        """``FILE:LINE:COL: severity: message``, then the source line with a caret and the hint."""
+        where = [file or "<program>"] + [str(v) for v in (self.line, self.column) if v is not None]
+        text = f"{':'.join(where)}: {self.severity}: {self.message}"
+        lines = source.splitlines() if source is not None else []
+        if self.line is not None and self.column is not None and 0 < self.line <= len(lines):
+            shown = lines[self.line - 1].expandtabs(1)
+            text += f"\n    {shown}\n    {' ' * (self.column - 1)}^"
+        if self.hint:
+            text += f"\n  hint: {self.hint}"
+        return text
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def check(program: Program, library: Library) -> list[Diagnostic]:
+    """Every violation of the library's transitions in ``program``, in source order.
+
+    A program that breaks a language rule (undefined names, break outside a
+    repeat, recursion...) gets those errors instead; they are what the parser
+    reports too.
+    """
+    from inspectlang.language.semantic import validate
+
+    semantic = validate(program)
+    if semantic:
+        return [Diagnostic(ERROR, e.line, e.column, e.message, e.hint or None) for e in semantic]
+    analysis = _Analysis(program, library)
+    analysis.run()
+    return analysis.diagnostics()
+
+
+def possible_transitions(program: Program, library: Library) -> dict[tuple[str, str], bool]:
+    """Every move a->b the program may make (any timer outcome) -> whether the library has it."""
+    analysis = _Analysis(program, library, collect_moves=True)
+    analysis.run()
+    return analysis.moves_by_name()
+
+
+MAIN = "main"
+CONDITIONAL = "conditional"
+VIOLATION = "violation"
+
+
+def classify_moves(program: Program, library: Library, limit: int = 200_000) -> dict[tuple[str, str], str]:
+    """Every possible move a->b -> "main" (made by the dry run on the library's clock),
+    "conditional" (made only under some other timer outcome) or "violation" (not in the library).
+
+    When the dry run is longer than ``limit`` executes, moves made outside every ``if`` count as main.
+    """
+    from inspectlang.errors import ExpansionError
+    from inspectlang.language.expand import expand
+
+    analysis = _Analysis(program, library, collect_moves=True)
+    analysis.run()
+    possible = analysis.moves_by_name()
+    try:
+        run = [library.start] + expand(program, library.durations(), start=library.start, limit=limit)
+        main = set(zip(run, run[1:]))
+    except ExpansionError:
+        main = analysis.unconditional_moves
+    return {pair: (VIOLATION if not ok else MAIN if pair in main else CONDITIONAL)
+            for pair, ok in possible.items()}
+
+
+# --- the analysis ---------------------------------------------------------------------
+
+# A block's summary for a non-empty entry set E: it falls through with
+# (E if pass_fall else 0) | fall, and leaves by break with (E if pass_break else 0) | brk.
+@dataclass(frozen=True)
+class _Summary:
+    pass_fall: bool
+    fall: int
+    pass_break: bool
+    brk: int
+
+    def falls(self, entry: int) -> int:
+        return ((entry if self.pass_fall else 0) | self.fall) if entry else 0
+
+    @property
+    def reenters(self) -> bool:
+        return self.pass_fall or bool(self.fall)
+
+
+_PASS = _Summary(True, 0, False, 0)
+
+
+@dataclass
+class _Violation:
+    """A transition check that failed at one statement, merged over every way of reaching it."""
+
+    node: object
+    goal: str
+    step: str  # "" for execute; the palindrome's description otherwise
+    loop: Repeat | None
+    proc: str | None
+    state: int = 0
+    bad: int = 0
+    bad_first_pass: int = 0
+    bad_chains: tuple = ()
+
+
+def _pos(node) -> tuple[int | None, int | None]:
+    pos = getattr(node, "pos", None)
+    return (pos.line, pos.column) if pos else (None, None)
+
+
+def _line(node) -> str:
+    line, _ = _pos(node)
+    return f"line {line}" if line is not None else "an earlier line"
+
+
+def _names(names) -> str:
+    return ", ".join(names)
+
+
+class _Analysis:
+    def __init__(self, program: Program, library: Library, collect_moves: bool = False):
+        self.program = program
+        self.library = library
+        self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
+        self.procs = {s.name: s for s in program.body if isinstance(s, Def)}
+        self.bits: dict[str, int] = {}
+        self.names: list[str] = []
+        for name in library.goal_names:
+            self.bit(name)
+        self.unknown = 0  # bits of goals the library does not declare
+        self.predecessors: dict[str, int] = {}
+        for a, b in library.transitions:
+            self.predecessors[b] = self.predecessors.get(b, 0) | self.bit(a)
+        self.summaries: dict[int, _Summary] = {}
+        self.proc_summaries: dict[str, _Summary] = {}
+        self.proc_memo: dict[tuple[str, int], tuple[int, list]] = {}
+        self.proc_chains: dict[str, set] = {}
+        self.events: list[list] = [[]]  # a stack: one event list per procedure being analysed
+        self.static: dict[tuple, Diagnostic] = {}
+        self.collect_moves = collect_moves
+        self.moves: dict[tuple[str, str], bool] = {}
+        self.unconditional_moves: set[tuple[str, str]] = set()
+        self.if_depth = 0  # how many if branches enclose the statement being walked
+
+    # --- goals as bits ----------------------------------------------------------------
+
+    def bit(self, name: str) -> int:
+        index = self.bits.get(name)
+        if index is None:
+            index = self.bits[name] = len(self.names)
+            self.names.append(name)
+        return 1 << index
+
+    def goals_of(self, mask: int) -> list[str]:
+        names = []
+        while mask:
+            low = mask & -mask
+            names.append(self.names[low.bit_length() - 1])
+            mask ^= low
+        return sorted(names, key=_natural)
+
+    def allowed(self, goal: str) -> int:
+        # From an unknown goal nothing is reported: its own error already says what is wrong.
+        return self.predecessors.get(goal, 0) | self.unknown
+
+    # --- driving ----------------------------------------------------------------------
+
+    def run(self) -> None:
+        self.find_unknown_goals()
+        start = self.bit(self.library.start)
+        self.block(self.program.body, start, start, None, None)
+
+    def find_unknown_goals(self) -> None:
+        declared = set(self.library.goal_names)
+        for node, goal in _goal_uses(self.program.body):
+            if goal in declared:
+                continue
+            self.unknown |= self.bit(goal)
+            line, column = _pos(node)
+            close = difflib.get_close_matches(goal, sorted(declared), n=1)
+            hint = f"did you mean {close[0]}? " if close else ""
+            hint += f"the library declares {_names(sorted(declared - {ORIGIN}, key=_natural))}"
+            self.static.setdefault((id(node), "unknown", goal), Diagnostic(
+                ERROR, line, column, f"unknown goal {goal}: the library has no goal of that name", hint))
+
+    # --- summaries (entry-independent effect of a block) ---------------------------------
+
+    def summary(self, stmts) -> _Summary:
+        cached = self.summaries.get(id(stmts))
+        if cached is not None:
+            return cached
+        pass_fall, fall, pass_break, brk = True, 0, False, 0
+        for stmt in stmts:
+            if not (pass_fall or fall):
+                break
+            s = self.stmt_summary(stmt)
+            if s is None:
+                continue
+            pass_break |= pass_fall and s.pass_break
+            brk |= s.brk | (fall if s.pass_break else 0)
+            fall = (fall if s.pass_fall else 0) | s.fall
+            pass_fall = pass_fall and s.pass_fall
+        result = self.summaries[id(stmts)] = _Summary(pass_fall, fall, pass_break, brk)
+        return result
+
+    def stmt_summary(self, stmt) -> _Summary | None:
+        key = id(stmt)
+        if key not in self.summaries:
+            self.summaries[key] = self.compute_summary(stmt)
+        return self.summaries[key]
+
+    def compute_summary(self, stmt) -> _Summary | None:
+        if isinstance(stmt, Execute):
+            return _Summary(False, self.bit(stmt.goal), False, 0)
+        if isinstance(stmt, Palindrome):
+            return _Summary(False, self.bit(stmt.goals[0]), False, 0)
+        if isinstance(stmt, Break):
+            return _Summary(False, 0, True, 0)
+        if isinstance(stmt, If):
+            a = self.summary(stmt.then)
+            b = self.summary(stmt.orelse) if stmt.orelse is not None else _PASS
+            return _Summary(a.pass_fall or b.pass_fall, a.fall | b.fall,
+                            a.pass_break or b.pass_break, a.brk | b.brk)
+        if isinstance(stmt, Repeat):
+            body = self.summary(stmt.body)
+            reentry = body.fall if self.count_of(stmt) >= 2 and body.reenters else 0
+            # exit = fall-through of the last round | every round's break state
+            fall = body.fall | body.brk | (reentry if body.pass_break else 0)
+            return _Summary(body.pass_fall or body.pass_break, fall, False, 0)
+        if isinstance(stmt, Call):
+            return self.proc_summary(stmt.name)
+        return None  # const, def: no effect
+
+    def proc_summary(self, name: str) -> _Summary:
+        cached = self.proc_summaries.get(name)
+        if cached is None:
+            body = self.summary(self.procs[name].body)
+            # A break cannot leave a procedure (validate() rejects it), so only fall-through counts.
+            cached = self.proc_summaries[name] = _Summary(body.pass_fall, body.fall, False, 0)
+        return cached
+
+    def count_of(self, stmt: Repeat) -> int:
+        count = stmt.count
+        return self.consts[count] if isinstance(count, str) else count
+
+    # --- the forward walk -------------------------------------------------------------------
+    #
+    # state: the goals the robot may be at; first: those it may be at without the innermost
+    # loop having re-entered (to say "when the repeat runs again"); loop: that loop.
+
+    def block(self, stmts, state: int, first: int, loop, proc) -> tuple[int, int, int]:
+        """Walk ``stmts`` from ``state``; returns (fall-through state, its first-pass part, break state)."""
+        brk = 0
+        for index, stmt in enumerate(stmts):
+            if not state:
+                self.unreachable(stmts, index)
+                break
+            kind = type(stmt)
+            if kind is Execute:
+                self.move(stmt, state, first, stmt.goal, "", loop, proc)
+                state = self.bit(stmt.goal)
+                first = state if first else 0
+            elif kind is Palindrome:
+                self.palindrome(stmt, state, first, loop, proc)
+                state = self.bit(stmt.goals[0])
+                first = state if first else 0
+            elif kind is If:
+                self.if_depth += 1
+                fall, fall_first, b1 = self.block(stmt.then, state, first, loop, proc)
+                if stmt.orelse is not None:
+                    other, other_first, b2 = self.block(stmt.orelse, state, first, loop, proc)
+                else:
+                    other, other_first, b2 = state, first, 0
+                self.if_depth -= 1
+                state, first, brk = fall | other, fall_first | other_first, brk | b1 | b2
+            elif kind is Repeat:
+                state, first = self.repeat(stmt, state, first, proc)
+            elif kind is Break:
+                brk |= state
+                state = first = 0
+            elif kind is Call:
+                state, first = self.call(stmt, state, first, proc)
+        return state, first, brk
+
+    def unreachable(self, stmts, index: int) -> None:
+        node = stmts[index]
+        if isinstance(node, (Const, Def)):
+            return
+        line, column = _pos(node)
+        cause = next(s for s in reversed(stmts[:index]) if not isinstance(s, (Const, Def)))
+        if isinstance(cause, Break):
+            message = f"unreachable code: the break on {_line(cause)} always leaves the loop first"
+        else:
+            message = f"unreachable code: every path through the statement on {_line(cause)} ends in break"
+        self.static.setdefault((id(node), "unreachable"), Diagnostic(
+            WARNING, line, column, message,
+            "remove the statements after the break, or make the break conditional with if"))
+
+    def repeat(self, stmt: Repeat, state: int, first: int, proc) -> tuple[int, int]:
+        body = self.summary(stmt.body)
+        count = self.count_of(stmt)
+        if count >= 2 and not body.reenters:
+            line, column = _pos(stmt)
+            self.static.setdefault((id(stmt), "no-reentry"), Diagnostic(
+                WARNING, line, column,
+                f"repeat {stmt.count} never runs its body a second time: every path through it ends in break",
+                "remove the repeat (the body runs once) or make the break conditional with if"))
+        entry = state
+        if count >= 2:
+            entry |= body.falls(state)
+        fall, _, brk = self.block(stmt.body, entry, state, stmt, proc)
+        return fall | brk, self.stmt_summary(stmt).falls(first)
+
+    def call(self, stmt: Call, state: int, first: int, proc) -> tuple[int, int]:
+        name = stmt.name
+        events = self.events[-1]
+        events.append(("enter", name, (stmt,)))
+        key = (name, state)
+        memo = self.proc_memo.get(key)
+        if memo is None:
+            self.events.append([])
+            fall, _, _ = self.block(self.procs[name].body, state, state, None, name)
+            memo = self.proc_memo[key] = (fall, self.events.pop())
+        fall, inner = memo
+        for event in inner:
+            events.append(event[:-1] + ((stmt,) + event[-1],))
+        return fall, self.proc_summary(name).falls(first)
+
+    # --- checks ------------------------------------------------------------------------------
+
+    def move(self, node, state: int, first: int, goal: str, step: str, loop, proc) -> None:
+        if self.collect_moves:
+            self.record_moves(state, goal)
+        if self.unknown & self.bit(goal):
+            return  # an unknown goal: reported once, by find_unknown_goals
+        bad = state & ~self.allowed(goal)
+        if bad:
+            self.events[-1].append(("move", node, goal, step, loop, proc, state, bad, bad & first, ()))
+
+    def palindrome(self, node: Palindrome, state: int, first: int, loop, proc) -> None:
+        goals = node.goals
+        shown = f"palindrome({', '.join(goals)})"
+        self.move(node, state, first, goals[0], f"the first step of {shown}", loop, proc)
+        route = goals + goals[-2::-1]
+        for i, (a, b) in enumerate(zip(route, route[1:]), start=2):
+            if self.collect_moves:
+                self.record_moves(self.bit(a), b)
+            if (a, b) in self.library.transitions or self.unknown & (self.bit(a) | self.bit(b)):
+                continue
+            line, column = _pos(node)
+            self.static.setdefault((id(node), "palindrome", a, b), Diagnostic(
+                ERROR, line, column,
+                f"no controller from {a} to {b} was seen in the demonstrations "
+                f"(step {i} of {shown}, which goes {' '.join(route)})",
+                self.hint([a], b)))
+
+    def record_moves(self, state: int, goal: str) -> None:
+        allowed = self.allowed(goal)
+        for source in self.goals_of(state):
+            self.moves[(source, goal)] = bool(allowed & self.bit(source))
+            if not self.if_depth:
+                self.unconditional_moves.add((source, goal))
+
+    def moves_by_name(self) -> dict[tuple[str, str], bool]:
+        return {pair: ok for pair, ok in self.moves.items() if pair[0] not in self.unknown_names()}
+
+    def unknown_names(self) -> set[str]:
+        return set(self.goals_of(self.unknown))
+
+    # --- reporting ------------------------------------------------------------------------------
+
+    def hint(self, sources, goal: str) -> str:
+        parts = []
+        for source in sources:
+            after = sorted(self.library.successors(source), key=_natural)
+            parts.append(f"from {source} the robot can go to {_names(after)}" if after
+                         else f"no controller from {source} was seen at all")
+        before = sorted(self.library.predecessors(goal), key=_natural)
+        parts.append(f"{goal} can be reached from {_names(before)}" if before
+                     else f"no controller to {goal} was seen at all")
+        return "; ".join(parts)
+
+    def merged_violations(self) -> Iterator[_Violation]:
+        merged: dict[int, _Violation] = {}
+        for event in self.events[0]:
+            if event[0] == "enter":
+                self.proc_chains.setdefault(event[1], set()).add(tuple(map(id, event[2])))
+                continue
+            _, node, goal, step, loop, proc, state, bad, bad_first, chain = event
+            v = merged.get(id(node))
+            if v is None:
+                v = merged[id(node)] = _Violation(node, goal, step, loop, proc)
+            v.state |= state
+            v.bad |= bad
+            v.bad_first_pass |= bad_first
+            if chain:
+                v.bad_chains += (chain,)
+        return iter(merged.values())
+
+    def diagnostics(self) -> list[Diagnostic]:
+        found = [self.violation(v) for v in self.merged_violations()]
+        for name, proc in self.procs.items():
+            if name not in self.proc_chains:
+                line, column = _pos(proc)
+                self.static[(id(proc), "uncalled")] = Diagnostic(
+                    WARNING, line, column, f"procedure {name} is never called, so it was not checked",
+                    f"call it as {name}() or remove it")
+        found += self.static.values()
+        order = {ERROR: 0, WARNING: 1}
+        return sorted(found, key=lambda d: (d.line or 0, d.column or 0, order[d.severity], d.message))
+
+    def violation(self, v: _Violation) -> Diagnostic:
+        bad = self.goals_of(v.bad)
+        message = f"no controller from {' or '.join(bad)} to {v.goal} was seen in the demonstrations"
+        notes = []
+        if v.step:
+            notes.append(v.step)
+        if v.state != v.bad:
+            notes.append(f"the robot may be at {_names(self.goals_of(v.state))} here")
+        only_again = v.bad & ~v.bad_first_pass
+        if only_again and v.loop is not None:
+            who = _names(self.goals_of(only_again))
+            verb = "is" if only_again == v.bad else "may be"
+            notes.append(f"it {verb} at {who} when the repeat on {_line(v.loop)} runs again")
+        if v.proc is not None:
+            notes.append(self.call_note(v))
+        if notes:
+            message += " (" + "; ".join(n for n in notes if n) + ")"
+        line, column = _pos(v.node)
+        return Diagnostic(ERROR, line, column, message, self.hint(bad, v.goal))
+
+    def call_note(self, v: _Violation) -> str:
+        every = self.proc_chains.get(v.proc, set())
+        bad = list({tuple(map(id, chain)): chain for chain in v.bad_chains}.values())
+        if len(every) > 1 and {tuple(map(id, chain)) for chain in bad} >= every:
+            return f"in every call of {v.proc}"
+        shown = [_chain_text(chain) for chain in bad[:3]]
+        more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+        return f"when {v.proc} is called from {', '.join(shown)}{more}"
+
+
+def _chain_text(chain) -> str:
+    """Where the call named last in ``chain`` is, and the calls that led to it."""
+    text = _line(chain[-1])
+    if len(chain) > 1:
+        text += " (reached through " + ", then ".join(f"{c.name}() on {_line(c)}" for c in chain[:-1]) + ")"
+    return text
+
+
+def _goal_uses(stmts) -> Iterator[tuple[object, str]]:
+    for stmt in stmts:
+        if isinstance(stmt, Execute):
+            yield stmt, stmt.goal
+        elif isinstance(stmt, Palindrome):
+            for goal in dict.fromkeys(stmt.goals):
+                yield stmt, goal
+        elif isinstance(stmt, (Repeat, Def)):
+            yield from _goal_uses(stmt.body)
+        elif isinstance(stmt, If):
+            yield from _goal_uses(stmt.then)
+            yield from _goal_uses(stmt.orelse or ())
+
+
+__all__ = ["check", "Diagnostic", "possible_transitions", "classify_moves", "ERROR", "WARNING",
+           "MAIN", "CONDITIONAL", "VIOLATION"]
