@@ -1,0 +1,172 @@
+"""Deck pictures: the rig (walls, obstacles, areas, waypoints), demonstrated paths, animations."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.collections import LineCollection  # noqa: E402
+from matplotlib.patches import Circle, Polygon  # noqa: E402
+
+from inspectlang.fileio import atomic_path  # noqa: E402
+
+DECK_COLOURS = {
+    "floor": "#f4f1ea", "wall": "#6b6b6b", "area": "#3b6fd6", "waypoint": "#444444",
+    "barrel": "#d8432b", "barrier": "#2fae4a", "crate": "#c8922f", "robot": "#f2c200",
+}
+
+
+def draw_deck(ax, rig, *, labels: bool = True) -> None:
+    """Walls, obstacles, inspection areas and lane waypoints of a rig, x east and y north."""
+    ax.add_patch(Polygon([(0, 0), (rig.width, 0), (rig.width, rig.height), (0, rig.height)],
+                         closed=True, facecolor=DECK_COLOURS["floor"], edgecolor="none", zorder=0))
+    for wall in rig.walls:
+        ax.add_patch(Polygon(wall, closed=True, facecolor=DECK_COLOURS["wall"], edgecolor="none",
+                             zorder=1))
+    for area in rig.areas.values():
+        ax.add_patch(Circle((area.x, area.y), area.radius, facecolor=DECK_COLOURS["area"],
+                            alpha=0.25, edgecolor=DECK_COLOURS["area"], linewidth=1.5, zorder=2))
+        if labels:
+            ax.text(area.x, area.y, area.name, ha="center", va="center", fontsize=12,
+                    fontweight="bold", color=DECK_COLOURS["area"], zorder=6)
+    for name, (x, y) in rig.waypoints.items():
+        ax.plot([x], [y], marker="+", color=DECK_COLOURS["waypoint"], markersize=7, zorder=3)
+        if labels:
+            ax.text(x + 0.15, y + 0.15, name, fontsize=7, color=DECK_COLOURS["waypoint"], zorder=6)
+    for obstacle in rig.obstacles:
+        colour = DECK_COLOURS.get(obstacle.cls, "#888888")
+        if obstacle.shape == "circle":
+            patch = Circle((obstacle.x, obstacle.y), obstacle.dims[0])
+        else:
+            patch = Polygon(obstacle.footprint(), closed=True)
+        patch.set(facecolor=colour, edgecolor="black", linewidth=0.5, zorder=4)
+        ax.add_patch(patch)
+        if labels:
+            ax.text(obstacle.x, obstacle.y - obstacle.radius - 0.35, obstacle.id, ha="center",
+                    fontsize=6, color="black", zorder=6)
+    ax.set_xlim(0, rig.width)
+    ax.set_ylim(0, rig.height)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+
+
+def draw_path(ax, xy, t=None, *, cmap: str = "viridis", linewidth: float = 2.0):
+    """A path, coloured by time when ``t`` is given (returns the LineCollection for a colour bar)."""
+    xy = np.asarray(xy, dtype=float)
+    if len(xy) < 2:
+        return None
+    segments = np.stack([xy[:-1], xy[1:]], axis=1)
+    if t is None:
+        lines = LineCollection(segments, colors="#1f4fbf", linewidths=linewidth, zorder=5)
+    else:
+        values = np.asarray(t, dtype=float)[:-1]
+        lines = LineCollection(segments, cmap=cmap, linewidths=linewidth, zorder=5)
+        lines.set_array(values)
+    ax.add_collection(lines)
+    return lines
+
+
+def draw_robot(ax, pose, *, colour: str = DECK_COLOURS["robot"]):
+    """The robot's footprint at a pose, its front marked by a line to the heading."""
+    from inspectlang.sim.rig import robot_polygon
+
+    x, y, theta = pose
+    body = Polygon(robot_polygon(x, y, theta), closed=True, facecolor=colour, edgecolor="black",
+                   linewidth=0.8, zorder=7)
+    ax.add_patch(body)
+    (nose,) = ax.plot([x, x + 0.6 * math.cos(theta)], [y, y + 0.6 * math.sin(theta)],
+                      color="black", linewidth=1.2, zorder=8)
+    return body, nose
+
+
+def _figure(rig):
+    fig, ax = plt.subplots(figsize=(6.4, 6.4 * rig.height / rig.width + 0.4))
+    return fig, ax
+
+
+def _save(fig, out: str | Path) -> Path:
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+    plt.close(fig)
+    return out
+
+
+def rig_picture(rig, out: str | Path) -> Path:
+    """PNG of a rig alone."""
+    fig, ax = _figure(rig)
+    draw_deck(ax, rig)
+    ax.set_title(f"rig {rig.name} ({rig.split})")
+    return _save(fig, out)
+
+
+def demo_picture(demo, out: str | Path, *, title: str | None = None) -> Path:
+    """PNG of a demonstration: the deck and the path coloured by time, as in the paper's figures."""
+    fig, ax = _figure(demo.rig)
+    draw_deck(ax, demo.rig)
+    lines = draw_path(ax, demo.xy, demo.t)
+    if lines is not None:
+        fig.colorbar(lines, ax=ax, fraction=0.046, pad=0.04, label="time (s)")
+    draw_robot(ax, demo.pose[-1])
+    route = " ".join(demo.truth.route)
+    ax.set_title(title or f"{demo.operator} demonstration on {demo.rig.name}"
+                 + (f": {route}" if route else ""), fontsize=10)
+    return _save(fig, out)
+
+
+def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
+                   progress: bool = False) -> Path:
+    """GIF of a demonstration: the robot driving, its trail coloured by time.
+
+    ``speed`` is the multiple of real time (10 = one frame per second of demonstration at 10 fps).
+    """
+    from matplotlib.animation import FuncAnimation, PillowWriter
+
+    dt = float(np.median(np.diff(demo.t))) if len(demo) > 1 else 0.1
+    step = max(1, int(round(speed / (fps * dt))))
+    frames = list(range(0, len(demo), step)) or [0]
+    if frames[-1] != len(demo) - 1:
+        frames.append(len(demo) - 1)
+    fig, ax = _figure(demo.rig)
+    draw_deck(ax, demo.rig)
+    trail = LineCollection([], cmap="viridis", linewidths=2.0, zorder=5)
+    trail.set_clim(float(demo.t[0]), float(demo.t[-1]))
+    ax.add_collection(trail)
+    robot = {"artists": draw_robot(ax, demo.pose[0])}
+    clock = ax.set_title("")
+    segments = np.stack([demo.xy[:-1], demo.xy[1:]], axis=1)
+
+    def update(i):
+        trail.set_segments(segments[:i])
+        trail.set_array(np.asarray(demo.t[:i]))
+        for artist in robot["artists"]:
+            artist.remove()
+        robot["artists"] = draw_robot(ax, demo.pose[i])
+        clock.set_text(f"{demo.rig.name}  t = {demo.t[i]:6.1f} s")
+        return (trail, clock, *robot["artists"])
+
+    animation = FuncAnimation(fig, update, frames=frames, blit=False)
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        bar = _bar(progress, len(frames))
+        animation.save(tmp, writer=PillowWriter(fps=fps), dpi=80,
+                       progress_callback=(lambda i, n: bar.update(1)) if bar else None)
+        if bar:
+            bar.close()
+    plt.close(fig)
+    return out
+
+
+def _bar(progress: bool, total: int):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc="frames", unit="frame", leave=False)

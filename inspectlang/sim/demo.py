@@ -1,0 +1,203 @@
+"""Demonstration files: 10 Hz arrays plus JSON metadata (rig, seed, operator, ground truth) in one .npz."""
+
+from __future__ import annotations
+
+import io
+import json
+import zipfile
+import zlib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from inspectlang.errors import DemoError, RigError
+from inspectlang.fileio import atomic_path
+from inspectlang.sim.physics import Action
+from inspectlang.sim.rig import Rig
+
+FORMAT = "inspectlang-demo"
+VERSION = 1
+ARRAYS = ("t", "pose", "velocity", "action")
+_ACTION_CODES = {int(a) for a in Action}
+
+
+@dataclass(frozen=True)
+class Truth:
+    """What the simulator knows and inference must not read: for evaluation and tests only."""
+
+    route: tuple[str, ...] = ()
+    arrivals: tuple[tuple[str, float], ...] = ()  # (goal, time first inside it), in route order
+    collisions: int = 0
+    collision_events: tuple[tuple[float, str], ...] = ()  # (time, what was hit)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"route": list(self.route), "arrivals": [list(a) for a in self.arrivals],
+                "collisions": self.collisions,
+                "collision_events": [list(e) for e in self.collision_events]}
+
+    @classmethod
+    def from_json(cls, data: Any) -> "Truth":
+        return cls(tuple(str(g) for g in data.get("route", ())),
+                   tuple((str(g), float(t)) for g, t in data.get("arrivals", ())),
+                   int(data.get("collisions", 0)),
+                   tuple((float(t), str(w)) for t, w in data.get("collision_events", ())))
+
+
+@dataclass(frozen=True, eq=False)
+class Demonstration:
+    """One recorded run at 10 Hz.
+
+    Sample i holds the time ``t[i]`` (s, from 0), the pose ``pose[i]`` = (x, y, theta) with
+    theta continuous (unwrapped, radians), the world-frame velocity ``velocity[i]`` =
+    (vx, vy, omega), and the operator's ``action[i]`` (an :class:`Action` code, -1 for a
+    continuous command) applied from t[i] to t[i+1]. Arrays are read-only.
+    """
+
+    t: np.ndarray
+    pose: np.ndarray
+    velocity: np.ndarray
+    action: np.ndarray
+    rig: Rig
+    seed: int | None = None
+    operator: str = "scripted"
+    truth: Truth = Truth()
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        arrays = _validated({"t": self.t, "pose": self.pose, "velocity": self.velocity,
+                             "action": self.action}, "<demonstration>")
+        for name, value in arrays.items():
+            object.__setattr__(self, name, value)
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1] - self.t[0])
+
+    @property
+    def xy(self) -> np.ndarray:
+        return self.pose[:, :2]
+
+    def metadata(self) -> dict[str, Any]:
+        return {"format": FORMAT, "version": VERSION, "operator": self.operator,
+                "seed": self.seed, "rig_name": self.rig.name, "rig": self.rig.to_toml(),
+                "truth": self.truth.to_json(), "options": self.options}
+
+    def save(self, path: str | Path) -> Path:
+        """Write the demonstration atomically (a temporary file, then a rename)."""
+        path = Path(path)
+        meta = np.frombuffer(json.dumps(self.metadata()).encode("utf-8"), dtype=np.uint8)
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as handle:
+                np.savez_compressed(handle, t=self.t, pose=self.pose, velocity=self.velocity,
+                                    action=self.action, meta=meta)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path) -> "Demonstration":
+        """Read and validate a demonstration; any problem raises DemoError naming the file."""
+        where = str(path)
+        try:
+            raw = Path(path).read_bytes()
+        except FileNotFoundError:
+            raise DemoError("demonstration file not found", file=where) from None
+        except OSError as err:
+            raise DemoError(f"cannot read demonstration: {err.strerror or err}", file=where) from None
+        return cls.from_bytes(raw, where)
+
+    @classmethod
+    def from_bytes(cls, raw: bytes, where: str = "<demonstration>") -> "Demonstration":
+        try:
+            with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
+                contents = {name: archive[name] for name in archive.files}
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as err:
+            raise DemoError(f"not a readable demonstration (truncated or corrupted file: {err})",
+                            file=where, hint="record it again; saving is atomic, so a partial "
+                                             "file comes from copying or downloading") from None
+        meta = _metadata(contents, where)
+        arrays = _validated({k: contents.get(k) for k in ARRAYS}, where)
+        try:
+            rig = Rig.from_toml(meta["rig"], file=f"{where} (embedded rig)",
+                                default_name=str(meta.get("rig_name", "rig")))
+        except RigError as err:
+            raise DemoError(f"the embedded rig is invalid: {err.message}", file=where) from None
+        try:
+            truth = Truth.from_json(meta.get("truth", {}))
+            seed = meta.get("seed")
+            seed = None if seed is None else int(seed)
+        except (TypeError, ValueError, AttributeError) as err:
+            raise DemoError(f"malformed metadata: {err}", file=where) from None
+        return cls(arrays["t"], arrays["pose"], arrays["velocity"], arrays["action"], rig, seed,
+                   str(meta.get("operator", "unknown")), truth, dict(meta.get("options") or {}))
+
+
+def _metadata(contents: dict, where: str) -> dict[str, Any]:
+    if "meta" not in contents:
+        raise DemoError("not a demonstration: no metadata", file=where)
+    try:
+        meta = json.loads(np.asarray(contents["meta"], dtype=np.uint8).tobytes().decode("utf-8"))
+    except (ValueError, UnicodeDecodeError) as err:
+        raise DemoError(f"corrupted metadata: {err}", file=where) from None
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise DemoError("not an inspectlang demonstration (wrong format tag)", file=where)
+    version = meta.get("version")
+    if not isinstance(version, int) or version < 1:
+        raise DemoError(f"unknown demonstration format version {version!r}", file=where)
+    if version > VERSION:
+        raise DemoError(f"demonstration format version {version} is newer than this "
+                        f"inspectlang reads ({VERSION})", file=where, hint="upgrade inspectlang")
+    if not isinstance(meta.get("rig"), str):
+        raise DemoError("metadata lacks the embedded rig", file=where)
+    return meta
+
+
+def _validated(arrays: dict[str, Any], where: str) -> dict[str, np.ndarray]:
+    """Check names, shapes, dtypes, finiteness and time order; return read-only copies."""
+    def fail(message: str):
+        raise DemoError(message, file=where)
+
+    out = {}
+    for name in ARRAYS:
+        value = arrays.get(name)
+        if value is None:
+            fail(f"missing array '{name}'")
+        value = np.asarray(value)
+        wanted = "i" if name == "action" else "f"
+        if value.dtype.kind not in (wanted + ("u" if wanted == "i" else "")):
+            fail(f"array '{name}' has dtype {value.dtype}, expected "
+                 f"{'integers' if wanted == 'i' else 'floats'}")
+        out[name] = value
+    n = len(out["t"]) if out["t"].ndim == 1 else -1
+    if n < 1:
+        fail(f"array 't' must be 1-D and non-empty, not shape {out['t'].shape}")
+    for name, shape in (("pose", (n, 3)), ("velocity", (n, 3)), ("action", (n,))):
+        if out[name].shape != shape:
+            fail(f"array '{name}' has shape {out[name].shape}, expected {shape}")
+    for name in ("t", "pose", "velocity"):
+        if not np.isfinite(out[name]).all():
+            bad = int(np.argwhere(~np.isfinite(out[name].reshape(n, -1)))[0][0])
+            fail(f"array '{name}' holds a non-finite value at step {bad}")
+    steps = np.diff(out["t"])
+    if (steps <= 0).any():
+        fail(f"time is not strictly increasing at step {int(np.argmax(steps <= 0)) + 1}")
+    unknown = set(np.unique(out["action"]).tolist()) - _ACTION_CODES
+    if unknown:
+        fail(f"unknown action codes {sorted(unknown)}")
+    result = {"t": out["t"].astype(np.float64), "pose": out["pose"].astype(np.float64),
+              "velocity": out["velocity"].astype(np.float64), "action": out["action"].astype(np.int8)}
+    for value in result.values():
+        value.flags.writeable = False
+    return result
+
+
+def arrival_times(demo: Demonstration) -> dict[str, list[float]]:
+    """Ground-truth arrival instants per goal (evaluation only)."""
+    found: dict[str, list[float]] = {}
+    for goal, t in demo.truth.arrivals:
+        found.setdefault(goal, []).append(t)
+    return found
+

@@ -1,0 +1,357 @@
+"""The scripted operator: plans a clear path and drives it through the discrete actions like a person.
+
+Planning: Dijkstra on a 0.1 m grid of the deck (scipy), keeping ``clearance`` metres from every
+wall and obstacle and preferring the middle of the corridor; the grid path is then pulled
+straight wherever that keeps at least the clearance the grid path had. Driving: turn-then-go
+toward a point ``lookahead`` metres ahead on the path, with hysteresis (turn when the heading
+error passes ``turn_on``, go again once it is under ``turn_off``), a slowly wandering heading
+misjudgement, short random hesitations, and a pause in every area. All randomness comes from
+``numpy.random.default_rng(seed)``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import asdict, dataclass
+from typing import Sequence
+
+import numpy as np
+
+from inspectlang.errors import SimulationError
+from inspectlang.sim.demo import Demonstration, Truth
+from inspectlang.sim.physics import CONTROL_DT, Action, Simulator
+from inspectlang.sim.rig import Rig
+from inspectlang.sim.sensors import CLASS_COLOURS, render_top_view
+
+GRID = 0.1  # m per planning cell: the top view's pixels
+
+
+@dataclass(frozen=True)
+class OperatorStyle:
+    """How the scripted operator drives; the defaults look like a careful teleoperator."""
+
+    clearance: float = 0.8  # m kept between the robot's centre and anything solid
+    preferred_clearance: float = 1.6  # m: closer than this costs extra, so paths keep central
+    lookahead: float = 1.2  # m ahead on the path the operator aims at
+    turn_on: float = 0.15  # rad of heading error that makes the operator stop and turn
+    turn_off: float = 0.04  # rad: turning stops once the error is this small
+    heading_noise: float = 0.03  # rad: std of the operator's wandering misjudgement of heading
+    noise_time: float = 3.0  # s: how slowly that misjudgement wanders
+    hesitation_rate: float = 0.01  # chance per control step of a short hesitation
+    hesitation: tuple[float, float] = (0.3, 1.0)  # s, uniform
+    pause: tuple[float, float] = (1.5, 3.0)  # s spent inspecting each area, uniform
+    arrive_radius: float = 0.3  # m from an area's centre where the operator stops
+    pass_radius: float = 0.6  # m from a waypoint where the operator heads for the next goal
+
+
+def parse_route(route: str | Sequence[str]) -> list[str]:
+    """``"1 2 3 4 1"`` or ``["1", "2W", ...]`` -> goal names."""
+    goals = route.replace(",", " ").split() if isinstance(route, str) else [str(g) for g in route]
+    if not goals:
+        raise SimulationError("the route is empty", hint='give goals like "1 2 3 4 1"')
+    return goals
+
+
+def record_demo(rig: Rig | str, route: str | Sequence[str], seed: int = 0, *,
+                keep_left: bool = False, time_limit: float | None = None,
+                style: OperatorStyle = OperatorStyle(), start: tuple[float, float, float] | None = None,
+                progress: bool = False, interruptible: bool = False) -> Demonstration:
+    """Drive ``route`` (areas and lane waypoints) on ``rig`` and return the demonstration.
+
+    ``keep_left`` routes each leg between neighbouring areas through the lane on the
+    operator's left (the other lane when that one is blocked). ``time_limit`` (s, default
+    120 s per goal) bounds the run. Raises SimulationError when a goal is unknown or cannot be
+    reached with the style's clearance, or the time runs out. With ``interruptible``, Ctrl-C
+    returns what was recorded so far (``options["interrupted"]`` is True).
+    """
+    rig = rig if isinstance(rig, Rig) else Rig.load(rig)
+    goals = parse_route(route)
+    for goal in goals:
+        rig.goal_position(goal)  # unknown names fail before any driving
+    limit = float(time_limit) if time_limit is not None else 120.0 * len(goals)
+    driver = _Driver(rig, goals, seed, keep_left, style, start)
+    bar = _progress_bar(progress, goals)
+    interrupted = False
+    try:
+        driver.run(limit, bar)
+    except KeyboardInterrupt:
+        if not interruptible:
+            raise
+        interrupted = True
+    finally:
+        if bar is not None:
+            bar.close()
+    options = {"route": " ".join(goals), "keep_left": keep_left, "time_limit": limit,
+               "style": asdict(style)}
+    if interrupted:
+        options["interrupted"] = True
+    return driver.demonstration(options)
+
+
+def _progress_bar(progress: bool, goals):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=len(goals), desc="recording", unit="goal", leave=False)
+
+
+class _Driver:
+    """The operator's state through one recording."""
+
+    def __init__(self, rig, goals, seed, keep_left, style, start):
+        self.rig, self.goals, self.style, self.keep_left = rig, goals, style, keep_left
+        self.seed = seed
+        self.rng = np.random.default_rng(seed)
+        self.sim = Simulator(rig, seed=seed, start=start)
+        self.planner = Planner(rig, style.clearance, style.preferred_clearance)
+        self.samples: list[tuple] = []
+        self.arrivals: list[tuple[str, float]] = []
+        self.turning = False
+        self.noise = 0.0
+        self.busy_until = -1.0  # hesitating or pausing until this time
+
+    # ----- the route ----------------------------------------------------------------------
+
+    def run(self, limit: float, bar) -> None:
+        previous = None
+        for goal in self.goals:
+            self.drive_leg(previous, goal, limit)
+            previous = goal
+            if bar is not None:
+                bar.update(1)
+        self.record(Action.IDLE, final=True)
+
+    def drive_leg(self, previous: str | None, goal: str, limit: float) -> None:
+        targets = self.leg_targets(previous, goal)
+        is_area = goal in self.rig.areas
+        radius = self.rig.areas[goal].radius if is_area else 1.0
+        goal_xy = self.rig.goal_position(goal)
+        arrived = False
+        for i, target in enumerate(targets):
+            final = i == len(targets) - 1
+            path = self.planner.path(self.sim.pose[:2], target, goal if final else target)
+            follower = _Follower(path)
+            stop = self.style.arrive_radius if final and is_area else self.style.pass_radius
+            while True:
+                x, y, _ = self.sim.pose
+                if not arrived and math.dist((x, y), goal_xy) <= radius and (final or is_area):
+                    self.arrivals.append((goal, round(self.sim.time, 6)))
+                    arrived = True
+                if math.dist((x, y), target) <= stop:
+                    break
+                if self.sim.time > limit:
+                    raise SimulationError(
+                        f"the operator did not finish the route within {limit:g} s "
+                        f"(stuck on the way to '{goal}')",
+                        hint="raise time_limit, or check that the layout leaves room to pass")
+                self.record(self.choose(follower))
+        if not arrived:
+            self.arrivals.append((goal, round(self.sim.time, 6)))
+        if is_area:
+            self.wait(self.rng.uniform(*self.style.pause))
+
+    def leg_targets(self, previous: str | None, goal: str) -> list[tuple[float, float]]:
+        """Points to drive through for one leg: the keep-left lane waypoint, then the goal."""
+        goal_xy = self.rig.goal_position(goal)
+        if not self.keep_left or previous is None:
+            return [goal_xy]
+        for leg in ((previous, goal), (goal, previous)):  # left lane, else the other lane
+            lane = self.rig.keep_left.get(leg)
+            if lane is not None and self.planner.reachable(self.rig.waypoints[lane]):
+                return [self.rig.waypoints[lane], goal_xy]
+        return [goal_xy]
+
+    # ----- acting -------------------------------------------------------------------------
+
+    def choose(self, follower: "_Follower") -> Action:
+        """One control step of turn-then-go toward the point ahead on the path."""
+        style = self.style
+        x, y, theta = self.sim.pose
+        t = self.sim.time
+        decay = CONTROL_DT / style.noise_time
+        self.noise += -decay * self.noise + style.heading_noise * math.sqrt(2 * decay) * \
+            self.rng.standard_normal()
+        if t < self.busy_until:
+            return Action.IDLE
+        if not self.turning and self.rng.random() < style.hesitation_rate:
+            self.busy_until = t + self.rng.uniform(*style.hesitation)
+            return Action.IDLE
+        aim = follower.aim((x, y), style.lookahead)
+        error = _wrap(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
+        if self.turning and abs(error) < style.turn_off:
+            self.turning = False
+        elif not self.turning and abs(error) > style.turn_on:
+            self.turning = True
+        if self.turning:
+            return Action.LEFT if error > 0 else Action.RIGHT
+        return Action.FORWARD
+
+    def wait(self, seconds: float) -> None:
+        end = self.sim.time + seconds
+        while self.sim.time < end - 1e-9:
+            self.record(Action.IDLE)
+
+    def record(self, action: Action, final: bool = False) -> None:
+        self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, int(action)))
+        if not final:
+            self.sim.step(action)
+
+    def demonstration(self, options) -> Demonstration:
+        if not self.samples or self.samples[-1][0] != self.sim.time:
+            self.record(Action.IDLE, final=True)
+        data = np.array(self.samples, dtype=np.float64)
+        truth = Truth(tuple(self.goals), tuple(self.arrivals), self.sim.collisions,
+                      tuple(self.sim.collision_events))
+        return Demonstration(data[:, 0], data[:, 1:4], data[:, 4:7], data[:, 7].astype(np.int8),
+                             self.rig, self.seed, "scripted", truth, options)
+
+
+class _Follower:
+    """Progress along a dense path: the nearest point so far and the point ``lookahead`` beyond."""
+
+    def __init__(self, path: np.ndarray):
+        self.path = path
+        self.index = 0
+
+    def aim(self, xy, lookahead: float) -> tuple[float, float]:
+        window = self.path[self.index:self.index + 40]
+        d2 = ((window - xy) ** 2).sum(axis=1)
+        self.index += int(np.argmin(d2))
+        ahead = min(len(self.path) - 1, self.index + int(round(lookahead / GRID)))
+        return (float(self.path[ahead, 0]), float(self.path[ahead, 1]))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+# ----- planning ------------------------------------------------------------------------------
+
+
+class Planner:
+    """Clear paths on a rig: Dijkstra over a grid of free cells, then pulled straight."""
+
+    def __init__(self, rig: Rig, clearance: float = 0.8, preferred: float = 1.6):
+        self.rig = rig
+        self.clearance = clearance
+        self.distance, self.graph = _grid(rig, clearance, preferred)
+        self.rows, self.cols = self.distance.shape
+
+    def cell(self, xy) -> tuple[int, int]:
+        row = int(np.clip((self.rig.height - xy[1]) / GRID, 0, self.rows - 1))
+        col = int(np.clip(xy[0] / GRID, 0, self.cols - 1))
+        return row, col
+
+    def centre(self, row: int, col: int) -> tuple[float, float]:
+        return ((col + 0.5) * GRID, self.rig.height - (row + 0.5) * GRID)
+
+    def reachable(self, xy) -> bool:
+        """Whether a point keeps the clearance (a blocked lane waypoint does not)."""
+        return bool(self.distance[self.cell(xy)] >= self.clearance)
+
+    def path(self, start, goal, name: str = "goal") -> np.ndarray:
+        """A dense (N, 2) path from start to goal, points 0.1 m apart."""
+        from scipy.sparse.csgraph import dijkstra
+
+        if not self.reachable(goal):
+            raise SimulationError(
+                f"'{name}' at ({goal[0]:.2f}, {goal[1]:.2f}) is blocked in rig '{self.rig.name}': "
+                f"nothing there leaves {self.clearance:g} m of clearance",
+                hint="choose another route or layout; a lane covered by an obstacle cannot be driven")
+        source = self._entry(start)
+        target = self._index(self.cell(goal))
+        dist, pred = dijkstra(self.graph, indices=source, return_predecessors=True)
+        if not np.isfinite(dist[target]):
+            raise SimulationError(
+                f"no clear path to '{name}' in rig '{self.rig.name}' "
+                f"(the robot needs {self.clearance:g} m of clearance)",
+                hint="the obstacles close every way there; choose another route or layout")
+        cells = [target]
+        while cells[-1] != source:
+            cells.append(int(pred[cells[-1]]))
+        cells.reverse()
+        points = np.array([self.centre(*divmod(c, self.cols)) for c in cells])
+        corners = self._pull_straight(points)
+        corners = np.vstack([np.asarray(start[:2], float), corners[1:-1], np.asarray(goal, float)])
+        return _resample(corners)
+
+    def _index(self, cell) -> int:
+        return cell[0] * self.cols + cell[1]
+
+    def _entry(self, start) -> int:
+        """The grid node to plan from: the start cell, or the clearest cell near it."""
+        row, col = self.cell(start)
+        if self.distance[row, col] >= self.clearance:
+            return self._index((row, col))
+        r0, c0 = max(0, row - 10), max(0, col - 10)
+        patch = self.distance[r0:row + 11, c0:col + 11]
+        if patch.max() < self.clearance:
+            raise SimulationError(
+                f"the robot at ({start[0]:.2f}, {start[1]:.2f}) is boxed in: no clear cell within 1 m",
+                hint="start the recording in open floor")
+        r, c = np.unravel_index(int(np.argmax(patch)), patch.shape)
+        return self._index((r0 + r, c0 + c))
+
+    def _pull_straight(self, points: np.ndarray) -> np.ndarray:
+        """Keep only the corners needed: a shortcut may not come closer to things than the path did."""
+        keep = [0]
+        clear = np.array([self.distance[self.cell(p)] for p in points])
+        i = 0
+        while i < len(points) - 1:
+            j = i + 1
+            while j + 1 < len(points) and self._clear_line(points[i], points[j + 1],
+                                                           clear[i:j + 2].min() - 0.05):
+                j += 1
+            keep.append(j)
+            i = j
+        return points[keep]
+
+    def _clear_line(self, a, b, needed: float) -> bool:
+        steps = max(2, int(math.dist(a, b) / (GRID / 2)) + 1)
+        s = np.linspace(0.0, 1.0, steps)[:, None]
+        pts = a + s * (b - a)
+        rows = np.clip(((self.rig.height - pts[:, 1]) / GRID).astype(int), 0, self.rows - 1)
+        cols = np.clip((pts[:, 0] / GRID).astype(int), 0, self.cols - 1)
+        return bool(self.distance[rows, cols].min() >= max(needed, self.clearance))
+
+
+def _resample(corners: np.ndarray) -> np.ndarray:
+    pieces = [corners[:1]]
+    for a, b in zip(corners[:-1], corners[1:]):
+        n = max(1, int(math.ceil(math.dist(a, b) / GRID)))
+        pieces.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
+    return np.vstack(pieces)
+
+
+@functools.lru_cache(maxsize=16)
+def _grid(rig: Rig, clearance: float, preferred: float):
+    """Clearance map (m to the nearest solid cell) and the 8-connected cost graph of free cells."""
+    from scipy import ndimage, sparse
+
+    image = render_top_view(rig, GRID)
+    floor_like = [np.array(CLASS_COLOURS[k], np.float32) for k in ("floor", "area", "marker")]
+    free = np.zeros(image.shape[:2], bool)
+    for colour in floor_like:
+        free |= (image == colour).all(axis=2)
+    padded = np.pad(free, 1, constant_values=False)  # beyond the deck is solid
+    distance = ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * GRID
+    ok = distance >= clearance
+    rows, cols = ok.shape
+    index = np.arange(rows * cols).reshape(rows, cols)
+    # Cost of entering a cell: its length, more where it is closer than preferred to things.
+    penalty = 1.0 + 3.0 * np.clip((preferred - distance) / preferred, 0.0, None)
+    heads, tails, weights = [], [], []
+    for dr, dc in ((0, 1), (1, 0), (1, 1), (1, -1)):
+        a = (slice(0, rows - dr), slice(max(0, -dc), cols - max(0, dc)))
+        b = (slice(dr, rows), slice(max(0, dc), cols + min(0, dc)))
+        both = ok[a] & ok[b]
+        length = math.hypot(dr, dc) * GRID
+        cost = length * 0.5 * (penalty[a] + penalty[b])
+        heads += [index[a][both], index[b][both]]
+        tails += [index[b][both], index[a][both]]
+        weights += [cost[both], cost[both]]
+    graph = sparse.csr_matrix((np.concatenate(weights), (np.concatenate(heads), np.concatenate(tails))),
+                              shape=(rows * cols, rows * cols))
+    return distance, graph

@@ -1,0 +1,128 @@
+"""The scripted operator: reaches every area in order without collisions, reproducibly."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from inspectlang.errors import SimulationError
+from inspectlang.sim import operator as operator_module
+from inspectlang.sim.operator import record_demo
+from inspectlang.sim.physics import Action
+from inspectlang.sim.rig import Obstacle, Rig, list_rigs
+
+
+def visited_in_order(demo):
+    return [g for g, _ in demo.truth.arrivals] == list(demo.truth.route)
+
+
+def assert_inside_each_area_in_order(demo):
+    times = [t for _, t in demo.truth.arrivals]
+    assert times == sorted(times)
+    for goal, t in demo.truth.arrivals:
+        i = int(round(t / 0.1))
+        area = demo.rig.areas[goal]
+        assert math.dist(demo.pose[i, :2], (area.x, area.y)) <= area.radius + 1e-9
+
+
+@pytest.mark.parametrize("name", ["default"] + list_rigs("train"))
+def test_operator_drives_the_ring_on_every_training_layout(name):
+    for seed in (0, 1):
+        demo = record_demo(name, "1 2 3 4 1", seed=seed, keep_left=bool(seed))
+        assert visited_in_order(demo), demo.truth.arrivals
+        assert_inside_each_area_in_order(demo)
+        assert demo.truth.collisions == 0, demo.truth.collision_events
+
+
+routes = st.lists(st.sampled_from("1234"), min_size=2, max_size=4).filter(
+    lambda r: all(a != b for a, b in zip(r, r[1:])))
+
+
+@settings(max_examples=6, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1), route=routes, keep_left=st.booleans())
+def test_any_route_any_seed_on_default(default_rig, seed, route, keep_left):
+    demo = record_demo(default_rig, route, seed=seed, keep_left=keep_left)
+    assert visited_in_order(demo) and demo.truth.collisions == 0
+    assert_inside_each_area_in_order(demo)
+
+
+def test_same_seed_same_demo_different_seed_different(default_rig):
+    a = record_demo(default_rig, "1 2", seed=11)
+    b = record_demo(default_rig, "1 2", seed=11)
+    c = record_demo(default_rig, "1 2", seed=12)
+    assert a.pose.tobytes() == b.pose.tobytes() and np.array_equal(a.action, b.action)
+    assert a.truth == b.truth
+    assert len(a) != len(c) or not np.array_equal(a.pose, c.pose)
+
+
+def test_velocities_match_the_motion(default_rig):
+    demo = record_demo(default_rig, "1 2", seed=3)
+    moved = np.diff(demo.pose, axis=0) / 0.1
+    mean_velocity = 0.5 * (demo.velocity[1:] + demo.velocity[:-1])
+    assert np.abs(moved - mean_velocity).max() < 0.1
+    used = set(np.unique(demo.action))
+    assert {Action.FORWARD, Action.IDLE} <= used and used <= {0, 1, 2, 3, 4}
+
+
+def test_operator_pauses_in_each_area(default_rig):
+    demo = record_demo(default_rig, "1 2", seed=4)
+    arrive = int(round(demo.truth.arrivals[1][1] / 0.1))
+    speed = np.hypot(*demo.velocity[arrive:, :2].T)
+    assert (speed < 0.05).sum() >= 15  # at least 1.5 s still in area 2
+
+
+def lane_pass(demo, waypoint):
+    return np.min(np.hypot(*(demo.pose[:, :2] - demo.rig.waypoints[waypoint]).T))
+
+
+def test_keep_left_takes_the_left_lane(default_rig):
+    north = record_demo(default_rig, "1 2", seed=0, keep_left=True)
+    south = record_demo(default_rig, "2 1", seed=0, keep_left=True, start=(2.5, 17.5, -math.pi / 2))
+    assert lane_pass(north, "1W") < 0.7 and lane_pass(north, "1E") > 1.2
+    assert lane_pass(south, "1E") < 0.7 and lane_pass(south, "1W") > 1.2
+
+
+def test_blocked_lane_sends_the_operator_down_the_other(tmp_path):
+    rig = Rig.load("east_barrier")  # a barrier covers waypoint 3E
+    demo = record_demo(rig, "3 4", seed=0, keep_left=True, start=(17.5, 17.5, -math.pi / 2))
+    assert demo.truth.collisions == 0 and visited_in_order(demo)
+    assert lane_pass(demo, "3W") < 0.7
+    with pytest.raises(SimulationError, match="'3E'.*blocked"):
+        record_demo(rig, "3 3E 4", seed=0, start=(17.5, 17.5, 0.0))
+
+
+def test_impossible_routes_fail_clearly(default_rig):
+    with pytest.raises(SimulationError, match="no area or waypoint named '7'"):
+        record_demo(default_rig, "1 7")
+    with pytest.raises(SimulationError, match="empty"):
+        record_demo(default_rig, "  ")
+    # Barriers across the west and the south hall wall area 1 in.
+    closed = default_rig.with_obstacle(Obstacle.make("w", "barrier", 2.5, 12.5, dims=(4.0, 0.3)))
+    closed = closed.with_obstacle(Obstacle.make("s", "barrier", 10.0, 2.5, math.pi / 2, (4.0, 0.3)))
+    with pytest.raises(SimulationError, match="no clear path to '2'"):
+        record_demo(closed, "1 2")
+
+
+def test_time_limit(default_rig):
+    with pytest.raises(SimulationError, match="within 5 s"):
+        record_demo(default_rig, "1 3", time_limit=5)
+
+
+def test_interrupt_returns_what_was_recorded(default_rig, monkeypatch):
+    real_step = operator_module.Simulator.step
+    calls = {"n": 0}
+
+    def step(self, action):
+        calls["n"] += 1
+        if calls["n"] > 50:
+            raise KeyboardInterrupt
+        real_step(self, action)
+
+    monkeypatch.setattr(operator_module.Simulator, "step", step)
+    demo = record_demo(default_rig, "1 2 3", interruptible=True)
+    assert demo.options["interrupted"] and len(demo) == 51
+    calls["n"] = 0
+    with pytest.raises(KeyboardInterrupt):
+        record_demo(default_rig, "1 2 3")
