@@ -124,6 +124,10 @@ class ModelError(InspectError):
     """A model file that is missing, corrupted, unsafe or does not fit its use."""
 
 
+class ExplainError(InspectError):
+    """An explanation request that cannot be met (unknown object, no model, time off the record)."""
+
+
 class RuntimeFault(InspectError):
     """A program run that stopped early: time limit, stuck robot, collisions, interrupt."""
 
