@@ -1,0 +1,339 @@
+"""The attribution network: top view + robot -> next 5 relative positions (2 s apart); saliency.
+
+Input: the deck's top-view image (``sim.sensors.render_top_view``) resampled onto a square
+grid of ``size`` cells (row 0 = south, column 0 = west, the ``DeckGrid`` convention),
+plus two robot channels: a Gaussian blob at the robot and one 0.75 m ahead of it (the
+heading). Output: the robot's displacement (dx, dy) after 2, 4, 6, 8, 10 s, in units of
+``OUTPUT_SCALE`` metres. A small CNN (three strided convolutions, one hidden dense layer)
+trained with Adam on the training demonstrations, CPU, seeded.
+
+Saliency at a pose = |d ||y||^2 / d deck pixels| summed over the deck channels, smoothed by
+a Gaussian (``SMOOTH_SIGMA`` cells) and normalised to [0, 1]: the deck cells whose change
+would most change where the network thinks the robot goes next.
+
+Files: ``torch.save`` of the state dict (loaded with ``weights_only=True``) plus a JSON
+sidecar ``<file>.json`` with the architecture and training metadata; mismatches between
+the two, or a corrupt file, raise ``ModelError``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from inspectlang.errors import InferenceError, ModelError
+from inspectlang.fileio import atomic_path, write_atomic
+
+FORMAT = "inspectlang-attribution"
+VERSION = 1
+HORIZONS_S = (2.0, 4.0, 6.0, 8.0, 10.0)  # the paper's 5 future positions, 2 s apart
+OUTPUT_SCALE = 10.0  # metres per output unit: displacements up to ~10 m become O(1)
+SMOOTH_SIGMA = 1.5  # cells, Gaussian smoothing of the saliency map
+HEADING_OFFSET = 0.75  # m, the heading blob sits this far ahead of the robot
+BLOB_SIGMA = 0.5  # m, width of the robot blobs
+
+
+@dataclass(frozen=True)
+class NetSpec:
+    """Architecture: input grid size, deck channels, convolution widths, hidden units."""
+
+    size: int = 48
+    deck_channels: int = 3
+    widths: tuple[int, ...] = (8, 16, 16)
+    hidden: int = 64
+
+    @property
+    def in_channels(self) -> int:
+        return self.deck_channels + 2
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 30
+    batch: int = 64
+    lr: float = 2e-3
+    every: int = 5  # take one training pair every this many steps
+    seed: int = 0
+    progress: bool = True
+
+
+@dataclass(frozen=True)
+class TrainReport:
+    """Loss per epoch (train and held-back validation, metres RMS)."""
+
+    train_rmse: tuple[float, ...]
+    val_rmse: tuple[float, ...]
+    pairs: int
+    seconds: float
+
+
+@dataclass
+class AttributionNet:
+    """A trained network with its spec and metadata; ``module`` is the torch model."""
+
+    spec: NetSpec
+    module: object
+    meta: dict = field(default_factory=dict)
+    _decks: dict = field(default_factory=dict, repr=False)  # rig hash -> deck channels
+
+    # ---- images -----------------------------------------------------------------
+
+    def deck_image(self, rig) -> np.ndarray:
+        """(deck_channels, size, size) float32 deck channels of a rig (cached per rig)."""
+        key = hash(rig)
+        if key not in self._decks:
+            self._decks[key] = deck_channels(rig, self.spec)
+        return self._decks[key]
+
+    def inputs(self, rig, poses: np.ndarray) -> np.ndarray:
+        """(n, C, size, size) float32 network inputs at poses (n, 3)."""
+        deck = self.deck_image(rig)
+        robot = robot_channels(poses, grid_for(rig, self.spec))
+        stacked = np.broadcast_to(deck, (len(poses), *deck.shape))
+        return np.concatenate([stacked, robot], axis=1).astype(np.float32)
+
+    # ---- prediction and saliency --------------------------------------------------
+
+    def predict(self, rig, poses: np.ndarray) -> np.ndarray:
+        """(n, 5, 2) predicted displacements in metres."""
+        import torch
+
+        with torch.no_grad():
+            x = torch.from_numpy(self.inputs(rig, np.asarray(poses, np.float64)))
+            y = self.module(x).numpy()
+        return y.reshape(len(poses), len(HORIZONS_S), 2) * OUTPUT_SCALE
+
+    def saliency(self, rig, poses: np.ndarray, batch: int = 128) -> np.ndarray:
+        """(n, rows, cols) saliency maps in [0, 1] on ``grid_for(rig)`` at poses (n, 3)."""
+        import torch
+        from scipy.ndimage import gaussian_filter
+
+        grid = grid_for(rig, self.spec)
+        rows, cols = grid.shape
+        poses = np.asarray(poses, np.float64)
+        out = np.empty((len(poses), rows, cols), np.float32)
+        for start in range(0, len(poses), batch):
+            x = torch.from_numpy(self.inputs(rig, poses[start:start + batch])).requires_grad_(True)
+            y = self.module(x)
+            (y * y).sum().backward()
+            grad = x.grad[:, : self.spec.deck_channels].abs().sum(1).numpy()
+            grad = gaussian_filter(grad, sigma=(0, SMOOTH_SIGMA, SMOOTH_SIGMA))[:, :rows, :cols]
+            peak = grad.reshape(len(grad), -1).max(1)[:, None, None]
+            out[start:start + batch] = grad / np.maximum(peak, 1e-12)
+        return out
+
+    # ---- files ----------------------------------------------------------------------
+
+    def save(self, path: str | Path) -> None:
+        """Write the state dict and its JSON sidecar, each atomically."""
+        import torch
+
+        path = Path(path)
+        sidecar = {"format": FORMAT, "version": VERSION, "spec": asdict(self.spec), **self.meta}
+        with atomic_path(path) as tmp:
+            torch.save(self.module.state_dict(), tmp)
+        write_atomic(sidecar_path(path), json.dumps(sidecar, indent=2) + "\n")
+
+
+def sidecar_path(path: Path) -> Path:
+    return path.with_name(path.name + ".json")
+
+
+def build_module(spec: NetSpec, seed: int = 0):
+    """The CNN: strided 3x3/5x5 convolutions with ReLU, a dense hidden layer, 10 outputs."""
+    import torch
+    from torch import nn
+
+    torch.manual_seed(seed)  # only to initialise; training uses its own Generator
+    layers: list = []
+    channels = spec.in_channels
+    size = spec.size
+    for i, width in enumerate(spec.widths):
+        kernel = 5 if i == 0 else 3
+        layers += [nn.Conv2d(channels, width, kernel, stride=2, padding=kernel // 2), nn.ReLU()]
+        channels = width
+        size = (size + 1) // 2
+    layers += [nn.Flatten(), nn.Linear(channels * size * size, spec.hidden), nn.ReLU(),
+               nn.Linear(spec.hidden, 2 * len(HORIZONS_S))]
+    return nn.Sequential(*layers)
+
+
+def load(path: str | Path) -> AttributionNet:
+    """Load a network saved by ``AttributionNet.save``; ModelError on anything amiss."""
+    import torch
+
+    path = Path(path)
+    side = sidecar_path(path)
+    if not path.is_file():
+        raise ModelError("attribution network file not found", file=str(path),
+                         hint="train one with `inspectlang attribution train DEMO... -o net.pt`")
+    if not side.is_file():
+        raise ModelError(f"metadata file {side.name} is missing beside the network", file=str(path),
+                         hint="keep the .json sidecar written with the network next to it")
+    try:
+        meta = json.loads(side.read_text(encoding="utf-8"))
+        if meta.get("format") != FORMAT:
+            raise ValueError(f"format is {meta.get('format')!r}, expected {FORMAT!r}")
+        if meta.get("version") != VERSION:
+            raise ValueError(f"version {meta.get('version')!r} is not {VERSION}")
+        raw = meta["spec"]
+        spec = NetSpec(size=int(raw["size"]), deck_channels=int(raw["deck_channels"]),
+                       widths=tuple(int(w) for w in raw["widths"]), hidden=int(raw["hidden"]))
+    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
+        raise ModelError(f"bad network metadata: {err}", file=str(side),
+                         hint="retrain the network; the sidecar was not written by inspectlang") from None
+    try:
+        state = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as err:  # torch raises many types for corrupt or unsafe files
+        raise ModelError(f"cannot read the network weights ({type(err).__name__}: {err})"[:300],
+                         file=str(path), hint="the file is corrupt or not a state dict; retrain it") from None
+    module = build_module(spec)
+    try:
+        module.load_state_dict(state)
+    except (RuntimeError, TypeError, AttributeError) as err:
+        raise ModelError("network weights do not match the architecture in the metadata",
+                         file=str(path), hint=f"retrain the network ({str(err).splitlines()[0][:160]})") from None
+    module.eval()
+    return AttributionNet(spec, module, {k: v for k, v in meta.items() if k not in ("spec",)})
+
+
+# ---- rasters ------------------------------------------------------------------------------
+
+def grid_for(rig, spec: NetSpec):
+    """The saliency grid of a rig: square cells, the longer side spanning ``spec.size`` cells."""
+    from inspectlang.inference.prior import DeckGrid
+
+    return DeckGrid(rig.width, rig.height, max(rig.width, rig.height) / spec.size)
+
+
+def deck_channels(rig, spec: NetSpec) -> np.ndarray:
+    """The top view averaged onto the grid: (deck_channels, size, size), row 0 south, [0, 1].
+
+    Rendered at a quarter of the cell size and block-averaged, so thin walls and small
+    barrels stay visible as partial cells instead of vanishing between samples.
+    """
+    from inspectlang.sim import sensors
+
+    grid = grid_for(rig, spec)
+    rows, cols = grid.shape
+    fine = 4
+    image = np.asarray(sensors.render_top_view(rig, resolution=grid.resolution / fine), np.float32)
+    image = image[::-1]  # the top view puts north at row 0; the deck grid puts south there
+    padded = np.zeros((rows * fine, cols * fine, image.shape[2]), np.float32)
+    h, w = min(len(image), rows * fine), min(image.shape[1], cols * fine)
+    padded[:h, :w] = image[:h, :w]
+    blocks = padded.reshape(rows, fine, cols, fine, -1).mean(axis=(1, 3))
+    out = np.zeros((spec.deck_channels, spec.size, spec.size), np.float32)
+    channels = min(spec.deck_channels, blocks.shape[2])
+    out[:channels, :rows, :cols] = np.moveaxis(blocks[..., :channels], -1, 0)
+    return out
+
+
+def robot_channels(poses: np.ndarray, grid) -> np.ndarray:
+    """(n, 2, size, size): Gaussian blobs at the robot and 0.75 m along its heading."""
+    poses = np.asarray(poses, np.float64)
+    rows, cols = grid.shape
+    size = max(rows, cols)
+    ys = (np.arange(size) + 0.5) * grid.resolution
+    xs = ys
+    out = np.empty((len(poses), 2, size, size), np.float32)
+    for ch, offset in enumerate((0.0, HEADING_OFFSET)):
+        px = poses[:, 0] + offset * np.cos(poses[:, 2])
+        py = poses[:, 1] + offset * np.sin(poses[:, 2])
+        gx = np.exp(-0.5 * ((xs[None, :] - px[:, None]) / BLOB_SIGMA) ** 2)
+        gy = np.exp(-0.5 * ((ys[None, :] - py[:, None]) / BLOB_SIGMA) ** 2)
+        out[:, ch] = gy[:, :, None] * gx[:, None, :]
+    return out
+
+
+# ---- training ------------------------------------------------------------------------------
+
+def training_pairs(demos, every: int) -> tuple[list, np.ndarray, np.ndarray]:
+    """(demo index per pair, poses (n, 3), targets (n, 10)) from demonstrations."""
+    index, poses, targets = [], [], []
+    for d, demo in enumerate(demos):
+        dt = float(np.median(np.diff(demo.t)))
+        offsets = [int(round(h / dt)) for h in HORIZONS_S]
+        last = len(demo.t) - offsets[-1]
+        if last <= 0:
+            continue
+        steps = np.arange(0, last, every)
+        pose = np.asarray(demo.pose, np.float64)
+        future = np.stack([pose[steps + o, :2] - pose[steps, :2] for o in offsets], axis=1)
+        index += [d] * len(steps)
+        poses.append(pose[steps])
+        targets.append(future.reshape(len(steps), -1) / OUTPUT_SCALE)
+    if not poses:
+        raise InferenceError(f"no demonstration is longer than {HORIZONS_S[-1]:.0f} s: "
+                             "nothing to train the attribution network on")
+    return index, np.concatenate(poses), np.concatenate(targets).astype(np.float32)
+
+
+def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig()) -> tuple[AttributionNet, TrainReport]:
+    """Train a network on demonstrations; 10 % of the pairs are held back for validation."""
+    import time
+
+    import torch
+    from tqdm import tqdm
+
+    started = time.perf_counter()
+    module = build_module(spec, config.seed)
+    net = AttributionNet(spec, module)
+    index, poses, targets = training_pairs(demos, config.every)
+    inputs = np.concatenate([
+        net.inputs(demos[d].rig, poses[np.asarray(index) == d]) for d in sorted(set(index))
+    ])
+    targets = np.concatenate([targets[np.asarray(index) == d] for d in sorted(set(index))])
+    gen = torch.Generator().manual_seed(config.seed)
+    order = torch.randperm(len(inputs), generator=gen).numpy()
+    n_val = max(1, len(order) // 10) if len(order) >= 10 else 0
+    val, tr = order[:n_val], order[n_val:]
+    x_all, y_all = torch.from_numpy(inputs), torch.from_numpy(targets)
+    optimiser = torch.optim.Adam(module.parameters(), lr=config.lr)
+    train_rmse, val_rmse = [], []
+    epochs = tqdm(range(config.epochs), desc="attribution", disable=not config.progress, leave=False)
+    try:
+        for _ in epochs:
+            module.train()
+            perm = tr[torch.randperm(len(tr), generator=gen).numpy()]
+            total = 0.0
+            for start in range(0, len(perm), config.batch):
+                idx = perm[start:start + config.batch]
+                loss = torch.mean((module(x_all[idx]) - y_all[idx]) ** 2)
+                optimiser.zero_grad()
+                loss.backward()
+                optimiser.step()
+                total += float(loss) * len(idx)
+            train_rmse.append(_rmse(total / max(1, len(perm))))
+            val_rmse.append(_evaluate(module, x_all, y_all, val))
+            epochs.set_postfix(train=f"{train_rmse[-1]:.2f}m", val=f"{val_rmse[-1]:.2f}m")
+    except KeyboardInterrupt:
+        if not train_rmse:
+            raise
+        # keep the epochs finished so far: the caller saves a usable network
+    module.eval()
+    report = TrainReport(tuple(train_rmse), tuple(val_rmse), len(inputs),
+                         time.perf_counter() - started)
+    net.meta.update(trained_on=len(demos), pairs=len(inputs), epochs=len(train_rmse),
+                    seed=config.seed, train_rmse_m=train_rmse, val_rmse_m=val_rmse,
+                    rigs=sorted({d.rig.name for d in demos}))
+    return net, report
+
+
+def _rmse(mse_scaled: float) -> float:
+    """RMS error per coordinate, in metres, from a mean squared error in output units."""
+    return math.sqrt(max(mse_scaled, 0.0)) * OUTPUT_SCALE
+
+
+def _evaluate(module, x_all, y_all, val) -> float:
+    import torch
+
+    if len(val) == 0:
+        return float("nan")
+    module.eval()
+    with torch.no_grad():
+        return _rmse(float(torch.mean((module(x_all[val]) - y_all[val]) ** 2)))
