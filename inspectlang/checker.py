@@ -20,7 +20,9 @@ procedure entry states).
 from __future__ import annotations
 
 import difflib
-from dataclasses import asdict, dataclass
+import gc
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, field
 from typing import Iterator
 
 from inspectlang.language.ast import (
@@ -67,12 +69,26 @@ def check(program: Program, library: Library) -> list[Diagnostic]:
     """
     from inspectlang.language.semantic import validate
 
-    semantic = validate(program)
-    if semantic:
-        return [Diagnostic(ERROR, e.line, e.column, e.message, e.hint or None) for e in semantic]
-    analysis = _Analysis(program, library)
-    analysis.run()
-    return analysis.diagnostics()
+    with _collector_paused():
+        semantic = validate(program)
+        if semantic:
+            return [Diagnostic(ERROR, e.line, e.column, e.message, e.hint or None) for e in semantic]
+        analysis = _Analysis(program, library)
+        analysis.run()
+        return analysis.diagnostics()
+
+
+@contextmanager
+def _collector_paused():
+    """Pause the cyclic garbage collector: the analysis makes no cycles, and on a large
+    program repeated full collections over the AST would make the check superlinear."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
 
 
 def possible_transitions(program: Program, library: Library) -> dict[tuple[str, str], bool]:
@@ -142,7 +158,7 @@ class _Violation:
     state: int = 0
     bad: int = 0
     bad_first_pass: int = 0
-    bad_chains: tuple = ()
+    bad_chains: list = field(default_factory=list)
 
 
 def _pos(node) -> tuple[int | None, int | None]:
@@ -165,7 +181,7 @@ class _Analysis:
         self.library = library
         self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
         self.procs = {s.name: s for s in program.body if isinstance(s, Def)}
-        self.bits: dict[str, int] = {}
+        self.masks: dict[str, int] = {}  # goal -> its bit
         self.names: list[str] = []
         for name in library.goal_names:
             self.bit(name)
@@ -187,11 +203,11 @@ class _Analysis:
     # --- goals as bits ----------------------------------------------------------------
 
     def bit(self, name: str) -> int:
-        index = self.bits.get(name)
-        if index is None:
-            index = self.bits[name] = len(self.names)
+        mask = self.masks.get(name)
+        if mask is None:
+            mask = self.masks[name] = 1 << len(self.names)
             self.names.append(name)
-        return 1 << index
+        return mask
 
     def goals_of(self, mask: int) -> list[str]:
         names = []
@@ -436,7 +452,7 @@ class _Analysis:
             v.bad |= bad
             v.bad_first_pass |= bad_first
             if chain:
-                v.bad_chains += (chain,)
+                v.bad_chains.append(chain)
         return iter(merged.values())
 
     def diagnostics(self) -> list[Diagnostic]:
@@ -489,18 +505,23 @@ def _chain_text(chain) -> str:
     return text
 
 
-def _goal_uses(stmts) -> Iterator[tuple[object, str]]:
-    for stmt in stmts:
-        if isinstance(stmt, Execute):
-            yield stmt, stmt.goal
+def _goal_uses(stmts) -> list[tuple[object, str]]:
+    """(statement, goal) for every goal named anywhere in ``stmts``, in source order."""
+    uses = []
+    pending = [iter(stmts)]  # an explicit stack: nested generators would cost O(depth) per goal
+    while pending:
+        stmt = next(pending[-1], None)
+        if stmt is None:
+            pending.pop()
+        elif isinstance(stmt, Execute):
+            uses.append((stmt, stmt.goal))
         elif isinstance(stmt, Palindrome):
-            for goal in dict.fromkeys(stmt.goals):
-                yield stmt, goal
+            uses += [(stmt, goal) for goal in dict.fromkeys(stmt.goals)]
         elif isinstance(stmt, (Repeat, Def)):
-            yield from _goal_uses(stmt.body)
+            pending.append(iter(stmt.body))
         elif isinstance(stmt, If):
-            yield from _goal_uses(stmt.then)
-            yield from _goal_uses(stmt.orelse or ())
+            pending.append(iter(stmt.then + (stmt.orelse or ())))
+    return uses
 
 
 __all__ = ["check", "Diagnostic", "possible_transitions", "classify_moves", "ERROR", "WARNING",

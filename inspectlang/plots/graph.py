@@ -1,0 +1,134 @@
+"""The library's transition graph on the deck, with a program's moves overlaid (main, conditional, violation)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+LIBRARY_EDGE = "#9a9a9a"
+MAIN = "#2ca02c"
+CONDITIONAL = "#f2c200"
+VIOLATION = "#d62728"
+VISITING = "#d62728"
+TRANSIT = "#f2c200"
+
+
+def _load_rig(library):
+    """The library's rig when it names one that loads, else None (the picture then shows goals only)."""
+    if library.rig is None:
+        return None
+    try:
+        from inspectlang.errors import InspectError
+        from inspectlang.sim.rig import Rig
+    except ImportError:
+        return None
+    candidates = [library.rig]
+    if library.root is not None and (library.root / library.rig).is_file():
+        candidates.insert(0, str(library.root / library.rig))
+    for candidate in candidates:
+        try:
+            return Rig.load(candidate)
+        except InspectError:
+            continue
+    print(f"inspectlang graph: rig {library.rig!r} did not load; drawing the goals only", file=sys.stderr)
+    return None
+
+
+def _positions(library, rig) -> dict[str, tuple[float, float]]:
+    positions = {name: (goal.x, goal.y) for name, goal in library.goals.items()}
+    if "origin" not in positions:
+        if rig is not None:
+            positions["origin"] = (float(rig.start[0]), float(rig.start[1]))
+        elif positions:
+            xs, ys = zip(*positions.values())
+            positions["origin"] = (min(xs) - 1.5, min(ys) - 1.5)
+        else:
+            positions["origin"] = (0.0, 0.0)
+    return positions
+
+
+def _arrow(ax, start, end, color, width, style="-", zorder=3, rad=0.15):
+    from matplotlib.patches import FancyArrowPatch
+
+    ax.add_patch(FancyArrowPatch(start, end, arrowstyle="-|>", mutation_scale=12 + 2 * width,
+                                 color=color, linewidth=width, linestyle=style, zorder=zorder,
+                                 shrinkA=9, shrinkB=9, connectionstyle=f"arc3,rad={rad}"))
+
+
+def plot_transition_graph(library, path, program=None, *, title: str | None = None) -> Path:
+    """Draw ``library``'s goals and controllers (and ``program``'s moves, when given) to a PNG."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.lines import Line2D
+
+    from inspectlang.fileio import atomic_path
+
+    rig = _load_rig(library)
+    positions = _positions(library, rig)
+    fig, ax = plt.subplots(figsize=(7, 7))
+    try:
+        from inspectlang.plots.deck import draw_deck
+    except ImportError:
+        draw_deck = None
+    if rig is not None and draw_deck is not None:
+        draw_deck(ax, rig)
+        ax.set_xlim(0, rig.width)
+        ax.set_ylim(0, rig.height)
+    else:
+        xs, ys = zip(*positions.values())
+        ax.set_xlim(min(xs) - 2, max(xs) + 2)
+        ax.set_ylim(min(ys) - 2, max(ys) + 2)
+        ax.grid(True, color="#eeeeee", zorder=0)
+
+    for a, b in library.transitions:
+        if a != b:
+            _arrow(ax, positions[a], positions[b], LIBRARY_EDGE, 1.0, zorder=2)
+    handles = [Line2D([], [], color=LIBRARY_EDGE, lw=1.0, label="controller seen in a demonstration")]
+
+    if program is not None:
+        from inspectlang.checker import classify_moves
+
+        styles = {"main": (MAIN, 2.8, "-", "main sequence (dry run)"),
+                  "conditional": (CONDITIONAL, 2.4, "-", "only under a condition"),
+                  "violation": (VIOLATION, 2.4, "--", "no controller seen (checker error)")}
+        shown = set()
+        for (a, b), kind in sorted(classify_moves(program, library).items()):
+            if a == b or a not in positions or b not in positions:
+                continue
+            color, width, style, _ = styles[kind]
+            _arrow(ax, positions[a], positions[b], color, width, style, zorder=4)
+            shown.add(kind)
+        handles += [Line2D([], [], color=c, lw=w, ls=s, label=label)
+                    for kind, (c, w, s, label) in styles.items() if kind in shown]
+
+    for name, (x, y) in positions.items():
+        goal = library.goals.get(name)
+        if goal is None:  # origin: wherever the robot starts
+            ax.plot(x, y, marker="*", color="black", markersize=13, zorder=5)
+        elif goal.kind == "visiting":
+            ax.plot(x, y, marker="s", color=VISITING, markersize=11, markeredgecolor="black", zorder=5)
+        else:
+            ax.plot(x, y, marker="o", color=TRANSIT, markersize=8, markeredgecolor="black", zorder=5)
+        ax.annotate(name, (x, y), xytext=(7, 7), textcoords="offset points", fontsize=10,
+                    fontweight="bold", zorder=6)
+    kinds = {goal.kind for goal in library.goals.values()}
+    if "visiting" in kinds:
+        handles.append(Line2D([], [], marker="s", color=VISITING, ls="", markeredgecolor="black",
+                              label="visiting goal"))
+    if "transit" in kinds:
+        handles.append(Line2D([], [], marker="o", color=TRANSIT, ls="", markeredgecolor="black",
+                              label="transit goal"))
+    handles.append(Line2D([], [], marker="*", color="black", ls="", label="origin (start)"))
+    ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, framealpha=0.9)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_title(title or ("transition graph" + (f" with {program.filename}" if program is not None
+                                                  and program.filename else "")))
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path
