@@ -122,45 +122,65 @@ def demo_picture(demo, out: str | Path, *, title: str | None = None) -> Path:
 
 
 def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
-                   progress: bool = False) -> Path:
+                   progress: bool = False, dpi: int = 80) -> Path:
     """GIF of a demonstration: the robot driving, its trail coloured by time.
 
-    ``speed`` is the multiple of real time (10 = one frame per second of demonstration at 10 fps).
+    ``speed`` is the multiple of real time (10 = one frame per second of demonstration at
+    10 fps). The deck is drawn once by matplotlib; each frame adds the new trail and the robot
+    with PIL, so long demonstrations animate in seconds.
     """
-    from matplotlib.animation import FuncAnimation, PillowWriter
+    from PIL import Image, ImageDraw
+
+    from inspectlang.sim.rig import robot_polygon
 
     dt = float(np.median(np.diff(demo.t))) if len(demo) > 1 else 0.1
     step = max(1, int(round(speed / (fps * dt))))
-    frames = list(range(0, len(demo), step)) or [0]
+    frames = list(range(0, len(demo), step))
     if frames[-1] != len(demo) - 1:
         frames.append(len(demo) - 1)
     fig, ax = _figure(demo.rig)
     draw_deck(ax, demo.rig)
-    trail = LineCollection([], cmap="viridis", linewidths=2.0, zorder=5)
-    trail.set_clim(float(demo.t[0]), float(demo.t[-1]))
-    ax.add_collection(trail)
-    robot = {"artists": draw_robot(ax, demo.pose[0])}
-    clock = ax.set_title("")
-    segments = np.stack([demo.xy[:-1], demo.xy[1:]], axis=1)
+    ax.set_title(" ", fontsize=10)  # room for the caption drawn on each frame
+    fig.tight_layout()
+    fig.canvas.draw()
+    background = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
+    height = background.shape[0]
+    box = ax.get_window_extent()
+    caption_at = (float(box.x0), float(height - box.y1 - 16))
 
-    def update(i):
-        trail.set_segments(segments[:i])
-        trail.set_array(np.asarray(demo.t[:i]))
-        for artist in robot["artists"]:
-            artist.remove()
-        robot["artists"] = draw_robot(ax, demo.pose[i])
-        clock.set_text(f"{demo.rig.name}  t = {demo.t[i]:6.1f} s")
-        return (trail, clock, *robot["artists"])
+    def to_pixels(xy):
+        disp = ax.transData.transform(np.asarray(xy, float).reshape(-1, 2))
+        return [(float(x), float(height - y)) for x, y in disp]
 
-    animation = FuncAnimation(fig, update, frames=frames, blit=False)
+    points = to_pixels(demo.xy)
+    span = max(float(demo.t[-1] - demo.t[0]), 1e-9)
+    colours = (plt.get_cmap("viridis")((demo.t - demo.t[0]) / span)[:, :3] * 255).astype(int)
+    plt.close(fig)
+    trail = Image.fromarray(background)
+    pen = ImageDraw.Draw(trail)
+    images, drawn = [], 0
+    bar = _bar(progress, len(frames))
+    for i in frames:
+        for k in range(drawn, i):
+            pen.line([points[k], points[k + 1]], fill=tuple(colours[k]), width=3)
+        drawn = i
+        frame = trail.copy()
+        ink = ImageDraw.Draw(frame)
+        x, y, theta = demo.pose[i]
+        ink.polygon(to_pixels(robot_polygon(x, y, theta)), fill=(242, 194, 0), outline=(0, 0, 0))
+        ink.line(to_pixels([(x, y), (x + 0.6 * math.cos(theta), y + 0.6 * math.sin(theta))]),
+                 fill=(0, 0, 0), width=2)
+        ink.text(caption_at, f"{demo.operator} demonstration on {demo.rig.name}   "
+                 f"t = {demo.t[i]:6.1f} s", fill=(0, 0, 0))
+        images.append(frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
     out = Path(out)
     with atomic_path(out) as tmp:
-        bar = _bar(progress, len(frames))
-        animation.save(tmp, writer=PillowWriter(fps=fps), dpi=80,
-                       progress_callback=(lambda i, n: bar.update(1)) if bar else None)
-        if bar:
-            bar.close()
-    plt.close(fig)
+        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                       duration=int(round(1000 / fps)), loop=0)
     return out
 
 

@@ -201,3 +201,20 @@ def arrival_times(demo: Demonstration) -> dict[str, list[float]]:
         found.setdefault(goal, []).append(t)
     return found
 
+
+
+def area_visits(rig: Rig, t: np.ndarray, xy: np.ndarray) -> tuple[tuple[str, float], ...]:
+    """(area, time) each time the path enters an area other than the one it last visited."""
+    if not rig.areas:
+        return ()
+    names = list(rig.areas)
+    centres = np.array([(rig.areas[n].x, rig.areas[n].y) for n in names])
+    radii = np.array([rig.areas[n].radius for n in names])
+    inside = np.hypot(*(xy[:, None, :] - centres[None]).transpose(2, 0, 1)) <= radii
+    visits, last = [], None
+    for i in np.flatnonzero(inside.any(axis=1)):
+        area = names[int(np.argmax(inside[i]))]
+        if area != last:
+            visits.append((area, float(t[i])))
+            last = area
+    return tuple(visits)

@@ -254,7 +254,7 @@ def _resolve(name_or_path: str | Path) -> Path:
         return path
     shipped = rigs_folder() / f"{text}.toml"
     if not shipped.is_file():
-        raise RigError(f"no shipped rig named '{text}'",
+        raise RigError(f"no shipped rig named '{text}'", file=text,
                        hint=f"shipped rigs: {', '.join(list_rigs())}")
     return Path(str(shipped))
 

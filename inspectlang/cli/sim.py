@@ -1,0 +1,160 @@
+"""`inspectlang rigs`, `demo record|batch`, `render` and `teleop`: the simulated rig from the shell."""
+
+from __future__ import annotations
+
+import sys
+
+
+def register(sub) -> None:
+    rigs = sub.add_parser("rigs", help="list the shipped rigs",
+                          description="List the shipped rigs with their split (default, train, "
+                                      "heldout), obstacle count and description.")
+    rigs.add_argument("--split", choices=("default", "train", "heldout"), help="only this split")
+    rigs.set_defaults(func=_rigs)
+
+    demo = sub.add_parser("demo", help="record demonstrations with the scripted operator",
+                          description="Record demonstrations (.npz) with the seeded scripted "
+                                      "operator.")
+    demo_sub = demo.add_subparsers(dest="demo_command", metavar="ACTION")
+    demo.set_defaults(func=lambda args: _usage(demo))
+    record = demo_sub.add_parser("record", help="record one demonstration",
+                                 description="Drive a route on a rig and save the demonstration.")
+    _route_options(record)
+    record.add_argument("--rig", default="default", metavar="R",
+                        help="shipped rig name or rig .toml (default: default)")
+    record.add_argument("--seed", type=int, default=0, help="operator seed (default 0)")
+    record.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="where to save it")
+    record.set_defaults(func=_record)
+
+    batch = demo_sub.add_parser(
+        "batch", help="record many demonstrations in parallel",
+        description="Record COUNT demonstrations per rig (seeds SEED..SEED+COUNT-1) into DIR as "
+                    "RIG-sSEED.npz, one process per core. Files that already hold a valid "
+                    "demonstration are kept, so an interrupted batch resumes.")
+    _route_options(batch)
+    batch.add_argument("--rigs", required=True, metavar="A,B,...", help="comma-separated rigs")
+    batch.add_argument("--count", type=int, default=1, help="demonstrations per rig (default 1)")
+    batch.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
+    batch.add_argument("--jobs", type=int, default=None, help="processes (default: one per core)")
+    batch.add_argument("--overwrite", action="store_true", help="re-record existing files")
+    batch.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
+    batch.set_defaults(func=_batch)
+
+    render = sub.add_parser(
+        "render", help="draw a rig or a demonstration (PNG, or GIF animation)",
+        description="Draw the deck, its obstacles, areas and waypoints; for a demonstration "
+                    "(.npz) also the path coloured by time, or an animation with --gif.")
+    render.add_argument("source", metavar="RIG_OR_DEMO", help="rig name, rig .toml or demo .npz")
+    render.add_argument("-o", "--output", metavar="OUT.png", help="PNG picture")
+    render.add_argument("--gif", metavar="OUT.gif", help="GIF animation (demonstrations only)")
+    render.add_argument("--speed", type=float, default=10.0,
+                        help="GIF playback as a multiple of real time (default 10)")
+    render.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    render.set_defaults(func=_render)
+
+    teleop = sub.add_parser(
+        "teleop", help="drive the robot with the keyboard and record a demonstration",
+        description="Open a window (needs the [viewer] extra: pygame) and drive with the arrow "
+                    "keys; Esc, closing the window or Ctrl-C ends and saves the recording.")
+    teleop.add_argument("--rig", default="default", metavar="R", help="rig (default: default)")
+    teleop.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    teleop.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="where to save it")
+    teleop.set_defaults(func=_teleop)
+
+
+def _route_options(parser) -> None:
+    parser.add_argument("--route", default="1 2 3 4 1 4 3 2 1",
+                        help='goals in order, areas or lane waypoints (default "1 2 3 4 1 4 3 2 1")')
+    parser.add_argument("--keep-left", action="store_true",
+                        help="drive each leg between neighbouring areas in the left lane")
+    parser.add_argument("--time-limit", type=float, default=None, metavar="S",
+                        help="give up after S simulated seconds (default 120 per goal)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _usage(parser) -> int:
+    parser.print_help(sys.stderr)
+    return 2
+
+
+def _rigs(args) -> int:
+    from inspectlang.sim.rig import Rig, list_rigs
+
+    names = list_rigs(args.split)
+    width = max((len(n) for n in names), default=4)
+    for name in names:
+        rig = Rig.load(name)
+        print(f"{name:<{width}}  {rig.split:<8}  {len(rig.obstacles)} obstacles  {rig.description}")
+    return 0
+
+
+def _record(args) -> int:
+    from inspectlang.sim.operator import record_demo
+
+    demo = record_demo(args.rig, args.route, seed=args.seed, keep_left=args.keep_left,
+                       time_limit=args.time_limit, progress=not args.no_progress,
+                       interruptible=True)
+    demo.save(args.output)
+    interrupted = demo.options.get("interrupted", False)
+    state = "interrupted; saved the first" if interrupted else "recorded"
+    print(f"{args.output}: {state} {demo.duration:.1f} s on {demo.rig.name}, "
+          f"{len(demo.truth.arrivals)}/{len(demo.truth.route)} goals reached, "
+          f"{demo.truth.collisions} collisions", file=sys.stderr)
+    return 130 if interrupted else 0
+
+
+def _batch(args) -> int:
+    from inspectlang.sim.batch import plan_batch, record_batch
+
+    rigs = [r.strip() for r in args.rigs.split(",") if r.strip()]
+    if not rigs:
+        from inspectlang.errors import UsageError
+
+        raise UsageError("--rigs names no rig", hint="e.g. --rigs default,west_barrels")
+    jobs = plan_batch(rigs, args.route, args.count, args.output, seed=args.seed,
+                      keep_left=args.keep_left, time_limit=args.time_limit)
+    try:
+        paths = record_batch(jobs, workers=args.jobs, overwrite=args.overwrite,
+                             progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"interrupted: finished demonstrations are in {args.output}; run the same "
+              "command again to record the rest", file=sys.stderr)
+        return 130
+    print(f"{len(paths)} demonstrations in {args.output}", file=sys.stderr)
+    return 0
+
+
+def _render(args) -> int:
+    from inspectlang.errors import UsageError
+
+    if not args.output and not args.gif:
+        raise UsageError("nothing to write", hint="give -o OUT.png and/or --gif OUT.gif")
+    from inspectlang.plots import deck
+
+    if args.source.endswith(".npz"):
+        from inspectlang.sim.demo import Demonstration
+
+        demo = Demonstration.load(args.source)
+        if args.output:
+            deck.demo_picture(demo, args.output)
+        if args.gif:
+            deck.demo_animation(demo, args.gif, speed=args.speed, progress=not args.no_progress)
+    else:
+        from inspectlang.sim.rig import Rig
+
+        if args.gif:
+            raise UsageError("--gif animates a demonstration (.npz), not a rig")
+        deck.rig_picture(Rig.load(args.source), args.output)
+    for out in (args.output, args.gif):
+        if out:
+            print(out, file=sys.stderr)
+    return 0
+
+
+def _teleop(args) -> int:
+    from inspectlang.sim.teleop import teleop
+
+    demo = teleop(args.rig, args.output, seed=args.seed)
+    print(f"{args.output}: recorded {demo.duration:.1f} s, areas "
+          f"{' '.join(demo.truth.route) or '(none)'}", file=sys.stderr)
+    return 0

@@ -1,0 +1,111 @@
+"""Many scripted demonstrations at once, one process per core; finished files survive Ctrl-C."""
+
+from __future__ import annotations
+
+import os
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+from inspectlang.errors import DemoError, SimulationError
+
+
+@dataclass(frozen=True)
+class Job:
+    """One demonstration to record: where it goes and everything that decides it."""
+
+    rig: str  # shipped name or path
+    route: str
+    seed: int
+    keep_left: bool
+    time_limit: float | None
+    path: str
+
+
+def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path, *,
+               seed: int = 0, keep_left: bool = False,
+               time_limit: float | None = None) -> list[Job]:
+    """``count`` demonstrations per rig, seeds ``seed .. seed+count-1``, named RIG-sSEED.npz."""
+    from inspectlang.sim.rig import Rig
+
+    if count < 1:
+        raise SimulationError(f"count must be at least 1, not {count}")
+    jobs = []
+    for rig in rigs:
+        name = Rig.load(rig).name  # fail fast on unknown rigs
+        for k in range(count):
+            path = Path(out_dir) / f"{name}-s{seed + k}.npz"
+            jobs.append(Job(str(rig), route, seed + k, keep_left, time_limit, str(path)))
+    return jobs
+
+
+def record_batch(jobs: Sequence[Job], *, workers: int | None = None, overwrite: bool = False,
+                 progress: bool = True) -> list[Path]:
+    """Record every job (skipping files that already hold a valid demonstration unless
+    ``overwrite``); returns the paths, in job order. Each file is saved atomically as its
+    recording finishes, so an interrupted batch keeps what it finished and resumes from there."""
+    todo = [job for job in jobs if overwrite or not _valid(job.path)]
+    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    bar = _bar(progress, len(jobs), len(jobs) - len(todo))
+    try:
+        if workers == 1:
+            for job in todo:
+                record_job(job)
+                _tick(bar)
+        else:
+            _in_processes(todo, workers, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+    return [Path(job.path) for job in jobs]
+
+
+def _in_processes(todo: Sequence[Job], workers: int, bar) -> None:
+    import multiprocessing
+
+    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    try:
+        futures = [pool.submit(record_job, job) for job in todo]
+        for future in as_completed(futures):
+            future.result()  # re-raises a worker's SimulationError with its message
+            _tick(bar)
+    except BaseException:
+        pool.shutdown(wait=True, cancel_futures=True)
+        raise
+    pool.shutdown(wait=True)
+
+
+def record_job(job: Job) -> str:
+    """Record and save one job (runs in a worker process)."""
+    from inspectlang.sim.operator import record_demo
+
+    demo = record_demo(job.rig, job.route, seed=job.seed, keep_left=job.keep_left,
+                       time_limit=job.time_limit)
+    demo.save(job.path)
+    return job.path
+
+
+def _valid(path: str) -> bool:
+    from inspectlang.sim.demo import Demonstration
+
+    if not Path(path).is_file():
+        return False
+    try:
+        Demonstration.load(path)
+    except DemoError:
+        return False
+    return True
+
+
+def _bar(progress: bool, total: int, done: int):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=done, desc="demonstrations", unit="demo")
+
+
+def _tick(bar) -> None:
+    if bar is not None:
+        bar.update(1)

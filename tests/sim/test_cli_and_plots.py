@@ -1,0 +1,134 @@
+"""The sim CLI (rigs, demo record/batch, render, teleop), the deck plots, and teleop sessions."""
+
+import importlib.util
+import math
+
+import numpy as np
+import pytest
+
+from inspectlang.cli import main
+from inspectlang.sim.demo import Demonstration
+from inspectlang.sim.physics import Action
+from inspectlang.sim.rig import list_rigs
+from inspectlang.sim.teleop import Session, action_for_keys
+
+PNG = b"\x89PNG\r\n\x1a\n"
+
+
+def test_rigs_lists_every_shipped_rig(capsys):
+    assert main(["rigs"]) == 0
+    out = capsys.readouterr().out
+    for name in list_rigs():
+        assert name in out
+    assert main(["rigs", "--split", "heldout"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert len(lines) == len(list_rigs("heldout")) and all("heldout" in line for line in lines)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory):
+    path = tmp_path_factory.mktemp("demo") / "d.npz"
+    assert main(["demo", "record", "--rig", "default", "--route", "1 4", "--seed", "2",
+                 "-o", str(path), "--no-progress"]) == 0
+    return path
+
+
+def test_demo_record_writes_a_valid_demonstration(recorded):
+    demo = Demonstration.load(recorded)
+    assert demo.seed == 2 and demo.truth.route == ("1", "4") and demo.rig.name == "default"
+
+
+def test_render_rig_demo_and_gif(recorded, tmp_path, capsys):
+    assert main(["render", "north_crates", "-o", str(tmp_path / "rig.png")]) == 0
+    assert (tmp_path / "rig.png").read_bytes().startswith(PNG)
+    assert main(["render", str(recorded), "-o", str(tmp_path / "demo.png"),
+                 "--gif", str(tmp_path / "demo.gif"), "--speed", "40", "--no-progress"]) == 0
+    assert (tmp_path / "demo.png").read_bytes().startswith(PNG)
+    from PIL import Image
+
+    with Image.open(tmp_path / "demo.gif") as gif:
+        assert gif.n_frames >= 3
+    assert main(["render", "default", "--gif", str(tmp_path / "x.gif")]) == 2
+    assert "animates a demonstration" in capsys.readouterr().err
+    assert main(["render", "default"]) == 2
+
+
+def test_batch_records_resumes_and_runs_in_processes(tmp_path, capsys):
+    out = tmp_path / "batch"
+    args = ["demo", "batch", "--rigs", "default,north_crates", "--route", "1 4", "--count", "2",
+            "--seed", "5", "-o", str(out), "--no-progress"]
+    assert main(args + ["--jobs", "2"]) == 0
+    names = sorted(p.name for p in out.iterdir())
+    assert names == ["default-s5.npz", "default-s6.npz", "north_crates-s5.npz", "north_crates-s6.npz"]
+    stamps = {p.name: p.stat().st_mtime_ns for p in out.iterdir()}
+    (out / "default-s6.npz").write_bytes(b"truncated")
+    assert main(args + ["--jobs", "1"]) == 0
+    assert Demonstration.load(out / "default-s6.npz").seed == 6
+    assert (out / "default-s5.npz").stat().st_mtime_ns == stamps["default-s5.npz"]
+    assert Demonstration.load(out / "north_crates-s6.npz").rig.name == "north_crates"
+
+
+def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
+    assert main(["demo", "record", "--rig", "nope", "-o", str(tmp_path / "x.npz")]) == 1
+    err = capsys.readouterr().err
+    assert "no shipped rig named 'nope'" in err and "Traceback" not in err
+    assert main(["demo", "record", "--route", "1 9", "-o", str(tmp_path / "x.npz"),
+                 "--no-progress"]) == 1
+    assert "no area or waypoint named '9'" in capsys.readouterr().err
+    assert not (tmp_path / "x.npz").exists()
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"junk")
+    assert main(["render", str(bad), "-o", str(tmp_path / "x.png")]) == 1
+    assert "truncated or corrupted" in capsys.readouterr().err
+
+
+def test_teleop_without_a_display_says_so(monkeypatch, tmp_path, capsys):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    assert main(["teleop", "-o", str(tmp_path / "t.npz")]) == 1
+    assert "needs a display" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(importlib.util.find_spec("pygame") is not None, reason="pygame is installed")
+def test_teleop_without_pygame_names_the_extra(monkeypatch, tmp_path, capsys):
+    monkeypatch.setenv("DISPLAY", ":0")
+    assert main(["teleop", "-o", str(tmp_path / "t.npz")]) == 1
+    assert "inspectlang[viewer]" in capsys.readouterr().err
+
+
+def test_keys_map_to_actions():
+    assert action_for_keys(True, False, True, False) == Action.FORWARD
+    assert action_for_keys(False, True, False, False) == Action.BACKWARD
+    assert action_for_keys(False, False, True, False) == Action.LEFT
+    assert action_for_keys(False, False, False, True) == Action.RIGHT
+    assert action_for_keys(True, True, False, False) == Action.IDLE
+
+
+def test_teleop_session_records_a_keyboard_demonstration(default_rig, tmp_path):
+    session = Session(default_rig, seed=1)
+    for _ in range(160):  # north from area 1 into area 2
+        session.step(Action.FORWARD)
+    demo = session.demonstration()
+    assert demo.operator == "keyboard" and len(demo) == 161
+    assert demo.truth.route == ("1", "2") and demo.truth.arrivals[0] == ("1", 0.0)
+    back = Demonstration.load(demo.save(tmp_path / "k.npz"))
+    assert np.array_equal(back.pose, demo.pose)
+
+
+def test_draw_deck_and_path(default_rig):
+    import matplotlib.pyplot as plt
+
+    from inspectlang.plots.deck import draw_deck, draw_path
+    from inspectlang.sim.rig import Rig
+
+    rig = Rig.load("mixed")
+    fig, ax = plt.subplots()
+    draw_deck(ax, rig)
+    assert len(ax.patches) == 1 + len(rig.walls) + len(rig.areas) + len(rig.obstacles)
+    t = np.linspace(0, 10, 50)
+    xy = np.stack([2.5 + 0 * t, 2.5 + t], 1)
+    lines = draw_path(ax, xy, t)
+    assert np.allclose(lines.get_array(), t[:-1]) and len(lines.get_segments()) == 49
+    assert draw_path(ax, xy[:1]) is None
+    assert math.isclose(ax.get_xlim()[1], rig.width)
+    plt.close(fig)
