@@ -74,7 +74,11 @@ def check(program: Program, library: Library) -> list[Diagnostic]:
         if semantic:
             return [Diagnostic(ERROR, e.line, e.column, e.message, e.hint or None) for e in semantic]
         analysis = _Analysis(program, library)
-        analysis.run()
+        try:
+            analysis.run()
+        except RecursionError:
+            return [Diagnostic(ERROR, None, None, "procedure calls are nested too deeply to check",
+                               "flatten some procedures: inline the innermost ones")]
         return analysis.diagnostics()
 
 
@@ -186,9 +190,11 @@ class _Analysis:
         for name in library.goal_names:
             self.bit(name)
         self.unknown = 0  # bits of goals the library does not declare
-        self.predecessors: dict[str, int] = {}
+        self.predecessors: dict[str, int] = {}  # goal -> bits of the goals with a controller to it
+        self.successors: dict[str, list[str]] = {}
         for a, b in library.transitions:
             self.predecessors[b] = self.predecessors.get(b, 0) | self.bit(a)
+            self.successors.setdefault(a, []).append(b)
         self.summaries: dict[int, _Summary] = {}
         self.proc_summaries: dict[str, _Summary] = {}
         self.proc_memo: dict[tuple[str, int], tuple[int, list]] = {}
@@ -430,10 +436,10 @@ class _Analysis:
     def hint(self, sources, goal: str) -> str:
         parts = []
         for source in sources:
-            after = sorted(self.library.successors(source), key=_natural)
+            after = sorted(self.successors.get(source, ()), key=_natural)
             parts.append(f"from {source} the robot can go to {_names(after)}" if after
                          else f"no controller from {source} was seen at all")
-        before = sorted(self.library.predecessors(goal), key=_natural)
+        before = self.goals_of(self.predecessors.get(goal, 0))
         parts.append(f"{goal} can be reached from {_names(before)}" if before
                      else f"no controller to {goal} was seen at all")
         return "; ".join(parts)

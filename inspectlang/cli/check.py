@@ -44,8 +44,9 @@ def _read_program(name: str):
     path = Path(name)
     if not path.is_file():
         raise UsageError(f"no such program file: {name}", hint="give the path of an .insp file")
-    text = path.read_text(encoding="utf-8", errors="replace")
-    return text, parse(text, filename=name)
+    data = path.read_bytes()
+    program = parse(data, filename=name)  # invalid UTF-8 is a ParseError at the bad byte
+    return data.decode("utf-8"), program
 
 
 def _error_records(err: InspectError, file: str) -> list[dict]:

@@ -50,6 +50,9 @@ def _positions(library, rig) -> dict[str, tuple[float, float]]:
 def _arrow(ax, start, end, color, width, style="-", zorder=3, rad=0.15):
     from matplotlib.patches import FancyArrowPatch
 
+    if abs(start[0] - end[0]) + abs(start[1] - end[1]) < 0.1:
+        return  # the robot starts on that goal: nothing to draw
+
     ax.add_patch(FancyArrowPatch(start, end, arrowstyle="-|>", mutation_scale=12 + 2 * width,
                                  color=color, linewidth=width, linestyle=style, zorder=zorder,
                                  shrinkA=9, shrinkB=9, connectionstyle=f"arc3,rad={rad}"))
@@ -105,8 +108,11 @@ def plot_transition_graph(library, path, program=None, *, title: str | None = No
 
     for name, (x, y) in positions.items():
         goal = library.goals.get(name)
-        if goal is None:  # origin: wherever the robot starts
-            ax.plot(x, y, marker="*", color="black", markersize=13, zorder=5)
+        if goal is None:  # origin: wherever the robot starts (often on a goal, so drawn on top)
+            ax.plot(x, y, marker="*", color="black", markersize=10, zorder=7)
+            ax.annotate(name, (x, y), xytext=(-12, -15), textcoords="offset points", fontsize=9,
+                        style="italic", zorder=7)
+            continue
         elif goal.kind == "visiting":
             ax.plot(x, y, marker="s", color=VISITING, markersize=11, markeredgecolor="black", zorder=5)
         else:
