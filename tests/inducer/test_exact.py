@@ -5,6 +5,7 @@ from __future__ import annotations
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
@@ -184,3 +185,18 @@ def test_several_disagreeing_sequences_say_where():
         induce(["1 2 3 1", "1 2 4 1"])
     with pytest.raises(InduceError, match=r"sequence 2 has 3 goals and sequence 1 has 4"):
         induce([["1", "2", "3", "1"], ["1", "2", "3"]])
+
+
+@given(st.integers(1, 4).flatmap(lambda k: sequences(k, max_size=80)))
+@settings(max_examples=60)
+def test_dense_and_sparse_fills_agree_on_size_and_program(goals):
+    from inspectlang.inducer._exact import Alphabet, Table
+
+    alphabet = Alphabet.of_labels([])
+    ids = alphabet.encode(goals)
+    dense, sparse = Table(ids, alphabet, "dense"), Table(ids, alphabet, "sparse")
+    n = len(goals)
+    start, length = np.indices((n + 1, n + 1))
+    inside = start + length <= n  # every interval of the sequence
+    assert np.array_equal(np.asarray(dense.E)[inside], sparse.E[inside])
+    assert dense.block() == sparse.block()
