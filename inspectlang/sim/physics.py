@@ -153,9 +153,10 @@ class Simulator:
         self._last_separate: dict[str, float] = {}
         self._v = 0.0
         self._omega = 0.0
-        self._sub_time = 0.0
+        self._contact_time = 0.0
         for kind in (WALL, OBSTACLE):
             self.world.space.on_collision(ROBOT, kind, begin=self._begin, separate=self._separate)
+        self._read_state()
 
     # ----- state --------------------------------------------------------------------------
 
@@ -166,14 +167,20 @@ class Simulator:
     @property
     def pose(self) -> tuple[float, float, float]:
         """(x, y, theta); theta is continuous (not wrapped), radians counter-clockwise from east."""
-        body = self.world.robot
-        return (body.position.x, body.position.y, body.angle)
+        return self._pose
 
     @property
     def velocity(self) -> tuple[float, float, float]:
         """(vx, vy, omega) in the world frame."""
+        return self._velocity
+
+    def _read_state(self) -> None:
+        # Read once per control step: each pymunk property read crosses into C.
         body = self.world.robot
-        return (body.velocity.x, body.velocity.y, body.angular_velocity)
+        x, y = body.position
+        vx, vy = body.velocity
+        self._pose = (x, y, body.angle)
+        self._velocity = (vx, vy, body.angular_velocity)
 
     @property
     def scene(self) -> Rig:
@@ -200,9 +207,10 @@ class Simulator:
         space, robot, control, dt = self.world.space, self.world.robot, self.world.control, self.dt
         dv, domega = ACCELERATION * dt, TURN_ACCELERATION * dt
         v, omega = self._v, self._omega
-        base_time = self.steps * CONTROL_DT
+        # Contacts are stamped with the end of the control step they happen in (0.1 s).
+        self._contact_time = (self.steps + 1) * CONTROL_DT
         steer = True  # the first substep always re-aims the wheels along the heading
-        for k in range(self.substeps):
+        for _ in range(self.substeps):
             if v != v_target or omega != omega_target:
                 v += min(max(v_target - v, -dv), dv)
                 omega += min(max(omega_target - omega, -domega), domega)
@@ -214,24 +222,24 @@ class Simulator:
                 control.velocity = (v * math.cos(angle), v * math.sin(angle))
                 control.angular_velocity = omega
                 steer = False
-            self._sub_time = base_time + k * dt
             space.step(dt)
         self._v, self._omega = v, omega
         self.steps += 1
+        self._read_state()
 
     def _begin(self, arbiter, space, data) -> None:
         label = self._label(arbiter)
         touching = self._touching.get(label, 0)
         last = self._last_separate.get(label, -math.inf)
-        if touching == 0 and self._sub_time - last > REBOUND_WINDOW:
+        if touching == 0 and self._contact_time - last > REBOUND_WINDOW:
             self.collisions += 1
-            self.collision_events.append((round(self._sub_time, 6), label))
+            self.collision_events.append((round(self._contact_time, 6), label))
         self._touching[label] = touching + 1
 
     def _separate(self, arbiter, space, data) -> None:
         label = self._label(arbiter)
         self._touching[label] = max(0, self._touching.get(label, 0) - 1)
-        self._last_separate[label] = self._sub_time
+        self._last_separate[label] = self._contact_time
 
     def _label(self, arbiter) -> str:
         a, b = arbiter.shapes
@@ -258,6 +266,9 @@ class Simulator:
 
 def command_of(action) -> tuple[float, float]:
     """The (v, omega) target of a discrete action or a continuous command, within limits."""
+    command = ACTION_COMMANDS.get(action) if type(action) is not bool and isinstance(action, int) else None
+    if command is not None:  # the common case: an Action member (or its int)
+        return command
     if isinstance(action, (int, np.integer)) and not isinstance(action, bool):
         try:
             return ACTION_COMMANDS[Action(int(action))]

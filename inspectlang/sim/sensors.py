@@ -186,7 +186,7 @@ def _paint_robot(out, view: TopView, x, y, theta, row, col, half) -> None:
 
 @functools.lru_cache(maxsize=8)
 def _crop_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Metres ahead and to the left of the robot for each pixel of an aligned crop."""
+    """Metres ahead and to the left of the robot for each pixel of an aligned crop (flat)."""
     half = size // 2
     idx = np.arange(size)
     ahead = (half - idx)[:, None] * resolution * np.ones((1, size))
@@ -194,16 +194,25 @@ def _crop_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
     return ahead.ravel(), left.ravel()
 
 
+@functools.lru_cache(maxsize=8)
+def _pixel_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The aligned crop's offsets in pixels, float32 (the gather below runs in float32)."""
+    ahead, left = _crop_grid(size, resolution)
+    return (ahead / resolution).astype(np.float32), (left / resolution).astype(np.float32)
+
+
 def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
-    ahead, left = _crop_grid(size, view.resolution)
-    c, s = math.cos(theta), math.sin(theta)
-    wx = x + c * ahead - s * left
-    wy = y + s * ahead + c * left
-    rows = np.floor((view.height_m - wy) / view.resolution).astype(np.intp) + _MARGIN
-    cols = np.floor(wx / view.resolution).astype(np.intp) + _MARGIN
-    np.clip(rows, 0, view.padded.shape[0] - 1, out=rows)
-    np.clip(cols, 0, view.padded.shape[1] - 1, out=cols)
-    return view.padded[rows, cols].reshape(size, size, 3)
+    ahead, left = _pixel_grid(size, view.resolution)
+    c, s = np.float32(math.cos(theta)), np.float32(math.sin(theta))
+    # Pixel coordinates in the padded image (+0.5 cancels: floor of the continuous position).
+    col = (c * ahead - s * left) + np.float32(x / view.resolution + _MARGIN)
+    row = np.float32((view.height_m - y) / view.resolution + _MARGIN) - (s * ahead + c * left)
+    rows_p, cols_p = view.padded.shape[:2]
+    if size * 0.72 + 2 > _MARGIN:  # crops larger than the padding can reach past it
+        np.clip(row, 0, rows_p - 1, out=row)
+        np.clip(col, 0, cols_p - 1, out=col)
+    flat = row.astype(np.intp) * cols_p + col.astype(np.intp)
+    return view.padded.reshape(-1, 3).take(flat, axis=0).reshape(size, size, 3)
 
 
 @functools.lru_cache(maxsize=8)

@@ -98,7 +98,7 @@ def test_faster_physics_is_allowed_and_slow_physics_refused(room):
         Simulator(room, physics_hz=50)
 
 
-@pytest.mark.parametrize("bad", [7, "go", (1.0,), (float("nan"), 0.0)])
+@pytest.mark.parametrize("bad", [7, True, "go", (1.0,), (float("nan"), 0.0), Action.CONTINUOUS])
 def test_unknown_actions_are_rejected(room, bad):
     with pytest.raises(SimulationError):
         Simulator(room).step(bad)
