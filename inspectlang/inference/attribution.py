@@ -7,9 +7,11 @@ heading). Output: the robot's displacement (dx, dy) after 2, 4, 6, 8, 10 s, in u
 ``OUTPUT_SCALE`` metres. A small CNN (three strided convolutions, one hidden dense layer)
 trained with Adam on the training demonstrations, CPU, seeded.
 
-Saliency at a pose = |d ||y||^2 / d deck pixels| summed over the deck channels, smoothed by
-a Gaussian (``SMOOTH_SIGMA`` cells) and normalised to [0, 1]: the deck cells whose change
-would most change where the network thinks the robot goes next.
+Saliency at a pose = |deck pixel x d ||y||^2 / d deck pixel| (input-gradient magnitude
+weighted by the input) summed over the deck channels, smoothed by a Gaussian
+(``SMOOTH_SIGMA`` cells) and normalised to [0, 1]: the things on the deck (walls, markers,
+obstacles) whose change would most change where the network thinks the robot goes next.
+Bare floor is black (zero), so it carries no attribution.
 
 Files: ``torch.save`` of the state dict (loaded with ``weights_only=True``) plus a JSON
 sidecar ``<file>.json`` with the architecture and training metadata; mismatches between
@@ -120,7 +122,10 @@ class AttributionNet:
             x = torch.from_numpy(self.inputs(rig, poses[start:start + batch])).requires_grad_(True)
             y = self.module(x)
             (y * y).sum().backward()
-            grad = x.grad[:, : self.spec.deck_channels].abs().sum(1).numpy()
+            deck = slice(0, self.spec.deck_channels)
+            # gradient x input: bare floor (all zero) carries no attribution, so the map
+            # lights the walls, markers and obstacles the prediction depends on
+            grad = (x.grad[:, deck] * x[:, deck]).abs().sum(1).detach().numpy()
             grad = gaussian_filter(grad, sigma=(0, SMOOTH_SIGMA, SMOOTH_SIGMA))[:, :rows, :cols]
             peak = grad.reshape(len(grad), -1).max(1)[:, None, None]
             out[start:start + batch] = grad / np.maximum(peak, 1e-12)
@@ -307,7 +312,7 @@ def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig())
                 optimiser.zero_grad()
                 loss.backward()
                 optimiser.step()
-                total += float(loss) * len(idx)
+                total += loss.item() * len(idx)
             train_rmse.append(_rmse(total / max(1, len(perm))))
             val_rmse.append(_evaluate(module, x_all, y_all, val))
             epochs.set_postfix(train=f"{train_rmse[-1]:.2f}m", val=f"{val_rmse[-1]:.2f}m")

@@ -348,6 +348,10 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
         sequence = tuple(collapse(visiting))
         arrivals = _arrivals(run.trace, sequence, goals, radius,
                              [(c.step, names[l]) for c, l in mine])
+        # The goal the robot stands in when the recording starts was not driven to: the
+        # program starts there ("origin"), so it is no part of the demonstrated sequence.
+        while arrivals and arrivals[0][1] == 0:
+            arrivals, sequence = arrivals[1:], sequence[1:]
         demos.append(DemoInference(
             run.trace.name, sequence, tuple(collapse(peak_labels)), run.peaks, peak_labels,
             np.array([[c.x, c.y] for c, _ in mine]).reshape(-1, 2), run.sis.neff, tuple(arrivals),
