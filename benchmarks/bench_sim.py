@@ -23,10 +23,11 @@ from inspectlang.sim.rig import Rig
 ROUTE = "1 2 3 4 1 4 3 2 1 2 3"  # about five minutes of driving with pauses
 
 
-def actions(steps: int) -> list[Action]:
-    """A drive-and-turn pattern like an operator's: 3 s forward, 1.6 s turning, repeated."""
-    pattern = [Action.FORWARD] * 30 + [Action.LEFT] * 16
-    return [pattern[i % len(pattern)] for i in range(steps)]
+def operator_actions(rig: Rig, seconds: float) -> list[Action]:
+    """A realistic command stream: the scripted operator's actions, repeated to ``seconds``."""
+    recorded = [Action(int(a)) for a in record_demo(rig, ROUTE, seed=0).action]
+    steps = int(seconds * 10)
+    return [recorded[i % len(recorded)] for i in range(steps)]
 
 
 def best(fn, repeats: int) -> float:
@@ -36,6 +37,17 @@ def best(fn, repeats: int) -> float:
         fn()
         times.append(time.perf_counter() - start)
     return min(times)
+
+
+def interleaved(fns: dict, repeats: int) -> dict:
+    """Best time of each function, run in turns so that load on a shared machine hits all alike."""
+    times = {name: [] for name in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            start = time.perf_counter()
+            fn()
+            times[name].append(time.perf_counter() - start)
+    return {name: min(values) for name, values in times.items()}
 
 
 def bare_pymunk(rig: Rig, plan: list[Action]) -> None:
@@ -51,7 +63,15 @@ def bare_pymunk(rig: Rig, plan: list[Action]) -> None:
             space.step(0.01)
 
 
+def stepping(rig: Rig, plan: list[Action]) -> None:
+    """The simulator alone: commands in, nothing read back."""
+    sim = Simulator(rig)
+    for action in plan:
+        sim.step(action)
+
+
 def simulator(rig: Rig, plan: list[Action], with_crop: bool = False) -> None:
+    """The simulator as a recorder uses it: the state read and stored every control step."""
     sim = Simulator(rig)
     samples = []
     for action in plan:
@@ -76,20 +96,21 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=3, help="best of this many runs")
     args = parser.parse_args()
     rig = Rig.load("default")
-    steps = int(args.seconds * 10)
-    plan = actions(steps)
-    physics_steps = steps * 10
+    plan = operator_actions(rig, args.seconds)
+    physics_steps = len(plan) * 10
 
     print(f"# bench_sim: {platform.machine()} {platform.processor() or ''}, python "
           f"{platform.python_version()}, {args.seconds:.0f} s simulated, best of {args.repeats}")
-    bare = best(lambda: bare_pymunk(rig, plan), args.repeats)
-    full = best(lambda: simulator(rig, plan), args.repeats)
-    cropped = best(lambda: simulator(rig, plan, with_crop=True), args.repeats)
+    timed = interleaved({"bare": lambda: bare_pymunk(rig, plan),
+                         "step": lambda: stepping(rig, plan),
+                         "record": lambda: simulator(rig, plan),
+                         "crop": lambda: simulator(rig, plan, with_crop=True)}, args.repeats)
+    bare = timed["bare"]
     print(f"bare pymunk (floor)            {physics_steps / bare:10.0f} physics steps/s")
-    print(f"simulator + recording          {physics_steps / full:10.0f} physics steps/s  "
-          f"({full / bare:.2f}x bare; target <= 2x)")
-    print(f"simulator + recording + crop   {physics_steps / cropped:10.0f} physics steps/s  "
-          f"({cropped / bare:.2f}x bare)")
+    for name, label in (("step", "simulator stepping"), ("record", "simulator + recording"),
+                        ("crop", "  + a crop every step")):
+        print(f"{label:<30} {physics_steps / timed[name]:10.0f} physics steps/s  "
+              f"({timed[name] / bare:.2f}x bare{'; target <= 2x' if name != 'crop' else ''})")
 
     pose = (2.7, 9.3, 1.3)
     cold = best(lambda: (sensors.top_view.cache_clear(), sensors.render_top_view(rig)), args.repeats)

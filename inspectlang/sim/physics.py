@@ -16,11 +16,12 @@ CONTROL_DT = 0.1  # seconds per control step (10 Hz)
 MAX_SPEED = 1.0  # m/s forward
 MAX_REVERSE = 0.5  # m/s backward
 MAX_TURN = 1.0  # rad/s
-ACCELERATION = 2.0  # m/s^2: how fast the wheels reach the commanded speed
-TURN_ACCELERATION = 4.0  # rad/s^2
 ROBOT_MASS = 50.0  # kg, a Husky-sized robot
-DRIVE_FORCE = 2000.0  # N the wheels can exert: enough to shove a barrel, not a wall
-DRIVE_TORQUE = 1000.0  # N m
+ACCELERATION = 2.0  # m/s^2: the most the wheels can speed the robot up or slow it down
+TURN_ACCELERATION = 4.0  # rad/s^2
+# The wheels' traction: the drive joints' force caps make the acceleration limits physical.
+DRIVE_FORCE = ROBOT_MASS * ACCELERATION  # N
+DRIVE_TORQUE = ROBOT_MASS * (ROBOT_LENGTH ** 2 + ROBOT_WIDTH ** 2) / 12.0 * TURN_ACCELERATION  # N m
 FRICTION = 0.6  # floor friction coefficient for obstacles
 GRAVITY = 9.81
 
@@ -151,8 +152,6 @@ class Simulator:
         self.collision_events: list[tuple[float, str]] = []  # (time, what was hit)
         self._touching: dict[str, int] = {}
         self._last_separate: dict[str, float] = {}
-        self._v = 0.0
-        self._omega = 0.0
         self._contact_time = 0.0
         for kind in (WALL, OBSTACLE):
             self.world.space.on_collision(ROBOT, kind, begin=self._begin, separate=self._separate)
@@ -167,15 +166,20 @@ class Simulator:
     @property
     def pose(self) -> tuple[float, float, float]:
         """(x, y, theta); theta is continuous (not wrapped), radians counter-clockwise from east."""
+        if self._stale:
+            self._read_state()
         return self._pose
 
     @property
     def velocity(self) -> tuple[float, float, float]:
         """(vx, vy, omega) in the world frame."""
+        if self._stale:
+            self._read_state()
         return self._velocity
 
     def _read_state(self) -> None:
-        # Read once per control step: each pymunk property read crosses into C.
+        # At most once per control step, and only when asked: pymunk reads cross into C.
+        self._stale = False
         body = self.world.robot
         x, y = body.position
         vx, vy = body.velocity
@@ -205,27 +209,23 @@ class Simulator:
             scale = 1.0 + self.actuation_noise * self.rng.standard_normal(2)
             v_target, omega_target = v_target * scale[0], omega_target * scale[1]
         space, robot, control, dt = self.world.space, self.world.robot, self.world.control, self.dt
-        dv, domega = ACCELERATION * dt, TURN_ACCELERATION * dt
-        v, omega = self._v, self._omega
         # Contacts are stamped with the end of the control step they happen in (0.1 s).
         self._contact_time = (self.steps + 1) * CONTROL_DT
-        steer = True  # the first substep always re-aims the wheels along the heading
+        # The control body moves at the commanded velocity; the capped drive joints pull the
+        # robot toward it no faster than the acceleration limits, so the wheels need setting
+        # only once per control step -- except on an arc, where the drive direction turns
+        # with the robot and is re-aimed every physics step.
+        arc = v_target != 0.0 and omega_target != 0.0
+        angle = robot.angle
+        control.velocity = (v_target * math.cos(angle), v_target * math.sin(angle))
+        control.angular_velocity = omega_target
         for _ in range(self.substeps):
-            if v != v_target or omega != omega_target:
-                v += min(max(v_target - v, -dv), dv)
-                omega += min(max(omega_target - omega, -domega), domega)
-                steer = True
-            # Only a moving, turning robot needs its drive direction updated every substep;
-            # skipping the update otherwise keeps stepping close to bare pymunk speed.
-            if steer or (v and omega):
+            if arc:
                 angle = robot.angle
-                control.velocity = (v * math.cos(angle), v * math.sin(angle))
-                control.angular_velocity = omega
-                steer = False
+                control.velocity = (v_target * math.cos(angle), v_target * math.sin(angle))
             space.step(dt)
-        self._v, self._omega = v, omega
         self.steps += 1
-        self._read_state()
+        self._stale = True
 
     def _begin(self, arbiter, space, data) -> None:
         label = self._label(arbiter)
@@ -266,7 +266,8 @@ class Simulator:
 
 def command_of(action) -> tuple[float, float]:
     """The (v, omega) target of a discrete action or a continuous command, within limits."""
-    command = ACTION_COMMANDS.get(action) if type(action) is not bool and isinstance(action, int) else None
+    is_int = isinstance(action, int) and type(action) is not bool
+    command = ACTION_COMMANDS.get(action) if is_int else None
     if command is not None:  # the common case: an Action member (or its int)
         return command
     if isinstance(action, (int, np.integer)) and not isinstance(action, bool):

@@ -81,13 +81,15 @@ def test_no_collision_in_free_driving(default_rig):
     assert sim.collisions == 0 and sim.collision_events == []
 
 
-def test_pushed_obstacles_move_and_the_scene_follows(room):
+def test_bumped_obstacles_move_and_the_scene_follows(room):
     sim = Simulator(room, start=(6.5, 5.0, 0.0))  # barrel-1 at (8, 5) ahead
     assert sim.scene is room
     drive(sim, [Action.FORWARD] * 30)
     assert sim.collisions == 1 and sim.collision_events[0][1] == "barrel-1"
     moved = sim.scene.obstacle("barrel-1")
-    assert moved.x > 8.05 and sim.scene != room and room.obstacle("barrel-1").x == 8.0
+    # The bump nudges the barrel; the wheels' traction cannot shove it further.
+    assert 8.002 < moved.x < 8.1 and sim.scene != room and room.obstacle("barrel-1").x == 8.0
+    assert sim.pose[0] < moved.x - 0.35 - 0.5 + 0.02
 
 
 def test_faster_physics_is_allowed_and_slow_physics_refused(room):
