@@ -16,10 +16,16 @@ from inspectlang import __version__
 from inspectlang.errors import InspectError
 
 
+# Help lists commands in pipeline order; modules not named here follow, alphabetically.
+PIPELINE_ORDER = ("language", "induce", "check", "sim", "infer", "models", "control",
+                  "explain", "evaluate", "tour")
+
+
 def _command_modules():
-    for info in sorted(pkgutil.iter_modules(__path__), key=lambda m: m.name):
-        if not info.name.startswith("_"):
-            yield importlib.import_module(f"{__name__}.{info.name}")
+    names = [m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")]
+    rank = {name: i for i, name in enumerate(PIPELINE_ORDER)}
+    for name in sorted(names, key=lambda n: (rank.get(n, len(rank)), n)):
+        yield importlib.import_module(f"{__name__}.{name}")
 
 
 def build_parser() -> argparse.ArgumentParser:

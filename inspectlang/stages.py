@@ -1,0 +1,111 @@
+"""Content-addressed pipeline stages: a stage reruns only when its inputs changed.
+
+A stage writes its files into ``OUT/<name>/`` and, last of all, a manifest
+holding its cache key, a JSON summary and the content hash of every file it
+wrote. Its key hashes its parameters and the current content of the files of
+the stages it depends on, so editing a demonstration reruns every stage after
+the one that recorded it, while a stage interrupted half-way (no manifest)
+simply runs again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+from inspectlang.fileio import write_atomic
+
+MANIFEST = "manifest.json"
+
+
+def file_digest(path: Path) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for chunk in iter(lambda: handle.read(1 << 20), b""):
+            digest.update(chunk)
+    return digest.hexdigest()
+
+
+@dataclass
+class StageResult:
+    name: str
+    summary: dict[str, Any]
+    folder: Path
+    cached: bool
+    files: dict[str, str] = field(default_factory=dict)  # relative path -> sha256
+
+
+@dataclass
+class Stage:
+    name: str
+    title: str
+    run: Callable[["StageContext"], dict[str, Any]]
+    after: tuple[str, ...] = ()
+    params: dict[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class StageContext:
+    folder: Path
+    params: dict[str, Any]
+    inputs: dict[str, StageResult]
+
+    def input(self, name: str) -> StageResult:
+        return self.inputs[name]
+
+
+class Pipeline:
+    """Runs stages in order, reusing a stage's outputs while its key is unchanged."""
+
+    def __init__(self, out: Path, version: str):
+        self.out = Path(out)
+        self.version = version
+        self.results: dict[str, StageResult] = {}
+
+    def key(self, stage: Stage) -> str:
+        material = {
+            "stage": stage.name,
+            "version": self.version,
+            "params": stage.params,
+            "inputs": {name: self._current_files(self.results[name]) for name in stage.after},
+        }
+        text = json.dumps(material, sort_keys=True, default=str)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    def _current_files(self, result: StageResult) -> dict[str, str]:
+        return {rel: file_digest(result.folder / rel) for rel in sorted(result.files)
+                if (result.folder / rel).is_file()}
+
+    def run(self, stage: Stage, *, force: bool = False) -> StageResult:
+        folder = self.out / stage.name
+        key = self.key(stage)
+        cached = None if force else self._load_manifest(folder, key)
+        if cached is not None:
+            self.results[stage.name] = cached
+            return cached
+        folder.mkdir(parents=True, exist_ok=True)
+        (folder / MANIFEST).unlink(missing_ok=True)
+        context = StageContext(folder, stage.params, {n: self.results[n] for n in stage.after})
+        summary = stage.run(context)
+        files = {str(p.relative_to(folder)): file_digest(p) for p in sorted(folder.rglob("*"))
+                 if p.is_file() and p.name != MANIFEST}
+        manifest = {"key": key, "summary": summary, "files": files}
+        write_atomic(folder / MANIFEST, json.dumps(manifest, indent=2, default=str))
+        result = StageResult(stage.name, summary, folder, cached=False, files=files)
+        self.results[stage.name] = result
+        return result
+
+    def _load_manifest(self, folder: Path, key: str) -> StageResult | None:
+        try:
+            manifest = json.loads((folder / MANIFEST).read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return None
+        if manifest.get("key") != key:
+            return None
+        files = manifest.get("files", {})
+        if not all((folder / rel).is_file() for rel in files):
+            return None
+        return StageResult(folder.name, manifest.get("summary", {}), folder, cached=True, files=files)

@@ -1,0 +1,300 @@
+"""The end-to-end story behind `make tour`: demonstrations to a checked program running on an unseen deck.
+
+Each stage is a content-addressed step (see ``inspectlang.stages``): a second
+run reuses everything, and a changed input reruns only what depends on it.
+Every figure in the report is measured in the run that wrote it.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import time
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any
+
+from inspectlang import __version__
+from inspectlang.errors import InspectError
+from inspectlang.fileio import write_atomic
+from inspectlang.stages import Pipeline, Stage, StageContext
+
+PAPER_ROUTE = "1 2 3 4 1 4 3 2 1 2 3 4 1 4 3 2 1"  # the paper's patrol, twice round
+SYNTHESISED_PROGRAM = "timer_patrol.insp"
+
+
+@dataclass(frozen=True)
+class TourConfig:
+    """Sizes of one tour; ``quick()`` is what CI runs."""
+
+    route: str = PAPER_ROUTE
+    demo_rigs: tuple[str, ...] = ("default", "west_barrels", "south_barrels", "north_crates", "east_barrier")
+    heldout_rig: str = "heldout_clutter"
+    particles: int = 2000
+    epochs: int = 30
+    max_pairs: int | None = None
+    seed: int = 0
+    gif: bool = False
+
+    @classmethod
+    def quick(cls) -> "TourConfig":
+        return cls(route="1 2 3 4 1 4 3 2 1", demo_rigs=("default", "west_barrels"),
+                   particles=500, epochs=4, max_pairs=600)
+
+
+# ---- stages ------------------------------------------------------------------------------
+
+
+def _record(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.plots.deck import demo_picture
+    from inspectlang.sim.operator import record_demo
+
+    p = ctx.params
+    demos = []
+    for index, rig in enumerate(p["demo_rigs"]):
+        demo = record_demo(rig, p["route"], seed=p["seed"] + index, keep_left=True)
+        name = f"demo{index + 1}_{rig}"
+        demo.save(ctx.folder / f"{name}.npz")
+        demos.append({"file": f"{name}.npz", "rig": rig, "seconds": round(float(demo.t[-1]), 1),
+                      "steps": int(len(demo.t)), "collisions": int(demo.truth.collisions)})
+    demo_picture(_load_demo(ctx.folder / demos[0]["file"]), ctx.folder / "demo1.png")
+    return {"route": p["route"], "demos": demos, "picture": "demo1.png"}
+
+
+def _infer(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.inference.build import InferenceConfig, build_library, infer
+    from inspectlang.plots.inference import plot_inference
+
+    demos_stage = ctx.input("demos")
+    paths = [demos_stage.folder / d["file"] for d in demos_stage.summary["demos"]]
+    demos = [_load_demo(path) for path in paths]
+    route = demos_stage.summary["route"].split()
+    summary: dict[str, Any] = {}
+    for method in ("ours", "baseline"):
+        baseline = method == "baseline"
+        config = replace(InferenceConfig.baseline() if baseline else InferenceConfig(),
+                         n_particles=ctx.params["particles"], seed=ctx.params["seed"])
+        result = infer(demos, baseline=baseline, config=config, names=[p.stem for p in paths])
+        write_atomic(ctx.folder / f"goals_{method}.json", json.dumps(result.to_json(), indent=1))
+        plot_inference(result, ctx.folder / f"inference_{method}.png", demo=demos[0], index=0)
+        sequences = [list(d.sequence) for d in result.demos]
+        summary[method] = _sequence_scores(sequences, route, result)
+        if not baseline:
+            build_library(demos, ctx.folder / "library", sources=paths, result=result)
+    return summary
+
+
+def _induce(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.inducer import induce_report
+    from inspectlang.language.printer import pretty
+
+    sequences = ctx.input("infer").summary["ours"]["sequences"]
+    report = induce_report(sequences, tolerance=1 if len(sequences) > 1 else 0)
+    text = pretty(report.program)
+    write_atomic(ctx.folder / "induced.insp", text)
+    return {"program": text, "size": report.size, "flat_size": report.flat_size,
+            "noise": [edit.describe() for edit in report.edits]}
+
+
+def _check(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.checker import check
+    from inspectlang.language.parser import parse
+    from inspectlang.language.printer import pretty
+    from inspectlang.library import Library
+
+    library = Library.load(ctx.input("infer").folder / "library")
+    source = _stdlib_program(SYNTHESISED_PROGRAM)
+    program = parse(source, filename=SYNTHESISED_PROGRAM)
+    broken = _break_program(program, library)
+    broken_text = pretty(broken)
+    write_atomic(ctx.folder / "broken.insp", broken_text)
+    report = {}
+    for name, text, prog in (("synthesised", source, program), ("broken", broken_text, broken)):
+        found = check(prog, library)
+        report[name] = {"program": text, "errors": sum(d.severity == "error" for d in found),
+                        "diagnostics": [d.format(f"{name}.insp", text) for d in found]}
+    from inspectlang.plots.graph import plot_transition_graph
+
+    plot_transition_graph(library, ctx.folder / "graph.png", program=program,
+                          title="library transitions, synthesised program overlaid")
+    return report
+
+
+def _train(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.control.train import TrainConfig, train_library
+
+    library_dir = ctx.folder / "library"
+    if library_dir.exists():
+        shutil.rmtree(library_dir)
+    shutil.copytree(ctx.input("infer").folder / "library", library_dir)
+    config = replace(TrainConfig(), epochs=ctx.params["epochs"], seed=ctx.params["seed"],
+                     max_pairs=ctx.params["max_pairs"])
+    started = time.perf_counter()
+    report = train_library(library_dir, config)
+    return {"seconds": round(time.perf_counter() - started, 1),
+            "transitions": [_transition_row(t) for t in report.transitions]}
+
+
+def _run(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.interpreter import run
+    from inspectlang.library import Library
+    from inspectlang.plots.control import plot_comparison
+    from inspectlang.sim.rig import Rig
+
+    library = Library.load(ctx.input("train").folder / "library")
+    rig = Rig.load(ctx.params["heldout_rig"])
+    program = _stdlib_program(SYNTHESISED_PROGRAM)
+    results, summary = {}, {"rig": rig.name}
+    for controller in ("mpc", "proportional"):
+        result = run(program, library, rig, controller=controller, seed=ctx.params["seed"],
+                     trace=ctx.folder / f"trace_{controller}.jsonl", progress=True)
+        results[controller] = result
+        summary[controller] = {
+            "completed": bool(result.completed), "seconds": round(float(result.time), 1),
+            "collisions": int(result.collisions), "arrivals": list(result.arrivals),
+            "fault": None if result.fault is None else str(result.fault.message),
+        }
+    plot_comparison(results, rig, ctx.folder / "runs.png",
+                    title=f"synthesised program on held-out {rig.name}: MPC (red) vs baseline (blue)")
+    return summary
+
+
+def _explain(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.explain import explain_tour_frame
+
+    return explain_tour_frame(ctx.input("train").folder / "library", ctx.input("run").folder,
+                              ctx.params["heldout_rig"], ctx.folder)
+
+
+# ---- the tour ---------------------------------------------------------------------------
+
+
+def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, force: bool = False,
+         echo=print) -> dict[str, Any]:
+    """Run every stage (reusing cached ones), write report.html and summary.json, return the summary."""
+    out = Path(out)
+    pipeline = Pipeline(out, __version__)
+    params = asdict(config)
+    stages = [
+        Stage("demos", "Record demonstrations", _record,
+              params={k: params[k] for k in ("route", "demo_rigs", "seed")}),
+        Stage("infer", "Infer goals (ours and the Burke 2019 baseline)", _infer, ("demos",),
+              params={k: params[k] for k in ("particles", "seed")}),
+        Stage("induce", "Induce the program", _induce, ("infer",)),
+        Stage("check", "Check a synthesised program and a broken one", _check, ("infer",)),
+        Stage("train", "Train behaviour models", _train, ("infer",),
+              params={k: params[k] for k in ("epochs", "max_pairs", "seed")}),
+        Stage("run", "Run the synthesised program on a held-out deck", _run, ("train",),
+              params={k: params[k] for k in ("heldout_rig", "seed")}),
+        Stage("explain", "Explain one decision", _explain, ("train", "run"),
+              params={k: params[k] for k in ("heldout_rig",)}),
+    ]
+    timings = {}
+    for number, stage in enumerate(stages, start=1):
+        started = time.perf_counter()
+        result = pipeline.run(stage, force=force)
+        timings[stage.name] = round(time.perf_counter() - started, 2)
+        state = "cached" if result.cached else f"{timings[stage.name]:.1f} s"
+        echo(f"[{number}/{len(stages) + 1}] {stage.title}: {_one_line(stage.name, result.summary)} ({state})")
+    summary = {
+        "version": __version__,
+        "config": params,
+        "stages": {name: r.summary for name, r in pipeline.results.items()},
+        "cached": {name: r.cached for name, r in pipeline.results.items()},
+        "seconds": timings,
+    }
+    from inspectlang.report import write_report
+
+    write_atomic(out / "summary.json", json.dumps(summary, indent=2, default=str))
+    report = write_report(out, summary)
+    echo(f"[{len(stages) + 1}/{len(stages) + 1}] Report: {report}")
+    return summary
+
+
+def _one_line(name: str, s: dict[str, Any]) -> str:
+    if name == "demos":
+        total = sum(d["seconds"] for d in s["demos"])
+        return f"{len(s['demos'])} demonstrations, {total:.0f} s of driving"
+    if name == "infer":
+        return (f"sequence exact match ours {s['ours']['exact_match']:.0%} vs baseline "
+                f"{s['baseline']['exact_match']:.0%}")
+    if name == "induce":
+        return f"program of size {s['size']} (flat: {s['flat_size']})"
+    if name == "check":
+        return (f"synthesised program {s['synthesised']['errors']} errors, "
+                f"broken variant {s['broken']['errors']} error(s)")
+    if name == "train":
+        return f"{len(s['transitions'])} behaviour models in {s['seconds']} s"
+    if name == "run":
+        return " / ".join(f"{c}: {'completed' if s[c]['completed'] else 'failed'}, "
+                          f"{s[c]['collisions']} collisions, {s[c]['seconds']} s"
+                          for c in ("mpc", "proportional"))
+    if name == "explain":
+        return f"{len(s.get('salient', []))} salient object(s) at t = {s.get('time')} s"
+    return ""
+
+
+# ---- helpers ------------------------------------------------------------------------------
+
+
+def _load_demo(path: Path):
+    from inspectlang.sim.demo import Demonstration
+
+    return Demonstration.load(path)
+
+
+def _stdlib_program(name: str) -> str:
+    from importlib.resources import files
+
+    return files("inspectlang.stdlib").joinpath("programs", name).read_text(encoding="utf-8")
+
+
+def _edit_distance(a: list[str], b: list[str]) -> int:
+    previous = list(range(len(b) + 1))
+    for i, x in enumerate(a, start=1):
+        current = [i]
+        for j, y in enumerate(b, start=1):
+            current.append(min(previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (x != y)))
+        previous = current
+    return previous[-1]
+
+
+def _sequence_scores(sequences, route, result) -> dict[str, Any]:
+    # The route is ground truth: read here (evaluation), never by inference itself.
+    visiting = [[g for g in seq if result.goals[g].kind == "visiting"] if g_all_known(seq, result)
+                else seq for seq in sequences]
+    exact = [v == route for v in visiting]
+    return {
+        "sequences": sequences,
+        "visiting_sequences": visiting,
+        "exact_match": sum(exact) / len(exact),
+        "mean_edit_distance": sum(_edit_distance(v, route) for v in visiting) / len(visiting),
+        "goals": {n: {"x": round(g.x, 2), "y": round(g.y, 2), "kind": g.kind}
+                  for n, g in result.goals.items()},
+    }
+
+
+def g_all_known(seq, result) -> bool:
+    return all(g in result.goals for g in seq)
+
+
+def _break_program(program, library):
+    """The synthesised program with one execute the demonstrations never showed, for the checker."""
+    from inspectlang.language.ast import Execute, Program
+
+    goals = [g for g in library.goal_names if g != "origin"]
+    first = next(s for s in program.body if isinstance(s, Execute))
+    unseen = [g for g in goals if g != first.goal and (first.goal, g) not in library.transitions]
+    if not unseen:
+        raise InspectError("every goal is reachable from every other: no broken variant to show")
+    index = program.body.index(first)
+    body = program.body[: index + 1] + (Execute(unseen[0]),) + program.body[index + 1:]
+    return Program(body)
+
+
+def _transition_row(report) -> dict[str, Any]:
+    row = asdict(report) if hasattr(report, "__dataclass_fields__") else dict(report)
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in row.items()
+            if isinstance(v, (str, int, float, bool, tuple, list, type(None)))}
+
+
