@@ -4,9 +4,12 @@ Run: ``.venv/bin/python benchmarks/bench_inducer.py [--quick] [--seed N]``.
 
 * exact mode vs the reference (the plain O(n^3) memoised recursion, written
   below) on the same inputs: time, and that both give the same size;
-* 1,000 goals exact; 10,000 goals folded (near-linear folding + exact DP);
+* 50 to 10,000 goals: time, size, the exact size (at 10,000 goals from the
+  by-start DP run on its own, about 0.5 GB), the generator's size;
+* exact mode's worst cases at 1,000 goals (highly periodic inputs);
 * the folded method against the exact size where the exact size is computable
-  (the folding threshold lowered so that both run on the same input).
+  (the folding threshold lowered so that both run on the same input);
+* tolerant mode on noisy patrols.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from functools import lru_cache
 import numpy as np
 
 from inspectlang.inducer import EXACT_LIMIT, induce_report
-from inspectlang.inducer._exact import Alphabet
+from inspectlang.inducer._exact import Alphabet, Table
 from inspectlang.inducer._fold import solve
 from inspectlang.language.ast import Execute, Palindrome, Program, Repeat
 from inspectlang.language.expand import expand
@@ -111,13 +114,30 @@ def folded_size(goals, exact_limit: int) -> int:
     return cost
 
 
+def exact_size(goals) -> int:
+    """The proven optimum at any length (the by-start DP; memory grows as n^2)."""
+    alphabet = Alphabet.of_labels([])
+    return Table(alphabet.encode(goals), alphabet).cost()
+
+
+def noisy_patrol(rng: np.random.Generator, length: int, noise: int):
+    """(a 10-goal patrol repeated to ``length`` goals with ``noise`` goals misread, where)."""
+    patrol = [str(g) for g in rng.choice(LABELS, 10, replace=False)]
+    goals = (patrol * (length // 10 + 1))[:length]
+    where = tuple(sorted(int(i) for i in rng.choice(length, noise, replace=False)))
+    for i in where:
+        goals[i] = "noise"
+    return goals, where
+
+
 # --- main -------------------------------------------------------------------------------
 
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--quick", action="store_true", help="skip the 300-goal reference run")
+    parser.add_argument("--quick", action="store_true",
+                        help="skip the 300-goal reference run and the exact size at 10,000 goals")
     args = parser.parse_args(argv)
     rng = np.random.default_rng(args.seed)
     print(f"# inducer benchmark  (python {platform.python_version()}, {platform.machine()}, "
@@ -134,24 +154,64 @@ def main(argv=None) -> int:
         assert report.size == ref, "the exact DP disagrees with the reference"
 
     print("\n## time and size on random structured sequences\n")
-    print("| goals | mode | time (s) | size | generator's size | flat size |")
-    print("|---:|---|---:|---:|---:|---:|")
+    print("| goals | mode | time (s) | size | exact size | gap | generator's size | flat size |")
+    print("|---:|---|---:|---:|---:|---:|---:|---:|")
     for n in (50, 300, 1000, 10_000):
         goals, generator = structured_sequence(rng, n)
         report, seconds = timed(induce_report, goals)
         assert expand(report.program, limit=10**7) == goals
         mode = "exact" if report.exact else "folded"
-        print(f"| {n:,} | {mode} | {seconds:.2f} | {report.size} | {generator} | {report.flat_size} |")
+        optimum = report.size if report.exact else (None if args.quick else exact_size(goals))
+        gap = "-" if optimum is None else f"{100 * (report.size - optimum) / optimum:.1f}%"
+        print(f"| {n:,} | {mode} | {seconds:.2f} | {report.size} | {optimum or '-'} | {gap} | "
+              f"{generator} | {report.flat_size} |")
+
+    print("\n## 10,000 goals: folded against exact, several inputs\n")
+    print("| input | folded (s) | folded size | exact size | gap | exact DP alone (s) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    inputs = [(f"structured #{k + 1}", structured_sequence(rng, 10_000)[0])
+              for k in range(0 if args.quick else 4)]
+    inputs.append(("random over 2 labels", [str(g) for g in rng.integers(1, 3, 10_000)]))
+    inputs.append(("random over 12 labels", [str(g) for g in rng.choice(LABELS, 10_000)]))
+    for name, goals in inputs:
+        report, seconds = timed(induce_report, goals)
+        assert expand(report.program, limit=10**7) == goals
+        if args.quick:
+            print(f"| {name} | {seconds:.2f} | {report.size} | - | - | - |")
+            continue
+        optimum, exact_time = timed(exact_size, goals)
+        gap = 100 * (report.size - optimum) / optimum
+        print(f"| {name} | {seconds:.2f} | {report.size} | {optimum} | {gap:.1f}% | {exact_time:.1f} |")
+
+    print("\n## exact mode at 1,000 goals, worst cases (highly periodic input)\n")
+    print("| input | time (s) | size |")
+    print("|---|---:|---:|")
+    worst = {"one goal 1,000 times": ["1"] * 1000,
+             "period 2": ["1", "2"] * 500,
+             "period 7 palindromic": (list("1234321") * 143)[:1000],
+             "random over 2 labels": [str(g) for g in rng.integers(1, 3, 1000)]}
+    for name, goals in worst.items():
+        report, seconds = timed(induce_report, goals)
+        print(f"| {name} | {seconds:.2f} | {report.size} |")
 
     print("\n## folded method against the exact size (folding forced above 400 goals)\n")
     print("| goals | exact size | folded size | gap | exact (s) | folded (s) |")
     print("|---:|---:|---:|---:|---:|---:|")
-    for n in (1000, 2500):
+    for n in (1000, 2500, 5000):
         goals, _ = structured_sequence(rng, n)
-        exact, exact_time = timed(folded_size, goals, EXACT_LIMIT)
+        exact, exact_time = timed(exact_size, goals)
         folded, folded_time = timed(folded_size, goals, 400)
         gap = 100 * (folded - exact) / exact
         print(f"| {n:,} | {exact} | {folded} | {gap:.1f}% | {exact_time:.2f} | {folded_time:.2f} |")
+
+    print("\n## tolerant mode: a 10-goal patrol with 3 goals misread, K = 3\n")
+    print("| goals | time (s) | size | exact size | noise found | noise injected |")
+    print("|---:|---:|---:|---:|---|---|")
+    for n in (50, 100, 400):
+        goals, where = noisy_patrol(rng, n, 3)
+        report, seconds = timed(induce_report, goals, 3)
+        print(f"| {n} | {seconds:.2f} | {report.size} | {report.exact_size} | {report.noise} | "
+              f"{where} |")
     return 0
 
 

@@ -26,6 +26,7 @@ EXACT_LIMIT = 1500  # sequences up to this many tokens are solved exactly (worst
 MIN_WINDOW = 64  # the finest piece length that folding goes down to
 MAX_ROTATIONS = 8  # root alignments tried within a run's slack
 MIN_SAVING = 8  # a run is folded only when it removes at least this many tokens
+SAVING_SHARE = 64  # ... and at least 1/64 of the piece: small runs are left to the exact DP
 
 
 def solve(ids: np.ndarray, alphabet: Alphabet, exact_limit: int = EXACT_LIMIT) -> tuple[list[Stmt], int, bool]:
@@ -95,7 +96,7 @@ def fold(ids: np.ndarray, alphabet: Alphabet, window: int) -> np.ndarray:
     """``ids`` with its largest tandem repeats replaced by ``repeat`` tokens until pieces fit ``window``."""
     if len(ids) <= window:
         return ids
-    run = best_run(ids)
+    run = best_run(ids, max(MIN_SAVING, len(ids) // SAVING_SHARE))
     if run is None:
         return ids
     start, period, copies, length = run
