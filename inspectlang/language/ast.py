@@ -27,13 +27,16 @@ class Comments:
     """Comments that belong to a statement.
 
     ``leading``: whole-line comments above it (text after ``#``, stripped of the
-    newline); ``trailing``: a comment at the end of its (first) line;
-    ``blank_before``: a blank line separated it from what came before.
+    newline; a ``None`` entry stands for a blank line between them, as it does in
+    every ``end_comments``); ``trailing``: a comment at the end of its (first) line;
+    ``blank_before``: a blank line separated it from what came before;
+    ``blank_after``: a blank line separated the leading comments from it.
     """
 
     leading: tuple[str, ...] = ()
     trailing: str | None = None
     blank_before: bool = False
+    blank_after: bool = False
 
 
 @dataclass(frozen=True)

@@ -23,10 +23,45 @@ _OR, _AND, _NOT = 1, 2, 3
 
 def pretty(program: Program) -> str:
     """``program`` as canonical text; ``parse(pretty(p)) == p`` for every valid program."""
-    lines: list[str] = []
-    _block(program.body, "", lines)
-    _comment_lines(program.end_comments, "", lines)
-    return "\n".join(lines) + "\n" if lines else ""
+    out = _Lines()
+    _block(program.body, "", out)
+    out.comments(program.end_comments, "")
+    return "\n".join(out.lines) + "\n" if out.lines else ""
+
+
+class _Lines:
+    """The output lines; knows when a blank line is allowed (never first in a block,
+    never two in a row, never last)."""
+
+    def __init__(self):
+        self.lines: list[str] = []
+        self.fresh = True  # nothing written yet in the current block
+        self.want_blank = False
+
+    def emit(self, line: str) -> None:
+        if self.want_blank and not self.fresh:
+            self.lines.append("")
+        self.want_blank = False
+        self.lines.append(line)
+        self.fresh = False
+
+    def blank(self) -> None:
+        self.want_blank = True
+
+    def open_block(self, line: str) -> None:
+        self.emit(line)
+        self.fresh = True
+
+    def close_block(self, line: str) -> None:
+        self.want_blank = False  # a blank line just before `}` is dropped
+        self.emit(line)
+
+    def comments(self, comments, indent: str) -> None:
+        for text in comments:
+            if text is None:
+                self.blank()
+            else:
+                self.emit(f"{indent}#{text}")
 
 
 def format_number(value) -> str:
@@ -54,61 +89,57 @@ def format_condition(cond, slot: int = _OR) -> str:
     return f"({text})" if strength < slot else text
 
 
-def _comment_lines(comments, indent: str, lines: list[str]) -> None:
-    for text in comments:
-        lines.append(f"{indent}#{text}")
-
-
 def _with_comment(text: str, comment: str | None) -> str:
     return text if comment is None else f"{text}  #{comment}"
 
 
-def _block(stmts, indent: str, lines: list[str]) -> None:
-    first = True
+def _block(stmts, indent: str, out: _Lines) -> None:
     for stmt in stmts:
         comments = stmt.comments or _NO_COMMENTS
-        if comments.blank_before and not first:
-            lines.append("")
-        first = False
-        _comment_lines(comments.leading, indent, lines)
-        _stmt(stmt, indent, comments.trailing, lines)
+        if comments.blank_before:
+            out.blank()
+        out.comments(comments.leading, indent)
+        if comments.blank_after and comments.leading:
+            out.blank()
+        _stmt(stmt, indent, comments.trailing, out)
 
 
-def _close(indent: str, end_comments, close_comment: str | None, lines: list[str]) -> None:
-    _comment_lines(end_comments, indent + INDENT, lines)
-    lines.append(_with_comment(f"{indent}}}", close_comment))
+def _close(indent: str, end_comments, close_comment: str | None, out: _Lines) -> None:
+    out.comments(end_comments, indent + INDENT)
+    out.close_block(_with_comment(f"{indent}}}", close_comment))
 
 
-def _stmt(stmt, indent: str, trailing: str | None, lines: list[str]) -> None:
+def _stmt(stmt, indent: str, trailing: str | None, out: _Lines) -> None:
     inner = indent + INDENT
     match stmt:
         case Execute(goal=goal):
-            lines.append(_with_comment(f"{indent}execute({goal})", trailing))
+            out.emit(_with_comment(f"{indent}execute({goal})", trailing))
         case Palindrome(goals=goals):
-            lines.append(_with_comment(f"{indent}palindrome({', '.join(goals)})", trailing))
+            out.emit(_with_comment(f"{indent}palindrome({', '.join(goals)})", trailing))
         case Repeat(count=count, body=body):
-            lines.append(_with_comment(f"{indent}repeat {count} {{", trailing))
-            _block(body, inner, lines)
-            _close(indent, stmt.end_comments, stmt.close_comment, lines)
+            out.open_block(_with_comment(f"{indent}repeat {count} {{", trailing))
+            _block(body, inner, out)
+            _close(indent, stmt.end_comments, stmt.close_comment, out)
         case If(cond=cond, then=then, orelse=orelse):
-            lines.append(_with_comment(f"{indent}if {format_condition(cond)} {{", trailing))
-            _block(then, inner, lines)
-            _comment_lines(stmt.then_end_comments, inner, lines)
+            out.open_block(_with_comment(f"{indent}if {format_condition(cond)} {{", trailing))
+            _block(then, inner, out)
+            out.comments(stmt.then_end_comments, inner)
             if orelse is None:
-                lines.append(_with_comment(f"{indent}}}", stmt.then_close_comment))
+                out.close_block(_with_comment(f"{indent}}}", stmt.then_close_comment))
                 return
-            lines.append(_with_comment(f"{indent}}} else {{", stmt.then_close_comment))
-            _block(orelse, inner, lines)
-            _close(indent, stmt.else_end_comments, stmt.else_close_comment, lines)
+            out.close_block(_with_comment(f"{indent}}} else {{", stmt.then_close_comment))
+            out.fresh = True
+            _block(orelse, inner, out)
+            _close(indent, stmt.else_end_comments, stmt.else_close_comment, out)
         case Break():
-            lines.append(_with_comment(f"{indent}break", trailing))
+            out.emit(_with_comment(f"{indent}break", trailing))
         case Const(name=name, value=value):
-            lines.append(_with_comment(f"{indent}const {name} = {format_number(value)}", trailing))
+            out.emit(_with_comment(f"{indent}const {name} = {format_number(value)}", trailing))
         case Def(name=name, body=body):
-            lines.append(_with_comment(f"{indent}def {name} {{", trailing))
-            _block(body, inner, lines)
-            _close(indent, stmt.end_comments, stmt.close_comment, lines)
+            out.open_block(_with_comment(f"{indent}def {name} {{", trailing))
+            _block(body, inner, out)
+            _close(indent, stmt.end_comments, stmt.close_comment, out)
         case Call(name=name):
-            lines.append(_with_comment(f"{indent}{name}()", trailing))
+            out.emit(_with_comment(f"{indent}{name}()", trailing))
         case _:
             raise TypeError(f"{type(stmt).__name__} is not a statement")

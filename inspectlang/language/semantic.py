@@ -171,7 +171,11 @@ class _Validator:
             self.error(stmt, path, f"repeat count must be a positive integer, not {count!r}",
                        "write repeat N { ... } with N >= 1, or a const holding one", "bad-count")
 
-    def cond(self, cond, path: str) -> None:
+    def cond(self, cond, path: str, depth: int = 0) -> None:
+        if depth > MAX_DEPTH:
+            self.error(cond, path, f"conditions are nested more than {MAX_DEPTH} deep",
+                       "simplify the condition", "depth")
+            return
         match cond:
             case Compare(op=op, value=value):
                 if op not in COMPARE_OPS:
@@ -183,10 +187,10 @@ class _Validator:
                     self.error(cond, path, f"timer() is compared with {value!r}, not a number",
                                "compare with a number or a const", "value")
             case And(left=left, right=right) | Or(left=left, right=right):
-                self.cond(left, f"{path}.left")
-                self.cond(right, f"{path}.right")
+                self.cond(left, f"{path}.left", depth + 1)
+                self.cond(right, f"{path}.right", depth + 1)
             case Not(operand=operand):
-                self.cond(operand, f"{path}.operand")
+                self.cond(operand, f"{path}.operand", depth + 1)
             case _:
                 self.error(None, path, f"{type(cond).__name__} is not a condition",
                            "use Compare, And, Or or Not", "type")

@@ -1,0 +1,538 @@
+"""Text to AST: the shipped Lark grammar, an in-parse transformer, comments, error mapping.
+
+The AST is built while Lark parses (the transformer is handed to the LALR
+parser, so no parse tree is ever made); comments come from a lexer callback
+and are attached to statements by line afterwards. Grammar-level mistakes
+raise one :class:`ParseError`; everything found after parsing (labelled
+mistakes such as an empty palindrome, and the language rules of
+:mod:`semantic`) is raised together as one :class:`ErrorGroup`.
+"""
+
+from __future__ import annotations
+
+import re
+import threading
+from importlib.resources import files
+
+from lark import Lark, Transformer
+from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
+
+from inspectlang.errors import ErrorGroup, InspectError, ParseError, SourcePos
+from inspectlang.language import semantic
+from inspectlang.language.ast import (
+    COMPARE_OPS, And, Break, Call, Comments, Compare, Const, Def, Execute, If, Not, Or,
+    Palindrome, Program, Repeat,
+)
+
+_BLANK_BEFORE = Comments(blank_before=True)
+_BLANK_LINE = re.compile(r"\n[ \t\r]*(?=\n)")
+_INT = re.compile(r"-?\d+")
+
+# how each terminal reads in a message
+_TERMINAL_WORDS = {
+    "RPAR": "')'", "LPAR": "'('", "RBRACE": "'}'", "LBRACE": "'{'", "COMMA": "','",
+    "EQUAL": "'='", "LABEL": "a goal label", "NAME": "a name", "NUMBER": "a number",
+    "OP": "a comparison operator", "$END": "the end of the file", "AND": "'and'", "OR": "'or'",
+}
+_STATEMENT_START = frozenset({"EXECUTE", "PALINDROME", "REPEAT", "IF", "BREAK", "CONST", "DEF",
+                              "NAME"})
+
+
+def grammar_text() -> str:
+    """The grammar shipped in the wheel (``inspectlang.grammar/inspect.lark``)."""
+    return (files("inspectlang.grammar") / "inspect.lark").read_text(encoding="utf-8")
+
+
+# --- building the AST during the parse ---------------------------------------------
+
+
+def _pos(first, last) -> SourcePos:
+    return SourcePos(first.line, first.column, last.end_line, last.end_column)
+
+
+def _number(token):
+    text = token.value
+    return int(text) if _INT.fullmatch(text) else float(text)
+
+
+class _Builder(Transformer):
+    """Lark callbacks, one per rule; also the per-parse state (comments, events, problems).
+
+    ``events`` records, for comment attachment, where each statement starts and
+    where each block closes: ``(line, column, order, role, node)``.
+    """
+
+    def reset(self, text: str, blank_lines: set[int], want_events: bool) -> None:
+        self.text = text
+        self.blank_lines = blank_lines
+        self.want_events = want_events
+        self.comments: list = []
+        self.events: list = []
+        self.problems: list[InspectError] = []
+
+    def on_comment(self, token) -> None:
+        self.comments.append(token)
+
+    def problem(self, token, message: str, hint: str, label: str) -> None:
+        self.problems.append(ParseError(message, line=token.line, column=token.column,
+                                        hint=hint, label=label))
+
+    def _statement(self, node, first):
+        if (first.line - 1) in self.blank_lines and self._first_on_line(first):
+            object.__setattr__(node, "comments", _BLANK_BEFORE)
+        if self.want_events:
+            self.events.append((first.line, first.column, len(self.events), "stmt", node))
+        return node
+
+    def _first_on_line(self, token) -> bool:
+        line_start = self.text.rfind("\n", 0, token.start_pos) + 1
+        return not self.text[line_start:token.start_pos].strip()
+
+    def _closer(self, token, role: str, node) -> None:
+        if self.want_events:
+            self.events.append((token.line, token.column, len(self.events), role, node))
+
+    # statements
+
+    def start(self, children):
+        return children
+
+    def execute(self, children):
+        keyword, label, rpar = children
+        return self._statement(Execute(label.value, pos=_pos(keyword, rpar)), keyword)
+
+    def palindrome(self, children):
+        keyword, rpar = children[0], children[-1]
+        goals = [token.value for token in children[1:-1]]
+        if not goals:
+            self.problem(keyword, "palindrome() needs at least one goal",
+                         "write palindrome(G1, ..., Gk) with k >= 1, e.g. palindrome(1, 2)",
+                         "empty-palindrome")
+            goals = ["_"]
+        return self._statement(Palindrome(goals, pos=_pos(keyword, rpar)), keyword)
+
+    def repeat(self, children):
+        keyword, count_token, (body, rbrace) = children
+        count = self._count(count_token)
+        node = Repeat(count, body, pos=_pos(keyword, rbrace))
+        self._closer(rbrace, "close", node)
+        return self._statement(node, keyword)
+
+    def _count(self, token):
+        if token.type == "NAME":
+            return token.value
+        if _INT.fullmatch(token.value) and int(token.value) >= 1:
+            return int(token.value)
+        self.problem(token, f"repeat count must be a positive integer, not {token.value}",
+                     "write repeat N { ... } with a whole number N >= 1, or a const", "bad-count")
+        return 1
+
+    def if_stmt(self, children):
+        keyword, cond, (then, then_rbrace) = children[:3]
+        orelse = None
+        last = then_rbrace
+        if len(children) == 5:
+            else_token, (orelse, last) = children[3:]
+        node = If(cond, then, orelse, pos=_pos(keyword, last))
+        self._closer(then_rbrace, "then_close", node)
+        if orelse is not None:
+            self._closer(else_token, "else_keyword", node)
+            self._closer(last, "else_close", node)
+        return self._statement(node, keyword)
+
+    def break_stmt(self, children):
+        (keyword,) = children
+        return self._statement(Break(pos=_pos(keyword, keyword)), keyword)
+
+    def const(self, children):
+        keyword, name, value = children
+        return self._statement(Const(name.value, _number(value), pos=_pos(keyword, value)), keyword)
+
+    def def_stmt(self, children):
+        keyword, name, (body, rbrace) = children
+        node = Def(name.value, body, pos=_pos(keyword, rbrace))
+        self._closer(rbrace, "close", node)
+        return self._statement(node, keyword)
+
+    def call(self, children):
+        name, rpar = children
+        return self._statement(Call(name.value, pos=_pos(name, rpar)), name)
+
+    def block(self, children):
+        return children[:-1], children[-1]
+
+    # conditions
+
+    def compare(self, children):
+        timer, op, value = children
+        if op.value not in COMPARE_OPS:
+            self.problem(op, f"unknown operator '{op.value}'",
+                         "compare timer() with one of < <= > >=", "unknown-operator")
+        operand = value.value if value.type == "NAME" else _number(value)
+        return Compare(op.value if op.value in COMPARE_OPS else "<", operand,
+                       pos=_pos(timer, value))
+
+    def or_(self, children):
+        left, right = children
+        return Or(left, right, pos=_span(left.pos, right.pos))
+
+    def and_(self, children):
+        left, right = children
+        return And(left, right, pos=_span(left.pos, right.pos))
+
+    def not_(self, children):
+        keyword, operand = children
+        return Not(operand, pos=SourcePos(keyword.line, keyword.column,
+                                          operand.pos.end_line, operand.pos.end_column))
+
+
+def _span(first: SourcePos, last: SourcePos) -> SourcePos:
+    return SourcePos(first.line, first.column, last.end_line, last.end_column)
+
+
+# --- comments -----------------------------------------------------------------------
+
+
+def _attach_comments(builder: _Builder, program: Program) -> None:
+    """Give each comment to the statement (or block end) it belongs to, by line.
+
+    A comment after code on its line belongs to the last thing that started or
+    closed on that line before it (a statement, or a block's ``}``). A comment
+    alone on its line leads the next statement, or, when a block closes first,
+    ends that block (the program, after the last statement).
+    """
+    events = sorted(builder.events)
+    last_on_line: dict[int, tuple] = {}
+    for event in events:
+        last_on_line[event[0]] = event
+    trivia: dict[int, dict] = {}  # id(node) -> field -> value, applied at the end
+    nodes: dict[int, object] = {}
+    pending: list[str] = []  # whole-line comments waiting for what comes next
+    first_pending_line = 0
+    blank_lines = builder.blank_lines
+    index = 0
+    for comment in builder.comments:
+        text = comment.value[1:].rstrip()
+        while index < len(events) and events[index][0] < comment.line:
+            pending, first_pending_line = _flush(pending, first_pending_line, events[index],
+                                                 trivia, nodes, blank_lines)
+            index += 1
+        owner = last_on_line.get(comment.line)
+        if owner is not None and owner[1] < comment.column:
+            _set_trailing(owner, text, trivia, nodes)
+            continue
+        if not pending:
+            first_pending_line = comment.line
+        elif (comment.line - 1) in blank_lines:
+            pending.append(None)  # a blank line between two comments
+        pending.append(text)
+    while index < len(events) and pending:
+        pending, first_pending_line = _flush(pending, first_pending_line, events[index],
+                                             trivia, nodes, blank_lines)
+        index += 1
+    if pending:
+        object.__setattr__(program, "end_comments",
+                           _blank_prefix(first_pending_line, blank_lines) + tuple(pending))
+    _apply(trivia, nodes, blank_lines)
+
+
+def _blank_prefix(first_line: int, blank_lines: set[int]) -> tuple:
+    """``(None,)`` when a blank line comes just before a group of end comments."""
+    return (None,) if (first_line - 1) in blank_lines else ()
+
+
+def _flush(pending, first_line, event, trivia, nodes, blank_lines):
+    """Hand waiting whole-line comments to ``event``: a statement leads with them, a block
+    close ends with them. Returns the new (pending, first_pending_line)."""
+    if not pending:
+        return pending, first_line
+    _, _, _, role, node = event
+    slot = trivia.setdefault(id(node), {})
+    nodes[id(node)] = node
+    if role == "stmt":
+        slot["leading"] = tuple(pending)
+        slot["first_line"] = first_line
+    else:
+        name = {"close": "end_comments", "then_close": "then_end_comments",
+                "else_keyword": "then_end_comments", "else_close": "else_end_comments"}[role]
+        group = _blank_prefix(first_line, blank_lines) + tuple(pending)
+        slot[name] = slot.get(name, ()) + group
+    return [], 0
+
+
+def _set_trailing(event, text: str, trivia, nodes) -> None:
+    _, _, _, role, node = event
+    slot = trivia.setdefault(id(node), {})
+    nodes[id(node)] = node
+    name = {"stmt": "trailing", "close": "close_comment", "then_close": "then_close_comment",
+            "else_keyword": "then_close_comment", "else_close": "else_close_comment"}[role]
+    if name in slot:  # `} # a` then `else { # b`: both describe the turn to else
+        slot[name] = f"{slot[name]} |{text}"
+    else:
+        slot[name] = text
+
+
+def _apply(trivia, nodes, blank_lines: set[int]) -> None:
+    # The nodes were made by this parse and are not shared yet, so their
+    # (compare=False) trivia fields can be filled in place without rebuilding
+    # every ancestor.
+    for key, slot in trivia.items():
+        node = nodes[key]
+        leading = slot.pop("leading", ())
+        first_line = slot.pop("first_line", None)
+        trailing = slot.pop("trailing", None)
+        if leading or trailing is not None:
+            old = node.comments or Comments()
+            if first_line is None:
+                blank, gap = old.blank_before, False
+            else:
+                blank = (first_line - 1) in blank_lines
+                gap = (node.pos.line - 1) in blank_lines
+            object.__setattr__(node, "comments", Comments(leading, trailing, blank, gap))
+        for name, value in slot.items():
+            object.__setattr__(node, name, value)
+
+
+# --- errors ---------------------------------------------------------------------------
+
+
+class _Source:
+    """The text being parsed, for positions and caret lines."""
+
+    def __init__(self, text: str, filename: str | None):
+        self.text = text
+        self.filename = filename
+        self.lines = text.split("\n")
+
+    def line_col(self, offset: int) -> tuple[int, int]:
+        line = self.text.count("\n", 0, offset) + 1
+        return line, offset - (self.text.rfind("\n", 0, offset) + 1) + 1
+
+    def locate(self, err: InspectError) -> InspectError:
+        err.file = self.filename
+        if err.line is not None and 1 <= err.line <= len(self.lines):
+            err.source_line = self.lines[err.line - 1]
+        return err
+
+    def error(self, message: str, line: int, column: int, hint: str, label: str) -> ParseError:
+        return self.locate(ParseError(message, line=line, column=column, hint=hint, label=label))
+
+
+def _describe(token) -> str:
+    if token.type == "$END":
+        return "the end of the file"
+    if token.type in ("LABEL", "NAME", "NUMBER", "OP"):
+        return f"'{token.value}'"
+    return _TERMINAL_WORDS.get(token.type, f"'{token.value}'")
+
+
+def _expected_words(expected) -> str:
+    words = set()
+    for name in expected:
+        if name in _STATEMENT_START:
+            words.add("a statement")
+        else:
+            words.add(_TERMINAL_WORDS.get(name, f"'{name.lower()}'"))
+    return " or ".join(sorted(words))
+
+
+def _end_of_previous_token(source: _Source, offset: int, comment_spans: dict[int, int]) -> int:
+    """Where the last real token before ``offset`` ends (skipping blanks and comments)."""
+    text = source.text
+    while True:
+        while offset > 0 and text[offset - 1] in " \t\r\n":
+            offset -= 1
+        start = comment_spans.get(offset)
+        if start is None:
+            return offset
+        offset = start
+
+
+def _unclosed_brace(source: _Source, comment_spans: dict[int, int]) -> int | None:
+    """Offset of the innermost ``{`` never closed (comments skipped), if any."""
+    comment_starts = {start: end for end, start in comment_spans.items()}
+    stack: list[int] = []
+    text = source.text
+    offset = 0
+    for match in re.finditer(r"[{}#]", text):
+        if match.start() < offset:
+            continue
+        char = match.group()
+        if char == "#":
+            offset = comment_starts.get(match.start(), match.start() + 1)
+        elif char == "{":
+            stack.append(match.start())
+        elif stack:
+            stack.pop()
+    return stack[-1] if stack else None
+
+
+def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError:
+    spans = {c.end_pos: c.start_pos for c in comments}
+    if isinstance(err, UnexpectedCharacters):
+        return _character_error(err, source)
+    if not isinstance(err, UnexpectedToken):
+        return source.error(f"cannot parse: {err}", err.line, err.column, "", "syntax")
+    token, expected = err.token, set(err.expected)
+    at_end = token.type == "$END"
+    offset = len(source.text) if at_end else token.start_pos
+    after = _end_of_previous_token(source, offset, spans)
+    if at_end and "RBRACE" in expected:
+        brace = _unclosed_brace(source, spans)
+        if brace is not None:
+            line, column = source.line_col(brace)
+            return source.error("missing '}': this block is never closed", line, column,
+                                "add '}' on a line of its own where the block ends",
+                                "missing-brace")
+    if "RPAR" in expected and token.type != "RPAR" and expected <= {"RPAR", "COMMA", "AND", "OR"}:
+        line, column = source.line_col(after)
+        if "COMMA" in expected:
+            return source.error(f"missing ',' or ')' before {_describe(token)}", line, column,
+                                "separate goals with ', ' and close the list with ')'",
+                                "missing-paren")
+        return source.error(f"missing ')' before {_describe(token)}", line, column,
+                            "close the parenthesis", "missing-paren")
+    if expected == {"LPAR"}:
+        word = _word_before(source.text, after)
+        if word == "else":
+            line, column = source.line_col(after - len(word))
+            return source.error("'else' without an if", line, column,
+                                "'else' must follow the '}' of an if block", "syntax")
+    if expected == {"LBRACE"}:
+        line, column = source.line_col(after)
+        return source.error(f"missing '{{' before {_describe(token)}", line, column,
+                            "a block opens with '{' on the same line", "missing-open-brace")
+    if expected == {"NUMBER", "NAME"} and token.type not in ("NUMBER", "NAME"):
+        line, column = source.line_col(after)
+        return source.error("repeat needs a count", line, column,
+                            "write repeat N { ... } with a whole number N >= 1, or a const",
+                            "bad-count")
+    if "OP" in expected:
+        line, column = source.line_col(after)
+        return source.error(f"expected a comparison after timer(), found {_describe(token)}",
+                            line, column, "compare timer() with one of < <= > >=",
+                            "unknown-operator")
+    if at_end:
+        line, column = source.line_col(after)
+    else:
+        line, column = token.line, token.column
+    return source.error(f"unexpected {_describe(token)}; expected {_expected_words(expected)}",
+                        line, column, _hint_for(token, expected), "syntax")
+
+
+def _word_before(text: str, offset: int) -> str:
+    match = re.search(r"[A-Za-z0-9_]+$", text[max(0, offset - 64):offset])
+    return match.group() if match else ""
+
+
+def _hint_for(token, expected) -> str:
+    if token.type == "RBRACE":
+        return "this '}' closes no block; remove it"
+    if token.type == "ELSE":
+        return "'else' must follow the '}' of an if block"
+    if "LPAR" in expected:
+        return "write execute(GOAL), palindrome(G1, ..., Gk) or a call NAME()"
+    return "see docs/language.md for the statement forms"
+
+
+def _character_error(err: UnexpectedCharacters, source: _Source) -> ParseError:
+    char = source.text[err.pos_in_stream] if err.pos_in_stream < len(source.text) else ""
+    if "OP" in err.allowed:
+        return source.error(f"unknown operator '{char}'", err.line, err.column,
+                            "compare timer() with one of < <= > >=", "unknown-operator")
+    shown = repr(char) if not char.isprintable() or char.isspace() else f"'{char}'"
+    return source.error(f"stray character {shown}", err.line, err.column,
+                        "remove it; comments start with '#'", "stray-character")
+
+
+# --- the entry point ------------------------------------------------------------------
+
+
+def _blank_lines(text: str) -> set[int]:
+    """Numbers of the lines holding nothing but whitespace (counting newlines as it goes)."""
+    blank: set[int] = set()
+    line, last = 1, 0
+    for match in _BLANK_LINE.finditer(text):
+        line += text.count("\n", last, match.start())
+        last = match.start()
+        blank.add(line + 1)
+    return blank
+
+
+class _Parser:
+    """One Lark parser with its builder; parses one text at a time (the builder holds state)."""
+
+    def __init__(self):
+        self.builder = _Builder()
+        self.lark = Lark(grammar_text(), parser="lalr", transformer=self.builder,
+                         lexer_callbacks={"COMMENT": self.builder.on_comment})
+        self.lock = threading.Lock()
+
+    def parse(self, text: str, filename: str | None) -> Program:
+        source = _Source(text, filename)
+        blank_lines = _blank_lines(text)
+        with self.lock:
+            builder = self.builder
+            builder.reset(text, blank_lines, want_events="#" in text)
+            try:
+                body = self.lark.parse(text)
+            except UnexpectedInput as err:
+                raise _syntax_error(err, source, builder.comments) from None
+            program = Program(body, filename=filename)
+            if builder.comments:
+                _attach_comments(builder, program)
+            problems = builder.problems
+        errors = sorted(problems + semantic.validate(program),
+                        key=lambda e: (e.line or 0, e.column or 0))
+        if errors:
+            raise ErrorGroup([source.locate(e) for e in errors])
+        return program
+
+
+_PARSER: _Parser | None = None
+_PARSER_LOCK = threading.Lock()
+
+
+def _parser() -> _Parser:
+    global _PARSER
+    with _PARSER_LOCK:
+        if _PARSER is None:
+            _PARSER = _Parser()
+    return _PARSER
+
+
+def decode(data: bytes, filename: str | None = None) -> str:
+    """UTF-8 bytes as text; invalid UTF-8 is a ParseError at the first bad byte."""
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        before = data[: err.start]
+        line = before.count(b"\n") + 1
+        line_start = before.rfind(b"\n") + 1
+        column = len(before[line_start:].decode("utf-8", errors="replace")) + 1
+        source_line = data[line_start:].split(b"\n", 1)[0].decode("utf-8", errors="replace")
+        raise ParseError(f"invalid UTF-8 (byte 0x{data[err.start]:02x})", file=filename,
+                         line=line, column=column, source_line=source_line,
+                         hint="save the file as UTF-8", label="encoding") from None
+
+
+def parse(text: str | bytes, filename: str | None = None) -> Program:
+    """Parse .insp text (or UTF-8 bytes) into a :class:`Program`.
+
+    Raises :class:`ParseError` for text that does not follow the grammar and
+    :class:`ErrorGroup` with every error found after parsing (labelled
+    mistakes and language rules), each with its file, line and column.
+    """
+    if isinstance(text, (bytes, bytearray, memoryview)):
+        text = decode(bytes(text), filename)
+    elif not isinstance(text, str):
+        raise TypeError(f"parse() takes str or bytes, not {type(text).__name__}")
+    if text.startswith("\ufeff"):
+        text = text[1:]  # a byte-order mark is not part of the program
+    nul = text.find("\x00")
+    if nul >= 0:
+        source = _Source(text, filename)
+        line, column = source.line_col(nul)
+        raise source.error("NUL byte in the file", line, column,
+                           "this looks like a binary file; .insp files are UTF-8 text", "encoding")
+    return _parser().parse(text, filename)
