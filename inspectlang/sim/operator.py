@@ -20,6 +20,7 @@ import numpy as np
 
 from inspectlang.errors import SimulationError
 from inspectlang.sim.demo import Demonstration, Truth
+from inspectlang.sim.geometry import wrap_angle
 from inspectlang.sim.physics import CONTROL_DT, Action, Simulator
 from inspectlang.sim.rig import Rig
 from inspectlang.sim.sensors import CLASS_COLOURS, render_top_view
@@ -179,7 +180,7 @@ class _Driver:
             self.busy_until = t + self.rng.uniform(*style.hesitation)
             return Action.IDLE
         aim = follower.aim((x, y), style.lookahead)
-        error = _wrap(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
+        error = wrap_angle(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
         if self.turning and abs(error) < style.turn_off:
             self.turning = False
         elif not self.turning and abs(error) > style.turn_on:
@@ -221,10 +222,6 @@ class _Follower:
         self.index += int(np.argmin(d2))
         ahead = min(len(self.path) - 1, self.index + int(round(lookahead / GRID)))
         return (float(self.path[ahead, 0]), float(self.path[ahead, 1]))
-
-
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 # ----- planning ------------------------------------------------------------------------------

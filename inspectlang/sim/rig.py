@@ -247,7 +247,7 @@ def training_rigs() -> list[str]:
 def _resolve(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     path = Path(text)
-    if path.suffix == ".toml" or "/" in text or path.exists():
+    if path.suffix == ".toml" or "/" in text or path.is_file():
         if not path.is_file():
             raise RigError("rig file not found", file=text,
                            hint="give a shipped rig name (see `inspectlang rigs`) or a .toml path")
