@@ -2,8 +2,9 @@
 
 Grammar compression in the spirit of Sequitur, but scored by the SPEC §2 size
 rather than by rule count. Each round lists the pieces (2 to ``MAX_PIECE``
-tokens) that occur at least twice without overlapping, ranks them by the flat
-saving ``(k - 1) * flat - k - 2`` for k occurrences, and scores the best
+tokens) that occur at least twice without overlapping and not only back to
+back (that is a repeat's job), ranks them by the flat saving
+``(g - 1) * flat - k - 2`` for k occurrences in g separate groups, and scores the best
 ``CANDIDATES`` of them exactly: the DP size of the sequence with every
 occurrence replaced by a call (an atomic token of size 1), plus ``2 +`` the DP
 size of the body, plus the procedures already made. The best strict
@@ -60,24 +61,27 @@ def candidate_pieces(ids: np.ndarray, alphabet: Alphabet) -> list[np.ndarray]:
         for i in range(n - length + 1):
             starts.setdefault(tuple(seq[i : i + length]), []).append(i)
         for piece, where in starts.items():
-            count = _non_overlapping(where, length)
-            if count < 2:
+            count, groups = _non_overlapping(where, length)
+            if groups < 2:
                 continue
             flat = int(weights[where[0] : where[0] + length].sum())
-            saving = (count - 1) * flat - count - 2
+            # back-to-back copies are a repeat's job: a group of them is one call site
+            saving = (groups - 1) * flat - count - 2
             if saving > 0:
                 scored.append((-saving, -length, where[0], piece))
     scored.sort()
     return [np.asarray(piece, dtype=ids.dtype) for *_, piece in scored[:CANDIDATES]]
 
 
-def _non_overlapping(starts: list[int], length: int) -> int:
-    count, free = 0, -1
+def _non_overlapping(starts: list[int], length: int) -> tuple[int, int]:
+    """(occurrences taken left to right without overlap, groups of back-to-back ones)."""
+    count, groups, free = 0, 0, -1
     for start in starts:
         if start >= free:
             count += 1
+            groups += start != free
             free = start + length
-    return count
+    return count, groups
 
 
 def replace_occurrences(ids: np.ndarray, piece: np.ndarray, token: int) -> np.ndarray:

@@ -200,3 +200,17 @@ def test_dense_and_sparse_fills_agree_on_size_and_program(goals):
     inside = start + length <= n  # every interval of the sequence
     assert np.array_equal(np.asarray(dense.E)[inside], sparse.E[inside])
     assert dense.block() == sparse.block()
+
+
+def test_above_the_exact_limit_the_folded_program_is_correct_and_small():
+    from inspectlang.inducer import EXACT_LIMIT
+
+    inner = Repeat(3, [Palindrome(["1", "2", "3"]), Execute("4")])
+    program = Program([Execute("9"), Repeat(70, [inner, Palindrome(["2N", "3E"]), Execute("1")]),
+                       Palindrome(["4", "1W", "1"])])
+    goals = expand(program)
+    assert len(goals) > EXACT_LIMIT
+    report = induce_report(goals)
+    assert not report.exact and "best found" in pretty(report.program)
+    assert expand(report.program) == goals
+    assert report.size <= size(program)

@@ -31,3 +31,13 @@ def test_procedures_keep_the_expansion_and_never_grow_the_size(goals):
     report = induce_report(goals, procedures=True)
     assert expand(report.program) == goals
     assert report.size == size(report.program) <= size(induce(goals))
+
+
+def test_procedure_called_inside_a_repeat_and_outside():
+    piece = "1 2 3 4 2".split()
+    goals = (piece + ["9"]) * 3 + ["8"] + piece + ["7"] + piece + ["1E", "1W"] + piece
+    program = induce(goals, procedures=True)
+    assert program.body[0] == Def("proc1", [Execute(g) for g in piece])
+    assert sum(isinstance(s, Call) for s in program.body) == 3  # plus one inside the repeat
+    assert expand(program) == goals
+    assert size(program) == 28 < size(induce(goals)) == 52
