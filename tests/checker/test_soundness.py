@@ -10,7 +10,7 @@ def errors(program, library):
     return [d for d in check(program, library) if d.severity == ERROR]
 
 
-@settings(max_examples=250)
+@settings(max_examples=400)
 @given(libraries(), programs())
 def test_accepted_programs_only_use_seen_transitions(library, program):
     runs, _ = outcomes(program)
@@ -29,7 +29,7 @@ def test_rejected_loop_free_programs_really_hit_an_unseen_transition(library, pr
         assert moves(runs) - library.transitions
 
 
-@settings(max_examples=200)
+@settings(max_examples=300)
 @given(libraries(), programs())
 def test_possible_moves_are_exactly_those_of_some_outcome(library, program):
     runs, complete = outcomes(program)
