@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numbers
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from inspectlang.errors import InduceError
 from inspectlang.inducer._exact import Alphabet
@@ -93,7 +93,7 @@ def induce_report(goals, tolerance: int = 0, procedures: bool = False) -> Induce
     else:
         from inspectlang.inducer._tolerant import tolerant_target
 
-        target, edits, exact_size, exact = tolerant_target(sequences, tolerance, procedures)
+        target, edits, exact_size, exact = tolerant_target(sequences, tolerance)
         stmts, size_, _ = _solve_labels(target, procedures)
     program = Program(stmts)
     _verify(program, target)
@@ -239,17 +239,9 @@ def _with_header(report: InduceReport) -> InduceReport:
     first = program.body[0]
     lines = tuple(f" {line}" for line in header_lines(report))
     old = first.comments or Comments()
-    first = _replace_comments(first, Comments(lines + old.leading, old.trailing, False))
+    first = replace(first, comments=Comments(lines + old.leading, old.trailing, False))
     program = Program((first,) + program.body[1:], end_comments=program.end_comments)
-    from dataclasses import replace
-
     return replace(report, program=program)
-
-
-def _replace_comments(stmt, comments):
-    from dataclasses import replace
-
-    return replace(stmt, comments=comments)
 
 
 def header_lines(report: InduceReport) -> list[str]:

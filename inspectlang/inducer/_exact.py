@@ -6,13 +6,18 @@ form palindromes; other tokens cannot. On a sequence of labels only, the result
 is the exact optimum over programs of ``execute``, ``palindrome`` and nested
 ``repeat``.
 
-The table is filled by interval length L, vectorised over every start i:
+``E[i, L]`` is the cost of the best block for ``tokens[i:i+L]``. Two fills
+compute it, both exact; :class:`Table` estimates their work and runs the cheaper:
 
-* ``C[L, i]`` — the cost of the best block for ``tokens[i:i+L]``;
-* ``D[L, j]`` — the same numbers indexed by the interval's end (``D[L, i+L] == C[L, i]``),
-  so that all splits of all intervals of length L are one numpy expression:
-  ``min_k C[k, i] + D[L-k, i+L]`` is ``(C[1:L, :m] + D[L-1:0:-1, L:]).min(axis=0)``;
-* ``S[L, i]`` / ``K[L, i]`` — the best *single statement* covering the interval and its kind.
+* dense, by interval length L, vectorised over every start i: with ``C[L, i]``
+  the costs and ``D[L, j]`` the same numbers indexed by the interval's end
+  (``D[L, i+L] == C[L, i]``), all splits of all intervals of length L are one
+  numpy expression, ``(C[1:L, :m] + D[L-1:0:-1, L:]).min(axis=0)``; n^3/6
+  element operations and no Python-level inner loop;
+* sparse, by start i from right to left: the row ``E[i, :]`` is the minimum,
+  over the single statements that exist at i, of ``stmt + E[i+span, :]`` shifted
+  by the span, one vector update per statement. A statement's size depends only
+  on shorter intervals of the same row, so spans are taken in increasing order.
 
 Single statements: a palindrome when ``tokens[i:i+L]`` is an odd mirror of
 labels (Manacher radii, O(n)); a repeat ``L/p`` times of the block of period p
@@ -194,7 +199,7 @@ class Table:
         for L in range(2, n + 1):
             m = n - L + 1
             split = self._best_split(C, D, L, m, scratch)
-            stmt, kind = self._best_statement(C, L, m, big)
+            stmt, kind = self._best_statement(C, L, m)
             S[L, :m] = stmt
             K[L, :m] = kind
             best = np.minimum(split, stmt)
@@ -209,8 +214,8 @@ class Table:
         np.add(C[1:L, :m], D[L - 1 : 0 : -1, L:], out=buffer)
         return buffer.min(axis=0)
 
-    def _best_statement(self, C, L, m, big):
-        stmt = np.full(m, big, dtype=self.dtype)
+    def _best_statement(self, C, L, m):
+        stmt = np.full(m, self.big, dtype=self.dtype)
         kind = np.zeros(m, dtype=np.int8)
         for p in proper_divisors(L, self.n):
             periodic = self.runs[p, :m] >= L - p

@@ -27,7 +27,7 @@ from inspectlang.inducer._exact import Alphabet, Table
 TOLERANT_LIMIT = 400  # goals; the hypothesis search is about n^3 K / 2 array cells
 
 
-def tolerant_target(sequences, budget: int, procedures: bool):
+def tolerant_target(sequences, budget: int):
     """(edited target labels, edits, exact size of sequence 1, exact?) for the sequences."""
     from inspectlang.inducer import Edit
 
