@@ -1,0 +1,119 @@
+"""`inspectlang fmt | expand | size | show`: format, dry-run, measure and print .insp programs."""
+
+from __future__ import annotations
+
+import sys
+
+from inspectlang.errors import InspectError
+
+
+def register(sub) -> None:
+    fmt = sub.add_parser(
+        "fmt", help="rewrite .insp programs in the canonical format",
+        description="Rewrite each FILE in the canonical format (atomically; a file that does not "
+        "parse is left untouched). With --check nothing is written: print a diff for each file "
+        "that is not canonical and exit 1.")
+    fmt.add_argument("files", nargs="+", metavar="FILE", help=".insp programs ('-': stdin to stdout)")
+    fmt.add_argument("--check", action="store_true",
+                     help="only report files that are not canonical (exit 1, with a diff)")
+    fmt.set_defaults(func=fmt_command)
+
+    expand = sub.add_parser(
+        "expand", help="print the goal sequence a program executes (dry run)",
+        description="Print the flat goal sequence, space separated on one line, with a dry-run "
+        "clock of 1 s per execute (or the controllers' durations from --library).")
+    expand.add_argument("file", metavar="FILE", help="an .insp program")
+    expand.add_argument("--library", "-l", metavar="PATH",
+                        help="library.toml (or its folder): its start and controller durations")
+    expand.add_argument("--limit", type=_positive_int, default=1_000_000, metavar="N",
+                        help="stop with an error past N executes (default 1000000)")
+    expand.set_defaults(func=expand_command)
+
+    size = sub.add_parser("size", help="print a program's size (the metric the inducer minimises)",
+                          description="Print the size of the program in FILE (SPEC §2).")
+    size.add_argument("file", metavar="FILE", help="an .insp program")
+    size.set_defaults(func=size_command)
+
+    show = sub.add_parser("show", help="print a program with syntax highlighting",
+                          description="Print FILE highlighted (plain text when output is not a "
+                          "terminal, unless --color always).")
+    show.add_argument("file", metavar="FILE", help="an .insp program")
+    show.add_argument("--color", choices=("auto", "always", "never"), default="auto",
+                      help="colour the output: auto (when a terminal), always or never")
+    show.set_defaults(func=show_command)
+
+
+def _positive_int(text: str) -> int:
+    import argparse
+
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 1, not {text!r}")
+    return value
+
+
+def fmt_command(args) -> int:
+    from inspectlang.language.formatting import canonical, format_file
+
+    status = 0
+    for name in args.files:
+        try:
+            if name == "-":
+                data = sys.stdin.buffer.read()
+                sys.stdout.write(canonical(data, "<stdin>"))
+                continue
+            result = format_file(name, check=args.check)
+        except InspectError as err:
+            if err.exit_code != 1:
+                raise
+            print(err, file=sys.stderr)
+            status = 1
+            continue
+        if result.changed and args.check:
+            sys.stdout.write(result.diff)
+            print(f"{name}: not in canonical format", file=sys.stderr)
+            status = 1
+        elif result.changed:
+            print(f"reformatted {name}", file=sys.stderr)
+    return status
+
+
+def expand_command(args) -> int:
+    from inspectlang.language.expand import expand
+    from inspectlang.language.formatting import load_program
+
+    program = load_program(args.file)
+    durations, start = None, "origin"
+    if args.library:
+        from inspectlang.library import Library
+
+        library = Library.load(args.library)
+        durations, start = library.durations(), library.start
+    goals = expand(program, durations, start=start, limit=args.limit)
+    print(" ".join(goals))
+    return 0
+
+
+def size_command(args) -> int:
+    from inspectlang.language.formatting import load_program
+    from inspectlang.language.size import size
+
+    print(size(load_program(args.file)))
+    return 0
+
+
+def show_command(args) -> int:
+    from inspectlang.language.formatting import load_program, read_source
+
+    load_program(args.file)  # a program that does not parse is reported, not coloured
+    text = read_source(args.file).decode("utf-8")
+    colour = args.color == "always" or (args.color == "auto" and sys.stdout.isatty())
+    if colour:
+        from inspectlang.language.highlight import highlight_terminal
+
+        text = highlight_terminal(text)
+    sys.stdout.write(text)
+    return 0

@@ -1,0 +1,69 @@
+"""Reading .insp files and formatting them in place (what `inspectlang fmt` does)."""
+
+from __future__ import annotations
+
+import difflib
+import os
+import stat
+from dataclasses import dataclass
+from pathlib import Path
+
+from inspectlang.errors import UsageError
+from inspectlang.fileio import atomic_path
+from inspectlang.language.ast import Program
+from inspectlang.language.parser import parse
+from inspectlang.language.printer import pretty
+
+
+@dataclass(frozen=True)
+class FormatResult:
+    """The outcome of formatting one file: ``changed`` when its text was not canonical."""
+
+    path: str
+    changed: bool
+    diff: str  # unified diff from the file to its canonical form ("" when unchanged)
+
+
+def read_source(path: str | os.PathLike) -> bytes:
+    """The bytes of an .insp file; a missing or unreadable path is a UsageError."""
+    path = Path(path)
+    if not path.is_file():
+        what = "a folder, not a file" if path.is_dir() else "no such file"
+        raise UsageError(what, file=str(path), hint="give the path of an .insp program")
+    try:
+        return path.read_bytes()
+    except OSError as err:
+        raise UsageError(f"cannot read the file ({err.strerror})", file=str(path)) from None
+
+
+def load_program(path: str | os.PathLike) -> Program:
+    """Parse the .insp file at ``path`` (errors name the file)."""
+    return parse(read_source(path), filename=str(path))
+
+
+def canonical(data: bytes | str, filename: str | None = None) -> str:
+    """The canonical text of a program given as text or bytes."""
+    return pretty(parse(data, filename=filename))
+
+
+def _diff(old: str, new: str, name: str) -> str:
+    return "".join(difflib.unified_diff(old.splitlines(keepends=True),
+                                        new.splitlines(keepends=True),
+                                        fromfile=name, tofile=f"{name} (formatted)"))
+
+
+def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:
+    """Format ``path`` in place (atomically, keeping its permissions), or with ``check``
+    only report whether it is canonical. The file is untouched when it does not parse."""
+    name = str(path)
+    data = read_source(path)
+    new = canonical(data, name)
+    old = data.decode("utf-8")  # parse() succeeded, so this is valid UTF-8
+    if old == new:
+        return FormatResult(name, False, "")
+    if not check:
+        mode = stat.S_IMODE(os.stat(path).st_mode)
+        with atomic_path(path) as tmp:
+            tmp.write_text(new, encoding="utf-8", newline="\n")
+            os.chmod(tmp, mode)
+    return FormatResult(name, True, _diff(old, new, name))

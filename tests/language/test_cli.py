@@ -1,0 +1,118 @@
+"""`inspectlang fmt | expand | size | show`: exit codes, messages, atomic rewrites."""
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from inspectlang.cli import main
+
+SPEC = Path(__file__).resolve().parent.parent / "corpus" / "identity" / "spec_example.insp"
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def messy(tmp_path):
+    path = tmp_path / "messy.insp"
+    path.write_text("execute( 1 )\nrepeat 2{execute(2)}\n", encoding="utf-8")
+    path.chmod(0o640)
+    return path
+
+
+def test_fmt_rewrites_in_place_keeping_permissions(messy, capsys):
+    assert main(["fmt", str(messy)]) == 0
+    assert messy.read_text() == "execute(1)\nrepeat 2 {\n    execute(2)\n}\n"
+    assert (messy.stat().st_mode & 0o777) == 0o640
+    assert "reformatted" in capsys.readouterr().err
+    assert [p.name for p in messy.parent.iterdir()] == ["messy.insp"]  # no temp file left
+
+
+def test_fmt_check_shows_a_diff_and_exits_1_without_writing(messy, capsys):
+    before = messy.read_bytes()
+    assert main(["fmt", "--check", str(messy)]) == 1
+    out = capsys.readouterr().out
+    assert "-execute( 1 )" in out and "+execute(1)" in out
+    assert messy.read_bytes() == before
+
+
+def test_fmt_check_passes_on_canonical_files(capsys):
+    assert main(["fmt", "--check", str(SPEC)]) == 0
+    assert capsys.readouterr().out == ""
+
+
+def test_fmt_leaves_a_broken_file_untouched_and_goes_on(tmp_path, messy, capsys):
+    broken = tmp_path / "broken.insp"
+    broken.write_text("repeat 2 {\n    execute(1)\n")
+    assert main(["fmt", str(broken), str(messy)]) == 1
+    err = capsys.readouterr().err
+    assert f"{broken}:1:10: error: missing '}}'" in err
+    assert "    repeat 2 {\n             ^" in err
+    assert broken.read_text() == "repeat 2 {\n    execute(1)\n"
+    assert messy.read_text().startswith("execute(1)\n")
+
+
+def test_fmt_missing_file_is_a_usage_error(tmp_path, capsys):
+    assert main(["fmt", str(tmp_path / "nope.insp")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
+def test_expand_prints_labels_on_one_line(capsys):
+    assert main(["expand", str(SPEC)]) == 0
+    out = capsys.readouterr().out
+    assert out == "1 2 3 4 1 4 3 2 1 2 3 4 1 4 3 2 1 2 3 2 1 2 3 2 1 2 3 2 1 3 4\n"
+
+
+def test_expand_limit(capsys):
+    assert main(["expand", "--limit", "5", str(SPEC)]) == 1
+    assert "limit of 5 executes" in capsys.readouterr().err
+
+
+def test_expand_uses_library_durations(tmp_path, capsys):
+    pytest.importorskip("inspectlang.library")
+    (tmp_path / "library.toml").write_text(
+        'start = "origin"\n[goals.1]\nx = 0.0\ny = 0.0\n[goals.2]\nx = 1.0\ny = 0.0\n'
+        '[[controllers]]\nfrom = "origin"\nto = "1"\nduration = 30.0\n'
+        '[[controllers]]\nfrom = "1"\nto = "2"\n')
+    program = tmp_path / "p.insp"
+    program.write_text("execute(1)\nif timer() > 10 {\n    execute(2)\n}\n")
+    assert main(["expand", str(program)]) == 0
+    assert capsys.readouterr().out == "1\n"
+    assert main(["expand", "--library", str(tmp_path), str(program)]) == 0
+    assert capsys.readouterr().out == "1 2\n"
+
+
+def test_size(capsys):
+    assert main(["size", str(SPEC)]) == 0
+    assert capsys.readouterr().out == "35\n"
+
+
+def test_size_of_a_bad_program_reports_every_error(tmp_path, capsys):
+    path = tmp_path / "bad.insp"
+    path.write_text("break\nfoo()\n")
+    assert main(["size", str(path)]) == 1
+    err = capsys.readouterr().err
+    assert f"{path}:1:1: error: 'break' outside a repeat" in err
+    assert f"{path}:2:1: error: call of undefined procedure 'foo'" in err
+    assert "Traceback" not in err
+
+
+def test_show_plain_when_not_a_terminal_and_coloured_on_request(capsys):
+    assert main(["show", str(SPEC)]) == 0
+    assert capsys.readouterr().out == SPEC.read_text()
+    assert main(["show", "--color", "always", str(SPEC)]) == 0
+    coloured = capsys.readouterr().out
+    assert "\x1b[" in coloured and "execute" in coloured
+
+
+def test_python_m_inspectlang_fmt_starts_without_heavy_imports():
+    code = ("import sys; from inspectlang.cli import main; rc = main(['fmt', '--check', "
+            f"{str(SPEC)!r}]); heavy = [m for m in ('torch', 'pymunk', 'matplotlib', 'scipy', "
+            "'sklearn', 'numba') if m in sys.modules]; print(rc, heavy)")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert result.stdout.strip() == "0 []", result.stderr
+    result = subprocess.run([sys.executable, "-m", "inspectlang", "fmt", "--check", str(SPEC)],
+                            capture_output=True, text=True, cwd=REPO)
+    assert result.returncode == 0, result.stderr
