@@ -253,7 +253,8 @@ def header_lines(report: InduceReport) -> list[str]:
         shown = " ".join(seq[:HEADER_GOALS]) + (" ..." if len(seq) > HEADER_GOALS else "")
         lines.append(f"  {shown}")
     how = "exact optimum" if report.exact and not report.edits else (
-        "best found" if not report.exact else f"within {report.tolerance} edits")
+        "best found" if not report.exact
+        else f"within {report.tolerance} edit{'s' * (report.tolerance != 1)}")
     extras = ", with procedures" if report.procedures else ""
     lines.append(f"size {report.size} ({how}{extras}); the flat program has size {report.flat_size}")
     if report.edits:
