@@ -1,0 +1,164 @@
+"""Goal inference against the simulator's ground truth: ours and the Burke 2019 baseline.
+
+For every rig and seed, the scripted operator records a demonstration of a seeded random
+route; both methods infer from the same demonstration with the same attribution network.
+Only this module (and tests) read ``demo.truth``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+METHODS = ("ours", "baseline")
+
+
+@dataclass(frozen=True)
+class DemoScore:
+    """One demonstration, one method."""
+
+    rig: str
+    seed: int
+    method: str
+    route: tuple[str, ...]
+    sequence: tuple[str, ...]
+    exact: bool
+    edit_distance: int
+    position_error: float | None  # mean over the route's areas (m), None if no goal
+    in_solid: float  # share of inferred goals (one per controller) inside walls/obstacles
+    goals: int
+    seconds: float
+
+
+def expected_sequence(demo) -> tuple[str, ...]:
+    """The route as inference should report it: without the area the robot starts in."""
+    route = tuple(demo.truth.route)
+    x, y = demo.pose[0, :2]
+    for name, area in demo.rig.areas.items():
+        if route and route[0] == name and np.hypot(area.x - x, area.y - y) <= area.radius:
+            return route[1:]
+    return route
+
+
+def edit_distance(a, b) -> int:
+    """Levenshtein distance between two label sequences."""
+    previous = list(range(len(b) + 1))
+    for i, x in enumerate(a, 1):
+        current = [i]
+        for j, y in enumerate(b, 1):
+            current.append(min(previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (x != y)))
+        previous = current
+    return previous[-1]
+
+
+def inside_solid(rig, points: np.ndarray) -> np.ndarray:
+    """Whether each point lies inside a wall or an obstacle footprint."""
+    from inspectlang.sim import geometry
+
+    solids = list(rig.walls) + [o.footprint() for o in rig.obstacles]
+    return np.array([any(geometry.polygon_signed_distance(s, (float(x), float(y))) < 0 for s in solids)
+                     for x, y in points], dtype=bool)
+
+
+def score(demo, result, method: str, seconds: float) -> DemoScore:
+    """Compare one inference result with the demonstration's truth."""
+    info = result.demos[0]
+    route = expected_sequence(demo)
+    visiting = [g for g in result.goals.values() if g.kind == "visiting"]
+    errors = []
+    for name in dict.fromkeys(route):
+        if name in demo.rig.areas and visiting:
+            a = demo.rig.areas[name]
+            errors.append(min(np.hypot(g.x - a.x, g.y - a.y) for g in visiting))
+    goals = info.peak_goals
+    solid = float(inside_solid(demo.rig, goals).mean()) if len(goals) else 0.0
+    return DemoScore(demo.rig.name, int(demo.seed or 0), method, route, tuple(info.sequence),
+                     tuple(info.sequence) == route, edit_distance(info.sequence, route),
+                     float(np.mean(errors)) if errors else None, solid, len(goals), seconds)
+
+
+def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
+             progress: bool = True, on_score=None) -> list[DemoScore]:
+    """Record ``seeds`` demonstrations per rig and score both methods on each.
+
+    Ctrl-C stops early and returns the scores finished so far.
+    """
+    from dataclasses import replace
+
+    from tqdm import tqdm
+
+    from inspectlang.inference import attribution as attr
+    from inspectlang.inference.build import InferenceConfig, infer, shipped_network_path
+    from inspectlang.inference.corpus import random_route
+    from inspectlang.sim.operator import record_demo
+    from inspectlang.sim.rig import Rig
+
+    net = attribution if attribution is not None and not isinstance(attribution, (str, bytes)) \
+        else attr.load(attribution or shipped_network_path())
+    config = InferenceConfig()
+    config = replace(config, sis=replace(config.sis, n_particles=n_particles))
+    jobs = [(Rig.load(r) if isinstance(r, str) else r, s) for r in rigs for s in range(seeds)]
+    scores: list[DemoScore] = []
+    try:
+        for rig, seed in tqdm(jobs, desc="evaluate inference", unit="demo", disable=not progress):
+            rng = np.random.default_rng([seed, 7])
+            start_area = next((n for n, a in rig.areas.items()
+                               if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
+            route = random_route(rig.areas, rng, route_length, start_area)
+            demo = record_demo(rig, route, seed=seed)
+            for method in METHODS:
+                started = time.perf_counter()
+                result = infer([demo], attribution=net, baseline=(method == "baseline"),
+                               config=config, progress=False)
+                item = score(demo, result, method, time.perf_counter() - started)
+                scores.append(item)
+                if on_score is not None:
+                    on_score(item)
+    except KeyboardInterrupt:
+        if not scores:
+            raise
+    return scores
+
+
+def summary(scores: list[DemoScore]) -> list[dict]:
+    """One row per method (all rigs) with the headline figures."""
+    rows = []
+    for method in METHODS:
+        mine = [s for s in scores if s.method == method]
+        if not mine:
+            continue
+        errors = [s.position_error for s in mine if s.position_error is not None]
+        rows.append({
+            "method": method, "demos": len(mine),
+            "exact_match": float(np.mean([s.exact for s in mine])),
+            "edit_distance": float(np.mean([s.edit_distance for s in mine])),
+            "position_error": float(np.mean(errors)) if errors else None,
+            "in_solid": float(np.mean([s.in_solid for s in mine])),
+            "seconds": float(np.mean([s.seconds for s in mine])),
+        })
+    return rows
+
+
+def markdown(scores: list[DemoScore]) -> str:
+    """Tables: headline per method, then per rig."""
+    def fmt(v, digits=2):
+        return "n/a" if v is None else f"{v:.{digits}f}"
+
+    lines = ["| method | demos | exact match | mean edit distance | visiting-goal error (m) | "
+             "goals in walls/obstacles | s / demo |", "|---|---|---|---|---|---|---|"]
+    for r in summary(scores):
+        lines.append(f"| {r['method']} | {r['demos']} | {r['exact_match']:.0%} | {fmt(r['edit_distance'])} "
+                     f"| {fmt(r['position_error'])} | {r['in_solid']:.1%} | {fmt(r['seconds'])} |")
+    lines += ["", "| rig | method | exact match | mean edit distance | visiting-goal error (m) | "
+              "goals in walls/obstacles |", "|---|---|---|---|---|---|"]
+    for rig in dict.fromkeys(s.rig for s in scores):
+        for r in summary([s for s in scores if s.rig == rig]):
+            lines.append(f"| {rig} | {r['method']} | {r['exact_match']:.0%} | {fmt(r['edit_distance'])} "
+                         f"| {fmt(r['position_error'])} | {r['in_solid']:.1%} |")
+    return "\n".join(lines) + "\n"
+
+
+def as_records(scores: list[DemoScore]) -> list[dict]:
+    return [asdict(s) for s in scores]
