@@ -745,10 +745,15 @@ def _demo_transition(path: Path, demo, index: int, library) -> tuple[str, str] |
 
         goals = [g for g in library.goals.values() if g.kind == "visiting"] or list(library.goals.values())
         labelled = arrival_segments(demo.pose, goals, start=library.start) if goals else []
+    at_goal = library.start
     for a, b, start, end in labelled:
         if start <= index < end:
             return (a, b)
-    return None
+        if end <= index:
+            at_goal = b
+    # Past the last arrival the next goal is unknown, unless only one controller leaves this one.
+    leaving = library.successors(at_goal)
+    return (at_goal, leaving[0]) if len(leaving) == 1 else None
 
 
 def _library_segments(path: Path, library):
@@ -852,6 +857,8 @@ def explain_moment(path: str | Path, at: float, library, *, transition: tuple[st
     if transition is None:
         raise ExplainError(f"no controller is known to be running at {moment.time:.1f} s",
                            file=moment.source, hint="name one with --transition A-B")
+    if edits:
+        apply_edits(moment.rig, edits)  # a bad edit is reported before any work is done
     model = load_model(library, tuple(transition))
     explanation = explain(model, moment.rig, moment.pose, moment.velocity, time=moment.time,
                           threshold=threshold)

@@ -1,0 +1,108 @@
+"""`inspectlang explain`: salient objects and counterfactual scenes for one moment of a recording."""
+
+from __future__ import annotations
+
+import argparse
+import re
+
+_TRANSITION = re.compile(r"([A-Za-z0-9_]+)-([A-Za-z0-9_]+)\Z")
+
+
+class _EditAction(argparse.Action):
+    """Collects --remove/--add/--move into one list, in the order given (edits apply in order)."""
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        edits = list(getattr(namespace, self.dest, None) or [])
+        edits.append((option_string.lstrip("-"), values))
+        setattr(namespace, self.dest, edits)
+
+
+def register(sub) -> None:
+    parser = sub.add_parser(
+        "explain", help="what made the robot do that? salient objects and what-if scenes",
+        description="Explain the behaviour model's prediction at one moment of a demonstration "
+                    "or an interpreter trace: an occlusion heat map, the objects responsible "
+                    "(only those the on-board camera sees) and the predicted path; with "
+                    "--remove/--add/--move, the prediction in an edited copy of the scene. "
+                    "Writes explanation.png, counterfactual.png (with edits) and "
+                    "explanation.json to DIR.")
+    parser.add_argument("recording", metavar="DEMO_OR_TRACE",
+                        help="a demonstration (.npz) or a trace written by `run --trace` (.jsonl)")
+    parser.add_argument("--at", type=float, required=True, metavar="SECONDS",
+                        help="the moment, in seconds since the recording began")
+    parser.add_argument("--library", required=True, metavar="LIB", help="library with behaviour models")
+    parser.add_argument("--transition", metavar="A-B",
+                        help="the controller to explain (default: the one active at that moment)")
+    parser.add_argument("--remove", action=_EditAction, dest="edits", metavar="ID",
+                        help="counterfactual: take object ID out of the scene (repeatable)")
+    parser.add_argument("--add", action=_EditAction, dest="edits", metavar="CLASS@X,Y[,THETA]",
+                        help="counterfactual: add a barrel, barrier or crate (repeatable)")
+    parser.add_argument("--move", action=_EditAction, dest="edits", metavar="ID@X,Y[,THETA]",
+                        help="counterfactual: move object ID (repeatable)")
+    parser.add_argument("--rig", metavar="RIG", help="rig name or file (default: the recording's)")
+    parser.add_argument("--threshold", type=float, default=0.8,
+                        help="heat at which an object is salient (default 0.8, the paper's)")
+    parser.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the results")
+    parser.set_defaults(func=_explain, edits=[])
+
+
+def _explain(args) -> int:
+    import json
+    from pathlib import Path
+
+    from inspectlang.errors import UsageError
+    from inspectlang.explain import explain_moment, parse_edit
+    from inspectlang.fileio import write_atomic
+    from inspectlang.library import Library
+
+    transition = None
+    if args.transition is not None:
+        match = _TRANSITION.match(args.transition)
+        if match is None:
+            raise UsageError(f"--transition takes A-B (two goal labels), not {args.transition!r}",
+                             hint="e.g. --transition 3-4")
+        transition = match.groups()
+    edits = [parse_edit(kind, text) for kind, text in args.edits]
+    library = Library.load(args.library)
+    moment, explanation, edited = explain_moment(args.recording, args.at, library,
+                                                 transition=transition, edits=edits, rig=args.rig,
+                                                 threshold=args.threshold)
+    from inspectlang.plots.explain import plot_counterfactual, plot_explanation
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plot_explanation(explanation, out / "explanation.png")
+    if edited is not None:
+        plot_counterfactual(edited, out / "counterfactual.png")
+    record = {"version": 1, "source": moment.source, "kind": moment.kind, "rig": moment.rig.name,
+              "explanation": explanation.to_json(),
+              "counterfactual": edited.to_json() if edited is not None else None}
+    write_atomic(out / "explanation.json", json.dumps(record, indent=1) + "\n")
+    print(_summary(explanation, edited))
+    return 0
+
+
+def _summary(explanation, edited) -> str:
+    import math
+
+    a, b = explanation.transition
+    lines = [f"t = {explanation.time:.1f} s, controller {a} -> {b}, robot at "
+             f"({explanation.pose[0]:.2f}, {explanation.pose[1]:.2f})"]
+    if explanation.explained:
+        lines.append("salient and in view:")
+        lines += [f"  {o.id} ({o.cls}): heat {o.heat:.2f}, {o.distance:.1f} m, "
+                  f"{abs(math.degrees(o.bearing)):.0f} deg {'left' if o.bearing >= 0 else 'right'}"
+                  for o in explanation.explained]
+    else:
+        lines.append("no salient object in view")
+    if explanation.hidden:
+        lines.append("salient but not seen by the camera (left out): "
+                     + ", ".join(o.id for o in explanation.hidden))
+    final = explanation.predicted[-1]
+    lines.append(f"predicted in {explanation.horizons[-1] * 0.1:g} s: ({final[0]:.2f}, {final[1]:.2f})")
+    if edited is not None:
+        apart = ", ".join(f"{h * 0.1:g}s {d:.2f} m" for h, d in zip(edited.horizons, edited.divergence))
+        lines.append(f"counterfactual ({'; '.join(e.describe() for e in edited.edits)}): {apart}")
+        if not edited.changed_pixels:
+            lines.append("  (the edits lie outside the robot's view, so the model cannot see them)")
+    return "\n".join(lines)

@@ -1,0 +1,109 @@
+"""`inspectlang explain` end to end, and reading moments from demonstrations and traces."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from inspectlang.cli import main
+from inspectlang.errors import ExplainError
+from inspectlang.explain import explain_moment, load_moment
+from inspectlang.interpreter import RunResult, write_trace
+from inspectlang.library import ControllerSpec, Goal, Library
+from inspectlang.sim.demo import Demonstration
+from tests.explain import scene
+
+STEPS = 30
+
+
+def _drive_east():
+    """A straight drive east along y = 3 at 0.6 m/s, passing POSE at t = 1 s."""
+    t = np.arange(STEPS) * 0.1
+    pose = np.column_stack([1.4 + 0.6 * t, np.full(STEPS, 3.0), np.zeros(STEPS)])
+    velocity = np.tile([0.6, 0.0, 0.0], (STEPS, 1))
+    return t, pose, velocity
+
+
+@pytest.fixture(scope="module")
+def files(model, tmp_path_factory):
+    root = tmp_path_factory.mktemp("explain-cli")
+    lib = root / "lib"
+    model.save(lib / "models" / "1-2.pt")
+    goals = {"1": Goal("1", 1.4, 3.0, radius=0.3), "2": Goal("2", 10.0, 10.0)}
+    Library(goals=goals, controllers={("1", "2"): ControllerSpec("1", "2", "models/1-2.pt"),
+                                      ("origin", "1"): ControllerSpec("origin", "1")}).save(lib)
+    t, pose, velocity = _drive_east()
+    demo = Demonstration(t, pose, velocity, np.zeros(STEPS, int), scene.rig(), seed=0)
+    demo.save(root / "demo.npz")
+    (root / "rig.toml").write_text(scene.rig().to_toml())
+    events = ({"event": "program_started", "time": 0.0, "rig": "explain-test"},
+              {"event": "controller_started", "time": 0.0, "from": "origin", "to": "1"},
+              {"event": "controller_ended", "time": 0.3, "from": "origin", "to": "1"},
+              {"event": "controller_started", "time": 0.3, "from": "1", "to": "2"},
+              {"event": "finished", "time": 2.9, "completed": True})
+    write_trace(RunResult(True, None, 2.9, 0, pose, events, times=t), root / "run.jsonl")
+    return root
+
+
+def test_explain_writes_pictures_and_json(files, tmp_path, capsys):
+    out = tmp_path / "out"
+    code = main(["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
+                 "--remove", "barrier-1", "--add", "crate@9,2", "-o", str(out)])
+    assert code == 0
+    assert {p.name for p in out.iterdir()} == {"explanation.png", "counterfactual.png",
+                                               "explanation.json"}
+    assert (out / "explanation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    data = json.loads((out / "explanation.json").read_text())
+    assert data["kind"] == "demonstration" and data["explanation"]["transition"] == ["1", "2"]
+    assert [o["id"] for o in data["explanation"]["explained"]] == ["barrier-1"]
+    edits = [e["description"] for e in data["counterfactual"]["edits"]]
+    assert edits == ["remove barrier-1", "add crate at (9, 2)"]
+    assert data["counterfactual"]["divergence_m"][-1]["metres"] > 2.0
+    printed = capsys.readouterr().out
+    assert "barrier-1 (barrier)" in printed and "counterfactual" in printed
+
+
+def test_transition_defaults_to_the_segment_at_that_time(files):
+    moment = load_moment(files / "demo.npz", 1.0, Library.load(files / "lib"))
+    assert moment.transition == ("1", "2") and moment.index == 10
+    assert moment.pose == pytest.approx(scene.POSE) and moment.velocity == pytest.approx(scene.VELOCITY)
+
+
+def test_trace_moment_reads_the_running_controller(files):
+    moment = load_moment(files / "run.jsonl", 1.0, rig=files / "rig.toml")
+    assert moment.kind == "trace" and moment.transition == ("1", "2")
+    assert moment.pose == pytest.approx(scene.POSE)
+    assert moment.velocity == pytest.approx(scene.VELOCITY, abs=1e-9)  # from the poses
+    early = load_moment(files / "run.npz", 0.1, rig=files / "rig.toml")
+    assert early.transition == ("origin", "1")
+    _, explanation, _ = explain_moment(files / "run.jsonl", 1.0, Library.load(files / "lib"),
+                                       rig=files / "rig.toml")
+    assert [o.id for o in explanation.explained] == ["barrier-1"]
+
+
+def test_trace_of_an_unknown_rig_asks_for_one(files):
+    with pytest.raises(Exception, match="explain-test"):
+        load_moment(files / "run.jsonl", 1.0)
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--remove", "crate-9"], "no object 'crate-9'"),
+    (["--move", "barrel-1@4"], "--move takes ID@X,Y"),
+    (["--at", "99"], "outside the recording"),
+    (["--transition", "1_2"], "--transition takes A-B"),
+    (["--transition", "origin-1"], "no behaviour model for origin -> 1"),
+])
+def test_bad_requests_are_clear_errors(files, tmp_path, capsys, argv, message):
+    base = ["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
+            "-o", str(tmp_path / "out")]
+    code = main(base + argv)
+    err = capsys.readouterr().err
+    assert code in (1, 2) and message in err and "Traceback" not in err
+    assert not (tmp_path / "out" / "explanation.json").exists()
+
+
+def test_no_model_error_names_what_has_one(files):
+    with pytest.raises(ExplainError) as caught:
+        explain_moment(files / "demo.npz", 0.0, Library.load(files / "lib"), transition=("origin", "1"))
+    assert "1-2" in caught.value.hint
