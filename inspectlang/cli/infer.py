@@ -1,0 +1,152 @@
+"""`inspectlang infer`, `attribution train`, `library build`: goals from demonstrations."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def register(sub) -> None:
+    infer = sub.add_parser(
+        "infer", help="find the goals and goal sequence of demonstrations (no labels needed)",
+        description="Sequential importance sampling with the attribution prior (SPEC section 5): "
+        "the visiting goals (inspection areas), the transit goals on the way and the order "
+        "they were visited. Several demonstrations share one set of goal names.")
+    _common(infer)
+    infer.add_argument("-o", "--output", metavar="FILE", help="write goals.json here (default: print a summary)")
+    infer.add_argument("--plot", metavar="PNG", help="write the paper-style figure here")
+    infer.set_defaults(func=infer_handler)
+
+    attribution = sub.add_parser("attribution", help="the attribution network behind the prior")
+    attribution_sub = attribution.add_subparsers(dest="attribution_command", metavar="COMMAND")
+    train = attribution_sub.add_parser(
+        "train", help="train an attribution network on demonstrations",
+        description="Train the CNN that predicts the next 5 positions (2 s apart) from the top "
+        "view; its input gradients are the saliency of the prior.")
+    train.add_argument("demos", nargs="+", metavar="DEMO", help="demonstration files or folders")
+    train.add_argument("-o", "--output", required=True, metavar="NET", help="network file to write (.pt)")
+    train.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
+    train.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    train.add_argument("--plot", metavar="PNG", help="write the training curve here")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(func=train_handler)
+    attribution.set_defaults(func=lambda args: (attribution.print_help(sys.stderr), 2)[1])
+
+    library = sub.add_parser("library", help="build a controller library from demonstrations")
+    library_sub = library.add_subparsers(dest="library_command", metavar="COMMAND")
+    build = library_sub.add_parser(
+        "build", help="infer over demonstrations and write library.toml, demos/, segments.json",
+        description="Write LIB/library.toml (goals, start, every transition seen with its mean "
+        "duration), copy the demonstrations to LIB/demos/ and save their segment labels "
+        "(LIB/segments.json) for training behaviour models.")
+    _common(build)
+    build.add_argument("-o", "--output", required=True, metavar="LIB", help="library folder to write")
+    build.set_defaults(func=library_handler)
+    library.set_defaults(func=lambda args: (library.print_help(sys.stderr), 2)[1])
+
+
+def _common(parser) -> None:
+    parser.add_argument("demos", nargs="+", metavar="DEMO", help="demonstration files (.npz) or folders of them")
+    parser.add_argument("--attribution", metavar="NET",
+                        help="attribution network (default: the one shipped in stdlib/models)")
+    parser.add_argument("--baseline", action="store_true",
+                        help="Burke 2019: deck-wide saliency prior, no path likelihood, no visiting/transit split")
+    parser.add_argument("--particles", type=int, default=None, metavar="N", help="SIS particles (default 2000)")
+    parser.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def _config(args):
+    from dataclasses import replace
+
+    from inspectlang.errors import UsageError
+    from inspectlang.inference.build import InferenceConfig
+
+    config = InferenceConfig(seed=args.seed)
+    if args.particles is not None:
+        if args.particles < 2:
+            raise UsageError("--particles must be at least 2")
+        config = replace(config, sis=replace(config.sis, n_particles=args.particles))
+    return config
+
+
+def _infer(args):
+    import torch
+
+    from inspectlang.inference.build import _expand, infer, load_demos
+
+    torch.set_num_threads(1)
+    files = _expand(args.demos)
+    demos = load_demos(files)
+    result = infer(demos, attribution=args.attribution, baseline=args.baseline, config=_config(args),
+                   progress=not args.quiet, names=[f.stem for f in files])
+    return files, demos, result
+
+
+def infer_handler(args) -> int:
+    import json
+
+    from inspectlang.fileio import write_atomic
+    from inspectlang.inference.build import trace_of
+
+    files, demos, result = _infer(args)
+    if args.output:
+        write_atomic(args.output, json.dumps(result.to_json()) + "\n")
+        print(f"wrote {args.output}", file=sys.stderr)
+    if args.plot:
+        from inspectlang.plots.inference import goals_figure
+
+        traces = [trace_of(d, f.stem) for d, f in zip(demos, files)]
+        goals_figure(result, traces, args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr)
+    if not args.output:
+        print(summary(result))
+    return 0
+
+
+def summary(result) -> str:
+    """Goals and sequences, as a person reads them."""
+    lines = [f"{'goal':>6}  {'x':>6}  {'y':>6}  {'kind':<8}  support"]
+    for g in sorted(result.goals.values(), key=lambda g: (g.kind != "visiting", g.name)):
+        lines.append(f"{g.name:>6}  {g.x:6.2f}  {g.y:6.2f}  {g.kind:<8}  {g.support}")
+    for d in result.demos:
+        lines.append(f"{d.name}: {' '.join(d.sequence) or '(no visiting goal found)'}")
+    return "\n".join(lines)
+
+
+def train_handler(args) -> int:
+    import torch
+
+    from inspectlang.errors import UsageError
+    from inspectlang.inference import attribution
+    from inspectlang.inference.build import load_demos
+
+    if args.epochs < 1:
+        raise UsageError("--epochs must be at least 1")
+    torch.set_num_threads(1)
+    demos = load_demos(args.demos)
+    net, report = attribution.train(demos, attribution.NetSpec(),
+                                    attribution.TrainConfig(epochs=args.epochs, seed=args.seed,
+                                                            progress=not args.quiet))
+    net.save(args.output)
+    if args.plot:
+        from inspectlang.plots.inference import training_figure
+
+        training_figure(report, args.plot)
+    print(f"wrote {args.output} ({report.pairs} pairs, {len(report.train_rmse)} epochs, "
+          f"validation RMS {report.val_rmse[-1]:.2f} m)", file=sys.stderr)
+    return 0
+
+
+def library_handler(args) -> int:
+    import torch
+
+    from inspectlang.inference.build import _expand, build_library
+
+    torch.set_num_threads(1)
+    files = _expand(args.demos)
+    library = build_library(files, Path(args.output), attribution=args.attribution,
+                            baseline=args.baseline, config=_config(args), progress=not args.quiet)
+    print(f"wrote {Path(args.output) / 'library.toml'}: {len(library.goals)} goals, "
+          f"{len(library.controllers)} transitions", file=sys.stderr)
+    return 0
