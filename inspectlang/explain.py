@@ -736,15 +736,22 @@ def _index_at(times: np.ndarray, at: float, path: Path) -> int:
     return int(np.argmin(np.abs(rel - at)))
 
 
+def demo_segments(path: Path, demo, library) -> list[tuple[str, str, int, int]]:
+    """(a, b, start, end) labels of a demonstration: the library's own (segments.json) when it
+    is one of the library's demonstrations, else arrivals at the library's visiting goals."""
+    labelled = _library_segments(Path(path), library)
+    if labelled is not None:
+        return labelled
+    from inspectlang.control.dataset import arrival_segments
+
+    goals = [g for g in library.goals.values() if g.kind == "visiting"] or list(library.goals.values())
+    return arrival_segments(demo.pose, goals, start=library.start) if goals else []
+
+
 def _demo_transition(path: Path, demo, index: int, library) -> tuple[str, str] | None:
     if library is None:
         return None
-    labelled = _library_segments(path, library)
-    if labelled is None:
-        from inspectlang.control.dataset import arrival_segments
-
-        goals = [g for g in library.goals.values() if g.kind == "visiting"] or list(library.goals.values())
-        labelled = arrival_segments(demo.pose, goals, start=library.start) if goals else []
+    labelled = demo_segments(path, demo, library)
     at_goal = library.start
     for a, b, start, end in labelled:
         if start <= index < end:
@@ -865,3 +872,94 @@ def explain_moment(path: str | Path, at: float, library, *, transition: tuple[st
     edited = (counterfactual(model, moment.rig, moment.pose, moment.velocity, edits, time=moment.time)
               if edits else None)
     return moment, explanation, edited
+
+
+# ----- ground truth: what lies in the robot's way ---------------------------------------------
+
+AHEAD_REACH = 3.0  # m ahead of the robot's centre that counts as "in its path"
+AHEAD_CLEARANCE = 0.5  # m either side of the robot's body
+
+
+def obstacles_ahead(rig, pose, *, reach: float = AHEAD_REACH, clearance: float = AHEAD_CLEARANCE,
+                    visible_only: bool = True) -> tuple[str, ...]:
+    """Ids of obstacles in the corridor the robot faces: up to ``reach`` m ahead, the robot's
+    width plus ``clearance`` either side; with ``visible_only``, those the camera also sees
+    (one behind a wall is not in the robot's path). Nearest first. Simulator truth."""
+    from inspectlang.sim import geometry
+    from inspectlang.sim.rig import ROBOT_WIDTH
+    from inspectlang.sim.sensors import onboard
+
+    x, y, theta = (float(v) for v in pose[:3])
+    centre = (x + math.cos(theta) * reach / 2, y + math.sin(theta) * reach / 2)
+    corridor = geometry.box_polygon(*centre, theta, reach, ROBOT_WIDTH + 2 * clearance)
+    inside = [o for o in rig.obstacles if o.penetration(corridor) > 0]
+    if visible_only and inside:
+        seen = {s.id for s in onboard(rig, pose, include_areas=False, **CAMERA)}
+        inside = [o for o in inside if o.id in seen]
+    return tuple(o.id for o in sorted(inside, key=lambda o: (math.hypot(o.x - x, o.y - y), o.id)))
+
+
+# ----- the tour's explanation stage -----------------------------------------------------------
+
+
+def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out: str | Path) -> dict:
+    """Explain one decision of the tour's MPC run: the first moment an obstacle stands in the
+    robot's way (else the middle of the first learned stage), with a counterfactual that
+    removes the most salient object. Writes the pictures to ``out``; returns the summary."""
+    from inspectlang.library import Library
+    from inspectlang.plots.explain import plot_counterfactual, plot_explanation
+
+    library = Library.load(library_dir)
+    trace = Path(run_folder) / "trace_mpc.jsonl"
+    scene = _as_rig(rig)
+    at = _interesting_time(trace, library, scene)
+    if at is None:
+        return {"text": "no learned controller ran in the tour's run, so there is nothing to explain",
+                "salient": [], "figures": [], "time": None}
+    moment, explanation, _ = explain_moment(trace, at, library, rig=scene)
+    out = Path(out)
+    plot_explanation(explanation, out / "explanation.png")
+    figures = [("explanation.png", "(a) occlusion heat map, (b) objects in the crop, (c) objects "
+                "with heat ≥ 0.8, (d) on-board camera, (e) salient objects in view and the "
+                "predicted positions.")]
+    summary = {"time": round(moment.time, 1), "transition": list(explanation.transition),
+               "salient": [{"id": o.id, "cls": o.cls, "heat": round(o.heat, 3),
+                            "distance": round(o.distance, 2),
+                            "bearing": round(math.degrees(o.bearing), 1)} for o in explanation.explained]}
+    removable = [o for o in explanation.explained if o.cls != "area"]
+    text = (f"At t = {moment.time:.1f} s, driving {explanation.transition[0]} → "
+            f"{explanation.transition[1]}, the model attended to "
+            + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m)" for o in explanation.explained)
+               or "no object in view") + ".")
+    if removable:
+        edited = counterfactual(load_model(library, explanation.transition), moment.rig, moment.pose,
+                                moment.velocity, [Remove(removable[0].id)], time=moment.time)
+        plot_counterfactual(edited, out / "counterfactual.png")
+        figures.append(("counterfactual.png", f"Counterfactual: the prediction with "
+                        f"{removable[0].id} removed from the scene."))
+        summary["counterfactual"] = edited.to_json()
+        text += (f" Without {removable[0].id} the predicted position {edited.horizons[-1] * CONTROL_DT:g} s "
+                 f"ahead moves by {edited.divergence[-1]:.2f} m.")
+    summary.update(text=text, figures=figures)
+    return summary
+
+
+def _interesting_time(trace: Path, library, rig) -> float | None:
+    """First time a learned controller runs with an obstacle ahead; else the middle of its first stage."""
+    events = _read_events(trace)
+    with np.load(trace.with_suffix(".npz"), allow_pickle=False) as data:
+        t, pose = np.asarray(data["t"], float), np.asarray(data["pose"], float)
+    rel = t - t[0]
+    stages = [(float(e["time"]), (str(e.get("from")), str(e.get("to")))) for e in events
+              if e.get("event") == "controller_started"]
+    learned = [(start, pair) for start, pair in stages if library.model_path(*pair) is not None]
+    if not learned:
+        return None
+    for index in range(0, len(rel), 5):
+        pair = _running_controller(events, rel[index])
+        if pair and library.model_path(*pair) is not None and obstacles_ahead(rig, pose[index]):
+            return float(rel[index])
+    start, pair = learned[0]
+    ends = [float(e["time"]) for e in events if e.get("event") in ("controller_ended", "fault")
+            and float(e["time"]) > start]
+    return (start + (ends[0] if ends else rel[-1])) / 2

@@ -1,0 +1,143 @@
+"""Explanation time per frame, batched against one forward pass per patch; obstacle-ahead detection.
+
+Targets (issue 8): <= 100 ms per explained frame on this CPU (the 19 x 19 placements of a
+robot-sized patch over the 100 x 100 crop); in the evaluation, an obstacle within 3 m
+ahead flagged salient on >= 90 % of frames, and no frame flagging an object the camera
+cannot see. Timing uses the behaviour CNN of SPEC §6 (weights do not change its cost),
+on real frames of a scripted demonstration on a training rig; the per-patch baseline and
+the batched variants run in the same process on the same frames.
+
+With --detection DIR, the script also records one demonstration per training rig with
+obstacles, builds a library whose visiting goals are the rigs' inspection areas (labels
+by arrival), trains its behaviour models and runs `evaluate explain` on it.
+Run: .venv/bin/python benchmarks/bench_explain.py [--frames 20] [--threads 1] [--detection DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from inspectlang.control.dataset import state_features
+from inspectlang.control.models import BehaviourModel, ModelSpec
+from inspectlang.explain import CropFrame, explain, occlusion_heat, render_crop, robot_mask
+from inspectlang.sim.operator import record_demo
+
+ROUTE = "1 2 3 4 1"
+DETECTION_RIGS = ("east_barrier", "west_barrels", "south_barrels", "north_crates", "mixed")
+
+
+def frames(count: int):
+    """``count`` evenly spread frames (rig, pose, velocity) of a demonstration with obstacles."""
+    demo = record_demo("west_barrels", ROUTE, seed=0, keep_left=True)
+    picks = np.linspace(0, len(demo) - 1, count).round().astype(int)
+    return [(demo.rig, demo.pose[i], demo.velocity[i]) for i in picks]
+
+
+def per_frame_ms(model, samples, **options) -> list[float]:
+    """Milliseconds to compute the heat map of each frame (crop rendered beforehand)."""
+    prepared = []
+    for rig, pose, velocity in samples:
+        frame = CropFrame.of(rig, pose, 100, 0.1)
+        prepared.append((render_crop(model, rig, pose), state_features(pose[None], velocity[None])[0],
+                         robot_mask(frame, pose)))
+    times = []
+    for crop, state, keep in prepared:
+        started = time.perf_counter()
+        occlusion_heat(model, crop, state, keep=keep, **options)
+        times.append((time.perf_counter() - started) * 1000)
+    return times
+
+
+def full_explain_ms(model, samples) -> list[float]:
+    """Milliseconds for the whole explanation: crop, heat map, objects, camera, prediction."""
+    times = []
+    for rig, pose, velocity in samples:
+        started = time.perf_counter()
+        explain(model, rig, pose, velocity)
+        times.append((time.perf_counter() - started) * 1000)
+    return times
+
+
+def timing(frame_count: int) -> None:
+    model = BehaviourModel.new(ModelSpec(("1", "2"), channels=3), seed=0)
+    samples = frames(frame_count)
+    per_frame_ms(model, samples[:2])  # warm up torch's kernels
+    rows = [
+        ("one forward pass per patch (baseline)", per_frame_ms(model, samples[: max(3, frame_count // 4)],
+                                                               batch_size=1, incremental=False)),
+        ("batched, 64 crops per pass", per_frame_ms(model, samples, batch_size=64, incremental=False)),
+        ("batched, all 361 in one pass", per_frame_ms(model, samples, batch_size=512, incremental=False)),
+        ("batched + incremental first layer (default)", per_frame_ms(model, samples)),
+        ("whole explain() call (default)", full_explain_ms(model, samples)),
+    ]
+    print("| method | median ms/frame | min | max | frames |")
+    print("|---|---:|---:|---:|---:|")
+    for name, times in rows:
+        print(f"| {name} | {statistics.median(times):.1f} | {min(times):.1f} | {max(times):.1f} | {len(times)} |")
+    speedup = statistics.median(rows[0][1]) / statistics.median(rows[3][1])
+    print(f"\nspeed-up of the default over one pass per patch: {speedup:.1f}x; "
+          f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")
+
+
+def detection_library(folder: Path, epochs: int, max_pairs: int) -> Path:
+    """Demonstrations on the training rigs with obstacles, goals = the areas, trained models."""
+    from inspectlang.control.dataset import arrival_segments, write_segments
+    from inspectlang.control.train import TrainConfig, train_library
+    from inspectlang.library import ControllerSpec, Goal, Library
+    from inspectlang.sim.rig import Rig
+
+    lib = folder / "library"
+    if not (lib / "segments.json").is_file():
+        areas = Rig.load("default").areas
+        goals = {name: Goal(name, a.x, a.y, "visiting", a.radius) for name, a in areas.items()}
+        labelled, transitions = {}, {}
+        for index, rig in enumerate(DETECTION_RIGS):
+            demo = record_demo(rig, ROUTE, seed=index, keep_left=True)
+            name = f"demos/{index + 1}_{rig}.npz"
+            demo.save(lib / name)
+            labelled[name] = arrival_segments(demo.pose, goals.values())
+            for a, b, start, end in labelled[name]:
+                transitions[(a, b)] = ControllerSpec(a, b, None, None)
+        Library(goals=goals, controllers=transitions).save(lib)
+        write_segments(lib, labelled)
+    config = TrainConfig(epochs=epochs, max_pairs=max_pairs, seed=0)
+    train_library(lib, config, progress=True)
+    return lib
+
+
+def detection(folder: Path, epochs: int, max_pairs: int, step: int) -> None:
+    from inspectlang.evaluate.explain import evaluate, markdown
+
+    lib = detection_library(folder, epochs, max_pairs)
+    result = evaluate(lib, step=step, frames_file=folder / "frames.jsonl")
+    print(markdown(result))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--frames", type=int, default=20)
+    parser.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    parser.add_argument("--detection", type=Path, metavar="DIR",
+                        help="also build a trained library in DIR and evaluate detection")
+    parser.add_argument("--epochs", type=int, default=15)
+    parser.add_argument("--max-pairs", type=int, default=1500)
+    parser.add_argument("--step", type=int, default=5)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, torch "
+          f"{torch.__version__}, {torch.get_num_threads()} thread(s)\n")
+    timing(args.frames)
+    if args.detection is not None:
+        print()
+        detection(args.detection, args.epochs, args.max_pairs, args.step)
+
+
+if __name__ == "__main__":
+    main()

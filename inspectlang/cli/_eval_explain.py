@@ -1,0 +1,44 @@
+"""`inspectlang evaluate explain`: is the obstacle in the robot's way flagged, and is nothing unseen flagged."""
+
+from __future__ import annotations
+
+
+def register(experiments) -> None:
+    parser = experiments.add_parser(
+        "explain", help="salient-object explanations against the simulator's truth",
+        description="Explain sampled frames of demonstrations with the library's behaviour "
+                    "models. Reports the share of frames with an obstacle within 3 m ahead in "
+                    "the robot's path where that obstacle is flagged salient (target >= 90%%), "
+                    "and the share of frames flagging an object the on-board camera cannot see "
+                    "(must be 0). Writes explain.md and frames.jsonl to DIR.")
+    parser.add_argument("--library", required=True, metavar="LIB", help="trained library folder")
+    parser.add_argument("--demos", nargs="+", metavar="DEMO",
+                        help="demonstrations (default: the library's own, from segments.json)")
+    parser.add_argument("--step", type=int, default=10, metavar="N",
+                        help="explain every Nth step (default 10)")
+    parser.add_argument("--threshold", type=float, default=0.8, help="salient heat (default 0.8)")
+    parser.add_argument("--out", default="eval-explain", metavar="DIR",
+                        help="folder for explain.md and frames.jsonl (default eval-explain)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(func=_evaluate)
+
+
+def _evaluate(args) -> int:
+    from pathlib import Path
+
+    from inspectlang.errors import UsageError
+    from inspectlang.evaluate.explain import evaluate, markdown
+    from inspectlang.fileio import write_atomic
+
+    if args.step < 1:
+        raise UsageError("--step must be at least 1")
+    if not 0.0 <= args.threshold <= 1.0:
+        raise UsageError("--threshold must lie in [0, 1]")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
+                      frames_file=out / "frames.jsonl", progress=not args.no_progress)
+    table = markdown(result)
+    write_atomic(out / "explain.md", table)
+    print(table, end="")
+    return 130 if result.interrupted else 0

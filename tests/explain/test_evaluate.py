@@ -1,0 +1,71 @@
+"""`evaluate explain`: the simulator's truth about obstacles ahead against the explanations."""
+
+import json
+import math
+import shutil
+
+import pytest
+
+from inspectlang.cli import main
+from inspectlang.control.dataset import write_segments
+from inspectlang.evaluate.explain import evaluate, markdown
+from inspectlang.explain import explain_tour_frame, obstacles_ahead
+from tests.explain import scene
+
+
+@pytest.fixture(scope="module")
+def labelled_library(files, tmp_path_factory):
+    """The test library with the demonstration inside it and labelled 1->2 throughout."""
+    lib = tmp_path_factory.mktemp("eval") / "lib"
+    shutil.copytree(files / "lib", lib)
+    (lib / "demos").mkdir()
+    shutil.copy(files / "demo.npz", lib / "demos" / "east.npz")
+    write_segments(lib, {"demos/east.npz": [("1", "2", 0, 30)]})
+    return lib
+
+
+def test_obstacles_ahead_is_the_corridor_the_robot_faces():
+    rig = scene.rig()
+    assert obstacles_ahead(rig, scene.POSE) == ("barrier-1",)
+    assert obstacles_ahead(rig, (2.0, 3.0, math.pi)) == ()  # facing away
+    assert obstacles_ahead(rig, (0.9, 3.0, 0.0)) == ()  # 3.6 m away: beyond 3 m
+    # Facing the barrel across the wall: in the corridor, but behind the wall.
+    toward_barrel = (7.5, 3.5, math.atan2(6.0 - 3.5, 6.0 - 7.5))
+    assert obstacles_ahead(rig, toward_barrel, reach=4.0) == ()
+    assert obstacles_ahead(rig, toward_barrel, reach=4.0, visible_only=False) == ("barrel-1",)
+
+
+def test_evaluation_flags_the_barrier_and_nothing_unseen(labelled_library, tmp_path):
+    result = evaluate(labelled_library, step=5, frames_file=tmp_path / "frames.jsonl", progress=False)
+    assert [r.index for r in result.records] == [0, 5, 10, 15, 20, 25]
+    assert all(r.ahead == ("barrier-1",) for r in result.records)
+    assert result.detection_rate >= 0.8
+    assert result.unseen_rate == 0.0
+    lines = (tmp_path / "frames.jsonl").read_text().splitlines()
+    assert len(lines) == 6 and json.loads(lines[0])["transition"] == ["1", "2"]
+    table = markdown(result)
+    assert "| 1->2 | 6 | 6 |" in table and "must be 0" in table
+
+
+def test_evaluate_explain_command(labelled_library, tmp_path, capsys):
+    out = tmp_path / "eval"
+    code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "10",
+                 "--no-progress", "--out", str(out)])
+    assert code == 0
+    assert (out / "explain.md").read_text() == capsys.readouterr().out
+    assert len((out / "frames.jsonl").read_text().splitlines()) == 3
+    code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "0"])
+    assert code == 2 and "--step" in capsys.readouterr().err
+
+
+def test_tour_frame_summary(files, labelled_library, tmp_path):
+    run = tmp_path / "run"
+    run.mkdir()
+    shutil.copy(files / "run.jsonl", run / "trace_mpc.jsonl")
+    shutil.copy(files / "run.npz", run / "trace_mpc.npz")
+    summary = explain_tour_frame(labelled_library, run, scene.rig(), tmp_path / "explain")
+    assert [o["id"] for o in summary["salient"]] == ["barrier-1"]
+    assert summary["time"] is not None and "barrier-1" in summary["text"]
+    for name, _ in summary["figures"]:
+        assert (tmp_path / "explain" / name).is_file()
+    assert summary["counterfactual"]["max_divergence_m"] > 1.0
