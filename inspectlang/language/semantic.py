@@ -48,6 +48,7 @@ class _Validator:
         self.errors: list[InspectError] = []
         self.scope = _Scope()
         self.order: dict[int, int] = {}  # id(top-level stmt) -> its index, for "before use"
+        self.deep_condition_reported = False
 
     # -- reporting ----------------------------------------------------------
 
@@ -173,8 +174,10 @@ class _Validator:
 
     def cond(self, cond, path: str, depth: int = 0) -> None:
         if depth > MAX_DEPTH:
-            self.error(cond, path, f"conditions are nested more than {MAX_DEPTH} deep",
-                       "simplify the condition", "depth")
+            if not self.deep_condition_reported:  # once, not at every branch beyond the cut
+                self.error(cond, path, f"conditions are nested more than {MAX_DEPTH} deep",
+                           "simplify the condition", "depth")
+                self.deep_condition_reported = True
             return
         match cond:
             case Compare(op=op, value=value):

@@ -120,3 +120,17 @@ def test_byte_order_mark_and_bytes_input():
 def test_parse_rejects_non_text():
     with pytest.raises(TypeError):
         parse(42)
+
+
+@pytest.mark.parametrize("text", [
+    "repeat 2 {" * 150 + "}" * 150,
+    "if " + "not " * 5000 + "timer() > 1 {\n}\n",
+    "if " + " and ".join(["timer() > 1"] * 3000) + " {\n}\n",
+])
+def test_absurd_nesting_is_one_error_not_a_crash(text):
+    errors = _errors(text)
+    assert [e.label for e in errors] == ["depth"]
+
+
+def test_deep_parentheses_alone_are_fine():
+    assert parse("if " + "(" * 3000 + "timer() > 1" + ")" * 3000 + " {\n}\n").body
