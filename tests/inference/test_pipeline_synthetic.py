@@ -80,3 +80,32 @@ def test_same_seed_same_goals(rig):
 def test_no_demonstrations_is_an_error():
     with pytest.raises(InferenceError, match="no demonstrations"):
         infer([], progress=False)
+
+
+def test_ours_keeps_goals_off_an_obstacle_beside_the_path_where_the_baseline_does_not():
+    from inspectlang.sim.rig import Obstacle
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("b1", "barrel", 2.5, 10.0))
+    barrel = rig.obstacle("b1")
+    grid = DeckGrid(rig.width, rig.height, 0.25)
+    centres = grid.centres()
+    salient = np.zeros(grid.shape)
+    for x, y in [(2.5, 2.5), (2.5, 17.5), (barrel.x, barrel.y)]:  # areas and the barrel
+        salient = np.maximum(salient, np.exp(-0.5 * ((centres[..., 0] - x) ** 2 + (centres[..., 1] - y) ** 2) / 0.09))
+
+    def source(trace, steps):
+        return Saliency(np.broadcast_to(salient, (len(steps), *grid.shape)).astype(np.float32), grid)
+
+    # head for the barrel, swerve round it 1.3 m to the east, go on to area 2
+    xy, vel, _ = drive([(2.5, 8.7), (3.8, 10.0), (2.5, 11.3), (2.5, 17.5)], start=(2.5, 2.5),
+                       seed=0, dwell=0, reach=0.4)
+    trace = Trace("swerve", np.arange(len(xy)) * 0.1, np.c_[xy, np.zeros(len(xy))], vel, rig, (20, 20))
+
+    def closest(baseline):
+        result = infer([trace], attribution=source, baseline=baseline, config=FAST, progress=False)
+        goals = result.demos[0].peak_goals
+        return float(np.min(np.hypot(goals[:, 0] - barrel.x, goals[:, 1] - barrel.y)))
+
+    ours, baseline = closest(False), closest(True)
+    assert ours > barrel.radius + 0.5
+    assert baseline < ours - 0.5

@@ -1,0 +1,55 @@
+"""The infer / library build / attribution train commands: files, exit codes, messages."""
+
+import json
+
+import numpy as np
+import pytest
+
+from inspectlang.cli import main
+
+
+@pytest.fixture(scope="module")
+def demo_file(tmp_path_factory, demos):
+    return demos("default", 1).save(tmp_path_factory.mktemp("cli") / "patrol.npz")
+
+
+def test_infer_writes_goals_json_and_a_figure(demo_file, tmp_path, capsys):
+    out, png = tmp_path / "goals.json", tmp_path / "goals.png"
+    assert main(["infer", str(demo_file), "--particles", "600", "--quiet", "-o", str(out),
+                 "--plot", str(png)]) == 0
+    doc = json.loads(out.read_text())
+    assert doc["sequence"] == ["2", "3", "2", "1"] and doc["method"] == "ours"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_infer_baseline_prints_a_summary(demo_file, capsys):
+    assert main(["infer", str(demo_file), "--particles", "400", "--quiet", "--baseline"]) == 0
+    assert "patrol:" in capsys.readouterr().out
+
+
+def test_library_build_command(demo_file, tmp_path):
+    assert main(["library", "build", str(demo_file), "--particles", "600", "--quiet",
+                 "-o", str(tmp_path / "lib")]) == 0
+    assert (tmp_path / "lib" / "library.toml").is_file()
+    assert (tmp_path / "lib" / "demos" / "patrol.npz").is_file()
+
+
+def test_a_broken_demonstration_file_exits_1_with_a_message(tmp_path, demo_file, capsys):
+    with np.load(demo_file, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["pose"] = arrays["pose"].copy()
+    arrays["pose"][5, 0] = np.nan
+    bad = tmp_path / "bad.npz"
+    np.savez(bad, **arrays)
+    assert main(["infer", str(bad), "--quiet"]) == 1
+    err = capsys.readouterr().err
+    assert "bad.npz" in err and "non-finite" in err and "Traceback" not in err
+
+
+def test_a_missing_network_exits_1(demo_file, tmp_path, capsys):
+    assert main(["infer", str(demo_file), "--quiet", "--attribution", str(tmp_path / "none.pt")]) == 1
+    assert "attribution network file not found" in capsys.readouterr().err
+
+
+def test_bad_particle_count_is_a_usage_error(demo_file, capsys):
+    assert main(["infer", str(demo_file), "--particles", "1"]) == 2
