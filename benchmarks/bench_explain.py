@@ -80,7 +80,8 @@ def timing(frame_count: int) -> None:
     print("| method | median ms/frame | min | max | frames |")
     print("|---|---:|---:|---:|---:|")
     for name, times in rows:
-        print(f"| {name} | {statistics.median(times):.1f} | {min(times):.1f} | {max(times):.1f} | {len(times)} |")
+        print(f"| {name} | {statistics.median(times):.1f} | {min(times):.1f} | "
+              f"{max(times):.1f} | {len(times)} |")
     speedup = statistics.median(rows[0][1]) / statistics.median(rows[3][1])
     print(f"\nspeed-up of the default over one pass per patch: {speedup:.1f}x; "
           f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")

@@ -127,10 +127,10 @@ def occlusion_heat(model, crop: np.ndarray, state: np.ndarray, *, patch: tuple[i
     rows, cols = _starts(size_r, patch[0], stride[0]), _starts(size_c, patch[1], stride[1])
     placements = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
     keep = np.zeros((size_r, size_c), bool) if keep is None else np.asarray(keep, bool)
-    occluder = _Occluder(model, crop, np.asarray(state, np.float32), patch, keep, incremental)
     change = np.empty(len(placements))
     batch_size = max(1, int(batch_size))
     with torch.inference_mode():
+        occluder = _Occluder(model, crop, np.asarray(state, np.float32), patch, keep, incremental)
         base = occluder.base()
         for first in range(0, len(placements), batch_size):
             chunk = placements[first:first + batch_size]
@@ -155,6 +155,7 @@ class _Occluder:
     def __init__(self, model, crop, state, patch, keep, incremental: bool):
         import torch
 
+        # Built under torch.inference_mode (see occlusion_heat): nothing here needs gradients.
         self.model, self.net, self.patch = model, model.net, patch
         self.net.eval()
         self.image = model.encode_crops(model_input(model, crop[None]))[0]  # (C, H, W)
@@ -162,6 +163,8 @@ class _Occluder:
         # Per-pixel factor the patch applies: 0 where it paints black, 1 where the robot stays.
         self.keep = torch.from_numpy(keep.astype(np.float32))
         self.first = _first_convolution(self.net) if incremental else None
+        if self.first is not None:
+            self._prepare_first_layer()
 
     def base(self):
         return self._outputs(self._forward(self.image[None]))[0]
@@ -189,8 +192,6 @@ class _Occluder:
 
         conv, (pr, pc) = self.first, self.patch
         (kr, kc), (sr, sc) = conv.kernel_size, conv.stride
-        if not hasattr(self, "_whole"):
-            self._prepare_first_layer()
         span_r, span_c = _affected(pr, kr, sr), _affected(pc, kc, sc)
         r, c = torch.from_numpy(chunk[:, 0]), torch.from_numpy(chunk[:, 1])
         o_r, o_c = -((kr - 1 - r) // sr), -((kc - 1 - c) // sc)  # first output row/col touched
@@ -646,7 +647,8 @@ class Counterfactual:
             "pose": [round(v, 4) for v in self.pose],
             "original": _points_json(self.horizons, self.original),
             "edited": _points_json(self.horizons, self.edited),
-            "divergence_m": [{"steps": int(h), "seconds": round(h * CONTROL_DT, 2), "metres": round(float(d), 3)}
+            "divergence_m": [{"steps": int(h), "seconds": round(h * CONTROL_DT, 2),
+                              "metres": round(float(d), 3)}
                              for h, d in zip(self.horizons, self.divergence)],
             "max_divergence_m": round(float(self.divergence.max(initial=0.0)), 3),
             "changed_crop_pixels": self.changed_pixels,

@@ -1,4 +1,4 @@
-"""`inspectlang evaluate explain`: is the obstacle in the robot's way flagged, and is nothing unseen flagged."""
+"""`inspectlang evaluate explain`: is the obstacle in the robot's way flagged, and nothing unseen."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ def register(experiments) -> None:
         "explain", help="salient-object explanations against the simulator's truth",
         description="Explain sampled frames of demonstrations with the library's behaviour "
                     "models. Reports the share of frames with an obstacle within 3 m ahead in "
-                    "the robot's path where that obstacle is flagged salient (target >= 90%%), "
+                    "the robot's path where that obstacle is flagged salient (target >= 90%), "
                     "and the share of frames flagging an object the on-board camera cannot see "
                     "(must be 0). Writes explain.md and frames.jsonl to DIR.")
     parser.add_argument("--library", required=True, metavar="LIB", help="trained library folder")

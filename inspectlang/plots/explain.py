@@ -1,4 +1,4 @@
-"""Explanation pictures: the paper's five panels (heat, detected, filtered, on-board, explanation) and counterfactuals."""
+"""Explanation pictures: the paper's five panels (heat, objects, filtered, camera, answer) and counterfactuals."""
 
 from __future__ import annotations
 
