@@ -32,6 +32,9 @@ def register(sub) -> None:
         help="also factor repeated pieces into def blocks when that lowers the size")
     parser.add_argument("-o", "--output", metavar="FILE",
                         help="write the program to FILE (atomically) instead of stdout")
+    parser.add_argument("demos", nargs="*", metavar="DEMO",
+                        help="demonstration files (.npz): their goal sequences are inferred first "
+                        "(as `inspectlang infer` does, with the shipped attribution network)")
     parser.set_defaults(func=handler)
 
 
@@ -42,7 +45,11 @@ def handler(args) -> int:
     sequences = list(args.sequence)
     if args.goals_file is not None:
         sequences.extend(read_goals_file(args.goals_file))
-    if not args.sequence and args.goals_file is None:
+    if args.demos:
+        from inspectlang.inference.build import sequences_from_demos
+
+        sequences.extend(" ".join(s) for s in sequences_from_demos(args.demos, progress=False))
+    if not args.sequence and args.goals_file is None and not args.demos:
         raise UsageError("induce needs goals: give --sequence \"1 2 3 ...\" or --goals-file FILE",
                          hint="for example: inspectlang induce --sequence \"1 2 3 2 1\"")
     goals = sequences[0] if len(sequences) == 1 else sequences

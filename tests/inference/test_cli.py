@@ -53,3 +53,9 @@ def test_a_missing_network_exits_1(demo_file, tmp_path, capsys):
 
 def test_bad_particle_count_is_a_usage_error(demo_file, capsys):
     assert main(["infer", str(demo_file), "--particles", "1"]) == 2
+
+
+def test_induce_from_a_demonstration_prints_its_program(demo_file, capsys):
+    assert main(["induce", str(demo_file)]) == 0
+    out = capsys.readouterr().out
+    assert "2 3 2 1" in out and "palindrome(2, 3)" in out
