@@ -5,11 +5,11 @@ from __future__ import annotations
 import difflib
 import os
 import stat
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 from inspectlang.errors import UsageError
-from inspectlang.fileio import atomic_path
 from inspectlang.language.ast import Program
 from inspectlang.language.parser import parse
 from inspectlang.language.printer import pretty
@@ -62,8 +62,20 @@ def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:
     if old == new:
         return FormatResult(name, False, "")
     if not check:
-        mode = stat.S_IMODE(os.stat(path).st_mode)
-        with atomic_path(path) as tmp:
-            tmp.write_text(new, encoding="utf-8", newline="\n")
-            os.chmod(tmp, mode)
+        _replace_keeping_mode(Path(path), new)
     return FormatResult(name, True, _diff(old, new, name))
+
+
+def _replace_keeping_mode(path: Path, text: str) -> None:
+    """Write ``text`` beside ``path`` and move it over ``path`` in one step, with the
+    permissions ``path`` had (a formatter must not change who may read a file)."""
+    mode = stat.S_IMODE(os.stat(path).st_mode)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
+            handle.write(text)
+        os.chmod(tmp, mode)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise

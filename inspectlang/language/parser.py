@@ -328,8 +328,9 @@ def _describe(token) -> str:
 
 def _expected_words(expected) -> str:
     words = set()
+    statement = bool(expected & (_STATEMENT_START - {"NAME"}))
     for name in expected:
-        if name in _STATEMENT_START:
+        if name in _STATEMENT_START and statement:
             words.add("a statement")
         else:
             words.add(_TERMINAL_WORDS.get(name, f"'{name.lower()}'"))
@@ -372,11 +373,21 @@ def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError
     if isinstance(err, UnexpectedCharacters):
         return _character_error(err, source)
     if not isinstance(err, UnexpectedToken):
-        return source.error(f"cannot parse: {err}", err.line, err.column, "", "syntax")
-    token, expected = err.token, set(err.expected)
+        line, column = source.line_col(_end_of_previous_token(source, len(source.text), spans))
+        return source.error("cannot parse the program here", line, column,
+                            "see docs/language.md for the statement forms", "syntax")
+    token, expected = err.token, _acceptable(err)
     at_end = token.type == "$END"
     offset = len(source.text) if at_end else token.start_pos
     after = _end_of_previous_token(source, offset, spans)
+    # LALR states are shared between the top level and blocks: say only what fits here
+    if _open_braces(source, offset, spans):
+        expected.discard("$END")
+    else:
+        expected.discard("RBRACE")
+    call = _call_with_arguments(source, after, token, expected)
+    if call is not None:
+        return call
     if at_end and "RBRACE" in expected:
         brace = _unclosed_brace(source, spans)
         if brace is not None:
@@ -400,8 +411,11 @@ def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError
                                 "'else' must follow the '}' of an if block", "syntax")
     if expected == {"LBRACE"}:
         line, column = source.line_col(after)
-        return source.error(f"missing '{{' before {_describe(token)}", line, column,
-                            "a block opens with '{' on the same line", "missing-open-brace")
+        hint = "a block opens with '{' on the same line"
+        if token.type == "IF" and _word_before(source.text, after) == "else":
+            hint = "there is no 'else if': write else { if ... { ... } }"
+        return source.error(f"missing '{{' before {_describe(token)}", line, column, hint,
+                            "missing-open-brace")
     if expected == {"NUMBER", "NAME"} and token.type not in ("NUMBER", "NAME"):
         line, column = source.line_col(after)
         return source.error("repeat needs a count", line, column,
@@ -420,12 +434,65 @@ def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError
                         line, column, _hint_for(token, expected), "syntax")
 
 
+_BRACE_OR_COMMENT = re.compile(r"[{}#]")
+
+
+def _acceptable(err: UnexpectedToken) -> set[str]:
+    """The terminals the parser could take where it stopped. The parser state knows them
+    all; ``err.expected`` from the contextual lexer lacks keywords (they lex as NAME)."""
+    try:
+        symbols = err.state.parse_conf.parse_table.states[err.state.position]
+    except AttributeError:
+        return set(err.expected)
+    return {name for name in symbols if name.isupper() or name == "$END"}  # terminals only
+
+
+def _open_braces(source: _Source, offset: int, comment_spans: dict[int, int]) -> int:
+    """How many blocks are open at ``offset`` (comments skipped)."""
+    comment_starts = {start: end for end, start in comment_spans.items()}
+    depth, skip_to = 0, 0
+    for match in _BRACE_OR_COMMENT.finditer(source.text, 0, offset):
+        if match.start() < skip_to:
+            continue
+        char = match.group()
+        if char == "#":
+            skip_to = comment_starts.get(match.start(), match.start() + 1)
+        elif char == "{":
+            depth += 1
+        elif depth:
+            depth -= 1
+    return depth
+
+
+def _call_with_arguments(source: _Source, after: int, token, expected) -> ParseError | None:
+    """``NAME(x)`` where NAME is a procedure (or a misspelt keyword): calls take no arguments."""
+    if expected != {"RPAR"} or token.type == "RPAR":
+        return None
+    before = source.text[:after].rstrip()
+    if not before.endswith("("):
+        return None
+    stem = before[:-1].rstrip()
+    name = _word_before(stem, len(stem))
+    if not name or name in ("execute", "palindrome", "timer"):
+        return None
+    line, column = source.line_col(len(stem) - len(name))
+    hint = "a procedure call is NAME() with nothing between the parentheses"
+    if name.lower() in ("execute", "palindrome"):
+        hint = f"keywords are lower case: {name.lower()}(...)"
+    return source.error(f"'{name}' is called with arguments; procedure calls take none",
+                        line, column, hint, "syntax")
+
+
 def _word_before(text: str, offset: int) -> str:
     match = re.search(r"[A-Za-z0-9_]+$", text[max(0, offset - 64):offset])
     return match.group() if match else ""
 
 
 def _hint_for(token, expected) -> str:
+    if "TIMER" in expected:
+        return "a condition is timer() OP VALUE, e.g. timer() > 60"
+    if token.type == "OP":
+        return "comparisons belong in an if condition: if timer() > 60 { ... }"
     if token.type == "RBRACE":
         return "this '}' closes no block; remove it"
     if token.type == "ELSE":
