@@ -1,17 +1,18 @@
 """Tolerant induction: treat up to K goals as noise when that buys a smaller program.
 
 The noise goal inference produces is a spurious goal (delete it), a missed
-goal (insert it) or a misread one (substitute it). The search is over
-*approximate tandem repeats*: a hypothesis says that ``s[i:y]`` is really
+goal (insert it) or a misread one (substitute it). The search is over noisy
+odd palindromes (one half kept, the other edited to mirror it; every centre at
+once) and *approximate tandem repeats*: a hypothesis says that ``s[i:y]`` is really
 ``r`` repeated c >= 2 times, for a root ``r`` that occurs in ``s`` (a clean
 copy of the patrol), at an edit distance e <= the budget left. Its size is
 ``size(s[:i]) + 2 + size(r) + size(s[y:])``, every term read from the exact DP
 table of ``s``. For each root length p, all roots and all starts are aligned at
 once (a banded edit-distance DP over numpy arrays of shape roots x starts).
 
-Rounds are greedy: the hypothesis with the smallest size (ties: fewer edits,
-then the earliest start, the shortest root) is applied when it is strictly
-smaller than the current optimum, the budget shrinks by its edits, and the
+Rounds are greedy: the hypothesis with the smallest score, ``size +
+EDIT_COST * edits`` (ties: fewer edits, then the earliest start), is applied
+when its score is below the current optimum, the budget shrinks by its edits, and the
 next round works on the edited sequence. Edits are mapped back to positions of
 the input. Several sequences share one program when its expansion is within
 the budget of each of them.
@@ -22,9 +23,14 @@ from __future__ import annotations
 import numpy as np
 
 from inspectlang.errors import InduceError
-from inspectlang.inducer._exact import Alphabet, Table
+from inspectlang.inducer._exact import Alphabet, Table, proper_divisors
 
 TOLERANT_LIMIT = 400  # goals; the hypothesis search is about n^3 K / 2 array cells
+# What an edit costs, in size units: as if it were written down (a statement, a
+# position, a label). A hypothesis is taken only when it lowers the size by more
+# than this per edit, so K edits are not spent trimming a goal or two off a
+# program that has no noise.
+EDIT_COST = 3
 
 
 def tolerant_target(sequences, budget: int):
@@ -99,25 +105,28 @@ def denoise(ids: np.ndarray, alphabet: Alphabet, budget: int) -> tuple[np.ndarra
         found = best_hypothesis(current, table, budget)
         if found is None:
             break
-        size, edits, start, end, root, copies = found
-        current = np.concatenate([current[:start], np.tile(root, copies), current[end:]])
+        score, edits, start, end, replacement = found
+        current = np.concatenate([current[:start], replacement, current[end:]])
         budget -= edits
         table = Table(current, alphabet)
-        if table.cost() > size:
+        if table.cost() > score - EDIT_COST * edits:
             raise AssertionError("tolerant hypothesis is larger than its own estimate")
     return current, exact_size
 
 
 def best_hypothesis(ids: np.ndarray, table: Table, budget: int):
-    """The smallest (size, edits, start, end, root, copies) strictly below the current optimum."""
+    """The best (score, edits, start, end, replacement) whose score beats the current optimum.
+
+    ``score = size + EDIT_COST * edits``: an edit must pay for itself.
+    """
     n = len(ids)
     prefix = np.array([table.cost(0, i) for i in range(n + 1)], dtype=np.int64)
     suffix = np.array([table.cost(y, n - y) for y in range(n + 1)], dtype=np.int64)
-    best = None
-    limit = table.cost()
-    for period in range(1, (n + budget) // 2 + 1):
-        if period > n:
-            break
+    best = _mirror_hypothesis(ids, prefix, suffix, budget)
+    limit = table.cost() if best is None else min(table.cost(), best[0] + 1)
+    # short roots first: the primitive root of a noisy patrol is found early and its
+    # score prunes the longer roots (the search is exhaustive either way)
+    for period in range(1, min(n, (n + budget) // 2) + 1):
         roots, root_cost = _roots(ids, table, period, limit)
         if len(roots) == 0:
             continue
@@ -135,7 +144,11 @@ def _roots(ids, table, period, limit):
     n = len(ids)
     starts = np.arange(n - period + 1)
     costs = np.array([table.cost(a, period) for a in starts], dtype=np.int64)
-    keep = costs + 2 < limit
+    keep = costs + 2 + EDIT_COST < limit  # a hypothesis that helps edits at least one goal
+    # a root that is itself k copies of a shorter one is beaten by that one (same
+    # segment and edits, a smaller body), so only primitive roots are aligned
+    for d in proper_divisors(period, n):
+        keep &= table.runs[d, : n - period + 1] < period - d
     if not keep.any():
         return np.empty((0, period), dtype=ids.dtype), costs[:0]
     windows = np.lib.stride_tricks.sliding_window_view(ids, period)[keep]
@@ -144,56 +157,116 @@ def _roots(ids, table, period, limit):
     return roots[order], costs[keep][first[order]]
 
 
+def _band_start(budget: int, shape) -> np.ndarray:
+    """Row 0 of a banded edit-distance DP: ``E[0][c] = c``; ``band[d]`` holds column ``c = d - budget``."""
+    width, cap = 2 * budget + 1, budget + 1
+    band = np.full((width,) + tuple(shape), cap, dtype=np.int16)
+    for d in range(budget, width):
+        band[d] = d - budget
+    return band
+
+
+def _band_step(band: np.ndarray, mismatch: np.ndarray, row: int, budget: int) -> np.ndarray:
+    """Row ``row`` of a banded edit-distance DP from row ``row - 1``, every diagonal at once.
+
+    ``band[d]`` holds ``E[row-1][c]`` for ``c = row - 1 + d - budget`` (values capped
+    at budget + 1); ``mismatch[d]`` says whether the symbols meeting at
+    ``(row, row + d - budget)`` differ. The move along a row, ``E[r][c-1] + 1``,
+    runs along the diagonals in increasing d.
+    """
+    width, cap = band.shape[0], budget + 1
+    value = band + mismatch  # E[r-1][c-1] + (a != b): the same diagonal
+    np.minimum(value[:-1], band[1:] + 1, out=value[:-1])  # E[r-1][c] + 1: the next diagonal
+    value[-1] = np.minimum(value[-1], cap)
+    zero = budget - row  # the diagonal of column 0, where E[r][0] = r
+    if zero >= 0:
+        value[:zero] = cap
+        value[zero] = min(row, cap)
+    for d in range(1, width):  # (np.minimum.accumulate along axis 0 is far slower)
+        np.minimum(value[d], value[d - 1] + 1, out=value[d])
+    return np.minimum(value, cap, out=value)
+
+
 def _align_period(ids, roots, root_cost, prefix, suffix, budget):
     """Banded edit distance of every ``ids[i:i+x]`` against every ``root^inf``, scored on the fly."""
     n, period = len(ids), roots.shape[1]
-    nr = len(roots)
     width = 2 * budget + 1
-    cap = budget + 1
     starts = np.arange(n)
     padded = np.concatenate([ids, np.full(n + budget + 1, -1, dtype=ids.dtype)])
-    # band[d] holds E[x][j] for j = x + d - budget, as an (roots, starts) array
-    band = np.full((width, nr, n), cap, dtype=np.int16)
-    for d in range(width):
-        j = d - budget
-        if 0 <= j:
-            band[d] = min(j, cap)
-    best = None
+    band = _band_start(budget, (len(roots), n))  # E[x][j], j = x + d - budget; (roots, starts)
+    diagonals = np.arange(width) - budget
     base = prefix[None, :n] + root_cost[:, None] + 2
+    best = None
     for x in range(0, n + 1):
         if x > 0:
-            text = padded[starts + x - 1][None, :]
-            new = np.full_like(band, cap)
-            for d in range(width):
-                j = x + d - budget
-                if j < 0:
-                    continue
-                if j == 0:
-                    new[d] = min(x, cap)
-                    continue
-                pattern = roots[:, (j - 1) % period][:, None]
-                value = band[d] + (pattern != text)
-                if d + 1 < width:
-                    value = np.minimum(value, band[d + 1] + 1)
-                if d > 0:
-                    value = np.minimum(value, new[d - 1] + 1)
-                new[d] = np.minimum(value, cap)
-            band = new
+            text = padded[starts + x - 1]
+            columns = (x + diagonals - 1) % period
+            mismatch = roots[:, columns].T[:, :, None] != text[None, None, :]
+            band = _band_step(band, mismatch, x, budget)
         for d in range(width):
             j = x + d - budget
             if j < 2 * period or j % period:
                 continue
+            found = _best_end(band[d], base, suffix, starts, x, n, budget)
+            if found is not None:
+                r, i, score, edits = found
+                candidate = (score, edits, i, i + x, np.tile(roots[r], j // period))
+                if best is None or candidate[:3] < best[:3]:
+                    best = candidate
+    return best
+
+
+def _best_end(band_row, base, suffix, starts, x, n, budget):
+    """(root, start, score, edits) of the best alignment ending after x goals, or None."""
+    edits = band_row.astype(np.int64)
+    valid = (edits <= budget) & (starts + x <= n)[None, :]
+    if not valid.any():
+        return None
+    score = base + suffix[np.minimum(starts + x, n)][None, :] + EDIT_COST * edits
+    key = np.where(valid, score * (budget + 2) + edits, np.iinfo(np.int64).max)
+    r, i = np.unravel_index(int(np.argmin(key)), key.shape)
+    return int(r), int(i), int(score[r, i]), int(edits[r, i])
+
+
+def _mirror_hypothesis(ids, prefix, suffix, budget):
+    """The best noisy odd palindrome: one half kept, the other edited to mirror it.
+
+    For every centre c at once, ``E[j][x]`` is the edit distance between the j
+    goals left of c (read leftwards) and the x goals right of it (read
+    rightwards); with e = E[j][x] <= budget, ``ids[c-j : c+x+1]`` becomes the
+    palindrome of the shorter side's half (size 2 + min(j, x)).
+    """
+    n = len(ids)
+    width = 2 * budget + 1
+    centres = np.arange(n)
+    # ids[c + offset] for offsets in [-n, n + budget]; distinct sentinels outside
+    padded = np.concatenate([np.full(n + 1, -1, dtype=ids.dtype), ids,
+                             np.full(n + budget + 2, -2, dtype=ids.dtype)])
+    diagonals = np.arange(width) - budget
+    band = _band_start(budget, (n,))  # E[j][x], x = j + d - budget; (centres,)
+    best = None
+    for j in range(0, min(n, n // 2 + budget + 1) + 1):
+        if j > 0:
+            left = padded[centres - j + n + 1]
+            right = padded[(centres[None, :] + (j + diagonals)[:, None]).clip(-n) + n + 1]
+            band = _band_step(band, left[None, :] != right, j, budget)
+        for d in range(width):
+            x = j + d - budget
+            if x < 0 or max(j, x) == 0:
+                continue
             edits = band[d].astype(np.int64)
-            valid = (edits <= budget) & (starts + x <= n)[None, :]
+            valid = (edits >= 1) & (edits <= budget) & (centres - j >= 0) & (centres + x < n)
             if not valid.any():
                 continue
-            ends = np.minimum(starts + x, n)
-            size = base + suffix[ends][None, :]
-            key = np.where(valid, size * (budget + 2) + edits, np.iinfo(np.int64).max)
-            r, i = np.unravel_index(int(np.argmin(key)), key.shape)
-            candidate = (int(size[r, i]), int(edits[r, i]), int(i), int(i + x), roots[r].copy(), j // period)
-            if best is None or candidate[:3] < best[:3]:
-                best = candidate
+            where = np.flatnonzero(valid)
+            score = (prefix[where - j] + 2 + min(j, x) + suffix[where + x + 1]
+                     + EDIT_COST * edits[where])
+            best_here = int(np.argmin(score * (budget + 2) + edits[where]))
+            c = int(where[best_here])
+            candidate = (int(score[best_here]), int(edits[c]), c - j, c + x + 1)
+            if best is None or candidate < best[:4]:
+                half = ids[c - j : c + 1] if j <= x else ids[c : c + x + 1][::-1]
+                best = candidate + (np.concatenate([half, half[-2::-1]]),)
     return best
 
 

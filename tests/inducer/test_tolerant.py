@@ -7,7 +7,7 @@ from hypothesis import given, settings, strategies as st
 
 from inspectlang.errors import InduceError
 from inspectlang.inducer import Edit, induce, induce_report
-from inspectlang.language.ast import Execute, Program, Repeat
+from inspectlang.language.ast import Execute, Palindrome, Program, Repeat
 from inspectlang.language.expand import expand
 from inspectlang.language.size import size
 
@@ -94,3 +94,15 @@ def test_several_noisy_demonstrations_share_one_program():
 def test_several_demonstrations_too_far_apart_say_so():
     with pytest.raises(InduceError, match="disagree by more than 1 edit"):
         induce(["1 2 3 4 1 2 3 4", "1 2 3 1 2 4 4 4"], tolerance=1)
+
+
+def test_noisy_palindrome_is_mirrored_back():
+    # out and back through five areas; on the way back '2' was read as '9'
+    report = induce_report("1 2 3 4 5 4 3 9 1", tolerance=1)
+    assert report.program == Program([Palindrome(["1", "2", "3", "4", "5"])])
+    assert report.edits == (Edit("substitute", 7, "9", "2"),)
+
+
+def test_an_edit_must_pay_for_itself():
+    # trimming two goals would save only one size unit: not worth two edits
+    assert induce_report("1 2 3 4 5 6", tolerance=3).edits == ()
