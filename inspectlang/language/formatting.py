@@ -62,7 +62,7 @@ def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:
     if old == new:
         return FormatResult(name, False, "")
     if not check:
-        _replace_keeping_mode(Path(path), new)
+        _replace_keeping_mode(Path(path).resolve(), new)  # through a symlink, not over it
     return FormatResult(name, True, _diff(old, new, name))
 
 

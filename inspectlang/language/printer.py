@@ -61,7 +61,7 @@ class _Lines:
             if text is None:
                 self.blank()
             else:
-                self.emit(f"{indent}#{text}")
+                self.emit(f"{indent}#{_one_line(text)}")
 
 
 def format_number(value) -> str:
@@ -90,7 +90,15 @@ def format_condition(cond, slot: int = _OR) -> str:
 
 
 def _with_comment(text: str, comment: str | None) -> str:
-    return text if comment is None else f"{text}  #{comment}"
+    return text if comment is None else f"{text}  #{_one_line(comment)}"
+
+
+def _one_line(comment: str) -> str:
+    """A comment built in Python may hold a line break; printed as is it would end the
+    comment and turn the rest into code."""
+    if "\n" in comment or "\r" in comment:
+        return comment.replace("\r", " ").replace("\n", " ")
+    return comment
 
 
 def _block(stmts, indent: str, out: _Lines) -> None:

@@ -116,3 +116,19 @@ def test_python_m_inspectlang_fmt_starts_without_heavy_imports():
     result = subprocess.run([sys.executable, "-m", "inspectlang", "fmt", "--check", str(SPEC)],
                             capture_output=True, text=True, cwd=REPO)
     assert result.returncode == 0, result.stderr
+
+
+def test_fmt_through_a_symlink_rewrites_the_target(messy, tmp_path):
+    link = tmp_path / "link.insp"
+    link.symlink_to(messy)
+    assert main(["fmt", str(link)]) == 0
+    assert link.is_symlink()
+    assert messy.read_text().startswith("execute(1)\n")
+
+
+def test_fmt_stdin_to_stdout(monkeypatch, capsys):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(b"execute( 1 )\n")))
+    assert main(["fmt", "-"]) == 0
+    assert capsys.readouterr().out == "execute(1)\n"

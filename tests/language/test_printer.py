@@ -116,3 +116,9 @@ def test_trivia_does_not_change_equality():
     commented = Program([Execute("1", comments=Comments(leading=(" x",)))])
     assert plain == commented and hash(plain) == hash(commented)
     assert pretty(plain) != pretty(commented)
+
+
+def test_a_line_break_in_a_comment_cannot_inject_code():
+    program = Program([Execute("1", comments=Comments(leading=(" a\nexecute(9)",),
+                                                      trailing=" b\r\nbreak"))])
+    assert pretty(program) == "# a execute(9)\nexecute(1)  # b  break\n"
