@@ -267,7 +267,9 @@ def header_lines(report: InduceReport) -> list[str]:
 
 def _goal_count(seqs) -> str:
     lengths = sorted({len(s) for s in seqs})
-    return f"{lengths[0]} goals" if len(lengths) == 1 else f"{lengths[0]}-{lengths[-1]} goals"
+    if len(lengths) > 1:
+        return f"{lengths[0]}-{lengths[-1]} goals"
+    return "1 goal" if lengths[0] == 1 else f"{lengths[0]} goals"
 
 
 def _verify(program: Program, target: list[str]) -> None:
