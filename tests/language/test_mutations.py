@@ -63,4 +63,6 @@ def test_damaged_text_raises_only_positioned_domain_errors(data):
         _assert_in_range(err, data)
     else:
         assert isinstance(program, Program)
-        assert parse(pretty(program)) == program
+        text = pretty(program)
+        assert parse(text) == program  # same AST
+        assert pretty(parse(text)) == text  # a fixed point of fmt

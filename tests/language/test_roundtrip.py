@@ -1,9 +1,11 @@
 """Properties of parse and pretty over random programs and the golden corpora."""
 
+import re
 from pathlib import Path
 
 import pytest
 from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from inspectlang.language.parser import parse
 from inspectlang.language.printer import pretty
@@ -74,3 +76,26 @@ def _comments_of(text):
 def test_every_comment_survives_formatting(path):
     text = path.read_bytes().decode("utf-8")
     assert _comments_of(pretty(parse(text))) == _comments_of(text)
+
+
+_LAYOUT_TOKEN = re.compile(r"#[^\n]*|\s+|[^\s#]+")
+_WHITESPACE = st.sampled_from([" ", "\n", "\n\n", "  \t", "\n   \n  ", "\r\n"])
+
+
+@settings(max_examples=200)
+@given(programs(), st.data())
+def test_any_layout_formats_to_the_same_program_keeping_every_comment(program, data):
+    # re-lay out canonical text with random whitespace (a comment still ends its line)
+    parts = []
+    for match in _LAYOUT_TOKEN.finditer(pretty(program)):
+        piece = match.group()
+        if piece.isspace():
+            piece = data.draw(_WHITESPACE)
+            if parts and parts[-1].startswith("#") and "\n" not in piece:
+                piece = "\n"
+        parts.append(piece)
+    messy = "".join(parts)
+    formatted = pretty(parse(messy))
+    assert parse(formatted) == program
+    assert pretty(parse(formatted)) == formatted
+    assert sorted(_comments_of(formatted)) == sorted(_comments_of(messy))
