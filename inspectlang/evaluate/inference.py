@@ -80,7 +80,7 @@ def score(demo, result, method: str, seconds: float) -> DemoScore:
 
 
 def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
-             progress: bool = True, on_score=None) -> list[DemoScore]:
+             peak_goal: str = "mean", progress: bool = True, on_score=None) -> list[DemoScore]:
     """Record ``seeds`` demonstrations per rig and score both methods on each.
 
     Ctrl-C stops early and returns the scores finished so far.
@@ -98,7 +98,8 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
     net = attribution if attribution is not None and not isinstance(attribution, (str, bytes)) \
         else attr.load(attribution or shipped_network_path())
     config = InferenceConfig()
-    config = replace(config, sis=replace(config.sis, n_particles=n_particles))
+    config = replace(config, sis=replace(config.sis, n_particles=n_particles),
+                     segment=replace(config.segment, peak_goal=peak_goal))
     jobs = [(Rig.load(r) if isinstance(r, str) else r, s) for r in rigs for s in range(seeds)]
     scores: list[DemoScore] = []
     try:

@@ -1,0 +1,54 @@
+"""`inspectlang evaluate inference`: ours vs the Burke 2019 baseline against ground truth."""
+
+from __future__ import annotations
+
+
+def register(experiments) -> None:
+    parser = experiments.add_parser(
+        "inference", help="goal inference, ours vs the Burke 2019 baseline, on recorded ground truth",
+        description="Record one scripted demonstration per rig and seed (a seeded random route), "
+        "infer its goals with both methods in the same run, and report exact-match rate and "
+        "mean edit distance against the route, visiting-goal position error, the share of "
+        "inferred goals inside walls or obstacles and the time per demonstration.")
+    parser.add_argument("--rigs", nargs="+", metavar="R",
+                        help="rig names or files (default: the training layouts, default + train)")
+    parser.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds 0..N-1 per rig (default 10)")
+    parser.add_argument("--particles", type=int, default=2000, metavar="N", help="SIS particles (default 2000)")
+    parser.add_argument("--route-length", type=int, default=5, metavar="L", help="goals per route (default 5)")
+    parser.add_argument("--peak-goal", choices=("mean", "map"), default="mean",
+                        help="goal read at each N_eff peak: posterior mean (default) or the paper's MAP particle")
+    parser.add_argument("--attribution", metavar="NET", help="attribution network (default: the shipped one)")
+    parser.add_argument("--out", default="eval-inference", metavar="DIR",
+                        help="folder for inference.md, inference.png, scores.json (default eval-inference)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(func=_evaluate)
+
+
+def _evaluate(args) -> int:
+    import json
+    from pathlib import Path
+
+    import torch
+
+    from inspectlang.errors import UsageError
+    from inspectlang.evaluate.inference import as_records, evaluate, markdown, summary
+    from inspectlang.fileio import write_atomic
+    from inspectlang.plots.inference import evaluation_figure
+    from inspectlang.sim.rig import training_rigs
+
+    if args.seeds < 1 or args.particles < 2 or args.route_length < 1:
+        raise UsageError("--seeds and --route-length must be at least 1, --particles at least 2")
+    torch.set_num_threads(1)
+    rigs = args.rigs or training_rigs()
+    scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
+                      route_length=args.route_length, peak_goal=args.peak_goal,
+                      progress=not args.no_progress)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    table = markdown(scores)
+    write_atomic(out / "inference.md", table)
+    write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")
+    evaluation_figure(summary(scores), out / "inference.png")
+    print(table)
+    print(f"wrote {out / 'inference.md'}, {out / 'inference.png'}, {out / 'scores.json'}")
+    return 0
