@@ -4,7 +4,8 @@ Prints, for programs of 1k, 10k and 100k lines, lines per second of:
 a bare Lark LALR parse of the same text with the same grammar and no
 transformer (the floor this code stands on), ``parse`` (AST with positions,
 comments, semantic checks), ``pretty``, parse + pretty, and ``expand``; the
-ratio (parse + pretty) / bare; and the peak memory of ``parse`` per line
+ratio (parse + pretty) / bare (and against a bare parse that, like ``parse``,
+pauses the garbage collector); and the peak memory of ``parse`` per line
 (tracemalloc), which should stay flat as programs grow.
 
     .venv/bin/python benchmarks/bench_language.py [--sizes 1000 10000 100000] [--repeats 3]
@@ -67,6 +68,14 @@ def best_time(function, repeats: int) -> float:
     return best
 
 
+def _without_gc(function, *args):
+    gc.disable()
+    try:
+        return function(*args)
+    finally:
+        gc.enable()
+
+
 def peak_memory(function) -> int:
     gc.collect()
     tracemalloc.start()
@@ -85,6 +94,8 @@ def measure(lines: int, repeats: int, bare: Lark) -> dict:
     # interleave the measurements so that load on a shared machine hits both alike
     for _ in range(repeats):
         timings["bare"] = min(timings.get("bare", 1e9), best_time(lambda: bare.parse(text), 1))
+        timings["bare_nogc"] = min(timings.get("bare_nogc", 1e9),
+                                   best_time(lambda: _without_gc(bare.parse, text), 1))
         timings["parse"] = min(timings.get("parse", 1e9), best_time(lambda: parse(text), 1))
         timings["parse+pretty"] = min(timings.get("parse+pretty", 1e9),
                                       best_time(lambda: pretty(parse(text)), 1))
@@ -111,7 +122,7 @@ def main() -> None:
     print(f"python {platform.python_version()}, {platform.machine()}, "
           f"CPU time, best of {args.repeats} (2 above 20k lines)")
     header = ("lines", "bare l/s", "parse l/s", "pretty l/s", "parse+pretty l/s",
-              "ratio to bare", "expand l/s", "expand exec/s", "parse KiB peak", "B/line",
+              "ratio to bare", "ratio to bare, gc paused", "expand l/s", "expand exec/s", "parse KiB peak", "B/line",
               "bare B/line")
     print(" | ".join(header))
     for size in args.sizes:
@@ -125,6 +136,7 @@ def main() -> None:
             f"{n / t['pretty']:,.0f}",
             f"{n / t['parse+pretty']:,.0f}",
             f"{t['parse+pretty'] / t['bare']:.2f}x",
+            f"{t['parse+pretty'] / t['bare_nogc']:.2f}x",
             f"{n / t['expand']:,.0f}",
             f"{row['executes'] / t['expand']:,.0f}",
             f"{row['memory'] / 1024:,.0f}",
