@@ -7,8 +7,8 @@ cannot see. Timing uses the behaviour CNN of SPEC §6 (weights do not change its
 on real frames of a scripted demonstration on a training rig; the per-patch baseline and
 the batched variants run in the same process on the same frames.
 
-With --detection DIR, the script also records one demonstration per training rig with
-obstacles, builds a library whose visiting goals are the rigs' inspection areas (labels
+With --detection DIR, the script also records demonstrations on the training rigs with
+obstacles (--demos-per-rig, alternating lanes), builds a library whose visiting goals are the rigs' inspection areas (labels
 by arrival), trains its behaviour models and runs `evaluate explain` on it.
 Run: .venv/bin/python benchmarks/bench_explain.py [--frames 20] [--threads 1] [--detection DIR]
 """
@@ -87,7 +87,7 @@ def timing(frame_count: int) -> None:
           f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")
 
 
-def detection_library(folder: Path, epochs: int, max_pairs: int) -> Path:
+def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig: int) -> Path:
     """Demonstrations on the training rigs with obstacles, goals = the areas, trained models."""
     from inspectlang.control.dataset import arrival_segments, write_segments
     from inspectlang.control.train import TrainConfig, train_library
@@ -99,8 +99,9 @@ def detection_library(folder: Path, epochs: int, max_pairs: int) -> Path:
         areas = Rig.load("default").areas
         goals = {name: Goal(name, a.x, a.y, "visiting", a.radius) for name, a in areas.items()}
         labelled, transitions = {}, {}
-        for index, rig in enumerate(DETECTION_RIGS):
-            demo = record_demo(rig, ROUTE, seed=index, keep_left=True)
+        runs = [(rig, copy) for copy in range(per_rig) for rig in DETECTION_RIGS]
+        for index, (rig, copy) in enumerate(runs):
+            demo = record_demo(rig, ROUTE, seed=index, keep_left=copy % 2 == 0)
             name = f"demos/{index + 1}_{rig}.npz"
             demo.save(lib / name)
             labelled[name] = arrival_segments(demo.pose, goals.values())
@@ -113,10 +114,10 @@ def detection_library(folder: Path, epochs: int, max_pairs: int) -> Path:
     return lib
 
 
-def detection(folder: Path, epochs: int, max_pairs: int, step: int) -> None:
+def detection(folder: Path, epochs: int, max_pairs: int | None, per_rig: int, step: int) -> None:
     from inspectlang.evaluate.explain import evaluate, markdown
 
-    lib = detection_library(folder, epochs, max_pairs)
+    lib = detection_library(folder, epochs, max_pairs, per_rig)
     result = evaluate(lib, step=step, frames_file=folder / "frames.jsonl")
     print(markdown(result))
 
@@ -128,7 +129,9 @@ def main() -> None:
     parser.add_argument("--detection", type=Path, metavar="DIR",
                         help="also build a trained library in DIR and evaluate detection")
     parser.add_argument("--epochs", type=int, default=15)
-    parser.add_argument("--max-pairs", type=int, default=1500)
+    parser.add_argument("--max-pairs", type=int, default=1500, help="per transition; 0 = all")
+    parser.add_argument("--demos-per-rig", type=int, default=1,
+                        help="demonstrations per rig (every other one takes the other lane)")
     parser.add_argument("--step", type=int, default=5)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -137,7 +140,7 @@ def main() -> None:
     timing(args.frames)
     if args.detection is not None:
         print()
-        detection(args.detection, args.epochs, args.max_pairs, args.step)
+        detection(args.detection, args.epochs, args.max_pairs or None, args.demos_per_rig, args.step)
 
 
 if __name__ == "__main__":

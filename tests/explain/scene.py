@@ -71,10 +71,11 @@ def train_model(pairs: Pairs, steps: int = 120, learning_rate: float = 3e-3, see
     """
     import torch
 
-    from inspectlang.control.models import BehaviourModel, ModelSpec
+    from inspectlang.control.models import STATE_FEATURES, BehaviourModel, ModelSpec
 
     std = pairs.states.std(0)
-    spec = ModelSpec(pairs.transition, channels=3,
+    # Every state column, heading included: the scene's future depends on where the robot faces.
+    spec = ModelSpec(pairs.transition, channels=3, state_features=STATE_FEATURES,
                      state_mean=tuple(float(v) for v in pairs.states.mean(0)),
                      state_std=tuple(float(v) if v > 1e-3 else 1.0 for v in std), target_scale=2.0)
     model = BehaviourModel.new(spec, seed=seed)
