@@ -69,13 +69,20 @@ def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:
 def _replace_keeping_mode(path: Path, text: str) -> None:
     """Write ``text`` beside ``path`` and move it over ``path`` in one step, with the
     permissions ``path`` had (a formatter must not change who may read a file)."""
-    mode = stat.S_IMODE(os.stat(path).st_mode)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        mode = stat.S_IMODE(os.stat(path).st_mode)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    except OSError as err:
+        raise UsageError(f"cannot write the formatted file ({err.strerror})", file=str(path),
+                         hint="check the folder's permissions, or use fmt --check") from None
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
             handle.write(text)
         os.chmod(tmp, mode)
         os.replace(tmp, path)
-    except BaseException:
+    except BaseException as err:
         Path(tmp).unlink(missing_ok=True)
+        if isinstance(err, OSError):
+            raise UsageError(f"cannot write the formatted file ({err.strerror})",
+                             file=str(path)) from None
         raise

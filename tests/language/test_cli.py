@@ -132,3 +132,26 @@ def test_fmt_stdin_to_stdout(monkeypatch, capsys):
     monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(b"execute( 1 )\n")))
     assert main(["fmt", "-"]) == 0
     assert capsys.readouterr().out == "execute(1)\n"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
+def test_fmt_in_a_read_only_folder_is_an_error_not_a_traceback(messy, capsys):
+    messy.parent.chmod(0o500)
+    try:
+        assert main(["fmt", str(messy)]) == 2
+    finally:
+        messy.parent.chmod(0o700)
+    assert "cannot write the formatted file" in capsys.readouterr().err
+
+
+def test_fmt_write_failure_leaves_the_file_and_no_temp(messy, monkeypatch, capsys):
+    before = messy.read_bytes()
+
+    def refuse(src, dst):
+        raise PermissionError(13, "Permission denied")
+
+    monkeypatch.setattr("os.replace", refuse)
+    assert main(["fmt", str(messy)]) == 2
+    assert "cannot write the formatted file (Permission denied)" in capsys.readouterr().err
+    assert messy.read_bytes() == before
+    assert [p.name for p in messy.parent.iterdir()] == ["messy.insp"]
