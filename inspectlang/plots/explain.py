@@ -117,8 +117,9 @@ def plot_explanation(explanation, out: str | Path) -> Path:
     _crop_axes(axes[1], frame, f"(b) detected objects ({len(e.objects)})")
 
     axes[2].imshow(e.heat.heat, cmap="gray", vmin=0, vmax=1, extent=extent, interpolation="nearest")
-    axes[2].contour(*frame.centres(), e.heat.heat, levels=[e.threshold], colors="#ffcc00",
-                    linewidths=0.8)
+    if e.heat.heat.min() < e.threshold <= e.heat.heat.max():  # else there is no contour to draw
+        axes[2].contour(*frame.centres(), e.heat.heat, levels=[e.threshold], colors="#ffcc00",
+                        linewidths=0.8)
     for obj in e.salient:
         _outline(axes[2], rig, obj.id, colour="#ff5533", linewidth=1.8)
     _crop_axes(axes[2], frame, f"(c) filtered: heat ≥ {e.threshold:g} ({len(e.salient)})")
