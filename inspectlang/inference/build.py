@@ -348,16 +348,29 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
         sequence = tuple(collapse(visiting))
         arrivals = _arrivals(run.trace, sequence, goals, radius,
                              [(c.step, names[l]) for c, l in mine])
-        # The goal the robot stands in when the recording starts was not driven to: the
-        # program starts there ("origin"), so it is no part of the demonstrated sequence.
-        while arrivals and arrivals[0][1] == 0:
-            arrivals, sequence = arrivals[1:], sequence[1:]
+        # A robot that starts inside an area is at that goal from step 0: it stays the first
+        # goal of the sequence (the paper's programs open with `execute(1)`), and origin -> it
+        # is a controller of zero length that the library still records.
+        sequence, arrivals = _with_start_goal(run.trace, sequence, arrivals, goals, radius)
         demos.append(DemoInference(
             run.trace.name, sequence, tuple(collapse(peak_labels)), run.peaks, peak_labels,
             np.array([[c.x, c.y] for c, _ in mine]).reshape(-1, 2), run.sis.neff, tuple(arrivals),
             tuple(_segments(arrivals)), run.seconds))
     return InferenceResult(goals, tuple(demos), config, getattr(rig, "name", None),
                            config.sis.n_particles)
+
+
+def _with_start_goal(trace: Trace, sequence, arrivals, goals, radius):
+    """Prepend the visiting goal the robot stands in at step 0 when the sequence misses it."""
+    x, y = trace.xy[0]
+    inside = [n for n, g in goals.items() if g.kind == "visiting"
+              and np.hypot(g.x - x, g.y - y) <= radius[n]]
+    if not inside or (sequence and sequence[0] in inside and arrivals and arrivals[0][1] == 0):
+        return sequence, arrivals
+    start = min(inside, key=lambda n: np.hypot(goals[n].x - x, goals[n].y - y))
+    if sequence and sequence[0] == start:
+        return sequence, [(start, 0)] + list(arrivals[1:])
+    return (start,) + tuple(sequence), [(start, 0)] + list(arrivals)
 
 
 def _places(rig):
@@ -460,7 +473,7 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
     goals = {n: Goal(n, round(g.x, 3), round(g.y, 3), g.kind, _radius(n, _rig_of(demos)))
              for n, g in result.goals.items()}
     controllers = {key: ControllerSpec(key[0], key[1], None,
-                                       round(float(np.mean(v)), 2) if v else 0.0)
+                                       round(float(np.mean(v)), 2) if v else None)
                    for key, v in sorted(durations.items())}
     library = Library(goals=goals, controllers=controllers, start=ORIGIN, rig=rig)
     library.save(out)

@@ -9,7 +9,8 @@ from inspectlang.inference.sis import SISConfig
 
 torch.set_num_threads(1)
 
-ROUTE = ("2", "3", "2", "1")
+ROUTE = ("2", "3", "2", "1")  # driven from the start pose inside area 1
+SEQUENCE = ("1",) + ROUTE  # what inference finds: the start area, then the route
 SMALL = InferenceConfig(sis=SISConfig(n_particles=600))
 
 

@@ -18,7 +18,7 @@ def test_infer_writes_goals_json_and_a_figure(demo_file, tmp_path, capsys):
     assert main(["infer", str(demo_file), "--particles", "600", "--quiet", "-o", str(out),
                  "--plot", str(png)]) == 0
     doc = json.loads(out.read_text())
-    assert doc["sequence"] == ["2", "3", "2", "1"] and doc["method"] == "ours"
+    assert doc["sequence"] == ["1", "2", "3", "2", "1"] and doc["method"] == "ours"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
@@ -58,4 +58,4 @@ def test_bad_particle_count_is_a_usage_error(demo_file, capsys):
 def test_induce_from_a_demonstration_prints_its_program(demo_file, capsys):
     assert main(["induce", str(demo_file)]) == 0
     out = capsys.readouterr().out
-    assert "2 3 2 1" in out and "palindrome(2, 3)" in out
+    assert "1 2 3 2 1" in out and "palindrome(1, 2, 3)" in out

@@ -44,7 +44,7 @@ def trace_for(rig, route, seed, name="synthetic"):
 def test_sequence_equals_the_route_and_goals_sit_in_their_areas(rig, seed):
     result = infer([trace_for(rig, ROUTE, seed)], attribution=area_saliency(rig), config=FAST,
                    progress=False)
-    assert list(result.demos[0].sequence) == ROUTE
+    assert list(result.demos[0].sequence) == ["1"] + ROUTE  # the robot starts inside area 1
     for name in set(ROUTE):
         goal = result.goals[name]
         assert goal.kind == "visiting"
@@ -55,9 +55,9 @@ def test_several_demonstrations_share_one_clustering(rig):
     a = trace_for(rig, ["2", "3", "2", "1"], 3, "a")
     b = trace_for(rig, ["4", "3", "4", "1"], 4, "b")
     result = infer([a, b], attribution=area_saliency(rig), config=FAST, progress=False)
-    assert [list(d.sequence) for d in result.demos] == [["2", "3", "2", "1"], ["4", "3", "4", "1"]]
-    segments = result.demos[0].segments
-    assert [(s.from_, s.to) for s in segments] == [("origin", "2"), ("2", "3"), ("3", "2"), ("2", "1")]
+    assert [list(d.sequence) for d in result.demos] == [["1", "2", "3", "2", "1"], ["1", "4", "3", "4", "1"]]
+    segments = result.demos[0].segments  # origin -> 1 has no length: the robot starts in area 1
+    assert [(s.from_, s.to) for s in segments] == [("1", "2"), ("2", "3"), ("3", "2"), ("2", "1")]
     assert all(s.start < s.end for s in segments)
     assert all(x.end == y.start for x, y in zip(segments, segments[1:]))
 

@@ -10,7 +10,7 @@ from inspectlang.errors import InferenceError
 from inspectlang.inference.build import build_library, infer, sequences_from_demos
 from inspectlang.library import Library
 
-from .conftest import ROUTE, SMALL
+from .conftest import ROUTE, SEQUENCE, SMALL
 
 
 @pytest.mark.parametrize("rig", ["default", "west_barrels"])
@@ -18,7 +18,7 @@ from .conftest import ROUTE, SMALL
 def test_sequence_equals_the_route_and_visiting_goals_lie_in_their_areas(demos, shipped_net, rig, seed):
     demo = demos(rig, seed)
     result = infer([demo], attribution=shipped_net, config=SMALL, progress=False)
-    assert list(result.demos[0].sequence) == list(ROUTE)
+    assert list(result.demos[0].sequence) == list(SEQUENCE)
     for name in set(ROUTE):
         goal, area = result.goals[name], demo.rig.areas[name]
         assert goal.kind == "visiting"
@@ -29,8 +29,8 @@ def test_two_layouts_share_names_and_the_json_is_complete(demos, shipped_net):
     a, b = demos("default", 0), demos("west_barrels", 1)
     result = infer([a, b], attribution=shipped_net, config=SMALL, progress=False, names=["a", "b"])
     doc = result.to_json()
-    assert [d["sequence"] for d in doc["demos"]] == [list(ROUTE)] * 2
-    assert doc["sequence"] == [list(ROUTE)] * 2
+    assert [d["sequence"] for d in doc["demos"]] == [list(SEQUENCE)] * 2
+    assert doc["sequence"] == [list(SEQUENCE)] * 2
     assert {"x", "y", "kind", "spread", "support"} <= set(doc["goals"]["2"])
     assert len(doc["demos"][0]["neff"]) == len(a.t)
     json.dumps(doc)  # plain data
@@ -43,8 +43,9 @@ def test_library_build_writes_goals_transitions_demos_and_segments(demos, shippe
         files.append(d.save(tmp_path / f"demo{i}.npz"))
     library = build_library(files, tmp_path / "lib", attribution=shipped_net, config=SMALL, progress=False)
     assert isinstance(library, Library) and library.start == "origin"
-    assert {("origin", "2"), ("2", "3"), ("3", "2"), ("2", "1")} <= set(library.transitions)
-    assert all(c.duration and c.duration > 5 for k, c in library.controllers.items())
+    assert {("origin", "1"), ("1", "2"), ("2", "3"), ("3", "2"), ("2", "1")} <= set(library.transitions)
+    assert library.controllers[("origin", "1")].duration is None  # started inside area 1: no drive
+    assert all(c.duration > 5 for k, c in library.controllers.items() if k[0] != "origin")
     assert {g for g in ROUTE} <= set(library.goals)
     assert Library.load(tmp_path / "lib") == library
     segments = json.loads((tmp_path / "lib" / "segments.json").read_text())
@@ -53,7 +54,7 @@ def test_library_build_writes_goals_transitions_demos_and_segments(demos, shippe
     assert first["file"] == "demos/demo0.npz" and (tmp_path / "lib" / first["file"]).is_file()
     assert (tmp_path / "lib" / "demos" / "demo0.npz").read_bytes() == files[0].read_bytes()
     pairs = [(s["from"], s["to"]) for s in first["segments"]]
-    assert pairs == [("origin", "2"), ("2", "3"), ("3", "2"), ("2", "1")]
+    assert pairs == [("1", "2"), ("2", "3"), ("3", "2"), ("2", "1")]
     steps = [(s["start"], s["end"]) for s in first["segments"]]
     assert steps[0][0] == 0 and all(x[1] == y[0] for x, y in zip(steps, steps[1:]))
     assert steps[-1][1] <= len(a.t)
@@ -61,7 +62,7 @@ def test_library_build_writes_goals_transitions_demos_and_segments(demos, shippe
 
 def test_sequences_from_demo_files(demos, shipped_net, tmp_path):
     path = demos("default", 2).save(tmp_path / "d.npz")
-    assert sequences_from_demos([path], attribution=shipped_net, config=SMALL, progress=False) == [list(ROUTE)]
+    assert sequences_from_demos([path], attribution=shipped_net, config=SMALL, progress=False) == [list(SEQUENCE)]
 
 
 def fake(demo, **changes):
