@@ -89,16 +89,21 @@ def segment_arrays(pose: np.ndarray, velocity: np.ndarray, start: int, end: int,
             future_offsets(np.asarray(pose)[:, :2], start, end, horizons))
 
 
-def augment(crops: np.ndarray, states: np.ndarray, rng: np.random.Generator,
+def augment(crops, states: np.ndarray, rng: np.random.Generator,
             pixel_noise: float = PIXEL_NOISE, velocity_noise: float = VELOCITY_NOISE):
     """Sensor noise only: the image and the velocity readings a real robot would see vary this much.
 
-    Poses and targets are untouched, so every augmented pair still describes a
-    motion that was demonstrated.
+    ``crops`` is a float tensor (N, C, H, W) in [0, 1], ``states`` raw (N, 7)
+    features. Poses and targets are untouched, so every augmented pair still
+    describes a motion that was demonstrated. The image noise is drawn by a
+    torch generator seeded from ``rng`` (fast, and still reproducible).
     """
-    noisy_crops = np.clip(crops + rng.normal(0.0, pixel_noise, crops.shape).astype(np.float32),
-                          0.0, 1.0)
-    noisy_states = states.copy()
+    import torch
+
+    generator = torch.Generator().manual_seed(int(rng.integers(2 ** 62)))
+    noise = torch.randn(crops.shape, generator=generator, dtype=crops.dtype)
+    noisy_crops = (crops + noise * pixel_noise).clamp_(0.0, 1.0)
+    noisy_states = np.array(states, dtype=np.float32, copy=True)
     noisy_states[:, 4:] += rng.normal(0.0, velocity_noise, (len(states), 3)).astype(np.float32)
     return noisy_crops, noisy_states
 
@@ -212,3 +217,48 @@ def split_validation(pairs: Pairs) -> tuple[Pairs, Pairs]:
     if held.all() or not held.any():
         held = np.zeros(len(pairs), dtype=bool)
     return pairs.subset(~held), pairs.subset(held)
+
+
+# --- labelling by goal arrival ------------------------------------------------------------------
+
+
+def arrival_segments(xy: np.ndarray, goals, start: str = "origin") -> list[tuple[str, str, int, int]]:
+    """Label a path by arrivals at known goals: (a, b, start, end) per stretch.
+
+    ``goals`` is a sequence of objects with ``name, x, y, radius`` (library
+    goals). The robot arrives at a goal on the step it first comes within the
+    goal's radius; the stretch from arriving at a (exclusive) to arriving at b
+    (inclusive) is labelled a->b. What ``library build`` writes to
+    segments.json for visiting goals, for libraries whose goals were declared
+    by hand rather than inferred.
+    """
+    goals = list(goals)
+    xy = np.asarray(xy, dtype=np.float64)[:, :2]
+    centres = np.array([[g.x, g.y] for g in goals])
+    radii = np.array([g.radius for g in goals])
+    distance = np.linalg.norm(xy[:, None, :] - centres[None], axis=2)
+    nearest = np.where((distance <= radii).any(axis=1), np.argmin(distance / radii, axis=1), -1)
+    segments, current, first = [], start, 0
+    changes = np.flatnonzero(np.diff(nearest, prepend=-2) != 0)
+    for step in changes:
+        if nearest[step] < 0:
+            continue
+        name = goals[nearest[step]].name
+        if name != current:
+            if step >= first:
+                segments.append((current, name, first, int(step) + 1))
+            current, first = name, int(step) + 1
+    return segments
+
+
+def write_segments(root: str | Path, labelled: dict[str, list[tuple[str, str, int, int]]]) -> Path:
+    """Write ``root/segments.json`` (contract version 1) from {demo path: [(a, b, start, end)]}."""
+    from inspectlang.fileio import write_atomic
+
+    data = {"version": 1, "demos": [
+        {"file": name, "segments": [{"from": a, "to": b, "start": s, "end": e}
+                                    for a, b, s, e in segments]}
+        for name, segments in labelled.items()]}
+    path = Path(root) / SEGMENTS_FILE
+    write_atomic(path, json.dumps(data, indent=1) + "\n")
+    return path

@@ -19,7 +19,12 @@ from inspectlang.fileio import atomic_path
 FORMAT = "inspectlang-behaviour-model"
 VERSION = 1
 HORIZONS = (10, 20, 30, 40, 50)  # control steps (0.1 s) ahead, as in the paper
-STATE_FEATURES = ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")
+STATE_FEATURES = ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")  # columns of a state row
+# What the network reads by default: position and velocities, not the heading. The robot's
+# heading when a controller starts depends on the goal it came from, which a synthesised
+# program changes; the future path does not (the robot turns in place), so a model that
+# reads the heading meets states it never saw and a model that does not generalises.
+DEFAULT_FEATURES = ("x", "y", "vx", "vy", "omega")
 BASE_FILTERS = 3  # the paper's three filters per convolution
 BASE_HIDDEN = 32
 
@@ -29,8 +34,8 @@ class ModelSpec:
     """Everything needed to rebuild a model and feed it: shapes, features, normalisation.
 
     Inputs are a crop (``channels`` x ``crop_size`` x ``crop_size``, float in
-    [0, 1]) and the state vector ``STATE_FEATURES`` standardised with
-    ``state_mean``/``state_std``. Outputs are the robot's displacement
+    [0, 1]) and the ``state_features`` columns of a state row (``STATE_FEATURES``)
+    standardised with ``state_mean``/``state_std``. Outputs are the robot's displacement
     (dx, dy) in the world frame at each of ``horizons``, divided by
     ``target_scale`` metres.
     """
@@ -40,9 +45,9 @@ class ModelSpec:
     channels: int = 1
     width: int = 1
     horizons: tuple[int, ...] = HORIZONS
-    state_features: tuple[str, ...] = STATE_FEATURES
-    state_mean: tuple[float, ...] = (0.0,) * len(STATE_FEATURES)
-    state_std: tuple[float, ...] = (1.0,) * len(STATE_FEATURES)
+    state_features: tuple[str, ...] = DEFAULT_FEATURES
+    state_mean: tuple[float, ...] = (0.0,) * len(DEFAULT_FEATURES)
+    state_std: tuple[float, ...] = (1.0,) * len(DEFAULT_FEATURES)
     target_scale: float = 1.0
     crop_resolution: float | None = None  # metres per pixel, when known
 
@@ -80,6 +85,9 @@ class ModelSpec:
         if not self.horizons or any(not isinstance(h, int) or h < 1 for h in self.horizons):
             problems.append("horizons must be positive step counts")
         n = len(self.state_features)
+        unknown = [f for f in self.state_features if f not in STATE_FEATURES]
+        if unknown or not n or len(set(self.state_features)) != n:
+            problems.append(f"state_features must be distinct names from {', '.join(STATE_FEATURES)}")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")
         if any(not math.isfinite(s) or s <= 0 for s in self.state_std):
@@ -134,11 +142,19 @@ class BehaviourModel:
             net = BehaviourNet(spec)
         return cls(spec, net)
 
+    @property
+    def feature_columns(self) -> list[int]:
+        return [STATE_FEATURES.index(f) for f in self.spec.state_features]
+
     def encode_states(self, states: np.ndarray) -> torch.Tensor:
-        """(N, 7) raw state features -> standardised float tensor."""
+        """(N, 7) state rows (``STATE_FEATURES``) -> the model's columns, standardised."""
+        states = np.asarray(states, dtype=np.float32)
+        if states.ndim != 2 or states.shape[1] != len(STATE_FEATURES):
+            raise ModelError(f"state rows must have the {len(STATE_FEATURES)} columns "
+                             f"{', '.join(STATE_FEATURES)}, not shape {states.shape}")
         mean = np.asarray(self.spec.state_mean, dtype=np.float32)
         std = np.asarray(self.spec.state_std, dtype=np.float32)
-        return torch.from_numpy(((np.asarray(states, dtype=np.float32) - mean) / std))
+        return torch.from_numpy(np.ascontiguousarray((states[:, self.feature_columns] - mean) / std))
 
     def encode_crops(self, crops: np.ndarray) -> torch.Tensor:
         """(N, H, W), (N, H, W, C) (as the sensors render) or (N, C, H, W) crops -> (N, C, H, W)."""
@@ -155,7 +171,7 @@ class BehaviourModel:
         return torch.from_numpy(np.ascontiguousarray(crops))
 
     def predict(self, crops: np.ndarray, states: np.ndarray) -> np.ndarray:
-        """Batched prediction: (N, H, W[, C]) crops and (N, 7) states -> (N, len(horizons), 2) metres."""
+        """Batched prediction: (N, H, W[, C]) crops and (N, 7) state rows -> (N, len(horizons), 2) metres."""
         self.net.eval()
         with torch.inference_mode():
             out = self.net(self.encode_crops(crops), self.encode_states(states))

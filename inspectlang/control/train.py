@@ -15,10 +15,12 @@ from tqdm import tqdm
 
 from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments,
                                          split_validation, transitions_in)
-from inspectlang.control.models import BehaviourModel, ModelSpec, _atomic_write
+from inspectlang.control.models import (DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec,
+                                        _atomic_write)
 from inspectlang.errors import ModelError
 
 MODELS_DIR = "models"
+MIN_PAIRS = 20  # fewer labelled steps than this teach nothing; the controller stays proportional
 
 
 @dataclass(frozen=True)
@@ -33,6 +35,10 @@ class TrainConfig:
     seed: int = 0
     augment: bool = True
     max_pairs: int | None = None  # cap per transition (evenly thinned), for quick runs
+    features: tuple[str, ...] = DEFAULT_FEATURES  # state columns the network reads
+
+    def __post_init__(self):
+        object.__setattr__(self, "features", tuple(self.features))
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -74,7 +80,7 @@ def fit(pairs: Pairs, config: TrainConfig = TrainConfig(), *, checkpoint: Path |
     train, val = split_validation(pairs)
     if len(train) == 0:
         raise ModelError(f"no training pairs for {'->'.join(pairs.transition)}")
-    spec = _spec_for(pairs, train, config.width)
+    spec = _spec_for(pairs, train, config)
     model = BehaviourModel.new(spec, seed=config.seed)
     optimiser = torch.optim.Adam(model.net.parameters(), lr=config.learning_rate)
     state = _TrainingState.fresh(config.seed)
@@ -150,13 +156,15 @@ def _thin(pairs: Pairs, cap: int | None) -> Pairs:
     return pairs.subset(keep)
 
 
-def _spec_for(pairs: Pairs, train: Pairs, width: int) -> ModelSpec:
-    std = train.states.std(axis=0)
+def _spec_for(pairs: Pairs, train: Pairs, config: TrainConfig) -> ModelSpec:
+    states = train.states[:, [STATE_FEATURES.index(f) for f in config.features]]
+    std = states.std(axis=0)
     std = np.where(std < 1e-3, 1.0, std)  # constant features (e.g. a fixed heading) stay as is
     scale = float(np.sqrt(np.mean(train.targets.astype(np.float64) ** 2)))
     return ModelSpec(transition=pairs.transition, crop_size=pairs.crops.shape[-1],
-                     channels=pairs.crops.shape[1], width=width, state_mean=tuple(map(float, train.states.mean(0))),
-                     state_std=tuple(map(float, std)), target_scale=max(scale, 0.1))
+                     channels=pairs.crops.shape[1], width=config.width, state_features=config.features,
+                     state_mean=tuple(map(float, states.mean(0))), state_std=tuple(map(float, std)),
+                     target_scale=max(scale, 0.1))
 
 
 def _tensors(model: BehaviourModel, pairs: Pairs):
@@ -173,8 +181,8 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
         idx = order[first:first + config.batch_size]
         batch_crops, batch_states = crops[idx], states[idx]
         if config.augment:
-            noisy_crops, noisy_raw = augment(pairs.crops[idx], pairs.states[idx], rng)
-            batch_crops, batch_states = model.encode_crops(noisy_crops), model.encode_states(noisy_raw)
+            batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng)
+            batch_states = model.encode_states(noisy_states)
         loss = torch.nn.functional.mse_loss(model.net(batch_crops, batch_states), targets[idx])
         optimiser.zero_grad()
         loss.backward()
@@ -257,14 +265,20 @@ def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
     root = Path(library.root)
     segments = load_segments(root)
     wanted = transitions or [t for t in transitions_in(segments) if t in library.controllers]
+    unknown = [t for t in wanted if t not in library.controllers]
+    if unknown:
+        raise ModelError(f"the library has no controller {'->'.join(unknown[0])}",
+                         file=str(root / "library.toml"),
+                         hint="train only transitions listed in library.toml")
     demos = {name: Demonstration.load(root / name) for name in dict.fromkeys(s.demo for s in segments)}
     reports = []
     outer = tqdm(wanted, desc="training", unit="model", disable=not progress)
     for transition in outer:
         outer.set_postfix_str("->".join(transition))
         reports.append(_train_one(root, segments, demos, transition, config, force, progress))
-        if reports[-1].model is not None and reports[-1].skipped is None:
-            library = _with_model(library, transition, reports[-1].model, root)
+        model = reports[-1].model
+        if model is not None and library.controllers[transition].model != model:
+            library = _with_model(library, transition, model, root)
     outer.close()
     return TrainReport(root, tuple(reports))
 
@@ -276,6 +290,10 @@ def _train_one(root, segments, demos, transition, config, force, progress) -> Tr
     fingerprint = _fingerprint(chosen, config, root)
     if not force and _is_current(target, fingerprint):
         return TransitionReport(transition, relative, 0, 0, None, 0.0, skipped="up to date")
+    steps = sum(s.end - s.start for s in chosen)
+    if steps < MIN_PAIRS:
+        return TransitionReport(transition, None, steps, 0, None, 0.0,
+                                skipped=f"only {steps} labelled steps (need {MIN_PAIRS})")
     pairs = build_pairs(root, segments, transition, demos=demos)
     checkpoint = target.with_name(f".{target.stem}.ckpt")
     model = fit(pairs, config, checkpoint=checkpoint, fingerprint=fingerprint, progress=progress)

@@ -112,3 +112,32 @@ def animate_run(result, rig, path, frames: int = 120, fps: int = 12) -> Path:
         animation.save(str(tmp), writer=PillowWriter(fps=fps))
     plt.close(fig)
     return path
+
+
+def plot_evaluation(evaluation, path) -> Path:
+    """Completion rate and collisions per run, per split and controller (MPC vs the baseline)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    rows = evaluation.summary()
+    splits = list(dict.fromkeys(r["split"] for r in rows))
+    controllers = list(dict.fromkeys(r["controller"] for r in rows))
+    colours = {"mpc": ACTUAL, "proportional": BASELINE}
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    width = 0.8 / max(len(controllers), 1)
+    for i, controller in enumerate(controllers):
+        for ax, key, scale in ((axes[0], "completion", 100), (axes[1], "collisions", 1)):
+            values = [next((r[key] * scale for r in rows
+                            if r["split"] == s and r["controller"] == controller), np.nan)
+                      for s in splits]
+            ax.bar(np.arange(len(splits)) + i * width, values, width,
+                   color=colours.get(controller, "grey"), label=controller)
+    for ax, title in zip(axes, ("runs completed (%)", "collisions per run")):
+        ax.set_xticks(np.arange(len(splits)) + width * (len(controllers) - 1) / 2, splits)
+        ax.set_title(title, fontsize=9)
+    axes[0].set_ylim(0, 105)
+    axes[0].legend(fontsize=7)
+    fig.tight_layout()
+    return _save(fig, plt, path)

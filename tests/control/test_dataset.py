@@ -4,12 +4,13 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from inspectlang.control.dataset import (
-    Pairs, augment, future_offsets, load_segments, segment_arrays, split_validation, state_features,
-    transitions_in,
+    Pairs, arrival_segments, augment, future_offsets, load_segments, segment_arrays, split_validation,
+    state_features, transitions_in, write_segments,
 )
 from inspectlang.errors import ModelError
 
@@ -48,11 +49,12 @@ def test_segment_outside_the_demo_is_an_error():
 
 def test_augmentation_is_seeded_sensor_noise_only():
     rng = np.random.default_rng(0)
-    crops = rng.random((4, 1, 20, 20), dtype=np.float32)
+    crops = torch.from_numpy(rng.random((4, 1, 20, 20), dtype=np.float32))
     states = rng.random((4, 7), dtype=np.float32)
     a = augment(crops, states, np.random.default_rng(7))
     b = augment(crops, states, np.random.default_rng(7))
-    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert torch.equal(a[0], b[0]) and np.array_equal(a[1], b[1])
+    assert not torch.equal(a[0], crops)
     assert np.array_equal(a[1][:, :4], states[:, :4])  # pose untouched
     assert 0 < np.abs(a[1][:, 4:] - states[:, 4:]).max() < 0.2
     assert a[0].min() >= 0 and a[0].max() <= 1
@@ -109,3 +111,23 @@ def test_missing_segments_file_says_how_to_make_one(tmp_path):
     with pytest.raises(ModelError) as info:
         load_segments(tmp_path)
     assert "library build" in info.value.hint
+
+
+class _G:
+    def __init__(self, name, x, y, radius=1.0):
+        self.name, self.x, self.y, self.radius = name, x, y, radius
+
+
+def test_arrival_segments_label_each_stretch_between_goals(tmp_path):
+    # origin at (0, 0) -> goal a at (5, 0) -> goal b at (5, 5) -> back to a
+    leg1 = np.column_stack([np.linspace(0, 5, 11), np.zeros(11)])
+    leg2 = np.column_stack([np.full(10, 5.0), np.linspace(0.5, 5, 10)])
+    leg3 = leg2[::-1]
+    xy = np.concatenate([leg1, leg2, leg3])
+    goals = [_G("a", 5, 0), _G("b", 5, 5)]
+    segments = arrival_segments(xy, goals)
+    assert [(a, b) for a, b, *_ in segments] == [("origin", "a"), ("a", "b"), ("b", "a")]
+    assert segments[0][2] == 0 and np.hypot(*(xy[segments[0][3] - 1] - [5, 0])) <= 1.0
+    assert all(s[3] == t[2] for s, t in zip(segments, segments[1:]))
+    write_segments(tmp_path, {"demos/x.npz": segments})
+    assert [(s.from_, s.to, s.start, s.end) for s in load_segments(tmp_path)] == segments

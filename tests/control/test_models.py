@@ -36,7 +36,7 @@ def test_network_has_the_papers_shape():
     assert [c.out_channels for c in convs] == [3, 3, 3]
     assert [m.p for m in net.modules() if isinstance(m, torch.nn.Dropout)] == [0.5] * 3
     assert net.head.out_features == 10
-    out = net(torch.zeros(2, 1, 100, 100), torch.zeros(2, 7))
+    out = net(torch.zeros(2, 1, 100, 100), torch.zeros(2, len(SPEC.state_features)))
     assert out.shape == (2, 10)
 
 

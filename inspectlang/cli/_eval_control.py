@@ -1,0 +1,53 @@
+"""`inspectlang evaluate control`: MPC vs the proportional baseline over rigs, programs and seeds."""
+
+from __future__ import annotations
+
+
+def register(experiments) -> None:
+    parser = experiments.add_parser(
+        "control", help="MPC vs the proportional baseline on training and held-out layouts",
+        description="Run each program on each rig with both controllers for the same seeds, in "
+                    "one run, and report completion, collisions, time and path deviation from "
+                    "the demonstrations as a markdown table and a figure.")
+    parser.add_argument("--library", required=True, metavar="LIB", help="trained library folder")
+    parser.add_argument("--rigs", nargs="+", metavar="R",
+                        help="rig names or files (default: every shipped train and held-out rig)")
+    parser.add_argument("--programs", nargs="+", required=True, metavar="FILE", help=".insp programs")
+    parser.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 (default 5)")
+    parser.add_argument("--controllers", nargs="+", choices=("mpc", "proportional"),
+                        default=["mpc", "proportional"], help="default: both")
+    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
+    parser.add_argument("--out", default="eval-control", metavar="DIR",
+                        help="folder for control.md, control.png, runs.jsonl (default eval-control)")
+    parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.set_defaults(func=_evaluate)
+
+
+def _evaluate(args) -> int:
+    from pathlib import Path
+
+    from inspectlang.errors import UsageError
+    from inspectlang.evaluate.control import evaluate, markdown
+    from inspectlang.fileio import write_atomic
+    from inspectlang.library import Library
+    from inspectlang.plots.control import plot_evaluation
+    from inspectlang.sim.rig import list_rigs
+
+    if args.seeds < 1:
+        raise UsageError("--seeds must be at least 1")
+    Library.load(args.library)  # a bad library is reported before any process starts
+    for program in args.programs:
+        if not Path(program).is_file():
+            raise UsageError(f"program {program} does not exist")
+    rigs = args.rigs or list_rigs("train") + list_rigs("heldout")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = evaluate(args.library, rigs, args.programs, args.seeds, tuple(args.controllers),
+                      workers=args.workers, runs_file=out / "runs.jsonl",
+                      progress=not args.no_progress)
+    table = markdown(result)
+    write_atomic(out / "control.md", table)
+    if result.records:
+        plot_evaluation(result, out / "control.png")
+    print(table)
+    return 130 if result.interrupted else 0

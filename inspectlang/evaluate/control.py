@@ -1,0 +1,229 @@
+"""MPC against the proportional baseline: same programs, same seeds, same run; training vs held-out layouts.
+
+Each run is one (rig, program, controller, seed). Figures per split and
+controller: completion rate, collisions (mean per run and share of runs with
+none), simulated time of completed runs, and path deviation (mean distance
+from each position of the run to the nearest demonstrated position).
+Runs go to worker processes; results stream to a JSON Lines file, so an
+interrupted evaluation keeps every finished run.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+CONTROLLERS = ("mpc", "proportional")
+
+
+@dataclass(frozen=True)
+class Job:
+    library: str
+    rig: str
+    program: str  # path of the .insp file
+    controller: str
+    seed: int
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    rig: str
+    split: str
+    program: str
+    controller: str
+    seed: int
+    completed: bool
+    fault: str | None
+    time: float
+    collisions: int
+    deviation: float  # m, mean distance to the nearest demonstrated position
+    arrivals: int
+    expected: int  # goals the dry run of the program reaches
+
+
+@dataclass(frozen=True)
+class ControlEvaluation:
+    records: tuple[RunRecord, ...]
+    interrupted: bool = False
+
+    def summary(self) -> list[dict]:
+        """One row per (split, controller): the figures of the table."""
+        rows = []
+        keys = sorted({(r.split, r.controller) for r in self.records},
+                      key=lambda k: (k[0] != "train", k[0], CONTROLLERS.index(k[1])
+                                     if k[1] in CONTROLLERS else 9))
+        for split, controller in keys:
+            rows.append(_row(split, controller,
+                             [r for r in self.records if (r.split, r.controller) == (split, controller)]))
+        return rows
+
+    def by_rig(self) -> list[dict]:
+        keys = sorted({(r.split, r.rig, r.controller) for r in self.records})
+        return [_row(split, controller, [r for r in self.records
+                                         if (r.split, r.rig, r.controller) == (split, rig, controller)],
+                     rig=rig) for split, rig, controller in keys]
+
+
+def _row(split, controller, records, rig=None) -> dict:
+    completed = [r for r in records if r.completed]
+    row = {"split": split, "controller": controller, "runs": len(records),
+           "completion": len(completed) / len(records) if records else float("nan"),
+           "collisions": float(np.mean([r.collisions for r in records])) if records else float("nan"),
+           "collision_free": float(np.mean([r.collisions == 0 for r in records])) if records else float("nan"),
+           "time": float(np.mean([r.time for r in completed])) if completed else float("nan"),
+           "deviation": float(np.mean([r.deviation for r in records])) if records else float("nan"),
+           "faults": _fault_counts(records)}
+    if rig is not None:
+        row["rig"] = rig
+    return row
+
+
+def _fault_counts(records) -> str:
+    counts: dict[str, int] = {}
+    for r in records:
+        if r.fault:
+            counts[r.fault] = counts.get(r.fault, 0) + 1
+    return ", ".join(f"{k} {v}" for k, v in sorted(counts.items())) or "-"
+
+
+# --- running ------------------------------------------------------------------------------
+
+
+def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], seeds: int,
+             controllers=CONTROLLERS, workers: int | None = None, runs_file: Path | None = None,
+             progress: bool = True) -> ControlEvaluation:
+    """Run every program on every rig with every controller for seeds 0..seeds-1."""
+    from tqdm import tqdm
+
+    jobs = [Job(str(library), rig, str(program), controller, seed)
+            for rig in rigs for program in programs for seed in range(seeds)
+            for controller in controllers]
+    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    records: list[RunRecord] = []
+    bar = tqdm(total=len(jobs), desc="evaluate control", unit="run", disable=not progress)
+    out = open(runs_file, "w", encoding="utf-8") if runs_file is not None else None
+    interrupted = False
+    try:
+        context = multiprocessing.get_context("spawn")  # never fork a process that holds torch threads
+        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
+                                 mp_context=context) as pool:
+            pending = {pool.submit(run_job, job) for job in jobs}
+            try:
+                while pending:
+                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                    for future in done:
+                        record = future.result()
+                        records.append(record)
+                        if out is not None:
+                            out.write(json.dumps(asdict(record)) + "\n")
+                            out.flush()
+                        bar.update(1)
+            except KeyboardInterrupt:
+                interrupted = True
+                for future in pending:
+                    future.cancel()
+    finally:
+        bar.close()
+        if out is not None:
+            out.close()
+    order = {job: i for i, job in enumerate(jobs)}
+    records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed), 0))
+    return ControlEvaluation(tuple(records), interrupted)
+
+
+def _worker_init() -> None:
+    import signal
+
+    import torch
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    torch.set_num_threads(1)
+
+
+_CACHE: dict = {}
+
+
+def run_job(job: Job) -> RunRecord:
+    """One run; every fault is a figure, not an error."""
+    from inspectlang.interpreter import run
+    from inspectlang.language.expand import expand
+    from inspectlang.language.parser import parse
+    from inspectlang.library import Library
+    from inspectlang.sim.rig import Rig
+
+    library = _cached(("library", job.library), lambda: Library.load(job.library))
+    rig = _cached(("rig", job.rig), lambda: Rig.load(job.rig))
+    program = _cached(("program", job.program),
+                      lambda: parse(Path(job.program).read_bytes(), filename=job.program))
+    demos_xy = _cached(("demos", job.library), lambda: demonstrated_positions(library))
+    result = run(program, library, rig, controller=job.controller, seed=job.seed)
+    expected = len(expand(program, library.durations(), start=library.start))
+    return RunRecord(rig=rig.name, split=rig.split, program=Path(job.program).name,
+                     controller=job.controller, seed=job.seed, completed=result.completed,
+                     fault=result.fault.reason if result.fault else None,
+                     time=round(result.time, 2), collisions=result.collisions,
+                     deviation=round(path_deviation(result.path[:, :2], demos_xy), 4),
+                     arrivals=len(result.arrivals), expected=expected)
+
+
+def _cached(key, make):
+    if key not in _CACHE:
+        _CACHE[key] = make()
+    return _CACHE[key]
+
+
+def demonstrated_positions(library) -> np.ndarray:
+    """Every (x, y) of the library's labelled demonstrations (empty when it has none)."""
+    from inspectlang.control.dataset import load_segments
+    from inspectlang.errors import ModelError
+    from inspectlang.sim.demo import Demonstration
+
+    try:
+        segments = load_segments(library.root)
+    except ModelError:
+        return np.zeros((0, 2))
+    names = dict.fromkeys(s.demo for s in segments)
+    return np.concatenate([Demonstration.load(Path(library.root) / n).pose[:, :2] for n in names])
+
+
+def path_deviation(xy: np.ndarray, demonstrated: np.ndarray) -> float:
+    """Mean distance from each point of ``xy`` to the nearest demonstrated position."""
+    if len(demonstrated) == 0 or len(xy) == 0:
+        return float("nan")
+    from scipy.spatial import cKDTree
+
+    distance, _ = cKDTree(demonstrated).query(xy)
+    return float(distance.mean())
+
+
+# --- reporting -------------------------------------------------------------------------------
+
+
+def markdown(evaluation: ControlEvaluation, seeds: int | None = None) -> str:
+    """The summary table (per split and controller), then the per-rig breakdown."""
+    head = ("| split | controller | runs | completed | collisions / run | collision-free runs "
+            "| time (s, completed) | path deviation (m) | faults |\n"
+            "|---|---|---:|---:|---:|---:|---:|---:|---|\n")
+    lines = [head + "".join(_table_line(r) for r in evaluation.summary())]
+    lines.append("\nPer rig:\n\n| split | rig | controller | runs | completed | collisions / run "
+                 "| collision-free runs | time (s, completed) | path deviation (m) | faults |\n"
+                 "|---|---|---|---:|---:|---:|---:|---:|---:|---|\n"
+                 + "".join(_table_line(r, rig=True) for r in evaluation.by_rig()))
+    if evaluation.interrupted:
+        lines.append("\n(interrupted: the table covers the runs that finished)\n")
+    return "".join(lines)
+
+
+def _table_line(row: dict, rig: bool = False) -> str:
+    cells = [row["split"]] + ([row["rig"]] if rig else []) + [
+        row["controller"], str(row["runs"]), f"{100 * row['completion']:.0f} %",
+        f"{row['collisions']:.2f}", f"{100 * row['collision_free']:.0f} %",
+        "-" if np.isnan(row["time"]) else f"{row['time']:.1f}",
+        "-" if np.isnan(row["deviation"]) else f"{row['deviation']:.2f}", row["faults"]]
+    return "| " + " | ".join(cells) + " |\n"
