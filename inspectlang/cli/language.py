@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from inspectlang.errors import InspectError
+from inspectlang.errors import ExpansionError, InspectError
 
 
 def register(sub) -> None:
@@ -92,9 +92,25 @@ def expand_command(args) -> int:
 
         library = Library.load(args.library)
         durations, start = library.durations(), library.start
-    goals = expand(program, durations, start=start, limit=args.limit)
+    try:
+        goals = expand(program, durations, start=start, limit=args.limit)
+    except ExpansionError as err:
+        raise _located(err, args.file) from None
     print(" ".join(goals))
     return 0
+
+
+def _located(err: InspectError, path: str) -> InspectError:
+    """``err`` naming ``path`` and showing its source line (the dry run knows only positions)."""
+    from inspectlang.language.formatting import read_source
+
+    if err.file is None:
+        err.file = path
+    if err.source_line is None and err.line is not None:
+        lines = read_source(path).decode("utf-8", errors="replace").splitlines()
+        if err.line <= len(lines):
+            err.source_line = lines[err.line - 1]
+    return err
 
 
 def size_command(args) -> int:

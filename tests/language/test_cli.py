@@ -69,6 +69,15 @@ def test_expand_limit(capsys):
     assert "limit of 5 executes" in capsys.readouterr().err
 
 
+def test_expand_limit_error_names_the_file_and_shows_the_line(tmp_path, capsys):
+    program = tmp_path / "loop.insp"
+    program.write_text("execute(1)\nrepeat 9 {\n    execute(2)\n}\n")
+    assert main(["expand", "--limit", "3", str(program)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{program}:3:5: error: expansion exceeds the limit of 3 executes")
+    assert "    execute(2)\n        ^" in err
+
+
 def test_expand_uses_library_durations(tmp_path, capsys):
     pytest.importorskip("inspectlang.library")
     (tmp_path / "library.toml").write_text(
