@@ -33,12 +33,16 @@ class DemoScore:
 
 
 def expected_sequence(demo) -> tuple[str, ...]:
-    """The route as inference should report it: without the area the robot starts in."""
+    """The route as inference reports it: led by the area the robot starts in, if any.
+
+    A robot that starts inside an area is at that goal from step 0, so the inferred
+    sequence opens with it (programs then open with ``execute(1)``, as the paper's do).
+    """
     route = tuple(demo.truth.route)
     x, y = demo.pose[0, :2]
     for name, area in demo.rig.areas.items():
-        if route and route[0] == name and np.hypot(area.x - x, area.y - y) <= area.radius:
-            return route[1:]
+        if np.hypot(area.x - x, area.y - y) <= area.radius:
+            return route if route[:1] == (name,) else (name,) + route
     return route
 
 

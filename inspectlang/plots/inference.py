@@ -100,6 +100,8 @@ def evaluation_figure(rows, out: str | Path) -> Path:
     for ax, (key, label) in zip(axes, metrics):
         values = [r[key] if r[key] is not None else np.nan for r in rows]
         ax.bar(methods, values, color=["#d62728" if m == "ours" else "#7f7f7f" for m in methods])
+        top = np.nanmax(values) if np.isfinite(values).any() else 0.0
+        ax.set_ylim(0, 1.0 if key == "exact_match" else max(top * 1.15, 0.05))
         ax.set_title(label, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()

@@ -1,0 +1,37 @@
+"""The inference evaluation: metrics against ground truth, table, both methods in one run."""
+
+import numpy as np
+
+from inspectlang.evaluate.inference import (edit_distance, evaluate, expected_sequence,
+                                            inside_solid, markdown, summary)
+from inspectlang.sim.rig import Rig
+
+
+def test_edit_distance():
+    assert edit_distance("1234", "1234") == 0
+    assert edit_distance(["1", "2", "3"], ["1", "3"]) == 1
+    assert edit_distance([], ["1", "2"]) == 2
+    assert edit_distance("4231", "1234") == 2
+
+
+def test_expected_sequence_opens_with_the_start_area(demos):
+    demo = demos("default", 0)  # starts inside area 1
+    assert expected_sequence(demo) == ("1", "2", "3", "2", "1")
+
+
+def test_inside_solid_sees_walls_and_obstacles():
+    rig = Rig.load("west_barrels")
+    barrel = rig.obstacles[0]
+    points = np.array([[10.0, 10.0], [0.2, 5.0], [barrel.x, barrel.y], [2.5, 2.5]])
+    assert inside_solid(rig, points).tolist() == [True, True, True, False]
+
+
+def test_one_run_scores_ours_and_the_baseline(shipped_net):
+    scores = evaluate(["default"], 1, attribution=shipped_net, n_particles=400, route_length=2,
+                      progress=False)
+    assert [s.method for s in scores] == ["ours", "baseline"]
+    assert scores[0].route == scores[1].route
+    rows = summary(scores)
+    assert [r["method"] for r in rows] == ["ours", "baseline"]
+    table = markdown(scores)
+    assert table.startswith("| method |") and "| default | baseline |" in table
