@@ -162,8 +162,16 @@ def read_goals_file(path) -> tuple[tuple[str, ...], ...]:
     except FileNotFoundError:
         raise InduceError(f"goals file {str(path)!r} does not exist", file=str(path),
                           hint="give the path of a text file with one goal sequence a line") from None
-    except (OSError, UnicodeDecodeError) as err:
-        raise InduceError(f"cannot read goals file {str(path)!r}: {err}", file=str(path)) from None
+    except IsADirectoryError:
+        raise InduceError(f"goals file {str(path)!r} is a folder, not a file", file=str(path),
+                          hint="give the path of a text file with one goal sequence a line") from None
+    except UnicodeDecodeError as err:
+        raise InduceError(f"goals file {str(path)!r} is not UTF-8 text (byte {err.start})",
+                          file=str(path),
+                          hint="a goals file is plain text: one goal sequence a line") from None
+    except OSError as err:
+        raise InduceError(f"cannot read goals file {str(path)!r} ({err.strerror})",
+                          file=str(path), hint="check the path and its permissions") from None
     sequences = []
     for number, line in enumerate(text.splitlines(), 1):
         if not line.strip() or line.lstrip().startswith("#"):

@@ -58,3 +58,28 @@ def test_missing_goals_file_and_no_input(tmp_path, capsys):
     assert "does not exist" in capsys.readouterr().err
     assert main(["induce"]) == 2
     assert "needs goals" in capsys.readouterr().err
+
+
+def test_goals_file_that_is_a_folder_or_binary(tmp_path, capsys):
+    assert main(["induce", "-f", str(tmp_path)]) == 1
+    assert "is a folder, not a file" in capsys.readouterr().err
+    binary = tmp_path / "goals.bin"
+    binary.write_bytes(b"1 2\xff\xfe 3\n")
+    assert main(["induce", "-f", str(binary)]) == 1
+    err = capsys.readouterr().err
+    assert "is not UTF-8 text" in err and "codec" not in err
+
+
+def test_unwritable_output_is_a_usage_error_and_writes_nothing(tmp_path, capsys):
+    a_file = tmp_path / "plain.txt"
+    a_file.write_text("x")
+    assert main(["induce", "-s", "1 2", "-o", str(a_file / "out.insp")]) == 2
+    err = capsys.readouterr().err
+    assert f"{a_file / 'out.insp'}: error: cannot write the output file" in err
+    assert "is a file, not a folder" in err and "Traceback" not in err
+    folder = tmp_path / "folder"
+    folder.mkdir()
+    assert main(["induce", "-s", "1 2", "-o", str(folder)]) == 2
+    assert "it is a folder" in capsys.readouterr().err
+    assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == [
+        "folder", "plain.txt"]

@@ -5,7 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from inspectlang.errors import LibraryError
+from inspectlang.errors import LibraryError, UsageError
 from inspectlang.library import ControllerSpec, Goal, Library
 
 GOOD = """start = "origin"
@@ -88,7 +88,7 @@ def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
         raise OSError("disk full")
 
     monkeypatch.setattr(os, "replace", broken_replace)
-    with pytest.raises(OSError):
+    with pytest.raises(UsageError, match="cannot write the output file: disk full"):
         Library.from_transitions([("origin", "9")]).save(tmp_path)
     assert (tmp_path / "library.toml").read_bytes() == before
     assert sorted(p.name for p in tmp_path.iterdir()) == ["library.toml"]
