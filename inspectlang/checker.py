@@ -243,7 +243,10 @@ class _Analysis:
             line, column = _pos(node)
             close = difflib.get_close_matches(goal, sorted(declared), n=1)
             hint = f"did you mean {close[0]}? " if close else ""
-            hint += f"the library declares {_names(sorted(declared - {ORIGIN}, key=_natural))}"
+            names = sorted(declared - {ORIGIN}, key=_natural)
+            hint += (f"the library declares {_names(names)}" if names else
+                     "the library declares no goals: build it from demonstrations "
+                     "(`inspectlang library build`) or add [goals.NAME] tables")
             self.static.setdefault((id(node), "unknown", goal), Diagnostic(
                 ERROR, line, column, f"unknown goal {goal}: the library has no goal of that name", hint))
 

@@ -75,7 +75,7 @@ class Library:
             where = f"{path} holds no {FILENAME}" if path.is_dir() else f"{file} does not exist"
             raise LibraryError(
                 f"no library here: {where}", file=str(file),
-                hint="pass a library.toml or the folder holding one (build one with `inspectlang infer`)",
+                hint="pass a library.toml or the folder holding one (build one with `inspectlang library build`)",
             )
         raw = file.read_bytes()
         try:

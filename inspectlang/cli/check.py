@@ -39,12 +39,10 @@ def register(sub) -> None:
 
 
 def _read_program(name: str):
+    from inspectlang.language.formatting import read_source
     from inspectlang.language.parser import parse
 
-    path = Path(name)
-    if not path.is_file():
-        raise UsageError(f"no such program file: {name}", hint="give the path of an .insp file")
-    data = path.read_bytes()
+    data = read_source(name)  # a missing file or a folder is a UsageError naming it
     program = parse(data, filename=name)  # invalid UTF-8 is a ParseError at the bad byte
     return data.decode("utf-8"), program
 

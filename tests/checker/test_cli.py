@@ -77,8 +77,11 @@ def test_library_errors_exit_2(tmp_path, capsys):
 
 
 def test_usage_errors_exit_2(tmp_path, library, capsys):
-    assert main(["check", str(tmp_path / "missing.insp"), "--library", str(library)]) == 2
-    assert "no such program file" in capsys.readouterr().err
+    missing = tmp_path / "missing.insp"
+    assert main(["check", str(missing), "--library", str(library)]) == 2
+    assert capsys.readouterr().err.startswith(f"{missing}: error: no such file\n")
+    assert main(["check", str(tmp_path), "--library", str(library)]) == 2
+    assert f"{tmp_path}: error: a folder, not a file" in capsys.readouterr().err
     with pytest.raises(SystemExit) as info:
         main(["check", "x.insp"])  # --library is required
     assert info.value.code == 2
@@ -90,3 +93,11 @@ def test_graph_draws_a_png(tmp_path, library, capsys):
     assert main(["graph", "--library", str(library), bad, "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["graph", "--library", str(library), "-o", str(tmp_path / "g.jpg")]) == 2
+
+
+def test_a_library_without_goals_says_so(tmp_path, capsys):
+    (tmp_path / "library.toml").write_text("")
+    assert main(["check", program(tmp_path, "good.insp", GOOD), "--library", str(tmp_path)]) == 1
+    out = capsys.readouterr().out
+    assert "hint: the library declares no goals: build it from demonstrations" in out
+    assert "declares \n" not in out
