@@ -96,7 +96,8 @@ def graph_command(args) -> int:
 
     output = Path(args.output)
     if output.suffix.lower() != ".png":
-        raise UsageError(f"output {args.output} is not a .png file", hint="write the picture as -o graph.png")
+        raise UsageError("the picture must be a .png file", file=args.output,
+                         hint="write the picture as -o graph.png")
     library = Library.load(args.library)
     program = None
     if args.program:

@@ -92,7 +92,10 @@ def test_graph_draws_a_png(tmp_path, library, capsys):
     bad = program(tmp_path, "bad.insp", BAD)
     assert main(["graph", "--library", str(library), bad, "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    assert main(["graph", "--library", str(library), "-o", str(tmp_path / "g.jpg")]) == 2
+    capsys.readouterr()
+    jpg = tmp_path / "g.jpg"
+    assert main(["graph", "--library", str(library), "-o", str(jpg)]) == 2
+    assert capsys.readouterr().err.startswith(f"{jpg}: error: the picture must be a .png file")
 
 
 def test_a_library_without_goals_says_so(tmp_path, capsys):
