@@ -31,6 +31,7 @@ class FrameRecord:
     flagged: tuple[str, ...]  # the explanation: salient objects in view
     unseen: tuple[str, ...]  # flagged objects a finer camera does not see (should be empty)
     seconds: float  # time to explain this frame
+    ahead_heat: float | None = None  # highest heat of an obstacle ahead (None: none ahead)
 
     @property
     def detected(self) -> bool:
@@ -58,6 +59,12 @@ class ExplainEvaluation:
         if not self.records:
             return None
         return sum(bool(r.unseen) for r in self.records) / len(self.records)
+
+    def detection_at(self, threshold: float) -> float | None:
+        """The detection rate had the salient threshold been ``threshold`` (obstacles ahead are
+        in view by definition, so only their heat decides)."""
+        ahead = self.ahead_frames
+        return sum(r.ahead_heat >= threshold for r in ahead) / len(ahead) if ahead else None
 
     def by_transition(self) -> list[dict]:
         rows = []
@@ -143,9 +150,11 @@ def _frame(path, demo, index, pair, models, library, threshold) -> FrameRecord:
     seconds = time.perf_counter() - started
     flagged = tuple(o.id for o in result.explained)
     finer = {s.id for s in onboard(demo.rig, pose, rays=721)}
-    return FrameRecord(path.name, int(index), round(float(demo.t[index]), 2), pair,
-                       obstacles_ahead(demo.rig, pose), flagged,
-                       tuple(i for i in flagged if i not in finer), round(seconds, 4))
+    ahead = obstacles_ahead(demo.rig, pose)
+    heat = {o.id: o.heat for o in result.objects}
+    ahead_heat = round(max(heat.get(i, 0.0) for i in ahead), 4) if ahead else None
+    return FrameRecord(path.name, int(index), round(float(demo.t[index]), 2), pair, ahead, flagged,
+                       tuple(i for i in flagged if i not in finer), round(seconds, 4), ahead_heat)
 
 
 def markdown(result: ExplainEvaluation) -> str:
@@ -153,7 +162,7 @@ def markdown(result: ExplainEvaluation) -> str:
     def share(value):
         return "–" if value is None else f"{value:.1%}"
 
-    lines = [f"Explanations on {len(result.records)} frames (every {result.step}th step; "
+    lines = [f"Explanations on {len(result.records)} frames (one step in {result.step}; "
              f"threshold {result.threshold:g})" + (" — interrupted, partial" if result.interrupted else ""),
              "",
              "| transition | frames | obstacle ahead | flagged | detection | flagged unseen |",
@@ -172,4 +181,10 @@ def markdown(result: ExplainEvaluation) -> str:
                   f"{share(result.detection_rate)} (target ≥ 90 %). Frames flagging an object the "
                   f"camera cannot see: {share(result.unseen_rate)} (must be 0). Explanation time: "
                   f"median {np.median(times):.0f} ms per frame."]
+    if ahead:
+        sweep = ", ".join(f"{t:g}: {share(result.detection_at(t))}" for t in (0.8, 0.6, 0.4, 0.2))
+        heats = np.array([r.ahead_heat for r in ahead])
+        lines += ["", f"Detection had the threshold been {sweep}. Heat of the obstacle ahead: "
+                  f"median {np.median(heats):.2f}, quartiles {np.percentile(heats, 25):.2f}–"
+                  f"{np.percentile(heats, 75):.2f}."]
     return "\n".join(lines) + "\n"

@@ -41,6 +41,8 @@ def test_evaluation_flags_the_barrier_and_nothing_unseen(labelled_library, tmp_p
     assert all(r.ahead == ("barrier-1",) for r in result.records)
     assert result.detection_rate >= 0.8
     assert result.unseen_rate == 0.0
+    assert all(r.ahead_heat >= 0.8 for r in result.records if r.detected)
+    assert result.detection_at(0.0) == 1.0 and result.detection_at(0.8) == result.detection_rate
     lines = (tmp_path / "frames.jsonl").read_text().splitlines()
     assert len(lines) == 6 and json.loads(lines[0])["transition"] == ["1", "2"]
     table = markdown(result)
