@@ -33,7 +33,10 @@ DEFAULT_LIMIT_FACTOR = 3.0
 DEFAULT_TIME_LIMIT = 120.0  # s, for a controller with no demonstrated duration
 STUCK_AFTER = 10.0  # s without moving STUCK_DISTANCE
 STUCK_DISTANCE = 0.3  # m
-COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
+COLLISION_BUDGET = 5
+# mpc: behaviour models with the crop's clearance constraint; mpc-raw: the models alone;
+# proportional: the baseline, straight at each goal.
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "proportional")  # contacts allowed before the run is stopped
 _COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
@@ -107,7 +110,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     """Run ``program`` on ``rig`` with the library's controllers; see the module docstring.
 
     ``controller`` is "mpc" (behaviour models where the library has them,
-    the proportional controller elsewhere), "proportional" (the baseline
+    the proportional controller elsewhere), "mpc-raw" (the same without the
+    clearance constraint: the ablation), "proportional" (the baseline
     everywhere) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
     a program the checker rejects unless ``unchecked``.
@@ -285,11 +289,12 @@ class Runner:
         if callable(self.controller):
             made = self.controller(transition, target, self.library)
             return made, getattr(made, "kind", type(made).__name__), limit
-        if self.controller == "mpc" and spec is not None and spec.model is not None:
+        if self.controller in ("mpc", "mpc-raw") and spec is not None and spec.model is not None:
             from inspectlang.control.controllers import MPCController
 
-            return MPCController(target, self.model(transition)), "mpc", limit
-        if self.controller not in ("mpc", "proportional"):
+            made = MPCController(target, self.model(transition), avoid=self.controller == "mpc")
+            return made, made.kind, limit
+        if self.controller not in CONTROLLER_KINDS:
             raise ValueError(f"unknown controller kind {self.controller!r}")
         return ProportionalController(target), "proportional", limit
 

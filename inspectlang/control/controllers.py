@@ -117,6 +117,76 @@ class ProportionalController(Controller):
         return self.steering.command(observation.pose, self.aim)
 
 
+OCCUPIED_CLASSES = ("wall", "barrel", "barrier", "crate")
+ROBOT_CLEARANCE = 0.55  # m: the robot's half-width (0.34) plus room for its corners when turning
+PROBE = 2.5  # m: how far ahead a line must be clear (reaction distance at 1 m/s)
+DEFLECTIONS = np.radians([10, 20, 30, 40, 50, 60, 75, 90])
+
+
+def _occupied(image: np.ndarray) -> np.ndarray:
+    """Pixels of walls and obstacles in a class-coloured image (see sim.sensors.CLASS_COLOURS)."""
+    lo, hi = _BLUE_BAND
+    if lo is not None:
+        blue = image[..., 2]
+        return (blue > lo) & (blue < hi)
+    from inspectlang.sim.sensors import CLASS_COLOURS
+
+    occupied = np.zeros(image.shape[:2], dtype=bool)
+    for name in OCCUPIED_CLASSES:
+        occupied |= np.abs(image - np.asarray(CLASS_COLOURS[name], np.float32)).sum(-1) < 0.06
+    return occupied
+
+
+def _blue_band():
+    """A band of the blue channel holding every occupied class and no free one, if there is one.
+
+    With the sensors' palette one comparison on one channel classifies a pixel,
+    which keeps the clearance check far cheaper than the network.
+    """
+    from inspectlang.sim.sensors import CLASS_COLOURS
+
+    occupied = [CLASS_COLOURS[n][2] for n in OCCUPIED_CLASSES]
+    free = [c[2] for n, c in CLASS_COLOURS.items() if n not in OCCUPIED_CLASSES]
+    lo, hi = min(occupied) - 0.04, max(occupied) + 0.04
+    if any(lo < b < hi for b in free):
+        return None, None
+    return lo, hi
+
+
+class Clearance:
+    """The occupied pixels of a north-up crop centred on the robot, as world points.
+
+    ``clear(a, b)`` says whether the robot's footprint (a disc of
+    ``ROBOT_CLEARANCE``) can slide from a to b without touching any of them.
+    """
+
+    def __init__(self, crop: np.ndarray, pose, resolution: float = 0.1, reach: float = PROBE):
+        crop = np.asarray(crop, dtype=np.float32)
+        half = crop.shape[0] // 2
+        window = min(half, int(math.ceil((reach + ROBOT_CLEARANCE) / resolution)) + 1)
+        near = crop[half - window:half + window + 1, half - window:half + window + 1]
+        rows, cols = np.nonzero(_occupied(near))
+        self.points = np.column_stack([pose[0] + (cols - window) * resolution,
+                                       pose[1] - (rows - window) * resolution])
+
+    def clear(self, a, b, radius: float = ROBOT_CLEARANCE, skip: float = 0.3) -> bool:
+        """No occupied point within ``radius`` of the segment a-b (its first ``skip`` m ignored)."""
+        if len(self.points) == 0:
+            return True
+        a, b = np.asarray(a[:2], float), np.asarray(b[:2], float)
+        length = float(np.linalg.norm(b - a))
+        if length <= skip:
+            return True
+        direction = (b - a) / length
+        rel = self.points - a
+        along = np.clip(rel @ direction, skip, length)
+        gap = np.linalg.norm(rel - along[:, None] * direction, axis=1)
+        return bool(gap.min() >= radius)
+
+
+_BLUE_BAND = _blue_band()
+
+
 class MPCController(Controller):
     """Predict the robot's future positions from the crop every step and steer toward them.
 
@@ -125,13 +195,20 @@ class MPCController(Controller):
     Within ``capture`` goal radii of ``b`` the robot aims at ``b`` itself, whose
     position the library knows: the models' last-second predictions are the
     least certain and the goal is in plain view.
+
+    With ``avoid`` (the default) the aim is also a constraint-satisfying one:
+    when the straight line to it crosses an occupied pixel of the same crop
+    the model sees, the aim swings sideways (10° to 90°, toward the side the
+    predictions bend to, keeping the side chosen last time) until the line is
+    clear. The model sets the reference path; the crop only vetoes moves into
+    things. ``avoid=False`` is the model alone (the ablation).
     """
 
     needs_crop = True
     kind = "mpc"
 
     def __init__(self, target: Target, model, steering: Steering | None = None,
-                 lookahead: float = 1.2, capture: float = 1.5):
+                 lookahead: float = 1.2, capture: float = 1.5, avoid: bool = True):
         super().__init__(target)
         from inspectlang.control.dataset import state_features
 
@@ -140,7 +217,12 @@ class MPCController(Controller):
         self.steering = steering or Steering()
         self.lookahead = lookahead
         self.capture = capture
+        self.avoid = avoid
+        self.kind = "mpc" if avoid else "mpc-raw"
         self._features = state_features
+        self._side = 0.0  # the side the last deflection went to (+ left, - right)
+        self._clear_steps = 0
+        self.deflected = False
 
     def command(self, observation: Observation) -> tuple[float, float]:
         if observation.crop is None:
@@ -150,7 +232,46 @@ class MPCController(Controller):
         offsets = self.model.predict(observation.crop[None], state)[0]
         self.predicted = pose[:2] + offsets
         self.aim = self._aim(pose)
+        if self.avoid:
+            self.aim = self._clear_aim(pose, self.aim, Clearance(observation.crop, pose,
+                                                                 self.model.spec.crop_resolution or 0.1))
         return self.steering.command(pose, self.aim)
+
+    def _clear_aim(self, pose, aim, clearance: Clearance) -> tuple[float, float]:
+        """The least deflected aim whose line, probed up to ``PROBE`` m, is clear."""
+        offset = np.asarray(aim) - pose[:2]
+        reach = max(float(np.linalg.norm(offset)), 1e-6)
+        heading = math.atan2(offset[1], offset[0])
+        ahead = float(np.linalg.norm(np.asarray(self.predicted[-1]) - pose[:2]))
+        probe = float(np.clip(ahead, reach, PROBE))
+        sides = self._sides(pose, offset)
+        for length in (probe, reach):
+            for delta in (0.0, *DEFLECTIONS):
+                for side in sides if delta else (0.0,):
+                    angle = heading + side * delta
+                    direction = np.array([math.cos(angle), math.sin(angle)])
+                    if clearance.clear(pose, pose[:2] + length * direction):
+                        self._remember(side)
+                        point = pose[:2] + max(reach, self.lookahead if delta else reach) * direction
+                        return float(point[0]), float(point[1])
+        return aim  # boxed in: keep the model's aim; the stuck fault will say so
+
+    def _remember(self, side: float) -> None:
+        """Keep deflecting to the same side until the way has been clear for a while."""
+        self.deflected = bool(side)
+        if side:
+            self._side, self._clear_steps = side, 0
+        else:
+            self._clear_steps += 1
+            if self._clear_steps > 20:
+                self._side = 0.0
+
+    def _sides(self, pose, offset) -> tuple[float, float]:
+        if self._side:
+            return self._side, -self._side
+        bend = np.asarray(self.predicted[-1]) - pose[:2]
+        cross = offset[0] * bend[1] - offset[1] * bend[0]
+        return (1.0, -1.0) if cross >= 0 else (-1.0, 1.0)
 
     def _aim(self, pose: np.ndarray) -> tuple[float, float]:
         goal = np.array([self.target.x, self.target.y])

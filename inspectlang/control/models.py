@@ -172,7 +172,8 @@ class BehaviourModel:
 
     def predict(self, crops: np.ndarray, states: np.ndarray) -> np.ndarray:
         """Batched prediction: (N, H, W[, C]) crops and (N, 7) state rows -> (N, len(horizons), 2) metres."""
-        self.net.eval()
+        if self.net.training:
+            self.net.eval()
         with torch.inference_mode():
             out = self.net(self.encode_crops(crops), self.encode_states(states))
         return out.numpy().reshape(len(out), len(self.spec.horizons), 2) * self.spec.target_scale

@@ -65,3 +65,35 @@ def test_mpc_without_a_crop_is_a_programming_error():
     controller = MPCController(GOAL, _constant_model([(1.0, 0.0)] * 5))
     with pytest.raises(ValueError, match="crop"):
         controller.act(_obs(0, 0, 0))
+
+
+def _crop_with_box(rows, cols, colour=(0.9, 0.2, 0.1)):
+    crop = np.zeros((100, 100, 3), np.float32)
+    crop[rows, cols] = colour
+    return crop
+
+
+def test_clearance_sees_obstacles_ahead_but_not_free_colours():
+    from inspectlang.control.controllers import Clearance
+
+    # A barrel 1.5 m east of the robot at (5, 5): crop columns 65.., rows around 50.
+    crop = _crop_with_box(slice(47, 54), slice(63, 70))
+    crop[30:40, 30:40] = (0.15, 0.3, 0.8)  # an inspection area is not an obstacle
+    clearance = Clearance(crop, (5.0, 5.0, 0.0))
+    assert not clearance.clear((5, 5), (8, 5))  # straight through the barrel
+    assert clearance.clear((5, 5), (5, 8))  # north is free
+    assert clearance.clear((5, 5), (3, 7))  # through the area
+
+
+def test_mpc_swings_its_aim_around_an_obstacle_the_model_ignores():
+    east = [(0.5 * k, 0.0) for k in range(1, 6)]
+    crop = _crop_with_box(slice(44, 57), slice(62, 68))  # a crate 1.2-1.8 m ahead
+    raw = MPCController(GOAL, _constant_model(east), avoid=False)
+    raw.act(_obs(0, 0, 0.0, crop))
+    assert raw.aim == pytest.approx((1.5, 0.0)) and raw.kind == "mpc-raw"
+    safe = MPCController(GOAL, _constant_model(east))
+    safe.act(_obs(0, 0, 0.0, crop))
+    assert safe.deflected and abs(safe.aim[1]) > 0.3
+    from inspectlang.control.controllers import Clearance
+
+    assert Clearance(crop, (0, 0, 0)).clear((0, 0), safe.aim)
