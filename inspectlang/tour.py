@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from inspectlang import __version__
-from inspectlang.errors import InspectError
+from inspectlang.errors import InspectError, UsageError
 from inspectlang.fileio import write_atomic
 from inspectlang.stages import Pipeline, Stage, StageContext
 
@@ -62,24 +62,25 @@ def _record(ctx: StageContext) -> dict[str, Any]:
 
 
 def _infer(ctx: StageContext) -> dict[str, Any]:
-    from inspectlang.inference.build import InferenceConfig, build_library, infer
-    from inspectlang.plots.inference import plot_inference
+    from inspectlang.inference.build import InferenceConfig, build_library, infer, trace_of
+    from inspectlang.plots.inference import goals_figure
 
     demos_stage = ctx.input("demos")
     paths = [demos_stage.folder / d["file"] for d in demos_stage.summary["demos"]]
     demos = [_load_demo(path) for path in paths]
+    traces = [trace_of(demo, path.stem) for demo, path in zip(demos, paths)]
     route = demos_stage.summary["route"].split()
     summary: dict[str, Any] = {}
     for method in ("ours", "baseline"):
-        baseline = method == "baseline"
-        config = replace(InferenceConfig.baseline() if baseline else InferenceConfig(),
-                         n_particles=ctx.params["particles"], seed=ctx.params["seed"])
-        result = infer(demos, baseline=baseline, config=config, names=[p.stem for p in paths])
+        config = InferenceConfig(seed=ctx.params["seed"])
+        config = replace(config, sis=replace(config.sis, n_particles=ctx.params["particles"]))
+        result = infer(demos, baseline=method == "baseline", config=config,
+                       names=[p.stem for p in paths])
         write_atomic(ctx.folder / f"goals_{method}.json", json.dumps(result.to_json(), indent=1))
-        plot_inference(result, ctx.folder / f"inference_{method}.png", demo=demos[0], index=0)
-        sequences = [list(d.sequence) for d in result.demos]
-        summary[method] = _sequence_scores(sequences, route, result)
-        if not baseline:
+        goals_figure(result, traces, ctx.folder / f"inference_{method}.png",
+                     title=f"goal inference ({method})")
+        summary[method] = _sequence_scores([list(d.sequence) for d in result.demos], route, result)
+        if method == "ours":
             build_library(demos, ctx.folder / "library", sources=paths, result=result)
     return summary
 
@@ -169,11 +170,19 @@ def _explain(ctx: StageContext) -> dict[str, Any]:
 # ---- the tour ---------------------------------------------------------------------------
 
 
+STAGE_NAMES = ("demos", "infer", "induce", "check", "train", "run", "explain")
+
+
 def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, force: bool = False,
-         echo=print) -> dict[str, Any]:
-    """Run every stage (reusing cached ones), write report.html and summary.json, return the summary."""
+         until: str | None = None, echo=print) -> dict[str, Any]:
+    """Run every stage (reusing cached ones), write report.html and summary.json, return the summary.
+
+    ``until`` stops after the named stage (the report then covers the stages that ran).
+    """
+    if until is not None and until not in STAGE_NAMES:
+        raise UsageError(f"unknown stage '{until}'", hint=f"use one of {', '.join(STAGE_NAMES)}")
     out = Path(out)
-    pipeline = Pipeline(out, __version__)
+    pipeline = Pipeline(out, f"{__version__}+{_code_digest()}")
     params = asdict(config)
     stages = [
         Stage("demos", "Record demonstrations", _record,
@@ -196,6 +205,8 @@ def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, for
         timings[stage.name] = round(time.perf_counter() - started, 2)
         state = "cached" if result.cached else f"{timings[stage.name]:.1f} s"
         echo(f"[{number}/{len(stages) + 1}] {stage.title}: {_one_line(stage.name, result.summary)} ({state})")
+        if stage.name == until:
+            break
     summary = {
         "version": __version__,
         "config": params,
@@ -235,6 +246,25 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
 
 
 # ---- helpers ------------------------------------------------------------------------------
+
+
+def _code_digest() -> str:
+    """A hash of the package's code and shipped data: a changed method reruns the stages."""
+    import hashlib
+
+    import inspectlang
+
+    roots = [Path(inspectlang.__file__).parent]
+    from importlib.resources import files
+
+    roots += [Path(str(files("inspectlang.stdlib"))), Path(str(files("inspectlang.grammar")))]
+    digest = hashlib.sha256()
+    for root in roots:
+        for path in sorted(root.rglob("*")):
+            if path.is_file() and path.suffix in {".py", ".lark", ".toml", ".insp", ".pt"}:
+                digest.update(str(path.relative_to(root)).encode())
+                digest.update(path.read_bytes())
+    return digest.hexdigest()[:16]
 
 
 def _load_demo(path: Path):

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+# The stage names are listed here too so that `--help` needs no import of the pipeline.
+STAGE_NAMES = ("demos", "infer", "induce", "check", "train", "run", "explain")
+
 
 def register(sub) -> None:
     parser = sub.add_parser(
@@ -18,6 +21,8 @@ def register(sub) -> None:
     parser.add_argument("--quick", action="store_true",
                         help="tiny sizes (what CI runs): fewer demonstrations, particles and epochs")
     parser.add_argument("--force", action="store_true", help="rerun every stage, ignoring the cache")
+    parser.add_argument("--until", metavar="STAGE", choices=STAGE_NAMES,
+                        help=f"stop after this stage ({', '.join(STAGE_NAMES)})")
     parser.set_defaults(func=_tour)
 
 
@@ -25,5 +30,5 @@ def _tour(args) -> int:
     from inspectlang.tour import TourConfig, tour
 
     config = TourConfig.quick() if args.quick else TourConfig()
-    tour(args.out, config, force=args.force)
+    tour(args.out, config, force=args.force, until=args.until)
     return 0
