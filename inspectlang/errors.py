@@ -48,6 +48,8 @@ class InspectError(Exception):
 
     @property
     def location(self) -> str:
+        if self.file is None and self.line is None:
+            return "inspectlang"  # a command-line problem: no file to point at
         parts = [self.file or "<input>"]
         if self.line is not None:
             parts.append(str(self.line))
