@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import argparse
+import math
 import sys
 
 
@@ -22,7 +24,7 @@ def register(sub) -> None:
     _route_options(record)
     record.add_argument("--rig", default="default", metavar="R",
                         help="shipped rig name or rig .toml (default: default)")
-    record.add_argument("--seed", type=int, default=0, help="operator seed (default 0)")
+    record.add_argument("--seed", type=_whole(0), default=0, help="operator seed (default 0)")
     record.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="where to save it")
     record.set_defaults(func=_record)
 
@@ -33,9 +35,11 @@ def register(sub) -> None:
                     "demonstration are kept, so an interrupted batch resumes.")
     _route_options(batch)
     batch.add_argument("--rigs", required=True, metavar="A,B,...", help="comma-separated rigs")
-    batch.add_argument("--count", type=int, default=1, help="demonstrations per rig (default 1)")
-    batch.add_argument("--seed", type=int, default=0, help="first seed (default 0)")
-    batch.add_argument("--jobs", type=int, default=None, help="processes (default: one per core)")
+    batch.add_argument("--count", type=_whole(1), default=1,
+                       help="demonstrations per rig (default 1)")
+    batch.add_argument("--seed", type=_whole(0), default=0, help="first seed (default 0)")
+    batch.add_argument("--jobs", type=_whole(1), default=None,
+                       help="processes (default: one per core)")
     batch.add_argument("--overwrite", action="store_true", help="re-record existing files")
     batch.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     batch.set_defaults(func=_batch)
@@ -47,7 +51,7 @@ def register(sub) -> None:
     render.add_argument("source", metavar="RIG_OR_DEMO", help="rig name, rig .toml or demo .npz")
     render.add_argument("-o", "--output", metavar="OUT.png", help="PNG picture")
     render.add_argument("--gif", metavar="OUT.gif", help="GIF animation (demonstrations only)")
-    render.add_argument("--speed", type=float, default=10.0,
+    render.add_argument("--speed", type=_positive_float, default=10.0,
                         help="GIF playback as a multiple of real time (default 10)")
     render.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     render.set_defaults(func=_render)
@@ -57,7 +61,7 @@ def register(sub) -> None:
         description="Open a window (needs the [viewer] extra: pygame) and drive with the arrow "
                     "keys; Esc, closing the window or Ctrl-C ends and saves the recording.")
     teleop.add_argument("--rig", default="default", metavar="R", help="rig (default: default)")
-    teleop.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
+    teleop.add_argument("--seed", type=_whole(0), default=0, help="simulator seed (default 0)")
     teleop.add_argument("-o", "--output", required=True, metavar="OUT.npz", help="where to save it")
     teleop.set_defaults(func=_teleop)
 
@@ -67,9 +71,33 @@ def _route_options(parser) -> None:
                         help='goals in order, areas or lane waypoints (default "1 2 3 4 1 4 3 2 1")')
     parser.add_argument("--keep-left", action="store_true",
                         help="drive each leg between neighbouring areas in the left lane")
-    parser.add_argument("--time-limit", type=float, default=None, metavar="S",
+    parser.add_argument("--time-limit", type=_positive_float, default=None, metavar="S",
                         help="give up after S simulated seconds (default 120 per goal)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+
+
+def _whole(least: int):
+    """An argparse type: a whole number >= ``least`` (argparse reports anything else)."""
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            value = None
+        if value is None or value < least:
+            raise argparse.ArgumentTypeError(f"expected a whole number >= {least}, not {text!r}")
+        return value
+    return parse
+
+
+def _positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a number > 0, not {text!r}")
+    return value
 
 
 def _usage(parser) -> int:
@@ -88,9 +116,19 @@ def _rigs(args) -> int:
     return 0
 
 
+def _require_suffix(path: str | None, suffix: str, example: str) -> None:
+    """Refuse an output whose name hides its format (a .npz named .txt, a GIF named .png)."""
+    if path is not None and not path.lower().endswith(suffix):
+        from inspectlang.errors import UsageError
+
+        raise UsageError(f"the output must be a {suffix} file", file=path,
+                         hint=f"name it with {suffix}, e.g. {example}")
+
+
 def _record(args) -> int:
     from inspectlang.sim.operator import record_demo
 
+    _require_suffix(args.output, ".npz", "-o OUT.npz")
     demo = record_demo(args.rig, args.route, seed=args.seed, keep_left=args.keep_left,
                        time_limit=args.time_limit, progress=not args.no_progress,
                        interruptible=True)
@@ -129,6 +167,8 @@ def _render(args) -> int:
 
     if not args.output and not args.gif:
         raise UsageError("nothing to write", hint="give -o OUT.png and/or --gif OUT.gif")
+    _require_suffix(args.output, ".png", "-o OUT.png")
+    _require_suffix(args.gif, ".gif", "--gif OUT.gif")
     from inspectlang.plots import deck
 
     if args.source.endswith(".npz"):
@@ -154,6 +194,7 @@ def _render(args) -> int:
 def _teleop(args) -> int:
     from inspectlang.sim.teleop import teleop
 
+    _require_suffix(args.output, ".npz", "-o OUT.npz")
     demo = teleop(args.rig, args.output, seed=args.seed)
     print(f"{args.output}: recorded {demo.duration:.1f} s, areas "
           f"{' '.join(demo.truth.route) or '(none)'}", file=sys.stderr)

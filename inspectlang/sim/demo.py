@@ -104,9 +104,14 @@ class Demonstration:
         try:
             raw = Path(path).read_bytes()
         except FileNotFoundError:
-            raise DemoError("demonstration file not found", file=where) from None
+            raise DemoError("demonstration file not found", file=where,
+                            hint="check the path; record one with `inspectlang demo record`") from None
+        except IsADirectoryError:
+            raise DemoError("a folder, not a demonstration file", file=where,
+                            hint="give the path of a .npz demonstration") from None
         except OSError as err:
-            raise DemoError(f"cannot read demonstration: {err.strerror or err}", file=where) from None
+            raise DemoError(f"cannot read demonstration: {err.strerror or err}", file=where,
+                            hint="check the path and its permissions") from None
         return cls.from_bytes(raw, where)
 
     @classmethod
@@ -114,10 +119,16 @@ class Demonstration:
         try:
             with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
                 contents = {name: archive[name] for name in archive.files}
-        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, ValueError, KeyError) as err:
-            raise DemoError(f"not a readable demonstration (truncated or corrupted file: {err})",
-                            file=where, hint="record it again; saving is atomic, so a partial "
-                                             "file comes from copying or downloading") from None
+        except ValueError as err:
+            if "pickle" not in str(err):
+                raise _unreadable(err, where) from None
+            # numpy's own text suggests loading unsafely: never do that with a data file
+            raise DemoError("not a readable demonstration: not a .npz archive (a truncated or "
+                            "corrupted file, or another kind; data files are never unpickled)",
+                            file=where, hint="give a .npz written by `inspectlang demo record`; "
+                            "a partial file comes from copying or downloading") from None
+        except (zipfile.BadZipFile, zlib.error, EOFError, OSError, KeyError) as err:
+            raise _unreadable(err, where) from None
         meta = _metadata(contents, where)
         arrays = _validated({k: contents.get(k) for k in ARRAYS}, where)
         try:
@@ -135,9 +146,16 @@ class Demonstration:
                    str(meta.get("operator", "unknown")), truth, dict(meta.get("options") or {}))
 
 
+def _unreadable(err: Exception, where: str) -> DemoError:
+    return DemoError(f"not a readable demonstration (truncated or corrupted file: {err})",
+                     file=where, hint="record it again; saving is atomic, so a partial "
+                                      "file comes from copying or downloading")
+
+
 def _metadata(contents: dict, where: str) -> dict[str, Any]:
     if "meta" not in contents:
-        raise DemoError("not a demonstration: no metadata", file=where)
+        raise DemoError("not a demonstration: a .npz archive without inspectlang's metadata",
+                        file=where, hint="give a .npz written by `inspectlang demo record`")
     try:
         meta = json.loads(np.asarray(contents["meta"], dtype=np.uint8).tobytes().decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as err:

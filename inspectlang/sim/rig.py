@@ -144,8 +144,13 @@ class Rig:
         path = _resolve(name_or_path)
         try:
             text = path.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise RigError(f"cannot read rig file: {err}", file=str(path)) from None
+        except UnicodeDecodeError as err:
+            raise RigError(f"not a rig file: not UTF-8 text (byte {err.start})", file=str(path),
+                           hint="a rig is a TOML text file, like those `inspectlang rigs` "
+                                "lists") from None
+        except OSError as err:
+            raise RigError(f"cannot read rig file ({err.strerror or err})", file=str(path),
+                           hint="check the path and its permissions") from None
         return cls.from_toml(text, file=str(path), default_name=path.stem)
 
     @classmethod
@@ -247,6 +252,9 @@ def training_rigs() -> list[str]:
 def _resolve(name_or_path: str | Path) -> Path:
     text = str(name_or_path)
     path = Path(text)
+    if path.is_dir():
+        raise RigError("a folder, not a rig file", file=text,
+                       hint="give a shipped rig name (see `inspectlang rigs`) or a .toml path")
     if path.suffix == ".toml" or "/" in text or path.is_file():
         if not path.is_file():
             raise RigError("rig file not found", file=text,
@@ -329,8 +337,9 @@ def _parse_cached(text: str, file: str | None, default_name: str) -> Rig:
         line = int(match.group(1)) if match else None
         column = int(match.group(2)) if match else None
         raise RigError(f"invalid TOML: {err}", file=ctx.file, line=line, column=column,
-                       source_line=ctx.lines[line - 1] if line and line <= len(ctx.lines) else None
-                       ) from None
+                       source_line=ctx.lines[line - 1] if line and line <= len(ctx.lines) else None,
+                       hint="fix the TOML syntax at the marked place (the shipped rigs under "
+                            "stdlib/rigs are examples)") from None
     rig = _build(data, ctx, default_name)
     try:
         _validate_layout(rig, ctx.file)

@@ -82,6 +82,46 @@ def test_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert "truncated or corrupted" in capsys.readouterr().err
 
 
+def test_nonsense_flag_values_are_usage_errors(capsys):
+    for args in (["demo", "record", "--seed", "-5"], ["demo", "record", "--time-limit", "0"],
+                 ["demo", "batch", "--rigs", "default", "--count", "0"],
+                 ["demo", "batch", "--rigs", "default", "--jobs", "0"],
+                 ["render", "default", "--speed", "-1"]):
+        with pytest.raises(SystemExit) as info:
+            main(args + ["-o", "x.npz"])
+        assert info.value.code == 2
+        assert "expected a" in capsys.readouterr().err
+
+
+def test_outputs_must_carry_their_format(recorded, tmp_path, capsys):
+    assert main(["demo", "record", "--route", "1", "-o", str(tmp_path / "d.txt")]) == 2
+    assert f"{tmp_path / 'd.txt'}: error: the output must be a .npz file" in capsys.readouterr().err
+    assert main(["render", str(recorded), "--gif", str(tmp_path / "a.png")]) == 2
+    assert "must be a .gif file" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_bad_files_get_a_reason_and_a_hint(tmp_path, capsys):
+    import pickle
+
+    pickled = tmp_path / "p.npz"
+    pickled.write_bytes(pickle.dumps({"t": [0.0]}))
+    other = tmp_path / "o.npz"
+    np.savez(other, a=np.arange(3))
+    binary_rig = tmp_path / "r.toml"
+    binary_rig.write_bytes(b"\x93\xff\x00")
+    cases = [(str(pickled), "not a .npz archive"), (str(other), "without inspectlang's metadata"),
+             (str(tmp_path), "a folder, not a rig file"), (str(binary_rig), "not UTF-8 text")]
+    for source, reason in cases:
+        assert main(["render", source, "-o", str(tmp_path / "x.png")]) == 1
+        err = capsys.readouterr().err
+        assert f"{source}: error:" in err and reason in err and "hint:" in err
+        assert "allow_pickle" not in err and "codec" not in err
+    assert main(["render", str(tmp_path / "dir.npz"), "-o", str(tmp_path / "x.png")]) == 1
+    assert "demonstration file not found" in capsys.readouterr().err
+    assert not (tmp_path / "x.png").exists()
+
+
 def test_teleop_without_a_display_says_so(monkeypatch, tmp_path, capsys):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)

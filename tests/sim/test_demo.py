@@ -123,7 +123,7 @@ def test_missing_file_and_missing_metadata(demo, tmp_path):
         Demonstration.load(tmp_path / "nope.npz")
     arrays, _ = _parts(demo)
     np.savez(tmp_path / "plain.npz", **arrays)
-    with pytest.raises(DemoError, match="no metadata"):
+    with pytest.raises(DemoError, match="without inspectlang's metadata"):
         Demonstration.load(tmp_path / "plain.npz")
 
 
