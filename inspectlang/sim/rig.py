@@ -270,6 +270,10 @@ def _resolve(name_or_path: str | Path) -> Path:
 # ----- parsing ---------------------------------------------------------------------------
 
 
+_DEFAULT_HINT = ("fix the marked key; stdlib/rigs/default.toml is a complete rig to copy from "
+                 "(`inspectlang render RIG.toml -o rig.png` shows a rig that loads)")
+
+
 class _Context:
     """Where the parser is: the file and its text, for messages that name both."""
 
@@ -285,6 +289,7 @@ class _Context:
         if key:
             message = f"{message} (key '{key}')"
         source = self.lines[line - 1] if line else None
+        hint = hint or _DEFAULT_HINT
         return RigError(message, file=self.file, line=line, hint=hint, source_line=source,
                         column=1 if line else None, label=key)
 
@@ -550,7 +555,9 @@ def _inside_deck(rig: Rig, x: float, y: float, margin: float = 0.0) -> bool:
 
 def _validate_layout(rig: Rig, file: str) -> None:
     def fail(message: str, key: str, hint: str | None = None):
-        raise RigError(f"{message} (key '{key}')", file=file, hint=hint, label=key)
+        raise RigError(f"{message} (key '{key}')", file=file, label=key,
+                       hint=hint or "move it into free space on the deck, or change the deck's "
+                                    "width and height")
 
     for i, wall in enumerate(rig.walls):
         if not all(_inside_deck(rig, x, y) for x, y in wall):

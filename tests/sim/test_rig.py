@@ -129,12 +129,14 @@ def test_validation_errors_name_file_and_key(case):
     message = str(info.value)
     assert message.startswith("bad.toml")
     assert f"'{key}'" in message and words in message
+    assert info.value.hint, "every rig error says what to do"
 
 
 def test_toml_syntax_error_has_a_line():
     with pytest.raises(RigError) as info:
         Rig.from_toml(ROOM.replace("width = 10.0", "width = = 10"), file="bad.toml")
     assert info.value.line == 3 and str(info.value).startswith("bad.toml:3")
+    assert "fix the TOML syntax" in info.value.hint
 
 
 def test_unknown_key_error_points_at_its_line():
