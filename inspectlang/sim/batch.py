@@ -80,8 +80,13 @@ def record_job(job: Job) -> str:
     """Record and save one job (runs in a worker process)."""
     from inspectlang.sim.operator import record_demo
 
-    demo = record_demo(job.rig, job.route, seed=job.seed, keep_left=job.keep_left,
-                       time_limit=job.time_limit)
+    try:
+        demo = record_demo(job.rig, job.route, seed=job.seed, keep_left=job.keep_left,
+                           time_limit=job.time_limit)
+    except SimulationError as err:  # say which of many recordings failed
+        if err.file is None:
+            err.file = job.path
+        raise
     demo.save(job.path)
     return job.path
 

@@ -146,7 +146,8 @@ class _Driver:
                     raise SimulationError(
                         f"the operator did not finish the route within {limit:g} s "
                         f"(stuck on the way to '{goal}')",
-                        hint="raise time_limit, or check that the layout leaves room to pass")
+                        hint="raise the time limit (--time-limit S, time_limit= in the API), or check "
+                             "that the layout leaves room to pass")
                 self.record(self.choose(follower))
         if not arrived:
             self.arrivals.append((goal, round(self.sim.time, 6)))

@@ -93,6 +93,15 @@ def test_nonsense_flag_values_are_usage_errors(capsys):
         assert "expected a" in capsys.readouterr().err
 
 
+def test_a_failed_batch_recording_names_its_file(tmp_path, capsys):
+    out = tmp_path / "batch"
+    assert main(["demo", "batch", "--rigs", "default", "--route", "1 2", "--time-limit", "1",
+                 "--jobs", "1", "-o", str(out), "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{out / 'default-s0.npz'}: error: the operator did not finish")
+    assert "--time-limit" in err and not (out / "default-s0.npz").exists()
+
+
 def test_outputs_must_carry_their_format(recorded, tmp_path, capsys):
     assert main(["demo", "record", "--route", "1", "-o", str(tmp_path / "d.txt")]) == 2
     assert f"{tmp_path / 'd.txt'}: error: the output must be a .npz file" in capsys.readouterr().err
