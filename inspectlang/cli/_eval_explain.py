@@ -17,6 +17,9 @@ def register(experiments) -> None:
     parser.add_argument("--step", type=int, default=10, metavar="N",
                         help="explain every Nth step (default 10)")
     parser.add_argument("--threshold", type=float, default=0.8, help="salient heat (default 0.8)")
+    parser.add_argument("--ahead-only", action="store_true",
+                        help="explain only frames with an obstacle ahead (the detection figure, "
+                             "much faster; the unseen share then covers those frames only)")
     parser.add_argument("--out", default="eval-explain", metavar="DIR",
                         help="folder for explain.md and frames.jsonl (default eval-explain)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -37,7 +40,7 @@ def _evaluate(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
-                      frames_file=out / "frames.jsonl", progress=not args.no_progress)
+                      ahead_only=args.ahead_only, frames_file=out / "frames.jsonl", progress=not args.no_progress)
     table = markdown(result)
     write_atomic(out / "explain.md", table)
     print(table, end="")

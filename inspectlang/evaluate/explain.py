@@ -44,6 +44,7 @@ class ExplainEvaluation:
     threshold: float
     step: int
     interrupted: bool = False
+    ahead_only: bool = False
 
     @property
     def ahead_frames(self) -> tuple[FrameRecord, ...]:
@@ -87,9 +88,13 @@ def library_demos(library) -> list[Path]:
     return [Path(library.root) / name for name in files]
 
 
-def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8,
+def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahead_only: bool = False,
              frames_file: str | Path | None = None, progress: bool = True) -> ExplainEvaluation:
-    """Explain every ``step``-th frame of each demonstration (default: the library's own)."""
+    """Explain every ``step``-th frame of each demonstration (default: the library's own).
+
+    ``ahead_only`` explains only the frames with an obstacle ahead (the detection figure,
+    at a fraction of the cost; the unseen share then covers those frames only).
+    """
     from tqdm import tqdm
 
     from inspectlang.errors import ExplainError
@@ -105,7 +110,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8,
         raise ExplainError(f"step must be at least 1, not {step}")
     loaded = [(path, Demonstration.load(path)) for path in paths]
     jobs = [(path, demo, index, pair) for path, demo in loaded
-            for index, pair in _frames(path, demo, library, step)]
+            for index, pair in _frames(path, demo, library, step)
+            if not ahead_only or _obstacles_ahead(demo.rig, demo.pose[index])]
     records, interrupted, models = [], False, {}
     sink = open(frames_file, "w", encoding="utf-8") if frames_file is not None else None
     bar = tqdm(total=len(jobs), desc="evaluate explain", unit="frame", disable=not progress)
@@ -123,7 +129,13 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8,
         bar.close()
         if sink is not None:
             sink.close()
-    return ExplainEvaluation(tuple(records), threshold, step, interrupted)
+    return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only)
+
+
+def _obstacles_ahead(rig, pose):
+    from inspectlang.explain import obstacles_ahead
+
+    return obstacles_ahead(rig, pose)
 
 
 def _frames(path: Path, demo, library, step: int):
@@ -163,7 +175,9 @@ def markdown(result: ExplainEvaluation) -> str:
         return "–" if value is None else f"{value:.1%}"
 
     lines = [f"Explanations on {len(result.records)} frames (one step in {result.step}; "
-             f"threshold {result.threshold:g})" + (" — interrupted, partial" if result.interrupted else ""),
+             f"threshold {result.threshold:g}"
+             + ("; only frames with an obstacle ahead" if result.ahead_only else "") + ")"
+             + (" — interrupted, partial" if result.interrupted else ""),
              "",
              "| transition | frames | obstacle ahead | flagged | detection | flagged unseen |",
              "|---|---:|---:|---:|---:|---:|"]

@@ -56,6 +56,9 @@ def test_evaluate_explain_command(labelled_library, tmp_path, capsys):
     assert code == 0
     assert (out / "explain.md").read_text() == capsys.readouterr().out
     assert len((out / "frames.jsonl").read_text().splitlines()) == 3
+    code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "10",
+                 "--ahead-only", "--no-progress", "--out", str(out)])
+    assert code == 0 and "only frames with an obstacle ahead" in capsys.readouterr().out
     code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "0"])
     assert code == 2 and "--step" in capsys.readouterr().err
 
