@@ -208,7 +208,7 @@ class MPCController(Controller):
     kind = "mpc"
 
     def __init__(self, target: Target, model, steering: Steering | None = None,
-                 lookahead: float = 1.2, capture: float = 1.5, avoid: bool = True):
+                 lookahead: float = 1.2, capture: float = 2.5, avoid: bool = True):
         super().__init__(target)
         from inspectlang.control.dataset import state_features
 
