@@ -106,7 +106,8 @@ ControllerFactory = Callable[[tuple[str, str], object, object], object]
 
 def run(program: Program | str, library, rig, controller: str | ControllerFactory = "mpc", seed: int = 0,
         *, unchecked: bool = False, trace: str | Path | None = None, limits: Limits = Limits(),
-        on_event: Callable[[dict], None] | None = None, progress: bool = False) -> RunResult:
+        on_event: Callable[[dict], None] | None = None, progress: bool = False,
+        actuation_noise: float = 0.0) -> RunResult:
     """Run ``program`` on ``rig`` with the library's controllers; see the module docstring.
 
     ``controller`` is "mpc" (behaviour models where the library has them,
@@ -114,7 +115,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     clearance constraint: the ablation), "proportional" (the baseline
     everywhere) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
-    a program the checker rejects unless ``unchecked``.
+    a program the checker rejects unless ``unchecked``. ``actuation_noise``
+    (relative std of the wheel speeds, drawn from ``seed``) makes seeds differ.
     """
     from inspectlang.library import Library
     from inspectlang.sim.rig import Rig
@@ -124,7 +126,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     rig = rig if isinstance(rig, Rig) else Rig.load(rig)
     if not unchecked:
         _refuse_if_rejected(program, library)
-    runner = Runner(program, library, rig, controller, seed, limits, on_event, progress)
+    runner = Runner(program, library, rig, controller, seed, limits, on_event, progress,
+                    actuation_noise)
     return runner.run(trace)
 
 
@@ -157,7 +160,7 @@ class Runner:
     """One run of one program: the simulator, the current goal and stage, the record."""
 
     def __init__(self, program: Program, library, rig, controller, seed: int, limits: Limits,
-                 on_event=None, progress: bool = False):
+                 on_event=None, progress: bool = False, actuation_noise: float = 0.0):
         from inspectlang.sim.physics import Simulator
 
         self.program = program
@@ -167,7 +170,8 @@ class Runner:
         self.on_event = on_event
         self.position = library.start
         self.rig = rig
-        self.sim = Simulator(rig, seed=seed, start=_start_pose(rig, library))
+        self.sim = Simulator(rig, seed=seed, start=_start_pose(rig, library),
+                             actuation_noise=actuation_noise)
         self.seed = seed
         self.t0 = self.sim.time
         self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
@@ -189,7 +193,8 @@ class Runner:
 
     def run(self, trace: str | Path | None = None) -> RunResult:
         self.emit("program_started", program=self.program.filename, rig=self.rig.name,
-                  seed=self.seed, start=self.position, controller=_controller_name(self.controller))
+                  seed=self.seed, start=self.position, controller=_controller_name(self.controller),
+                  actuation_noise=self.sim.actuation_noise)
         self._record.add(self.sim, self.stage_index(), None, None)
         fault = None
         try:

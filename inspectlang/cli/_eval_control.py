@@ -14,8 +14,12 @@ def register(experiments) -> None:
                         help="rig names or files (default: every shipped train and held-out rig)")
     parser.add_argument("--programs", nargs="+", required=True, metavar="FILE", help=".insp programs")
     parser.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 (default 5)")
-    parser.add_argument("--controllers", nargs="+", choices=("mpc", "proportional"),
-                        default=["mpc", "proportional"], help="default: both")
+    parser.add_argument("--controllers", nargs="+", choices=("mpc", "mpc-raw", "proportional"),
+                        default=["mpc", "mpc-raw", "proportional"],
+                        help="mpc: models + clearance; mpc-raw: models alone (ablation); "
+                             "proportional: the baseline (default: all three)")
+    parser.add_argument("--noise", type=float, default=0.1,
+                        help="relative wheel-speed noise, so that seeds differ (default 0.1)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
     parser.add_argument("--out", default="eval-control", metavar="DIR",
                         help="folder for control.md, control.png, runs.jsonl (default eval-control)")
@@ -35,6 +39,8 @@ def _evaluate(args) -> int:
 
     if args.seeds < 1:
         raise UsageError("--seeds must be at least 1")
+    if not 0 <= args.noise < 1:
+        raise UsageError("--noise must be in [0, 1)")
     Library.load(args.library)  # a bad library is reported before any process starts
     for program in args.programs:
         if not Path(program).is_file():
@@ -44,7 +50,7 @@ def _evaluate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     result = evaluate(args.library, rigs, args.programs, args.seeds, tuple(args.controllers),
                       workers=args.workers, runs_file=out / "runs.jsonl",
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, noise=args.noise)
     table = markdown(result)
     write_atomic(out / "control.md", table)
     if result.records:

@@ -38,8 +38,11 @@ def register(sub) -> None:
     run.add_argument("--library", required=True, metavar="LIB", help="library folder or library.toml")
     run.add_argument("--rig", required=True, metavar="R", help="shipped rig name or rig .toml")
     run.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    run.add_argument("--controller", choices=("mpc", "proportional"), default="mpc",
-                     help="mpc: behaviour models (default); proportional: the baseline")
+    run.add_argument("--controller", choices=("mpc", "mpc-raw", "proportional"), default="mpc",
+                     help="mpc: behaviour models with the crop's clearance constraint (default); "
+                          "mpc-raw: the models alone; proportional: the baseline")
+    run.add_argument("--noise", type=float, default=0.0,
+                     help="relative wheel-speed noise drawn from the seed (default 0)")
     run.add_argument("--trace", metavar="OUT.jsonl", help="write events (JSON Lines) and OUT.npz poses")
     run.add_argument("--plot", metavar="OUT.png", help="draw the deck with the run's path")
     run.add_argument("--gif", metavar="OUT.gif", help="animate the run")
@@ -68,7 +71,7 @@ def _train(args) -> int:
     for item in report.transitions:
         name = "->".join(item.transition)
         if item.skipped:
-            print(f"{name}: {item.skipped} ({item.model})")
+            print(f"{name}: {item.skipped}" + (f" ({item.model})" if item.model else ""))
         else:
             print(f"{name}: {item.pairs} pairs, {item.epochs} epochs, validation loss "
                   f"{item.val_loss:.4f}, {item.seconds:.1f} s -> {item.model}")
@@ -98,6 +101,7 @@ def _run(args) -> int:
         limits = dataclasses.replace(limits, limit_factor=args.limit_factor)
     result = run(program, args.library, args.rig, controller=args.controller, seed=args.seed,
                  unchecked=args.unchecked, trace=args.trace, limits=limits,
+                 actuation_noise=args.noise,
                  on_event=None if args.quiet else _print_stage)
     _pictures(args, result)
     status = "completed" if result.completed else f"stopped ({result.fault.reason})"

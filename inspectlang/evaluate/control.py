@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-CONTROLLERS = ("mpc", "proportional")
+CONTROLLERS = ("mpc", "mpc-raw", "proportional")
+DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)
 
 
 @dataclass(frozen=True)
@@ -29,6 +30,7 @@ class Job:
     program: str  # path of the .insp file
     controller: str
     seed: int
+    noise: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -97,11 +99,14 @@ def _fault_counts(records) -> str:
 
 def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], seeds: int,
              controllers=CONTROLLERS, workers: int | None = None, runs_file: Path | None = None,
-             progress: bool = True) -> ControlEvaluation:
-    """Run every program on every rig with every controller for seeds 0..seeds-1."""
+             progress: bool = True, noise: float = DEFAULT_NOISE) -> ControlEvaluation:
+    """Run every program on every rig with every controller for seeds 0..seeds-1.
+
+    The same seed gives every controller the same wheel-speed noise draws.
+    """
     from tqdm import tqdm
 
-    jobs = [Job(str(library), rig, str(program), controller, seed)
+    jobs = [Job(str(library), rig, str(program), controller, seed, noise)
             for rig in rigs for program in programs for seed in range(seeds)
             for controller in controllers]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
@@ -133,7 +138,8 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
         if out is not None:
             out.close()
     order = {job: i for i, job in enumerate(jobs)}
-    records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed), 0))
+    records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed,
+                                             noise), 0))
     return ControlEvaluation(tuple(records), interrupted)
 
 
@@ -162,7 +168,8 @@ def run_job(job: Job) -> RunRecord:
     program = _cached(("program", job.program),
                       lambda: parse(Path(job.program).read_bytes(), filename=job.program))
     demos_xy = _cached(("demos", job.library), lambda: demonstrated_positions(library))
-    result = run(program, library, rig, controller=job.controller, seed=job.seed)
+    result = run(program, library, rig, controller=job.controller, seed=job.seed,
+                 actuation_noise=job.noise)
     expected = len(expand(program, library.durations(), start=library.start))
     return RunRecord(rig=rig.name, split=rig.split, program=Path(job.program).name,
                      controller=job.controller, seed=job.seed, completed=result.completed,
