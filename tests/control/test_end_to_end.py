@@ -82,3 +82,14 @@ def test_cli_run_refuses_a_program_the_checker_rejects(trained, tmp_path, capsys
     code = main(["run", str(program), "--library", str(library_dir), "--rig", "default"])
     err = capsys.readouterr().err
     assert code == 1 and "bad.insp:2" in err and "--unchecked" in err
+
+
+def test_one_evaluation_run_measures_the_program(trained, tmp_path):
+    from inspectlang.evaluate.control import Job, run_job
+
+    library_dir, _ = trained
+    program = tmp_path / "three.insp"
+    program.write_text(PROGRAM)
+    record = run_job(Job(str(library_dir), "default", str(program), "mpc", 1, 0.1))
+    assert record.completed and record.arrivals == record.expected == 3
+    assert record.split == "default" and 0 <= record.deviation < 1.0
