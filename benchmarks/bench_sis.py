@@ -1,5 +1,7 @@
 """SIS throughput (particle-steps/s) against a straightforward numpy reference, and the time of a
-full inference of a 5-minute demonstration. Run: .venv/bin/python benchmarks/bench_sis.py"""
+full inference of a 5-minute demonstration.
+
+Run: .venv/bin/python benchmarks/bench_sis.py [--plot docs/bench/inference-sis.png]"""
 
 from __future__ import annotations
 
@@ -48,17 +50,21 @@ def five_minute_trace():
 
 
 def throughput_table(xy, vel):
+    """Best of 3 runs each (1 at N = 20,000), ours and the reference interleaved: a shared
+    machine's load then hits both alike."""
     rows = []
     for n in SIZES:
         config = SISConfig(n_particles=n)
         prior = GoalPrior.uniform(*BOX, STEPS, np.random.default_rng(0))
         run_sis(xy[:50], vel[:50], prior, config, np.random.default_rng(0))  # compile / warm caches
-        start = time.perf_counter()
-        ours = run_sis(xy, vel, prior, config, np.random.default_rng(1))
-        t_ours = time.perf_counter() - start
-        start = time.perf_counter()
-        ref = reference_sis(xy, vel, n, config, np.random.default_rng(1))
-        t_ref = time.perf_counter() - start
+        t_ours = t_ref = math.inf
+        for repeat in range(3 if n <= 5000 else 1):
+            start = time.perf_counter()
+            ours = run_sis(xy, vel, prior, config, np.random.default_rng(1 + repeat))
+            t_ours = min(t_ours, time.perf_counter() - start)
+            start = time.perf_counter()
+            ref = reference_sis(xy, vel, n, config, np.random.default_rng(1 + repeat))
+            t_ref = min(t_ref, time.perf_counter() - start)
         rows.append((n, n * STEPS / t_ours, n * STEPS / t_ref, t_ours, t_ref,
                      float(ours.neff.mean()) / n, float(ref.mean()) / n))
     return rows
@@ -86,6 +92,9 @@ def full_inference(demo):
 
 
 def main() -> None:
+    import sys
+
+    plot = sys.argv[sys.argv.index("--plot") + 1] if "--plot" in sys.argv else None
     demo = five_minute_trace()
     xy = np.resize(demo.xy, (STEPS, 2)) if len(demo.t) < STEPS else demo.xy[:STEPS]
     vel = np.resize(demo.velocity[:, :2], (STEPS, 2)) if len(demo.t) < STEPS else demo.velocity[:STEPS, :2]
@@ -94,7 +103,8 @@ def main() -> None:
     print("| N | ours (M particle-steps/s) | reference (M/s) | speed-up | ours (s) | reference (s) "
           "| mean N_eff/N ours | reference |")
     print("|---|---|---|---|---|---|---|---|")
-    for n, ours, ref, t_ours, t_ref, e_ours, e_ref in throughput_table(xy, vel):
+    rows = throughput_table(xy, vel)
+    for n, ours, ref, t_ours, t_ref, e_ours, e_ref in rows:
         print(f"| {n} | {ours / 1e6:.1f} | {ref / 1e6:.2f} | {ours / ref:.1f}x | {t_ours:.2f} | {t_ref:.2f} "
               f"| {e_ours:.3f} | {e_ref:.3f} |")
     print(f"\nfull inference of a {demo.duration:.0f} s demonstration ({len(demo.t)} steps), "
@@ -102,6 +112,11 @@ def main() -> None:
     for method, (seconds, sequence) in full_inference(demo).items():
         print(f"- {method}: {seconds:.2f} s  (sequence: {sequence})")
     print(f"  route: {' '.join(demo.truth.route)}")
+    if plot:
+        from inspectlang.plots.inference import throughput_figure
+
+        throughput_figure([(r[0], r[1], r[2]) for r in rows], plot)
+        print(f"wrote {plot}")
 
 
 if __name__ == "__main__":

@@ -12,7 +12,10 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-METHODS = ("ours", "baseline")
+METHODS = ("ours", "baseline", "baseline-areas")
+# "baseline-areas" is a diagnostic, not a method: the baseline's own goals and peaks, with its
+# sequence read through the areas' names only (what a visiting/transit split by name, which
+# Burke 2019 does not have, would give). It separates the prior's effect from the split's.
 
 
 @dataclass(frozen=True)
@@ -66,10 +69,15 @@ def inside_solid(rig, points: np.ndarray) -> np.ndarray:
                      for x, y in points], dtype=bool)
 
 
-def score(demo, result, method: str, seconds: float) -> DemoScore:
+def score(demo, result, method: str, seconds: float, sequence=None) -> DemoScore:
     """Compare one inference result with the demonstration's truth."""
+    from inspectlang.inference.segment import collapse
+
     info = result.demos[0]
     route = expected_sequence(demo)
+    if method == "baseline-areas":
+        sequence = tuple(collapse([n for n in info.peak_labels if n in demo.rig.areas]))
+    sequence = tuple(info.sequence) if sequence is None else sequence
     visiting = [g for g in result.goals.values() if g.kind == "visiting"]
     errors = []
     for name in dict.fromkeys(route):
@@ -78,8 +86,8 @@ def score(demo, result, method: str, seconds: float) -> DemoScore:
             errors.append(min(np.hypot(g.x - a.x, g.y - a.y) for g in visiting))
     goals = info.peak_goals
     solid = float(inside_solid(demo.rig, goals).mean()) if len(goals) else 0.0
-    return DemoScore(demo.rig.name, int(demo.seed or 0), method, route, tuple(info.sequence),
-                     tuple(info.sequence) == route, edit_distance(info.sequence, route),
+    return DemoScore(demo.rig.name, int(demo.seed or 0), method, route, sequence,
+                     sequence == route, edit_distance(sequence, route),
                      float(np.mean(errors)) if errors else None, solid, len(goals), seconds)
 
 
@@ -113,14 +121,18 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
                                if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
             route = random_route(rig.areas, rng, route_length, start_area)
             demo = record_demo(rig, route, seed=seed)
-            for method in METHODS:
+            for method in ("ours", "baseline"):
                 started = time.perf_counter()
                 result = infer([demo], attribution=net, baseline=(method == "baseline"),
                                config=config, progress=False)
-                item = score(demo, result, method, time.perf_counter() - started)
-                scores.append(item)
-                if on_score is not None:
-                    on_score(item)
+                seconds = time.perf_counter() - started
+                items = [score(demo, result, method, seconds)]
+                if method == "baseline":
+                    items.append(score(demo, result, "baseline-areas", seconds))
+                scores += items
+                for item in items:
+                    if on_score is not None:
+                        on_score(item)
     except KeyboardInterrupt:
         if not scores:
             raise

@@ -215,9 +215,9 @@ def _sis_block(t0, xy, vel, goal, gain, pools, stride, choice, draw, resample, j
         my = np.float32(0.0)
         mk = np.float32(0.0)
         for i in range(n):
-            w = math.exp(weight[i] - best)
-            weight[i] = w
+            w = _exp_nonpositive(weight[i] - best)
             total += w
+            weight[i] = total  # the running sum: resampling reads cumulative weights
             squares += w * w
             mx += w * new_goal[i, 0]
             my += w * new_goal[i, 1]
@@ -233,18 +233,42 @@ def _sis_block(t0, xy, vel, goal, gain, pools, stride, choice, draw, resample, j
         _systematic_into(weight, total, resample[row], new_goal, new_gain, goal, gain)
 
 
+@njit(cache=True, fastmath=True, inline="always")
+def _exp_nonpositive(d):
+    """exp(d) for d <= 0 in float32 arithmetic alone, so the weight loop vectorises.
+
+    exp(d) = exp(d / 64) ** 64: a degree-8 Taylor polynomial on [-1.36, 0] and six
+    squarings. Relative error below 1e-5 down to d = -30 (weights under 1e-13 of the best
+    are noise anyway); d is clamped at -87, where float32 underflows. libm's exp, called
+    once per particle, was half the kernel's time.
+    """
+    s = max(d, np.float32(-87.0)) * np.float32(1.0 / 64.0)
+    p = np.float32(1.0) + s * (np.float32(1.0) + s * (np.float32(1 / 2) + s * (
+        np.float32(1 / 6) + s * (np.float32(1 / 24) + s * (np.float32(1 / 120) + s * (
+            np.float32(1 / 720) + s * (np.float32(1 / 5040) + s * np.float32(1 / 40320))))))))
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    p = p * p
+    return p * p
+
+
 @njit(cache=True)
-def _systematic_into(weight, total, u, src_goal, src_gain, dst_goal, dst_gain):
-    """Systematic resampling in O(N) on unnormalised weights summing to ``total``."""
-    n = weight.shape[0]
+def _systematic_into(cumulative, total, u, src_goal, src_gain, dst_goal, dst_gain):
+    """Systematic resampling in O(N) from cumulative unnormalised weights summing to ``total``.
+
+    Reading precomputed cumulative sums (rather than adding weights as it goes) keeps the
+    search loop free of a floating-point dependency chain. Overwrites the last entry.
+    """
+    n = cumulative.shape[0]
     step = total / n
+    cumulative[n - 1] = np.inf  # sentinel: the search stops at the last particle at worst
     j = 0
-    cumulative = weight[0]
     for i in range(n):
         target = (u + i) * step
-        while target >= cumulative and j < n - 1:
+        while cumulative[j] <= target:
             j += 1
-            cumulative += weight[j]
         dst_goal[i, 0] = src_goal[j, 0]
         dst_goal[i, 1] = src_goal[j, 1]
         dst_gain[i] = src_gain[j]

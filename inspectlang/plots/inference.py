@@ -99,10 +99,33 @@ def evaluation_figure(rows, out: str | Path) -> Path:
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.0 * len(metrics), 3.2))
     for ax, (key, label) in zip(axes, metrics):
         values = [r[key] if r[key] is not None else np.nan for r in rows]
-        ax.bar(methods, values, color=["#d62728" if m == "ours" else "#7f7f7f" for m in methods])
+        ax.bar(methods, values, color=[{"ours": "#d62728", "baseline": "#7f7f7f"}.get(m, "#bdbdbd")
+                                       for m in methods])
+        ax.tick_params(axis="x", labelsize=7)
         top = np.nanmax(values) if np.isfinite(values).any() else 0.0
         ax.set_ylim(0, 1.0 if key == "exact_match" else max(top * 1.15, 0.05))
         ax.set_title(label, fontsize=9)
         ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    return _save(fig, out)
+
+
+def throughput_figure(rows, out: str | Path) -> Path:
+    """SIS particle-steps per second, ours vs the per-step numpy reference, per particle count.
+
+    ``rows``: (N, ours per second, reference per second) triples.
+    """
+    fig, ax = plt.subplots(figsize=(5.5, 3.5))
+    sizes = [str(r[0]) for r in rows]
+    x = np.arange(len(rows))
+    ax.bar(x - 0.2, [r[1] / 1e6 for r in rows], 0.4, label="ours (numba kernel)", color="#d62728")
+    ax.bar(x + 0.2, [r[2] / 1e6 for r in rows], 0.4, label="per-step numpy reference", color="#7f7f7f")
+    for i, r in enumerate(rows):
+        ax.annotate(f"{r[1] / r[2]:.1f}x", (i - 0.2, r[1] / 1e6), ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(x, sizes)
+    ax.set_xlabel("particles N (3,000-step trace)")
+    ax.set_ylabel("M particle-steps / s")
+    ax.legend(fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
     fig.tight_layout()
     return _save(fig, out)

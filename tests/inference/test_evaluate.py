@@ -29,9 +29,10 @@ def test_inside_solid_sees_walls_and_obstacles():
 def test_one_run_scores_ours_and_the_baseline(shipped_net):
     scores = evaluate(["default"], 1, attribution=shipped_net, n_particles=400, route_length=2,
                       progress=False)
-    assert [s.method for s in scores] == ["ours", "baseline"]
-    assert scores[0].route == scores[1].route
+    assert [s.method for s in scores] == ["ours", "baseline", "baseline-areas"]
+    assert scores[0].route == scores[1].route == scores[2].route
+    assert set(scores[2].sequence) <= {"1", "2", "3", "4"}
     rows = summary(scores)
-    assert [r["method"] for r in rows] == ["ours", "baseline"]
+    assert [r["method"] for r in rows] == ["ours", "baseline", "baseline-areas"]
     table = markdown(scores)
     assert table.startswith("| method |") and "| default | baseline |" in table
