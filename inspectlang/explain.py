@@ -793,11 +793,22 @@ def _trace_moment(events_file: Path, at: float, rig) -> Moment:
         if not started.get("rig"):
             raise ExplainError("the trace does not name its rig", file=str(events_file),
                                hint="pass --rig NAME_OR_FILE")
-        rig = started["rig"]
+        rig = _named_rig(started["rig"], events_file)
     index = _index_at(t, at, events_file)
     time = float(t[index] - t[0])
     return Moment(str(events_file), "trace", time, index, _as_rig(rig), tuple(map(float, pose[index])),
                   _finite_velocity(t, pose, index), _running_controller(events, time))
+
+
+def _named_rig(name: str, trace: Path):
+    """The shipped rig a trace names; a rig loaded from a file must be passed again."""
+    from inspectlang.errors import RigError
+
+    try:
+        return _as_rig(name)
+    except RigError:
+        raise ExplainError(f"the trace was recorded on rig {name!r}, which is not a shipped rig",
+                           file=str(trace), hint="pass --rig with that rig's TOML file") from None
 
 
 def _read_events(path: Path) -> list[dict]:

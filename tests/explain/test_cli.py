@@ -48,8 +48,9 @@ def test_trace_moment_reads_the_running_controller(files):
 
 
 def test_trace_of_an_unknown_rig_asks_for_one(files):
-    with pytest.raises(Exception, match="explain-test"):
+    with pytest.raises(ExplainError, match="rig 'explain-test', which is not a shipped rig") as caught:
         load_moment(files / "run.jsonl", 1.0)
+    assert "--rig" in caught.value.hint
 
 
 @pytest.mark.parametrize("argv, message", [
