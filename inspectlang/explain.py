@@ -915,21 +915,23 @@ def obstacles_ahead(rig, pose, *, reach: float = AHEAD_REACH, clearance: float =
 # ----- the tour's explanation stage -----------------------------------------------------------
 
 
-def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out: str | Path) -> dict:
-    """Explain one decision of the tour's MPC run: the first moment an obstacle stands in the
-    robot's way (else the middle of the first learned stage), with a counterfactual that
-    removes the most salient object. Writes the pictures to ``out``; returns the summary."""
+def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out: str | Path,
+                       candidates: int = 30) -> dict:
+    """Explain one decision of the tour's MPC run, with a counterfactual removing the most
+    salient obstacle. The moment: of up to ``candidates`` moments with an obstacle in the
+    robot's way, the one where the model attends to it most (else the middle of the first
+    learned stage). Writes the pictures to ``out``; returns the summary the report shows."""
     from inspectlang.library import Library
     from inspectlang.plots.explain import plot_counterfactual, plot_explanation
 
     library = Library.load(library_dir)
     trace = Path(run_folder) / "trace_mpc.jsonl"
     scene = _as_rig(rig)
-    at = _interesting_time(trace, library, scene)
-    if at is None:
+    times, fallback = _tour_moments(trace, library, scene, candidates)
+    if not times and fallback is None:
         return {"text": "no learned controller ran in the tour's run, so there is nothing to explain",
                 "salient": [], "figures": [], "time": None}
-    moment, explanation, _ = explain_moment(trace, at, library, rig=scene)
+    moment, explanation = _most_telling(trace, times or [fallback], library, scene)
     out = Path(out)
     plot_explanation(explanation, out / "explanation.png")
     figures = [("explanation.png", "(a) occlusion heat map, (b) objects in the crop, (c) objects "
@@ -939,40 +941,60 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
                "salient": [{"id": o.id, "cls": o.cls, "heat": round(o.heat, 3),
                             "distance": round(o.distance, 2),
                             "bearing": round(math.degrees(o.bearing), 1)} for o in explanation.explained]}
-    removable = [o for o in explanation.explained if o.cls != "area"]
-    text = (f"At t = {moment.time:.1f} s, driving {explanation.transition[0]} → "
-            f"{explanation.transition[1]}, the model attended to "
-            + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m)" for o in explanation.explained)
-               or "no object in view") + ".")
+    chosen = (f"the moment, of {len(times)} with an obstacle in the robot's way, where the model "
+              "attended to it most" if times else "no obstacle stood in the robot's way; the "
+              "middle of the first learned stage")
+    text = (f"At t = {moment.time:.1f} s ({chosen}), driving {explanation.transition[0]} → "
+            f"{explanation.transition[1]}, the salient objects in view were "
+            + (", ".join(f"{o.id} ({o.cls}, heat {o.heat:.2f}, {o.distance:.1f} m)"
+                         for o in explanation.explained) or "none") + ".")
+    removable = [o for o in explanation.objects if o.cls != "area" and o.seen]
     if removable:
+        target = removable[0]  # objects come hottest first
         edited = counterfactual(load_model(library, explanation.transition), moment.rig, moment.pose,
-                                moment.velocity, [Remove(removable[0].id)], time=moment.time)
+                                moment.velocity, [Remove(target.id)], time=moment.time)
         plot_counterfactual(edited, out / "counterfactual.png")
         figures.append(("counterfactual.png", f"Counterfactual: the prediction with "
-                        f"{removable[0].id} removed from the scene."))
+                        f"{target.id} removed from the scene."))
         summary["counterfactual"] = edited.to_json()
-        text += (f" Without {removable[0].id} the predicted position {edited.horizons[-1] * CONTROL_DT:g} s "
+        text += (f" Without {target.id} the predicted position {edited.horizons[-1] * CONTROL_DT:g} s "
                  f"ahead moves by {edited.divergence[-1]:.2f} m.")
     summary.update(text=text, figures=figures)
     return summary
 
 
-def _interesting_time(trace: Path, library, rig) -> float | None:
-    """First time a learned controller runs with an obstacle ahead; else the middle of its first stage."""
+def _most_telling(trace: Path, times: list[float], library, rig):
+    """The moment whose explanation gives an obstacle ahead the most heat."""
+    best = None
+    for at in times:
+        moment, explanation, _ = explain_moment(trace, at, library, rig=rig)
+        ahead = set(obstacles_ahead(rig, moment.pose))
+        score = max((o.heat for o in explanation.objects if o.id in ahead), default=-1.0)
+        if best is None or score > best[0]:
+            best = (score, moment, explanation)
+    return best[1], best[2]
+
+
+def _tour_moments(trace: Path, library, rig, candidates: int) -> tuple[list[float], float | None]:
+    """Times a learned controller runs with an obstacle ahead (evenly thinned to ``candidates``),
+    and the middle of the first learned stage as a fallback."""
     events = _read_events(trace)
     with np.load(trace.with_suffix(".npz"), allow_pickle=False) as data:
         t, pose = np.asarray(data["t"], float), np.asarray(data["pose"], float)
     rel = t - t[0]
-    stages = [(float(e["time"]), (str(e.get("from")), str(e.get("to")))) for e in events
-              if e.get("event") == "controller_started"]
-    learned = [(start, pair) for start, pair in stages if library.model_path(*pair) is not None]
+    learned = [(float(e["time"]), (str(e.get("from")), str(e.get("to")))) for e in events
+               if e.get("event") == "controller_started"
+               and library.model_path(str(e.get("from")), str(e.get("to"))) is not None]
     if not learned:
-        return None
+        return [], None
+    ahead = []
     for index in range(0, len(rel), 5):
         pair = _running_controller(events, rel[index])
         if pair and library.model_path(*pair) is not None and obstacles_ahead(rig, pose[index]):
-            return float(rel[index])
-    start, pair = learned[0]
+            ahead.append(float(rel[index]))
+    if len(ahead) > candidates:
+        ahead = [ahead[i] for i in np.linspace(0, len(ahead) - 1, candidates).round().astype(int)]
+    start = learned[0][0]
     ends = [float(e["time"]) for e in events if e.get("event") in ("controller_ended", "fault")
             and float(e["time"]) > start]
-    return (start + (ends[0] if ends else rel[-1])) / 2
+    return ahead, (start + (ends[0] if ends else rel[-1])) / 2
