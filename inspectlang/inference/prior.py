@@ -17,9 +17,11 @@ The baseline switches off stages 1 (deck-wide candidates) and 3.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from inspectlang.errors import InferenceError
 from inspectlang.inference.sis import GoalPrior, systematic_resample
@@ -96,30 +98,35 @@ def remaining_path_distance(xy: np.ndarray, starts: np.ndarray, grid: DeckGrid) 
     Computed backwards in one pass (the remaining path only grows as s decreases), so the
     cost is one grid-wide minimum per path point rather than per (start, point) pair.
     """
-    centres = grid.centres().reshape(-1, 2)
-    field = np.full(len(centres), np.inf)
-    out = np.empty((len(starts), *grid.shape), np.float32)
-    cursor = len(xy)
     order = np.argsort(starts)[::-1]
-    # thin the path to about one point per grid cell driven: same distances, fewer updates
-    for b in order:
-        s = int(starts[b])
-        if s < cursor:
-            segment = xy[s:cursor]
-            keep = _thin(segment, grid.resolution)
-            d = np.sqrt(((centres[:, None, :] - segment[keep][None, :, :]) ** 2).sum(-1)).min(1)
-            np.minimum(field, d, out=field)
-            cursor = s
-        out[b] = field.reshape(grid.shape)
+    rows, cols = grid.shape
+    out = np.empty((len(starts), rows, cols), np.float32)
+    _distance_fields(np.ascontiguousarray(xy, np.float64), np.asarray(starts, np.int64)[order],
+                     order.astype(np.int64), grid.resolution, out)
     return out
 
 
-def _thin(segment: np.ndarray, spacing: float) -> np.ndarray:
-    """Indices of path points at least about ``spacing`` apart along the path."""
-    steps = np.linalg.norm(np.diff(segment, axis=0), axis=1)
-    along = np.concatenate([[0.0], np.cumsum(steps)])
-    _, first = np.unique(np.floor(along / spacing), return_index=True)
-    return first
+@njit(cache=True, fastmath=True)
+def _distance_fields(xy, starts_desc, slots, resolution, out):
+    rows, cols = out.shape[1], out.shape[2]
+    field = np.full((rows, cols), np.inf)
+    cursor = xy.shape[0]
+    for b in range(starts_desc.shape[0]):
+        s = starts_desc[b]
+        for q in range(s, cursor):
+            px, py = xy[q, 0], xy[q, 1]
+            for r in range(rows):
+                dy = (r + 0.5) * resolution - py
+                dy2 = dy * dy
+                for c in range(cols):
+                    dx = (c + 0.5) * resolution - px
+                    d2 = dx * dx + dy2
+                    if d2 < field[r, c]:
+                        field[r, c] = d2
+        cursor = min(cursor, s)
+        for r in range(rows):
+            for c in range(cols):
+                out[slots[b], r, c] = math.sqrt(field[r, c])
 
 
 def build_prior(xy: np.ndarray, deck: tuple[float, float], config: PriorConfig,

@@ -8,7 +8,7 @@
   peak N_eff is high by definition: hundreds of particles weigh about the same and the
   single heaviest one is a noisy pick among them (on synthetic routes it put area goals
   up to 1.2 m off and lost a visit; the mean did not).
-* Clusters: K-means (scikit-learn, fixed seed, 10 restarts) over the goals of all
+* Clusters: K-means (scikit-learn, fixed seed, 4 restarts) over the goals of all
   demonstrations together, so one place gets one name everywhere. The number of clusters is
   chosen by the Kneedle elbow held to a goal's size (see ``choose_k``), then centres
   closer than ``merge_radius``
@@ -94,7 +94,7 @@ def _kmeans_fits(points: np.ndarray, k_max: int, seed: int) -> list:
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return [KMeans(n_clusters=k, n_init=10, random_state=seed).fit(points)
+        return [KMeans(n_clusters=k, n_init=4, random_state=seed).fit(points)
                 for k in range(1, k_max + 1)]
 
 
