@@ -107,7 +107,7 @@ ControllerFactory = Callable[[tuple[str, str], object, object], object]
 def run(program: Program | str, library, rig, controller: str | ControllerFactory = "mpc", seed: int = 0,
         *, unchecked: bool = False, trace: str | Path | None = None, limits: Limits = Limits(),
         on_event: Callable[[dict], None] | None = None, progress: bool = False,
-        actuation_noise: float = 0.0) -> RunResult:
+        actuation_noise: float = 0.0, start: tuple[float, float, float] | None = None) -> RunResult:
     """Run ``program`` on ``rig`` with the library's controllers; see the module docstring.
 
     ``controller`` is "mpc" (behaviour models where the library has them,
@@ -116,7 +116,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     everywhere) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
     a program the checker rejects unless ``unchecked``. ``actuation_noise``
-    (relative std of the wheel speeds, drawn from ``seed``) makes seeds differ.
+    (relative std of the wheel speeds, drawn from ``seed``) makes seeds differ;
+    ``start`` overrides the robot's start pose (x, y, theta).
     """
     from inspectlang.library import Library
     from inspectlang.sim.rig import Rig
@@ -127,7 +128,7 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     if not unchecked:
         _refuse_if_rejected(program, library)
     runner = Runner(program, library, rig, controller, seed, limits, on_event, progress,
-                    actuation_noise)
+                    actuation_noise, start)
     return runner.run(trace)
 
 
@@ -160,7 +161,8 @@ class Runner:
     """One run of one program: the simulator, the current goal and stage, the record."""
 
     def __init__(self, program: Program, library, rig, controller, seed: int, limits: Limits,
-                 on_event=None, progress: bool = False, actuation_noise: float = 0.0):
+                 on_event=None, progress: bool = False, actuation_noise: float = 0.0,
+                 start: tuple[float, float, float] | None = None):
         from inspectlang.sim.physics import Simulator
 
         self.program = program
@@ -170,7 +172,7 @@ class Runner:
         self.on_event = on_event
         self.position = library.start
         self.rig = rig
-        self.sim = Simulator(rig, seed=seed, start=_start_pose(rig, library),
+        self.sim = Simulator(rig, seed=seed, start=start or _start_pose(rig, library),
                              actuation_noise=actuation_noise)
         self.seed = seed
         self.t0 = self.sim.time

@@ -23,6 +23,9 @@ def register(experiments) -> None:
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
     parser.add_argument("--out", default="eval-control", metavar="DIR",
                         help="folder for control.md, control.png, runs.jsonl (default eval-control)")
+    parser.add_argument("--fixed-start", action="store_true",
+                        help="start every run at the rig's start pose (default: a pose drawn from "
+                             "the seed, up to 0.5 m away, any heading)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(func=_evaluate)
 
@@ -50,7 +53,8 @@ def _evaluate(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     result = evaluate(args.library, rigs, args.programs, args.seeds, tuple(args.controllers),
                       workers=args.workers, runs_file=out / "runs.jsonl",
-                      progress=not args.no_progress, noise=args.noise)
+                      progress=not args.no_progress, noise=args.noise,
+                      jitter=not args.fixed_start)
     table = markdown(result)
     write_atomic(out / "control.md", table)
     if result.records:

@@ -21,6 +21,7 @@ import numpy as np
 
 CONTROLLERS = ("mpc", "mpc-raw", "proportional")
 DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)
+START_OFFSET = 0.5  # m: how far from the rig's start a jittered run may begin (inside area 1)
 
 
 @dataclass(frozen=True)
@@ -31,6 +32,7 @@ class Job:
     controller: str
     seed: int
     noise: float = 0.0
+    jitter: bool = False  # start pose drawn from the seed around the rig's start
 
 
 @dataclass(frozen=True)
@@ -99,14 +101,17 @@ def _fault_counts(records) -> str:
 
 def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], seeds: int,
              controllers=CONTROLLERS, workers: int | None = None, runs_file: Path | None = None,
-             progress: bool = True, noise: float = DEFAULT_NOISE) -> ControlEvaluation:
+             progress: bool = True, noise: float = DEFAULT_NOISE,
+             jitter: bool = True) -> ControlEvaluation:
     """Run every program on every rig with every controller for seeds 0..seeds-1.
 
-    The same seed gives every controller the same wheel-speed noise draws.
+    The same seed gives every controller the same wheel-speed noise draws and,
+    with ``jitter``, the same start pose: up to ``START_OFFSET`` m from the
+    rig's start and any heading.
     """
     from tqdm import tqdm
 
-    jobs = [Job(str(library), rig, str(program), controller, seed, noise)
+    jobs = [Job(str(library), rig, str(program), controller, seed, noise, jitter)
             for rig in rigs for program in programs for seed in range(seeds)
             for controller in controllers]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
@@ -139,7 +144,7 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
             out.close()
     order = {job: i for i, job in enumerate(jobs)}
     records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed,
-                                             noise), 0))
+                                             noise, jitter), 0))
     return ControlEvaluation(tuple(records), interrupted)
 
 
@@ -169,7 +174,7 @@ def run_job(job: Job) -> RunRecord:
                       lambda: parse(Path(job.program).read_bytes(), filename=job.program))
     demos_xy = _cached(("demos", job.library), lambda: demonstrated_positions(library))
     result = run(program, library, rig, controller=job.controller, seed=job.seed,
-                 actuation_noise=job.noise)
+                 actuation_noise=job.noise, start=start_pose(rig, job.seed) if job.jitter else None)
     expected = len(expand(program, library.durations(), start=library.start))
     return RunRecord(rig=rig.name, split=rig.split, program=Path(job.program).name,
                      controller=job.controller, seed=job.seed, completed=result.completed,
@@ -177,6 +182,16 @@ def run_job(job: Job) -> RunRecord:
                      time=round(result.time, 2), collisions=result.collisions,
                      deviation=round(path_deviation(result.path[:, :2], demos_xy), 4),
                      arrivals=len(result.arrivals), expected=expected)
+
+
+def start_pose(rig, seed: int) -> tuple[float, float, float]:
+    """The rig's start moved by up to START_OFFSET m and turned to any heading, drawn from ``seed``."""
+    import math
+
+    rng = np.random.default_rng([seed, 7])  # a stream of its own, apart from the wheel noise
+    radius, angle = START_OFFSET * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+    x, y, _ = rig.start
+    return (x + radius * math.cos(angle), y + radius * math.sin(angle), rng.uniform(-math.pi, math.pi))
 
 
 def _cached(key, make):

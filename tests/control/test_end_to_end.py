@@ -90,6 +90,6 @@ def test_one_evaluation_run_measures_the_program(trained, tmp_path):
     library_dir, _ = trained
     program = tmp_path / "three.insp"
     program.write_text(PROGRAM)
-    record = run_job(Job(str(library_dir), "default", str(program), "mpc", 1, 0.1))
+    record = run_job(Job(str(library_dir), "default", str(program), "mpc", 1, 0.1, jitter=True))
     assert record.completed and record.arrivals == record.expected == 3
     assert record.split == "default" and 0 <= record.deviation < 1.0
