@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -62,18 +62,53 @@ def record_batch(jobs: Sequence[Job], *, workers: int | None = None, overwrite: 
 
 
 def _in_processes(todo: Sequence[Job], workers: int, bar) -> None:
+    """Record ``todo`` in ``workers`` processes. Workers ignore Ctrl-C: the main process
+    alone handles it, stopping the workers at once (a second Ctrl-C cannot wedge a pool
+    half shut down) and removing the files they had not finished."""
     import multiprocessing
 
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"))
+    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_interrupts)
     try:
-        futures = [pool.submit(record_job, job) for job in todo]
-        for future in as_completed(futures):
-            future.result()  # re-raises a worker's SimulationError with its message
+        for _ in pool.imap_unordered(record_job, todo):  # re-raises a worker's SimulationError
             _tick(bar)
     except BaseException:
-        pool.shutdown(wait=True, cancel_futures=True)
+        with _interrupts_ignored():
+            pool.terminate()
+            pool.join()
+            _remove_partial_files(todo)
         raise
-    pool.shutdown(wait=True)
+    pool.close()
+    pool.join()
+
+
+def _ignore_interrupts() -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+@contextmanager
+def _interrupts_ignored():
+    """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _remove_partial_files(jobs: Sequence[Job]) -> None:
+    """Temporary files of recordings a stopped worker was saving (fileio.atomic_path names)."""
+    for job in jobs:
+        path = Path(job.path)
+        for partial in path.parent.glob(f".{path.name}.*.tmp{path.suffix}"):
+            partial.unlink(missing_ok=True)
 
 
 def record_job(job: Job) -> str:

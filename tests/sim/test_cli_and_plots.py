@@ -2,6 +2,11 @@
 
 import importlib.util
 import math
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -100,6 +105,34 @@ def test_a_failed_batch_recording_names_its_file(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"{out / 'default-s0.npz'}: error: the operator did not finish")
     assert "--time-limit" in err and not (out / "default-s0.npz").exists()
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="process groups and SIGINT")
+def test_ctrl_c_twice_stops_a_parallel_batch_promptly(tmp_path):
+    """A terminal's Ctrl-C reaches every process of the group; pressing it twice once left
+    the pool half shut down and the command hung for ever."""
+    out = tmp_path / "batch"
+    command = [sys.executable, "-m", "inspectlang", "demo", "batch", "--rigs", "default",
+               "--route", "1 2 3 4 1", "--count", "6", "--jobs", "2", "-o", str(out),
+               "--no-progress"]
+    proc = subprocess.Popen(command, start_new_session=True, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    deadline = time.monotonic() + 60
+    while not any(out.glob("*.npz")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.communicate()
+        pytest.fail("demo batch hung after Ctrl-C")
+    assert proc.returncode in (130, -signal.SIGINT) and "Traceback" not in err
+    assert [p.name for p in out.iterdir() if not p.name.endswith(".npz") or p.name[0] == "."] == []
+    for path in out.iterdir():
+        Demonstration.load(path)
 
 
 def test_outputs_must_carry_their_format(recorded, tmp_path, capsys):
