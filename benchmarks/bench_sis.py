@@ -91,6 +91,40 @@ def full_inference(demo):
     return times
 
 
+def stage_times(demo) -> dict[str, float]:
+    """Seconds per stage of ours on one demonstration (warm), the way infer() runs them."""
+    import torch
+
+    from inspectlang.inference import attribution
+    from inspectlang.inference.build import InferenceConfig, NetSaliency, shipped_network_path, trace_of
+    from inspectlang.inference.prior import build_prior
+    from inspectlang.inference.segment import neff_peaks, split_and_cluster
+
+    torch.set_num_threads(1)
+    config = InferenceConfig()
+    saliency_of = NetSaliency(attribution.load(shipped_network_path()))
+    trace = trace_of(demo)
+    steps = np.arange(0, len(trace.t), config.prior.stride)
+    out = {}
+    for _ in range(2):  # the first pass warms caches and compiled kernels
+        rng = np.random.default_rng(0)
+        clock = time.perf_counter()
+        saliency = saliency_of(trace, steps)
+        out["saliency maps"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        prior = build_prior(trace.xy, trace.deck, config.prior, rng, saliency)
+        out["prior (Algorithm 2)"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        result = run_sis(trace.xy, trace.velocity, prior, config.sis, rng)
+        out["SIS"] = time.perf_counter() - clock
+        clock = time.perf_counter()
+        peaks = neff_peaks(result.neff, config.sis.n_particles, config.segment)
+        goals = result.mean_goal[peaks].astype(np.float64)
+        split_and_cluster(goals, saliency.at(peaks // config.prior.stride, goals), config.segment)
+        out["peaks + clustering"] = time.perf_counter() - clock
+    return out
+
+
 def main() -> None:
     import sys
 
@@ -112,6 +146,7 @@ def main() -> None:
     for method, (seconds, sequence) in full_inference(demo).items():
         print(f"- {method}: {seconds:.2f} s  (sequence: {sequence})")
     print(f"  route: {' '.join(demo.truth.route)}")
+    print("  ours by stage: " + ", ".join(f"{k} {v:.2f} s" for k, v in stage_times(demo).items()))
     if plot:
         from inspectlang.plots.inference import throughput_figure
 
