@@ -73,10 +73,10 @@ def _config(args):
 def _infer(args):
     import torch
 
-    from inspectlang.inference.build import _expand, infer, load_demos
+    from inspectlang.inference.build import demo_files, infer, load_demos
 
     torch.set_num_threads(1)
-    files = _expand(args.demos)
+    files = demo_files(args.demos)
     demos = load_demos(files)
     result = infer(demos, attribution=args.attribution, baseline=args.baseline, config=_config(args),
                    progress=not args.quiet, names=[f.stem for f in files])
@@ -141,10 +141,10 @@ def train_handler(args) -> int:
 def library_handler(args) -> int:
     import torch
 
-    from inspectlang.inference.build import _expand, build_library
+    from inspectlang.inference.build import demo_files, build_library
 
     torch.set_num_threads(1)
-    files = _expand(args.demos)
+    files = demo_files(args.demos)
     library = build_library(files, Path(args.output), attribution=args.attribution,
                             baseline=args.baseline, config=_config(args), progress=not args.quiet)
     print(f"wrote {Path(args.output) / 'library.toml'}: {len(library.goals)} goals, "

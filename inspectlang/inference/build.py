@@ -33,18 +33,13 @@ ORIGIN = "origin"
 
 @dataclass(frozen=True)
 class InferenceConfig:
-    """Every constant of the pipeline; ``InferenceConfig.baseline()`` is Burke 2019."""
+    """Every constant of the pipeline; ``as_baseline()`` gives Burke 2019."""
 
     sis: SISConfig = SISConfig()
     prior: PriorConfig = PriorConfig()
     segment: SegmentConfig = SegmentConfig()
     baseline: bool = False
     seed: int = 0
-
-    @classmethod
-    def baseline_config(cls, **overrides) -> "InferenceConfig":
-        return cls(prior=PriorConfig.baseline(), segment=SegmentConfig(split=False),
-                   baseline=True, **overrides)
 
     def as_baseline(self) -> "InferenceConfig":
         """The same constants with the baseline's prior stages and no visiting/transit split."""
@@ -191,13 +186,13 @@ def load_demos(paths: Sequence[str | os.PathLike]) -> list:
     if not paths:
         raise InferenceError("no demonstrations given", hint="pass one or more DEMO.npz files")
     demos = []
-    for path in _expand(paths):
+    for path in demo_files(paths):
         demo = Demonstration.load(path)
         demos.append(demo)
     return demos
 
 
-def _expand(paths) -> list[Path]:
+def demo_files(paths) -> list[Path]:
     """Files as given; a folder stands for the .npz files inside it (sorted)."""
     out: list[Path] = []
     for p in map(Path, paths):
@@ -424,7 +419,7 @@ def _segments(arrivals) -> list[Segment]:
 def sequences_from_demos(paths, **kwargs) -> list[list[str]]:
     """Goal sequences of demonstration files (one shared clustering)."""
     demos = load_demos(paths)
-    result = infer(demos, names=[Path(p).stem for p in _expand(paths)], **kwargs)
+    result = infer(demos, names=[Path(p).stem for p in demo_files(paths)], **kwargs)
     return [list(d.sequence) for d in result.demos]
 
 
@@ -443,7 +438,7 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
     from inspectlang.library import ControllerSpec, Goal, Library
 
     if demos and isinstance(demos[0], (str, os.PathLike)):
-        sources = _expand(demos)
+        sources = demo_files(demos)
         demos = load_demos(sources)
     if sources is not None:
         sources = [Path(s) for s in sources]

@@ -29,7 +29,8 @@ from inspectlang.inference.sis import GoalPrior, systematic_resample
 
 @dataclass(frozen=True)
 class PriorConfig:
-    """Constants of Algorithm 2; ``baseline()`` gives Burke 2019's prior."""
+    """Constants of Algorithm 2. Burke 2019's prior: ``path_ahead`` and ``use_path_distance`` off
+    (``InferenceConfig.as_baseline``)."""
 
     pool_size: int = 2048  # candidates per pool
     stride: int = 10  # steps served by one pool (1 s at 10 Hz)
@@ -41,12 +42,6 @@ class PriorConfig:
     use_saliency: bool = True  # stage 2 (L_a)
     use_path_distance: bool = True  # stage 3 (L_b)
     distance_cell: float = 0.25  # m, grid of the remaining-path distance field
-
-    @classmethod
-    def baseline(cls, **overrides) -> "PriorConfig":
-        settings = dict(path_ahead=False, use_path_distance=False)
-        settings.update(overrides)
-        return cls(**settings)
 
 
 @dataclass(frozen=True)
