@@ -60,11 +60,18 @@ class InspectError(Exception):
     def __str__(self) -> str:
         text = f"{self.location}: {self.kind}: {self.message}"
         if self.source_line is not None and self.column is not None:
-            line = self.source_line.rstrip("\n").expandtabs(1)
+            line = self.source_line.rstrip("\r\n").expandtabs(1)
+            # a binary or hostile file must not drive the terminal (escape sequences)
+            line = "".join("\ufffd" if _is_control(c) else c for c in line)
             text += f"\n    {line}\n    {' ' * (self.column - 1)}^"
         if self.hint:
             text += f"\n  hint: {self.hint}"
         return text
+
+
+def _is_control(char: str) -> bool:
+    code = ord(char)
+    return code < 0x20 or 0x7F <= code <= 0x9F
 
 
 class ParseError(InspectError):

@@ -140,3 +140,10 @@ def test_absurd_nesting_is_one_error_not_a_crash(text):
 
 def test_deep_parentheses_alone_are_fine():
     assert parse("if " + "(" * 3000 + "timer() > 1" + ")" * 3000 + " {\n}\n").body
+
+
+def test_the_shown_source_line_cannot_drive_the_terminal():
+    (err,) = _errors("execute(1)\r\nexecute(\x1b[31mRED)\r\n")
+    shown = str(err)
+    assert "\x1b" not in shown and "\r" not in shown
+    assert "    execute(\ufffd[31mRED)\n            ^" in shown  # the caret still lines up
