@@ -388,8 +388,10 @@ class _Validator:
         if value is None:
             return None
         if not isinstance(value, str) or not value:
-            raise self.fail(path, f"must be a relative file path (a string), not {_type_name(value)}",
-                            'write for example model = "models/1-2.pt"')
+            what = "an empty string" if value == "" else _type_name(value)
+            raise self.fail(path, f"must be a relative file path (a string), not {what}",
+                            'write for example model = "models/1-2.pt", or leave model out '
+                            "(a proportional controller)")
         posix, windows = PurePosixPath(value), PureWindowsPath(value)
         if posix.is_absolute() or windows.is_absolute() or windows.drive:
             raise self.fail(path, f"model path {value!r} is absolute",

@@ -185,6 +185,13 @@ def test_model_path_absolute(tmp_path):
     assert "relative to the library folder" in err.hint
 
 
+def test_model_path_empty(tmp_path):
+    err = load_error(tmp_path, GOOD.replace('"models/origin-1.pt"', '""'))
+    assert err.message == ("controllers[1].model: must be a relative file path (a string), "
+                           "not an empty string")
+    assert "leave model out" in err.hint
+
+
 def test_model_path_escaping_the_folder(tmp_path):
     err = load_error(tmp_path, GOOD.replace("models/origin-1.pt", "models/../../x.pt"))
     assert err.message == "controllers[1].model: model path 'models/../../x.pt' escapes the library folder"
