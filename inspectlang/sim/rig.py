@@ -553,12 +553,20 @@ def _inside_deck(rig: Rig, x: float, y: float, margin: float = 0.0) -> bool:
     return margin <= x <= rig.width - margin and margin <= y <= rig.height - margin
 
 
+MAX_DECK_SIDE = 200.0  # metres; a 0.1 m raster of this deck is 2000 x 2000 pixels
+
+
 def _validate_layout(rig: Rig, file: str) -> None:
     def fail(message: str, key: str, hint: str | None = None):
         raise RigError(f"{message} (key '{key}')", file=file, label=key,
                        hint=hint or "move it into free space on the deck, or change the deck's "
                                     "width and height")
 
+    for side in ("width", "height"):  # sensors rasterise the deck at 0.1 m: bound the memory
+        if getattr(rig, side) > MAX_DECK_SIDE:
+            fail(f"the deck's {side} of {getattr(rig, side):g} m is over the "
+                 f"{MAX_DECK_SIDE:g} m this simulator handles", side,
+                 hint="sizes are in metres (the default deck is 20 m x 20 m)")
     for i, wall in enumerate(rig.walls):
         if not all(_inside_deck(rig, x, y) for x, y in wall):
             fail(f"wall {i} reaches outside the {rig.width:g} x {rig.height:g} m deck",

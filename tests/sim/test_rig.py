@@ -117,6 +117,7 @@ BAD = {
     "start in an obstacle": (_replace("x = 5.0\ny = 5.0", "x = 5.0\ny = 2.2"), "start", "start"),
     "waypoint in a wall": (_replace("W = [8.0, 2.0]", "W = [9.8, 2.0]"), "waypoints.W", "wall"),
     "duplicate id": (_replace('id = "crate-1"', 'id = "barrel-1"'), "obstacles[1].id", "duplicate"),
+    "deck too large": (_replace("width = 10.0", "width = 1e6"), "width", "over the 200 m"),
     "bad split": (_replace('name = "room"', 'name = "room"\nsplit = "test"'), "split", "split"),
 }
 
