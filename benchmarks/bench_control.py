@@ -13,7 +13,8 @@ per transition as in the paper. Then it measures
 * training seconds per transition;
 * the synthesised program on the held-out layouts (``--seeds`` seeds) and on
   the training layouts (``--train-seeds``), for MPC, the model-only ablation
-  (mpc-raw) and the proportional baseline, in one run.
+  (mpc-raw), the proportional baseline, and the baseline with MPC's clearance
+  constraint (proportional-clear), in one run.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from importlib.resources import files
 from pathlib import Path
 
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+# MPC, the model-only ablation, the baseline, and the baseline with MPC's clearance constraint.
+CONTROLLERS = ("mpc", "mpc-raw", "proportional", "proportional-clear")
 
 
 def main(argv=None) -> int:
@@ -124,9 +127,9 @@ def evaluate_all(library: Path, program_file: Path, out: Path, args) -> None:
     from inspectlang.sim.rig import list_rigs
 
     started = time.perf_counter()
-    heldout = evaluate(library, list_rigs("heldout"), [program_file], args.seeds,
+    heldout = evaluate(library, list_rigs("heldout"), [program_file], args.seeds, CONTROLLERS,
                        workers=args.workers, runs_file=out / "runs-heldout.jsonl", noise=args.noise)
-    train = evaluate(library, list_rigs("train"), [program_file], args.train_seeds,
+    train = evaluate(library, list_rigs("train"), [program_file], args.train_seeds, CONTROLLERS,
                      workers=args.workers, runs_file=out / "runs-train.jsonl", noise=args.noise)
     both = ControlEvaluation(train.records + heldout.records, train.interrupted or heldout.interrupted)
     table = markdown(both)

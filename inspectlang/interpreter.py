@@ -33,10 +33,11 @@ DEFAULT_LIMIT_FACTOR = 3.0
 DEFAULT_TIME_LIMIT = 120.0  # s, for a controller with no demonstrated duration
 STUCK_AFTER = 10.0  # s without moving STUCK_DISTANCE
 STUCK_DISTANCE = 0.3  # m
-COLLISION_BUDGET = 5
+COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # mpc: behaviour models with the crop's clearance constraint; mpc-raw: the models alone;
-# proportional: the baseline, straight at each goal.
-CONTROLLER_KINDS = ("mpc", "mpc-raw", "proportional")  # contacts allowed before the run is stopped
+# proportional: the baseline, straight at each goal; proportional-clear: the baseline with the
+# clearance constraint (what the learned path adds on top of it).
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "proportional", "proportional-clear")
 _COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
@@ -113,7 +114,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     ``controller`` is "mpc" (behaviour models where the library has them,
     the proportional controller elsewhere), "mpc-raw" (the same without the
     clearance constraint: the ablation), "proportional" (the baseline
-    everywhere) or a factory ``(transition, target, library) -> Controller``.
+    everywhere), "proportional-clear" (the baseline with the clearance
+    constraint) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
     a program the checker rejects unless ``unchecked``. ``actuation_noise``
     (relative std of the wheel speeds, drawn from ``seed``) makes seeds differ;
@@ -303,7 +305,8 @@ class Runner:
             return made, made.kind, limit
         if self.controller not in CONTROLLER_KINDS:
             raise ValueError(f"unknown controller kind {self.controller!r}")
-        return ProportionalController(target), "proportional", limit
+        made = ProportionalController(target, avoid=self.controller == "proportional-clear")
+        return made, made.kind, limit
 
     def time_limit(self, spec) -> float:
         if spec is not None and spec.duration:

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+# Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
+CONTROLLER_CHOICES = ("mpc", "mpc-raw", "proportional", "proportional-clear")
+
 
 def register(experiments) -> None:
     parser = experiments.add_parser(
@@ -14,10 +17,11 @@ def register(experiments) -> None:
                         help="rig names or files (default: every shipped train and held-out rig)")
     parser.add_argument("--programs", nargs="+", required=True, metavar="FILE", help=".insp programs")
     parser.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 (default 5)")
-    parser.add_argument("--controllers", nargs="+", choices=("mpc", "mpc-raw", "proportional"),
+    parser.add_argument("--controllers", nargs="+", choices=CONTROLLER_CHOICES,
                         default=["mpc", "mpc-raw", "proportional"],
                         help="mpc: models + clearance; mpc-raw: models alone (ablation); "
-                             "proportional: the baseline (default: all three)")
+                             "proportional: the baseline; proportional-clear: the baseline + "
+                             "clearance (default: mpc mpc-raw proportional)")
     parser.add_argument("--noise", type=float, default=0.1,
                         help="relative wheel-speed noise, so that seeds differ (default 0.1)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")

@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import sys
 
+# Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
+CONTROLLER_CHOICES = ("mpc", "mpc-raw", "proportional", "proportional-clear")
+
 
 def register(sub) -> None:
     train = sub.add_parser(
@@ -38,9 +41,10 @@ def register(sub) -> None:
     run.add_argument("--library", required=True, metavar="LIB", help="library folder or library.toml")
     run.add_argument("--rig", required=True, metavar="R", help="shipped rig name or rig .toml")
     run.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
-    run.add_argument("--controller", choices=("mpc", "mpc-raw", "proportional"), default="mpc",
+    run.add_argument("--controller", choices=CONTROLLER_CHOICES, default="mpc",
                      help="mpc: behaviour models with the crop's clearance constraint (default); "
-                          "mpc-raw: the models alone; proportional: the baseline")
+                          "mpc-raw: the models alone; proportional: the baseline; "
+                          "proportional-clear: the baseline with the clearance constraint")
     run.add_argument("--noise", type=float, default=0.0,
                      help="relative wheel-speed noise drawn from the seed (default 0)")
     run.add_argument("--trace", metavar="OUT.jsonl", help="write events (JSON Lines) and OUT.npz poses")

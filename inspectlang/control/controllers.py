@@ -104,16 +104,30 @@ class Controller(ABC):
 
 
 class ProportionalController(Controller):
-    """The baseline: steer straight at the goal's inferred position, blind to obstacles."""
+    """The baseline: steer straight at the goal's inferred position, blind to obstacles.
+
+    ``avoid=True`` ("proportional-clear") adds the same clearance constraint as
+    the MPC controller, to measure what the learned reference path adds on top.
+    """
 
     kind = "proportional"
 
-    def __init__(self, target: Target, steering: Steering | None = None):
+    def __init__(self, target: Target, steering: Steering | None = None, avoid: bool = False):
         super().__init__(target)
         self.steering = steering or Steering()
+        self.avoid = avoid
+        self.needs_crop = avoid
+        self.kind = "proportional-clear" if avoid else "proportional"
+        self.avoidance = Avoidance()
 
     def command(self, observation: Observation) -> tuple[float, float]:
-        self.aim = (self.target.x, self.target.y)
+        goal = (self.target.x, self.target.y)
+        self.aim = goal
+        if self.avoid:
+            if observation.crop is None:
+                raise ValueError("ProportionalController(avoid=True) needs observations with a crop")
+            clearance = Clearance(observation.crop, observation.pose)
+            self.aim = self.avoidance.aim(observation.pose, goal, clearance, goal, 1.2)
         return self.steering.command(observation.pose, self.aim)
 
 
@@ -187,6 +201,56 @@ class Clearance:
 _BLUE_BAND = _blue_band()
 
 
+@dataclass
+class Avoidance:
+    """Swings an aim point sideways until the line toward it is clear (the clearance constraint).
+
+    The least deflection (0°, then 10° … 90° either side) whose line, probed
+    from the robot up to ``PROBE`` m (no further than ``ahead``, the point the
+    robot is heading for in the end), is clear of occupied crop pixels. Ties go
+    to the side ``ahead`` bends to, and once a side is chosen it is kept until
+    the way has been clear for 20 steps, so the robot does not dither.
+    """
+
+    deflected: bool = False
+    _side: float = 0.0  # + left, - right
+    _clear_steps: int = 0
+
+    def aim(self, pose, aim, clearance: Clearance, ahead, lookahead: float) -> tuple[float, float]:
+        pose = np.asarray(pose, dtype=np.float64)
+        offset = np.asarray(aim) - pose[:2]
+        reach = max(float(np.linalg.norm(offset)), 1e-6)
+        heading = math.atan2(offset[1], offset[0])
+        probe = float(np.clip(np.linalg.norm(np.asarray(ahead) - pose[:2]), reach, PROBE))
+        sides = self._sides(pose, offset, ahead)
+        for length in (probe, reach):
+            for delta in (0.0, *DEFLECTIONS):
+                for side in sides if delta else (0.0,):
+                    angle = heading + side * delta
+                    direction = np.array([math.cos(angle), math.sin(angle)])
+                    if clearance.clear(pose, pose[:2] + length * direction):
+                        self._remember(side)
+                        point = pose[:2] + (max(reach, lookahead) if delta else reach) * direction
+                        return float(point[0]), float(point[1])
+        return tuple(aim)  # boxed in: keep the aim; the stuck fault will say so
+
+    def _remember(self, side: float) -> None:
+        self.deflected = bool(side)
+        if side:
+            self._side, self._clear_steps = side, 0
+        else:
+            self._clear_steps += 1
+            if self._clear_steps > 20:
+                self._side = 0.0
+
+    def _sides(self, pose, offset, ahead) -> tuple[float, float]:
+        if self._side:
+            return self._side, -self._side
+        bend = np.asarray(ahead) - pose[:2]
+        cross = offset[0] * bend[1] - offset[1] * bend[0]
+        return (1.0, -1.0) if cross >= 0 else (-1.0, 1.0)
+
+
 class MPCController(Controller):
     """Predict the robot's future positions from the crop every step and steer toward them.
 
@@ -220,9 +284,7 @@ class MPCController(Controller):
         self.avoid = avoid
         self.kind = "mpc" if avoid else "mpc-raw"
         self._features = state_features
-        self._side = 0.0  # the side the last deflection went to (+ left, - right)
-        self._clear_steps = 0
-        self.deflected = False
+        self.avoidance = Avoidance()
 
     def command(self, observation: Observation) -> tuple[float, float]:
         if observation.crop is None:
@@ -233,45 +295,13 @@ class MPCController(Controller):
         self.predicted = pose[:2] + offsets
         self.aim = self._aim(pose)
         if self.avoid:
-            self.aim = self._clear_aim(pose, self.aim, Clearance(observation.crop, pose,
-                                                                 self.model.spec.crop_resolution or 0.1))
+            clearance = Clearance(observation.crop, pose, self.model.spec.crop_resolution or 0.1)
+            self.aim = self.avoidance.aim(pose, self.aim, clearance, self.predicted[-1], self.lookahead)
         return self.steering.command(pose, self.aim)
 
-    def _clear_aim(self, pose, aim, clearance: Clearance) -> tuple[float, float]:
-        """The least deflected aim whose line, probed up to ``PROBE`` m, is clear."""
-        offset = np.asarray(aim) - pose[:2]
-        reach = max(float(np.linalg.norm(offset)), 1e-6)
-        heading = math.atan2(offset[1], offset[0])
-        ahead = float(np.linalg.norm(np.asarray(self.predicted[-1]) - pose[:2]))
-        probe = float(np.clip(ahead, reach, PROBE))
-        sides = self._sides(pose, offset)
-        for length in (probe, reach):
-            for delta in (0.0, *DEFLECTIONS):
-                for side in sides if delta else (0.0,):
-                    angle = heading + side * delta
-                    direction = np.array([math.cos(angle), math.sin(angle)])
-                    if clearance.clear(pose, pose[:2] + length * direction):
-                        self._remember(side)
-                        point = pose[:2] + max(reach, self.lookahead if delta else reach) * direction
-                        return float(point[0]), float(point[1])
-        return aim  # boxed in: keep the model's aim; the stuck fault will say so
-
-    def _remember(self, side: float) -> None:
-        """Keep deflecting to the same side until the way has been clear for a while."""
-        self.deflected = bool(side)
-        if side:
-            self._side, self._clear_steps = side, 0
-        else:
-            self._clear_steps += 1
-            if self._clear_steps > 20:
-                self._side = 0.0
-
-    def _sides(self, pose, offset) -> tuple[float, float]:
-        if self._side:
-            return self._side, -self._side
-        bend = np.asarray(self.predicted[-1]) - pose[:2]
-        cross = offset[0] * bend[1] - offset[1] * bend[0]
-        return (1.0, -1.0) if cross >= 0 else (-1.0, 1.0)
+    @property
+    def deflected(self) -> bool:
+        return self.avoidance.deflected
 
     def _aim(self, pose: np.ndarray) -> tuple[float, float]:
         goal = np.array([self.target.x, self.target.y])

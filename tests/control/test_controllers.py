@@ -97,3 +97,21 @@ def test_mpc_swings_its_aim_around_an_obstacle_the_model_ignores():
     from inspectlang.control.controllers import Clearance
 
     assert Clearance(crop, (0, 0, 0)).clear((0, 0), safe.aim)
+
+
+def test_baseline_with_clearance_swings_round_what_blocks_the_goal():
+    crop = _crop_with_box(slice(44, 57), slice(62, 68))
+    plain = ProportionalController(GOAL)
+    plain.act(_obs(0, 0, 0.0, crop))
+    assert plain.aim == (10.0, 0.0) and not plain.needs_crop
+    clear = ProportionalController(GOAL, avoid=True)
+    assert clear.needs_crop and clear.kind == "proportional-clear"
+    clear.act(_obs(0, 0, 0.0, crop))
+    assert clear.avoidance.deflected and clear.aim[1] != 0.0
+
+
+def test_cli_offers_every_controller_kind():
+    from inspectlang.cli import _eval_control, control
+    from inspectlang.interpreter import CONTROLLER_KINDS
+
+    assert control.CONTROLLER_CHOICES == _eval_control.CONTROLLER_CHOICES == CONTROLLER_KINDS
