@@ -96,8 +96,9 @@ def plot_transition_graph(library, path, program=None, *, title: str | None = No
         styles = {"main": (MAIN, 2.8, "-", "main sequence (dry run)"),
                   "conditional": (CONDITIONAL, 2.4, "-", "only under a condition"),
                   "violation": (VIOLATION, 2.4, "--", "no controller seen (checker error)")}
-        shown = set()
+        shown, unplaced = set(), set()
         for (a, b), kind in sorted(classify_moves(program, library).items()):
+            unplaced |= {g for g in (a, b) if g not in positions}
             if a == b or a not in positions or b not in positions:
                 continue
             color, width, style, _ = styles[kind]
@@ -105,6 +106,11 @@ def plot_transition_graph(library, path, program=None, *, title: str | None = No
             shown.add(kind)
         handles += [Line2D([], [], color=c, lw=w, ls=s, label=label)
                     for kind, (c, w, s, label) in styles.items() if kind in shown]
+        if unplaced:  # a picture cannot show a goal with no position: say so instead
+            print(f"inspectlang graph: goal{'s' * (len(unplaced) > 1)} "
+                  f"{', '.join(sorted(unplaced))} not in the library; moves to or from "
+                  f"{'them' if len(unplaced) > 1 else 'it'} are not drawn (see `inspectlang check`)",
+                  file=sys.stderr)
 
     for name, (x, y) in positions.items():
         goal = library.goals.get(name)

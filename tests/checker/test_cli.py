@@ -104,3 +104,10 @@ def test_a_library_without_goals_says_so(tmp_path, capsys):
     out = capsys.readouterr().out
     assert "hint: the library declares no goals: build it from demonstrations" in out
     assert "declares \n" not in out
+
+
+def test_graph_names_goals_it_cannot_place(tmp_path, library, capsys):
+    unknown = program(tmp_path, "unknown.insp", "execute(1)\nexecute(9)\n")
+    assert main(["graph", "--library", str(library), unknown, "-o", str(tmp_path / "g.png")]) == 0
+    err = capsys.readouterr().err
+    assert "goal 9 not in the library; moves to or from it are not drawn" in err
