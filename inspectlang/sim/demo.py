@@ -116,6 +116,17 @@ class Demonstration:
 
     @classmethod
     def from_bytes(cls, raw: bytes, where: str = "<demonstration>") -> "Demonstration":
+        """Parse and validate the bytes of a .npz demonstration (errors name ``where``)."""
+        try:
+            return cls._from_bytes(raw, where)
+        except DemoError as err:
+            if err.hint is None:  # every rejection says what to do
+                err.hint = ("record it again (`inspectlang demo record`): the file was edited, "
+                            "damaged or written by another tool")
+            raise
+
+    @classmethod
+    def _from_bytes(cls, raw: bytes, where: str) -> "Demonstration":
         try:
             with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
                 contents = {name: archive[name] for name in archive.files}

@@ -105,6 +105,7 @@ def test_each_validation_error(demo, tmp_path, case):
     with pytest.raises(DemoError) as info:
         Demonstration.load(path)
     assert CASES[case] in str(info.value) and str(info.value).startswith(str(path))
+    assert info.value.hint, "every rejected demonstration says what to do"
 
 
 def test_truncated_and_corrupted_files(demo, tmp_path):
