@@ -93,3 +93,14 @@ def test_one_evaluation_run_measures_the_program(trained, tmp_path):
     record = run_job(Job(str(library_dir), "default", str(program), "mpc", 1, 0.1, jitter=True))
     assert record.completed and record.arrivals == record.expected == 3
     assert record.split == "default" and 0 <= record.deviation < 1.0
+
+
+def test_cli_train_reports_each_transition_and_rejects_bad_flags(trained, capsys):
+    library_dir, _ = trained
+    assert main(["train", str(library_dir), "--transition", "1-2", "--epochs", "4",
+                 "--max-pairs", "300", "--learning-rate", "0.003", "--no-progress"]) == 0
+    assert "1->2: up to date (models/1-2.pt)" in capsys.readouterr().out
+    assert main(["train", str(library_dir), "--epochs", "0"]) == 2
+    assert "--epochs must be at least 1" in capsys.readouterr().err
+    assert main(["train", str(library_dir), "--transition", "12"]) == 2
+    assert "not of the form A-B" in capsys.readouterr().err
