@@ -15,9 +15,9 @@ from tqdm import tqdm
 
 from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments,
                                          split_validation, transitions_in)
-from inspectlang.control.models import (DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec,
-                                        _atomic_write)
+from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
+from inspectlang.fileio import atomic_path
 
 MODELS_DIR = "models"
 MIN_PAIRS = 20  # fewer labelled steps than this teach nothing; the controller stays proportional
@@ -222,8 +222,8 @@ def _save_checkpoint(path: Path, fingerprint: str, state: _TrainingState, optimi
                "numpy_rng": json.dumps(state.numpy_rng), "torch_rng": state.torch_rng,
                "seconds": state.seconds, "optimiser": optimiser.state_dict(),
                "last_state": model.net.state_dict()}
-    path.parent.mkdir(parents=True, exist_ok=True)
-    _atomic_write(path, lambda f: torch.save(payload, f))
+    with atomic_path(path) as tmp:
+        torch.save(payload, tmp)
 
 
 def _resume(path: Path, fingerprint: str, model, optimiser) -> _TrainingState | None:
