@@ -56,14 +56,14 @@ def _positive_int(text: str) -> int:
 
 
 def fmt_command(args) -> int:
-    from inspectlang.language.formatting import canonical, format_file
+    from inspectlang.language.formatting import format_file
 
     status = 0
     for name in args.files:
         try:
             if name == "-":
-                data = sys.stdin.buffer.read()
-                sys.stdout.write(canonical(data, "<stdin>"))
+                if _stdin_not_canonical(args.check):
+                    status = 1
                 continue
             result = format_file(name, check=args.check)
         except InspectError as err:
@@ -79,6 +79,24 @@ def fmt_command(args) -> int:
         elif result.changed:
             print(f"reformatted {name}", file=sys.stderr)
     return status
+
+
+def _stdin_not_canonical(check: bool) -> bool:
+    """Format standard input to standard output; with ``check`` print only a diff instead.
+    True when ``check`` found the input not canonical."""
+    from inspectlang.language.formatting import canonical, unified_diff
+
+    data = sys.stdin.buffer.read()
+    new = canonical(data, "<stdin>")
+    if not check:
+        sys.stdout.write(new)
+        return False
+    old = data.decode("utf-8")  # canonical() parsed it, so it is valid UTF-8
+    if old == new:
+        return False
+    sys.stdout.write(unified_diff(old, new, "<stdin>"))
+    print("<stdin>: not in canonical format", file=sys.stderr)
+    return True
 
 
 def expand_command(args) -> int:

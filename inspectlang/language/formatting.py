@@ -46,7 +46,8 @@ def canonical(data: bytes | str, filename: str | None = None) -> str:
     return pretty(parse(data, filename=filename))
 
 
-def _diff(old: str, new: str, name: str) -> str:
+def unified_diff(old: str, new: str, name: str) -> str:
+    """The diff ``fmt --check`` prints: from ``old`` to its canonical form ``new``."""
     return "".join(difflib.unified_diff(old.splitlines(keepends=True),
                                         new.splitlines(keepends=True),
                                         fromfile=name, tofile=f"{name} (formatted)"))
@@ -63,7 +64,7 @@ def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:
         return FormatResult(name, False, "")
     if not check:
         _replace_keeping_mode(Path(path).resolve(), new)  # through a symlink, not over it
-    return FormatResult(name, True, _diff(old, new, name))
+    return FormatResult(name, True, unified_diff(old, new, name))
 
 
 def _replace_keeping_mode(path: Path, text: str) -> None:

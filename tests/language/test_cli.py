@@ -143,6 +143,18 @@ def test_fmt_stdin_to_stdout(monkeypatch, capsys):
     assert capsys.readouterr().out == "execute(1)\n"
 
 
+def test_fmt_check_on_stdin_prints_a_diff_and_exits_1(monkeypatch, capsys):
+    import io
+
+    monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(b"execute( 1 )\n")))
+    assert main(["fmt", "--check", "-"]) == 1
+    out, err = capsys.readouterr()
+    assert "-execute( 1 )\n+execute(1)\n" in out and "<stdin>: not in canonical format" in err
+    monkeypatch.setattr("sys.stdin", io.TextIOWrapper(io.BytesIO(b"execute(1)\n")))
+    assert main(["fmt", "--check", "-"]) == 0
+    assert capsys.readouterr().out == ""
+
+
 @pytest.mark.skipif(os.geteuid() == 0, reason="root may write anywhere")
 def test_fmt_in_a_read_only_folder_is_an_error_not_a_traceback(messy, capsys):
     messy.parent.chmod(0o500)
