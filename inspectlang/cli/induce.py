@@ -42,13 +42,14 @@ def handler(args) -> int:
     from inspectlang.inducer import induce_report, read_goals_file
     from inspectlang.language.printer import pretty
 
-    sequences = list(args.sequence)
+    # every sequence as a tuple of labels: a string of one label would read as a label
+    sequences = [tuple(text.replace(",", " ").split()) for text in args.sequence]
     if args.goals_file is not None:
         sequences.extend(read_goals_file(args.goals_file))
     if args.demos:
         from inspectlang.inference.build import sequences_from_demos
 
-        sequences.extend(" ".join(s) for s in sequences_from_demos(args.demos, progress=False))
+        sequences.extend(tuple(s) for s in sequences_from_demos(args.demos, progress=False))
     if not args.sequence and args.goals_file is None and not args.demos:
         raise UsageError("induce needs goals: give --sequence \"1 2 3 ...\" or --goals-file FILE",
                          hint="for example: inspectlang induce --sequence \"1 2 3 2 1\"")

@@ -83,3 +83,13 @@ def test_unwritable_output_is_a_usage_error_and_writes_nothing(tmp_path, capsys)
     assert "it is a folder" in capsys.readouterr().err
     assert list(folder.iterdir()) == [] and sorted(p.name for p in tmp_path.iterdir()) == [
         "folder", "plain.txt"]
+
+
+def test_several_sequences_one_of_them_a_single_goal(capsys):
+    # "3" alone once made the two options read as one sequence of the labels '1 2' and '3'
+    assert main(["induce", "-s", "1 2", "-s", "3"]) == 1
+    assert "the sequences disagree" in capsys.readouterr().err
+    assert main(["induce", "-s", "1 2", "-s", ""]) == 1
+    assert "sequence 2 is empty" in capsys.readouterr().err
+    assert main(["induce", "-s", "1", "-s", "1"]) == 0
+    assert capsys.readouterr().out.endswith("execute(1)\n")
