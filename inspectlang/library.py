@@ -79,7 +79,7 @@ class Library:
             )
         raw = file.read_bytes()
         try:
-            text = raw.decode("utf-8")
+            text = raw.decode("utf-8-sig")  # an editor's byte-order mark is not TOML
         except UnicodeDecodeError as err:
             raise LibraryError(f"not UTF-8 text (byte {err.start})", file=str(file),
                                hint="save the library as UTF-8 TOML") from None

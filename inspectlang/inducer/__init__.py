@@ -158,7 +158,7 @@ def read_goals_file(path) -> tuple[tuple[str, ...], ...]:
     from pathlib import Path
 
     try:
-        text = Path(path).read_text(encoding="utf-8")
+        text = Path(path).read_text(encoding="utf-8-sig")  # tolerate a BOM
     except FileNotFoundError:
         raise InduceError(f"goals file {str(path)!r} does not exist", file=str(path),
                           hint="give the path of a text file with one goal sequence a line") from None

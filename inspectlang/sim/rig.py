@@ -143,7 +143,7 @@ class Rig:
         """A shipped rig by name (``default``) or a rig TOML file by path."""
         path = _resolve(name_or_path)
         try:
-            text = path.read_text(encoding="utf-8")
+            text = path.read_text(encoding="utf-8-sig")  # tolerate an editor's BOM
         except UnicodeDecodeError as err:
             raise RigError(f"not a rig file: not UTF-8 text (byte {err.start})", file=str(path),
                            hint="a rig is a TOML text file, like those `inspectlang rigs` "

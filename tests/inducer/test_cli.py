@@ -93,3 +93,10 @@ def test_several_sequences_one_of_them_a_single_goal(capsys):
     assert "sequence 2 is empty" in capsys.readouterr().err
     assert main(["induce", "-s", "1", "-s", "1"]) == 0
     assert capsys.readouterr().out.endswith("execute(1)\n")
+
+
+def test_goals_file_with_a_byte_order_mark(tmp_path, capsys):
+    goals = tmp_path / "goals.txt"
+    goals.write_bytes(b"\xef\xbb\xbf1 2 3\n")
+    assert main(["induce", "-f", str(goals)]) == 0
+    assert capsys.readouterr().out.endswith("execute(1)\nexecute(2)\nexecute(3)\n")

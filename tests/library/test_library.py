@@ -241,3 +241,11 @@ def test_from_transitions_declares_every_goal():
     assert set(library.goals) == {"1", "2"}
     assert library.successors("1") == ("2",) and library.predecessors("1") == ("origin",)
     assert library.goal_names == ("1", "2", "origin")
+
+
+def test_a_byte_order_mark_is_tolerated(tmp_path):
+    (tmp_path / "library.toml").write_bytes(b"\xef\xbb\xbf" + GOOD.encode())
+    plain = tmp_path / "plain"
+    plain.mkdir()
+    write(plain, GOOD)
+    assert Library.load(tmp_path).goals == Library.load(plain).goals

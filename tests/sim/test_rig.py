@@ -86,6 +86,12 @@ def test_load_by_path(tmp_path):
     assert Rig.load(str(path)).obstacle("crate-1").cls == "crate"
 
 
+def test_load_tolerates_a_byte_order_mark(tmp_path):
+    path = tmp_path / "room.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + ROOM.encode())
+    assert Rig.load(path).name == "room"
+
+
 def test_unknown_rig_names_the_shipped_ones():
     with pytest.raises(RigError) as info:
         Rig.load("no_such_rig")
