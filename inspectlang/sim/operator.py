@@ -21,7 +21,7 @@ import numpy as np
 from inspectlang.errors import SimulationError
 from inspectlang.sim.demo import Demonstration, Truth
 from inspectlang.sim.geometry import wrap_angle
-from inspectlang.sim.physics import CONTROL_DT, Action, Simulator
+from inspectlang.sim.physics import CONTROL_DT, Action, Simulator, seeded_rng
 from inspectlang.sim.rig import Rig
 from inspectlang.sim.sensors import CLASS_COLOURS, render_top_view
 
@@ -104,7 +104,7 @@ class _Driver:
     def __init__(self, rig, goals, seed, keep_left, style, start):
         self.rig, self.goals, self.style, self.keep_left = rig, goals, style, keep_left
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.rng = seeded_rng(seed)
         self.sim = Simulator(rig, seed=seed, start=start)
         self.planner = Planner(rig, style.clearance, style.preferred_clearance)
         self.samples: list[tuple] = []

@@ -127,6 +127,14 @@ def _robot(space, pose) -> tuple[pymunk.Body, pymunk.Body, pymunk.Shape]:
     return robot, control, shape
 
 
+def seeded_rng(seed) -> np.random.Generator:
+    """``numpy.random.default_rng(seed)`` for a seed a user gave: a whole number >= 0."""
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise SimulationError(f"seed must be a whole number >= 0, not {seed!r}",
+                              hint="seeds are 0, 1, 2, ... (--seed 0 is the default)")
+    return np.random.default_rng(seed)
+
+
 class Simulator:
     """The robot on a rig: ``step(action)`` advances 0.1 s with ``physics_hz`` physics steps inside.
 
@@ -142,7 +150,7 @@ class Simulator:
             raise SimulationError(f"physics_hz must be a multiple of 10 and >= 100, not {physics_hz}")
         self.base_rig = rig
         self.seed = seed
-        self.rng = np.random.default_rng(seed)
+        self.rng = seeded_rng(seed)
         self.actuation_noise = float(actuation_noise)
         self.substeps = physics_hz // 10
         self.dt = CONTROL_DT / self.substeps

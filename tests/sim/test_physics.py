@@ -92,6 +92,14 @@ def test_bumped_obstacles_move_and_the_scene_follows(room):
     assert sim.pose[0] < moved.x - 0.35 - 0.5 + 0.02
 
 
+@pytest.mark.parametrize("seed", [-1, 1.5, "3", None])
+def test_a_bad_seed_is_a_clear_error(room, seed):
+    with pytest.raises(SimulationError, match="seed must be a whole number >= 0") as info:
+        Simulator(room, seed=seed)
+    assert info.value.hint
+    assert Simulator(room, seed=np.int64(2)).seed == 2
+
+
 def test_faster_physics_is_allowed_and_slow_physics_refused(room):
     sim = Simulator(room, physics_hz=200)
     drive(sim, [Action.FORWARD] * 10)
