@@ -24,7 +24,7 @@ def register(sub) -> None:
         "--goals-file", "-f", metavar="FILE",
         help="a text file with one goal sequence a line (blank and # lines skipped)")
     parser.add_argument(
-        "--tolerance", "-k", type=int, default=0, metavar="K",
+        "--tolerance", "-k", type=_edits, default=0, metavar="K",
         help="treat up to K goals of each sequence as noise (inserted, deleted or "
         "substituted) when that gives a smaller program; the header lists them (default 0)")
     parser.add_argument(
@@ -36,6 +36,15 @@ def register(sub) -> None:
                         help="demonstration files (.npz): their goal sequences are inferred first "
                         "(as `inspectlang infer` does, with the shipped attribution network)")
     parser.set_defaults(func=handler)
+
+
+def _edits(text: str) -> int:
+    """An argparse type: a whole number of edits >= 0."""
+    import argparse
+
+    if not text.strip().isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, not {text!r}")
+    return int(text)
 
 
 def handler(args) -> int:

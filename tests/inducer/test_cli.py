@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 from inspectlang.cli import main
 from inspectlang.language.expand import expand
 from inspectlang.language.parser import parse
@@ -100,3 +102,10 @@ def test_goals_file_with_a_byte_order_mark(tmp_path, capsys):
     goals.write_bytes(b"\xef\xbb\xbf1 2 3\n")
     assert main(["induce", "-f", str(goals)]) == 0
     assert capsys.readouterr().out.endswith("execute(1)\nexecute(2)\nexecute(3)\n")
+
+
+def test_a_negative_tolerance_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["induce", "-s", "1 2", "-k", "-1"])
+    assert info.value.code == 2
+    assert "argument --tolerance/-k: expected a whole number >= 0, not '-1'" in capsys.readouterr().err
