@@ -70,8 +70,13 @@ def _train(args) -> int:
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
                          learning_rate=args.learning_rate, patience=args.patience,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs)
-    report = train_library(args.library, config, transitions=transitions, force=args.force,
-                           progress=not args.no_progress)
+    try:
+        report = train_library(args.library, config, transitions=transitions, force=args.force,
+                               progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print("training interrupted: every finished model is saved and in library.toml; run the "
+              "same command again to resume the unfinished one from its checkpoint", file=sys.stderr)
+        return 130
     for item in report.transitions:
         name = "->".join(item.transition)
         if item.skipped:
