@@ -31,8 +31,8 @@ class TourConfig:
     demo_rigs: tuple[str, ...] = ("default", "west_barrels", "south_barrels", "north_crates", "east_barrier")
     heldout_rig: str = "heldout_clutter"
     particles: int = 2000
-    epochs: int = 30
-    max_pairs: int | None = None
+    epochs: int = 15
+    max_pairs: int | None = 800  # per transition, evenly thinned: 10 Hz pairs are highly redundant
     seed: int = 0
     gif: bool = False
 
