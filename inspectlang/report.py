@@ -102,8 +102,7 @@ def _training(s) -> str:
     if not s or not s["transitions"]:
         return ""
     keys = [k for k in s["transitions"][0] if k != "transition"]
-    rows = [[" → ".join(t.get("transition", [])) if isinstance(t.get("transition"), list)
-             else t.get("transition", "")] + [_fmt(t[k]) for k in keys] for t in s["transitions"]]
+    rows = [[" → ".join(t["transition"])] + [_fmt(t[k]) for k in keys] for t in s["transitions"]]
     return (f"<h2>5. Behaviour models</h2><p>{len(rows)} models trained in {s['seconds']} s.</p>"
             + _table(["transition"] + keys, rows))
 

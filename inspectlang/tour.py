@@ -34,7 +34,6 @@ class TourConfig:
     epochs: int = 15
     max_pairs: int | None = 800  # per transition, evenly thinned: 10 Hz pairs are highly redundant
     seed: int = 0
-    gif: bool = False
 
     @classmethod
     def quick(cls) -> "TourConfig":
@@ -62,6 +61,7 @@ def _record(ctx: StageContext) -> dict[str, Any]:
 
 
 def _infer(ctx: StageContext) -> dict[str, Any]:
+    from inspectlang.evaluate.inference import expected_sequence
     from inspectlang.inference.build import InferenceConfig, build_library, infer, trace_of
     from inspectlang.plots.inference import goals_figure
 
@@ -69,7 +69,7 @@ def _infer(ctx: StageContext) -> dict[str, Any]:
     paths = [demos_stage.folder / d["file"] for d in demos_stage.summary["demos"]]
     demos = [_load_demo(path) for path in paths]
     traces = [trace_of(demo, path.stem) for demo, path in zip(demos, paths)]
-    route = demos_stage.summary["route"].split()
+    routes = [list(expected_sequence(demo)) for demo in demos]  # ground truth, for scoring only
     summary: dict[str, Any] = {}
     for method in ("ours", "baseline"):
         config = InferenceConfig(seed=ctx.params["seed"])
@@ -79,7 +79,7 @@ def _infer(ctx: StageContext) -> dict[str, Any]:
         write_atomic(ctx.folder / f"goals_{method}.json", json.dumps(result.to_json(), indent=1))
         goals_figure(result, traces, ctx.folder / f"inference_{method}.png",
                      title=f"goal inference ({method})")
-        summary[method] = _sequence_scores([list(d.sequence) for d in result.demos], route, result)
+        summary[method] = _sequence_scores([list(d.sequence) for d in result.demos], routes, result)
         if method == "ours":
             build_library(demos, ctx.folder / "library", sources=paths, result=result)
     return summary
@@ -133,7 +133,7 @@ def _train(ctx: StageContext) -> dict[str, Any]:
     started = time.perf_counter()
     report = train_library(library_dir, config)
     return {"seconds": round(time.perf_counter() - started, 1),
-            "transitions": [_transition_row(t) for t in report.transitions]}
+            "transitions": [asdict(t) for t in report.transitions]}
 
 
 def _run(ctx: StageContext) -> dict[str, Any]:
@@ -279,33 +279,18 @@ def _stdlib_program(name: str) -> str:
     return files("inspectlang.stdlib").joinpath("programs", name).read_text(encoding="utf-8")
 
 
-def _edit_distance(a: list[str], b: list[str]) -> int:
-    previous = list(range(len(b) + 1))
-    for i, x in enumerate(a, start=1):
-        current = [i]
-        for j, y in enumerate(b, start=1):
-            current.append(min(previous[j] + 1, current[j - 1] + 1, previous[j - 1] + (x != y)))
-        previous = current
-    return previous[-1]
+def _sequence_scores(sequences, routes, result) -> dict[str, Any]:
+    """How the inferred sequences compare with the routes driven (ground truth: evaluation only)."""
+    from inspectlang.evaluate.inference import edit_distance
 
-
-def _sequence_scores(sequences, route, result) -> dict[str, Any]:
-    # The route is ground truth: read here (evaluation), never by inference itself.
-    visiting = [[g for g in seq if result.goals[g].kind == "visiting"] if g_all_known(seq, result)
-                else seq for seq in sequences]
-    exact = [v == route for v in visiting]
+    pairs = list(zip(sequences, routes))
     return {
         "sequences": sequences,
-        "visiting_sequences": visiting,
-        "exact_match": sum(exact) / len(exact),
-        "mean_edit_distance": sum(_edit_distance(v, route) for v in visiting) / len(visiting),
+        "exact_match": sum(seq == route for seq, route in pairs) / len(pairs),
+        "mean_edit_distance": sum(edit_distance(seq, route) for seq, route in pairs) / len(pairs),
         "goals": {n: {"x": round(g.x, 2), "y": round(g.y, 2), "kind": g.kind}
                   for n, g in result.goals.items()},
     }
-
-
-def g_all_known(seq, result) -> bool:
-    return all(g in result.goals for g in seq)
 
 
 def _break_program(program, library):
@@ -320,11 +305,3 @@ def _break_program(program, library):
     index = program.body.index(first)
     body = program.body[: index + 1] + (Execute(unseen[0]),) + program.body[index + 1:]
     return Program(body)
-
-
-def _transition_row(report) -> dict[str, Any]:
-    row = asdict(report) if hasattr(report, "__dataclass_fields__") else dict(report)
-    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in row.items()
-            if isinstance(v, (str, int, float, bool, tuple, list, type(None)))}
-
-
