@@ -16,7 +16,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import operator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -24,9 +23,8 @@ from typing import Callable
 import numpy as np
 
 from inspectlang.errors import CheckError, RuntimeFault
-from inspectlang.language.ast import (
-    And, Break, Call, Compare, Const, Def, Execute, If, Not, Or, Palindrome, Program, Repeat,
-)
+from inspectlang.language.ast import Break, If, Program
+from inspectlang.language.walk import BreakSignal, Walker
 
 ORIGIN = "origin"
 DEFAULT_LIMIT_FACTOR = 3.0
@@ -38,7 +36,6 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # proportional: the baseline, straight at each goal; proportional-clear: the baseline with the
 # clearance constraint (what the learned path adds on top of it).
 CONTROLLER_KINDS = ("mpc", "mpc-raw", "proportional", "proportional-clear")
-_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
 class ControllerFault(RuntimeFault):
@@ -98,10 +95,6 @@ class Limits:
     collision_budget: int = COLLISION_BUDGET
 
 
-class _BreakSignal(Exception):
-    """Unwinds to the innermost repeat when a ``break`` runs."""
-
-
 ControllerFactory = Callable[[tuple[str, str], object, object], object]
 
 
@@ -159,7 +152,7 @@ def _refuse_if_rejected(program: Program, library) -> None:
                               "to run it anyway")
 
 
-class Runner:
+class Runner(Walker):
     """One run of one program: the simulator, the current goal and stage, the record."""
 
     def __init__(self, program: Program, library, rig, controller, seed: int, limits: Limits,
@@ -167,6 +160,7 @@ class Runner:
                  start: tuple[float, float, float] | None = None):
         from inspectlang.sim.physics import Simulator
 
+        super().__init__(program)
         self.program = program
         self.library = library
         self.limits = limits
@@ -178,8 +172,6 @@ class Runner:
                              actuation_noise=actuation_noise)
         self.seed = seed
         self.t0 = self.sim.time
-        self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
-        self.procedures = {s.name: s.body for s in program.body if isinstance(s, Def)}
         self.stage: Stage | None = None
         self._stage_event = -1
         self._node = None
@@ -203,7 +195,7 @@ class Runner:
         fault = None
         try:
             self.block(self.program.body)
-        except _BreakSignal:  # the language rules this out at top level
+        except BreakSignal:  # the language rules this out at top level
             pass
         except ControllerFault as err:
             fault = err
@@ -220,53 +212,13 @@ class Runner:
             result = dataclasses.replace(result, trace=write_trace(result, trace))
         return result
 
-    def block(self, stmts) -> None:
-        for stmt in stmts:
-            self.stmt(stmt)
+    def choose(self, node: If) -> bool:
+        taken = self.holds(node.cond)
+        self.emit("condition", line=_line(node), value=taken)
+        return taken
 
-    def stmt(self, stmt) -> None:
-        match stmt:
-            case Execute(goal=goal):
-                self.execute(goal, stmt)
-            case Palindrome(goals=goals):
-                for goal in goals + goals[-2::-1]:
-                    self.execute(goal, stmt)
-            case Repeat(count=count, body=body):
-                self.repeat(self.consts[count] if isinstance(count, str) else count, body)
-            case If(cond=cond, then=then, orelse=orelse):
-                taken = self.holds(cond)
-                self.emit("condition", line=_line(stmt), value=taken)
-                if taken:
-                    self.block(then)
-                elif orelse is not None:
-                    self.block(orelse)
-            case Break():
-                self.emit("break", line=_line(stmt))
-                raise _BreakSignal
-            case Call(name=name):
-                self.block(self.procedures[name])
-            case Const() | Def():
-                pass
-
-    def repeat(self, count: int, body) -> None:
-        for _ in range(count):
-            try:
-                self.block(body)
-            except _BreakSignal:
-                return
-
-    def holds(self, cond) -> bool:
-        match cond:
-            case Compare(op=op, value=value):
-                threshold = self.consts[value] if isinstance(value, str) else value
-                return _COMPARE[op](self.time, threshold)
-            case And(left=left, right=right):
-                return self.holds(left) and self.holds(right)
-            case Or(left=left, right=right):
-                return self.holds(left) or self.holds(right)
-            case Not(operand=operand):
-                return not self.holds(operand)
-        raise TypeError(f"{type(cond).__name__} is not a condition")
+    def on_break(self, node: Break) -> None:
+        self.emit("break", line=_line(node))
 
     # --- one controller ----------------------------------------------------------------------
 

@@ -9,29 +9,23 @@ they happen and the run stops with :class:`ExpansionError` once it would pass
 
 from __future__ import annotations
 
-import operator
 from typing import Callable, Mapping
 
 from inspectlang.errors import ErrorGroup, ExpansionError
-from inspectlang.language.ast import (
-    And, Break, Call, Compare, Const, Def, Execute, If, Not, Or, Palindrome, Program, Repeat,
-)
+from inspectlang.language.ast import If, Program
 from inspectlang.language.semantic import validate
+from inspectlang.language.walk import BreakSignal, Walker
 
 DEFAULT_DURATION = 1.0
-_COMPARE = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
 
 
 class InvalidProgramError(ErrorGroup, ExpansionError):
     """A program handed to ``expand`` that breaks a language rule (catchable as either base)."""
 
 
-class _BreakSignal(Exception):
-    """Unwinds to the innermost repeat when a ``break`` runs."""
-
-
-class _DryRun:
+class _DryRun(Walker):
     def __init__(self, program: Program, durations, start: str, limit: int, decide):
+        super().__init__(program)
         self.durations = durations or {}
         self.position = start
         self.time = 0.0
@@ -39,8 +33,6 @@ class _DryRun:
         self.decide = decide
         self.goals: list[str] = []
         self.budget = limit  # executes (and, with `decide`, idle loop rounds) still allowed
-        self.consts = {s.name: s.value for s in program.body if isinstance(s, Const)}
-        self.procedures = {s.name: s.body for s in program.body if isinstance(s, Def)}
 
     def execute(self, goal: str, node) -> None:
         if self.budget <= 0:
@@ -60,41 +52,12 @@ class _DryRun:
             label="limit",
         )
 
-    def block(self, stmts) -> None:
-        for stmt in stmts:
-            self.stmt(stmt)
-
-    def stmt(self, stmt) -> None:
-        match stmt:
-            case Execute(goal=goal):
-                self.execute(goal, stmt)
-            case Palindrome(goals=goals):
-                for goal in goals + goals[-2::-1]:
-                    self.execute(goal, stmt)
-            case Repeat(count=count, body=body):
-                self.repeat(self.consts[count] if isinstance(count, str) else count, body, stmt)
-            case If(cond=cond, then=then, orelse=orelse):
-                if self.decide is not None:
-                    taken = bool(self.decide(stmt, self.time))
-                else:
-                    taken = self.holds(cond)
-                if taken:
-                    self.block(then)
-                elif orelse is not None:
-                    self.block(orelse)
-            case Break():
-                raise _BreakSignal
-            case Call(name=name):
-                self.block(self.procedures[name])
-            case Const() | Def():
-                pass  # definitions run nothing
-
     def repeat(self, count: int, body, node) -> None:
         for _ in range(count):
             before = len(self.goals)
             try:
                 self.block(body)
-            except _BreakSignal:
+            except BreakSignal:
                 return
             if len(self.goals) == before:
                 # A round that executed nothing left clock and position unchanged, so
@@ -106,18 +69,10 @@ class _DryRun:
                     self.over_limit(node)
                 self.budget -= 1
 
-    def holds(self, cond) -> bool:
-        match cond:
-            case Compare(op=op, value=value):
-                threshold = self.consts[value] if isinstance(value, str) else value
-                return _COMPARE[op](self.time, threshold)
-            case And(left=left, right=right):
-                return self.holds(left) and self.holds(right)
-            case Or(left=left, right=right):
-                return self.holds(left) or self.holds(right)
-            case Not(operand=operand):
-                return not self.holds(operand)
-        raise TypeError(f"{type(cond).__name__} is not a condition")
+    def choose(self, node: If) -> bool:
+        if self.decide is not None:
+            return bool(self.decide(node, self.time))
+        return self.holds(node.cond)
 
 
 def expand(
@@ -142,7 +97,7 @@ def expand(
     run = _DryRun(program, durations, start, limit, decide)
     try:
         run.block(program.body)
-    except _BreakSignal:  # validate() rules this out; kept so a break can never escape
+    except BreakSignal:  # validate() rules this out; kept so a break can never escape
         pass
     except RecursionError:
         raise ExpansionError("program nests procedure calls too deeply to expand",
