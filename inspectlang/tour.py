@@ -181,7 +181,7 @@ def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, for
     """
     if until is not None and until not in STAGE_NAMES:
         raise UsageError(f"unknown stage '{until}'", hint=f"use one of {', '.join(STAGE_NAMES)}")
-    out = Path(out)
+    out = _output_folder(Path(out))
     pipeline = Pipeline(out, f"{__version__}+{_code_digest()}")
     params = asdict(config)
     stages = [
@@ -246,6 +246,22 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
 
 
 # ---- helpers ------------------------------------------------------------------------------
+
+
+def _output_folder(out: Path) -> Path:
+    """``out`` as a folder the tour can write into, or a usage error saying why not."""
+    if out.exists() and not out.is_dir():
+        raise UsageError(f"{out} exists and is not a folder",
+                         hint="pass --out with a folder name (it is created if missing)")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        probe = out / ".write-test"
+        probe.write_bytes(b"")
+        probe.unlink()
+    except OSError as err:
+        raise UsageError(f"cannot write the tour's outputs to {out}: {err.strerror or err}",
+                         hint="pass --out with a folder you can write to") from None
+    return out
 
 
 def _code_digest() -> str:

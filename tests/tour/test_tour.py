@@ -71,3 +71,13 @@ def test_unknown_stage_is_a_usage_error():
     with pytest.raises(SystemExit) as exc:
         main(["tour", "--until", "nope"])
     assert exc.value.code == 2
+
+
+@pytest.mark.parametrize("bad", ["file", "/proc/inspectlang-tour"])
+def test_unusable_output_folder_is_a_usage_error(bad, tmp_path, capsys):
+    target = tmp_path / "taken.txt" if bad == "file" else bad
+    if bad == "file":
+        target.write_text("x")
+    assert main(["tour", "--quick", "--out", str(target)]) == 2
+    err = capsys.readouterr().err
+    assert str(target) in err and "hint:" in err and "Traceback" not in err
