@@ -15,7 +15,7 @@ $(STAMP): pyproject.toml
 setup: $(STAMP)
 
 test: $(STAMP)
-	$(PY) -m pytest -n 2 -p no:cacheprovider tests
+	$(PY) -m pytest -n 2 --dist loadfile -p no:cacheprovider tests
 
 tour: $(STAMP)
 	$(VENV)/bin/inspectlang tour
