@@ -63,9 +63,7 @@ def _train(args) -> int:
     from inspectlang.control.train import TrainConfig, train_library
     from inspectlang.errors import UsageError
 
-    for name in ("epochs", "patience", "batch_size", "width"):
-        if getattr(args, name) < 1:
-            raise UsageError(f"--{name.replace('_', '-')} must be at least 1")
+    _check_train_flags(args)
     transitions = [_transition(t) for t in args.transition] if args.transition else None
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
                          learning_rate=args.learning_rate, patience=args.patience,
@@ -85,6 +83,25 @@ def _train(args) -> int:
             print(f"{name}: {item.pairs} pairs, {item.epochs} epochs, validation loss "
                   f"{item.val_loss:.4f}, {item.seconds:.1f} s -> {item.model}")
     return 0
+
+
+def _check_train_flags(args) -> None:
+    """Reject out-of-range numbers before any work, naming the flag and its allowed range."""
+    import math
+
+    from inspectlang.errors import UsageError
+
+    for name in ("epochs", "patience", "batch_size", "width"):
+        if getattr(args, name) < 1:
+            raise UsageError(f"--{name.replace('_', '-')} must be at least 1, not {getattr(args, name)}")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be 0 or more, not {args.seed}", hint="e.g. --seed 0")
+    if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
+        raise UsageError(f"--learning-rate must be a positive number, not {args.learning_rate:g}",
+                         hint="e.g. --learning-rate 0.001 (the default)")
+    if args.max_pairs is not None and args.max_pairs < 1:
+        raise UsageError(f"--max-pairs must be at least 1, not {args.max_pairs}",
+                         hint="leave it out to use every pair")
 
 
 def _transition(text: str) -> tuple[str, str]:

@@ -1,0 +1,22 @@
+"""Out-of-range numbers on `train`, `run` and `evaluate control` are usage errors (exit 2) before any work."""
+
+import pytest
+
+from inspectlang.cli import main
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--seed", "-3"], "--seed must be 0 or more, not -3"),
+    (["--learning-rate", "-1"], "--learning-rate must be a positive number, not -1"),
+    (["--learning-rate", "0"], "--learning-rate must be a positive number"),
+    (["--learning-rate", "nan"], "--learning-rate must be a positive number"),
+    (["--epochs", "-2"], "--epochs must be at least 1, not -2"),
+    (["--batch-size", "0"], "--batch-size must be at least 1"),
+    (["--patience", "-1"], "--patience must be at least 1"),
+    (["--width", "0"], "--width must be at least 1"),
+    (["--max-pairs", "0"], "--max-pairs must be at least 1, not 0"),
+])
+def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, capsys, flags, says):
+    assert main(["train", str(tmp_path / "nowhere"), *flags]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err
