@@ -76,13 +76,18 @@ def _train(args) -> int:
               "same command again to resume the unfinished one from its checkpoint", file=sys.stderr)
         return 130
     for item in report.transitions:
-        name = "->".join(item.transition)
-        if item.skipped:
-            print(f"{name}: {item.skipped}" + (f" ({item.model})" if item.model else ""))
-        else:
-            print(f"{name}: {item.pairs} pairs, {item.epochs} epochs, validation loss "
-                  f"{item.val_loss:.4f}, {item.seconds:.1f} s -> {item.model}")
+        print(report_line(item))
     return 0
+
+
+def report_line(item) -> str:
+    """One transition's outcome; "100 of 367 pairs" when --max-pairs thinned the data."""
+    name = "->".join(item.transition)
+    if item.skipped:
+        return f"{name}: {item.skipped}" + (f" ({item.model})" if item.model else "")
+    pairs = f"{item.pairs} of {item.available}" if item.available else f"{item.pairs}"
+    return (f"{name}: {pairs} pairs, {item.epochs} epochs, validation loss "
+            f"{item.val_loss:.4f}, {item.seconds:.1f} s -> {item.model}")
 
 
 def _check_train_flags(args) -> None:

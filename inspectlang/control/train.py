@@ -48,11 +48,12 @@ class TrainConfig:
 class TransitionReport:
     transition: tuple[str, str]
     model: str | None  # path relative to the library, None when skipped
-    pairs: int
+    pairs: int  # pairs the model was trained on (after --max-pairs thinning)
     epochs: int
     val_loss: float | None
     seconds: float
     skipped: str | None = None  # why nothing was trained
+    available: int | None = None  # labelled pairs before thinning, when that is more than used
 
 
 @dataclass(frozen=True)
@@ -301,8 +302,10 @@ def _train_one(root, segments, demos, transition, config, force, progress) -> Tr
     model.save(target)
     checkpoint.unlink(missing_ok=True)
     val = model.training["val_loss"][model.training["best_epoch"]]
-    return TransitionReport(transition, relative, len(pairs), model.training["epochs"], val,
-                            model.training["seconds"])
+    used = model.training["pairs"]
+    return TransitionReport(transition, relative, used, model.training["epochs"], val,
+                            model.training["seconds"],
+                            available=len(pairs) if len(pairs) > used else None)
 
 
 def _fingerprint(segments, config: TrainConfig, root: Path) -> str:

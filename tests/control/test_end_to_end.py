@@ -41,6 +41,19 @@ def test_training_writes_a_model_per_transition_and_points_the_library_at_it(tra
         assert path.is_file() and path.with_suffix(".json").is_file()
         meta = json.loads(path.with_suffix(".json").read_text())
         assert meta["training"]["epochs"] <= TINY.epochs and meta["spec"]["horizons"] == [10, 20, 30, 40, 50]
+        item = trained_now[transition]
+        assert item.pairs == meta["training"]["pairs"] <= TINY.max_pairs
+        assert item.available is None or item.available > item.pairs
+
+
+def test_train_output_says_how_many_pairs_were_used_of_how_many():
+    from inspectlang.cli.control import report_line
+    from inspectlang.control.train import TransitionReport
+
+    thinned = TransitionReport(("1", "2"), "models/1-2.pt", 100, 1, 0.5, 2.0, available=367)
+    assert report_line(thinned).startswith("1->2: 100 of 367 pairs, 1 epochs")
+    whole = TransitionReport(("1", "2"), "models/1-2.pt", 80, 1, 0.5, 2.0)
+    assert report_line(whole).startswith("1->2: 80 pairs, 1 epochs")
 
 
 def test_training_again_skips_what_is_up_to_date(trained):
