@@ -297,10 +297,11 @@ class Runner(Walker):
                                  hint="the controller is driving into things; check the layout or "
                                       "retrain on demonstrations closer to it")
             if self.time - started > limit:
-                raise self.fault("time_limit", f"controller {self.stage.describe()} did not arrive "
-                                 f"within its time limit of {limit:.1f} s",
-                                 hint="the goal may be blocked; raise the limit with "
-                                      "Limits(limit_factor=...) if the route is just slow")
+                raise self.fault("time_limit", f"the controller did not arrive within its time "
+                                 f"limit of {limit:.1f} s",
+                                 hint="the goal may be blocked; if the route is just slow, raise "
+                                      "the limit with --limit-factor F on the command line "
+                                      "(Limits(limit_factor=F) in the Python API)")
             if math.dist(self.sim.pose[:2], anchor) > self.limits.stuck_distance:
                 anchor, anchor_time = self.sim.pose[:2], self.time
             elif self.time - anchor_time > self.limits.stuck_after:

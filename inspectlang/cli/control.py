@@ -124,6 +124,7 @@ def _run(args) -> int:
     from inspectlang.interpreter import Limits, run
     from inspectlang.language.parser import parse
 
+    _check_run_flags(args)
     program = parse(_read(args.file), filename=args.file)
     limits = Limits()
     if args.collision_budget is not None:
@@ -142,6 +143,25 @@ def _run(args) -> int:
         print(result.fault, file=sys.stderr)
         return 130 if result.fault.reason == "interrupted" else result.fault.exit_code
     return 0
+
+
+def _check_run_flags(args) -> None:
+    """Reject limits that make no sense before the run starts (a negative time limit, say)."""
+    import math
+
+    from inspectlang.errors import UsageError
+
+    if args.limit_factor is not None and not (math.isfinite(args.limit_factor) and args.limit_factor > 0):
+        raise UsageError(f"--limit-factor must be a positive number, not {args.limit_factor:g}",
+                         hint="it multiplies each controller's demonstrated duration; e.g. "
+                              "--limit-factor 3 (the default)")
+    if args.collision_budget is not None and args.collision_budget < 0:
+        raise UsageError(f"--collision-budget must be 0 or more, not {args.collision_budget}",
+                         hint="0 stops at the first contact; the default is 5")
+    if args.seed < 0:
+        raise UsageError(f"--seed must be 0 or more, not {args.seed}", hint="e.g. --seed 0")
+    if not (math.isfinite(args.noise) and 0 <= args.noise < 1):
+        raise UsageError(f"--noise must be in [0, 1), not {args.noise:g}", hint="e.g. --noise 0.1")
 
 
 def _read(path: str) -> bytes:

@@ -20,3 +20,19 @@ def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, 
     assert main(["train", str(tmp_path / "nowhere"), *flags]) == 2
     err = capsys.readouterr().err
     assert says in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--limit-factor", "0"], "--limit-factor must be a positive number, not 0"),
+    (["--limit-factor", "-2"], "--limit-factor must be a positive number, not -2"),
+    (["--collision-budget", "-1"], "--collision-budget must be 0 or more, not -1"),
+    (["--seed", "-1"], "--seed must be 0 or more"),
+    (["--noise", "1.5"], "--noise must be in [0, 1)"),
+])
+def test_run_rejects_limits_that_make_no_sense_before_starting(tmp_path, capsys, flags, says):
+    program = tmp_path / "p.insp"
+    program.write_text("execute(1)\n")
+    assert main(["run", str(program), "--library", str(tmp_path / "nowhere"), "--rig", "default",
+                 *flags]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err

@@ -127,6 +127,8 @@ def test_time_limit_fault_writes_the_partial_trace(rig, tmp_path):
     assert not result.completed and result.fault.reason == "time_limit"
     assert result.fault.line == 2 and result.fault.stage.destination == "3"
     assert "2 -> 3" in str(result.fault) and "6.0 s" in str(result.fault)
+    assert result.fault.message.count("2 -> 3 (line 2)") == 1  # the stage is named once
+    assert "--limit-factor F" in result.fault.hint
     assert result.arrivals == ("2",)
     events = [json.loads(line) for line in trace.read_text().splitlines()]
     assert [e["event"] for e in events][-2:] == ["fault", "finished"]
