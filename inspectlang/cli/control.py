@@ -162,6 +162,11 @@ def _check_run_flags(args) -> None:
         raise UsageError(f"--seed must be 0 or more, not {args.seed}", hint="e.g. --seed 0")
     if not (math.isfinite(args.noise) and 0 <= args.noise < 1):
         raise UsageError(f"--noise must be in [0, 1), not {args.noise:g}", hint="e.g. --noise 0.1")
+    for flag, path, suffix in (("--plot", args.plot, ".png"), ("--gif", args.gif, ".gif")):
+        if path is not None and not path.lower().endswith(suffix):
+            raise UsageError(f"{flag} {path}: the picture is written as {suffix[1:].upper()}, so "
+                             f"the name must end in {suffix}",
+                             hint=f"e.g. {flag} run{suffix}")
 
 
 def _read(path: str) -> bytes:

@@ -28,6 +28,8 @@ def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, 
     (["--collision-budget", "-1"], "--collision-budget must be 0 or more, not -1"),
     (["--seed", "-1"], "--seed must be 0 or more"),
     (["--noise", "1.5"], "--noise must be in [0, 1)"),
+    (["--plot", "x.jpg"], "--plot x.jpg: the picture is written as PNG, so the name must end in .png"),
+    (["--gif", "x.png"], "--gif x.png: the picture is written as GIF, so the name must end in .gif"),
 ])
 def test_run_rejects_limits_that_make_no_sense_before_starting(tmp_path, capsys, flags, says):
     program = tmp_path / "p.insp"
