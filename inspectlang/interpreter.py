@@ -121,7 +121,7 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     library = library if isinstance(library, Library) else Library.load(library)
     rig = rig if isinstance(rig, Rig) else Rig.load(rig)
     if not unchecked:
-        _refuse_if_rejected(program, library)
+        refuse_if_rejected(program, library)
     runner = Runner(program, library, rig, controller, seed, limits, on_event, progress,
                     actuation_noise, start)
     return runner.run(trace)
@@ -138,7 +138,11 @@ def _as_program(program) -> Program:
     return parse(program)
 
 
-def _refuse_if_rejected(program: Program, library) -> None:
+RUN_ANYWAY_HINT = "fix the program (see `inspectlang check`), or pass --unchecked to run it anyway"
+
+
+def refuse_if_rejected(program: Program, library, hint: str = RUN_ANYWAY_HINT) -> None:
+    """Raise CheckError listing the checker's errors; ``hint`` fits the caller's command."""
     from inspectlang.checker import check
 
     errors = [d for d in check(program, library) if d.severity == "error"]
@@ -148,8 +152,7 @@ def _refuse_if_rejected(program: Program, library) -> None:
         raise CheckError(f"the checker rejects this program ({len(errors)} error"
                          f"{'s' if len(errors) > 1 else ''}): {listing}",
                          file=program.filename, line=first.line, column=first.column,
-                         hint="fix the program (see `inspectlang check`), or pass --unchecked "
-                              "to run it anyway")
+                         hint=hint)
 
 
 class Runner(Walker):

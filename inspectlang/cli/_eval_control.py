@@ -38,7 +38,7 @@ def _evaluate(args) -> int:
     from pathlib import Path
 
     from inspectlang.errors import UsageError
-    from inspectlang.evaluate.control import evaluate, markdown
+    from inspectlang.evaluate.control import check_programs, evaluate, markdown
     from inspectlang.fileio import write_atomic
     from inspectlang.library import Library
     from inspectlang.plots.control import plot_evaluation
@@ -48,13 +48,22 @@ def _evaluate(args) -> int:
         raise UsageError("--seeds must be at least 1")
     if not 0 <= args.noise < 1:
         raise UsageError("--noise must be in [0, 1)")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, not {args.workers}",
+                         hint="leave it out to use one process per CPU")
+    out = Path(args.out)
+    _check_out_folder(out)
     Library.load(args.library)  # a bad library is reported before any process starts
     for program in args.programs:
         if not Path(program).is_file():
             raise UsageError(f"program {program} does not exist")
+    check_programs(args.library, args.programs)
     rigs = args.rigs or list_rigs("train") + list_rigs("heldout")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise UsageError(f"--out {out}: cannot create the folder: {err.strerror}",
+                         hint="pass --out a folder you can write to") from None
     result = evaluate(args.library, rigs, args.programs, args.seeds, tuple(args.controllers),
                       workers=args.workers, runs_file=out / "runs.jsonl",
                       progress=not args.no_progress, noise=args.noise,
@@ -65,3 +74,13 @@ def _evaluate(args) -> int:
         plot_evaluation(result, out / "control.png")
     print(table)
     return 130 if result.interrupted else 0
+
+
+def _check_out_folder(out) -> None:
+    """--out must be a folder or a new name, checked before any run so no work is thrown away."""
+    from inspectlang.errors import UsageError
+
+    blocked = next((p for p in (out, *out.parents) if p.exists() and not p.is_dir()), None)
+    if blocked is not None:
+        raise UsageError(f"--out {out}: {blocked} exists and is not a folder",
+                         hint="pass --out a new or existing folder (e.g. --out eval-control)")

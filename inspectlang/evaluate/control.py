@@ -111,6 +111,7 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
     """
     from tqdm import tqdm
 
+    check_programs(library, programs)
     jobs = [Job(str(library), rig, str(program), controller, seed, noise, jitter)
             for rig in rigs for program in programs for seed in range(seeds)
             for controller in controllers]
@@ -146,6 +147,26 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
     records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed,
                                              noise, jitter), 0))
     return ControlEvaluation(tuple(records), interrupted)
+
+
+def check_programs(library, programs) -> None:
+    """Parse and check every program before any run, so a bad one stops the evaluation at once."""
+    from inspectlang.errors import UsageError
+    from inspectlang.interpreter import refuse_if_rejected
+    from inspectlang.language.parser import parse
+    from inspectlang.library import Library
+
+    shown = library.root if isinstance(library, Library) else library  # as the user wrote it
+    library = library if isinstance(library, Library) else Library.load(library)
+    for program in programs:
+        try:
+            text = Path(program).read_bytes()
+        except OSError as err:
+            raise UsageError(f"cannot read program {program}: {err.strerror}",
+                             hint="pass existing .insp files to --programs") from None
+        refuse_if_rejected(parse(text, filename=str(program)), library,
+                           hint=f"fix the program; `inspectlang check {program} --library "
+                                f"{shown}` lists what the checker rejects")
 
 
 def _worker_init() -> None:

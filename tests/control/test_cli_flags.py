@@ -38,3 +38,40 @@ def test_run_rejects_limits_that_make_no_sense_before_starting(tmp_path, capsys,
                  *flags]) == 2
     err = capsys.readouterr().err
     assert says in err and "Traceback" not in err
+
+
+def _evaluate(tmp_path, *flags, program="execute(1)\n"):
+    from inspectlang.library import ControllerSpec, Goal, Library
+    from inspectlang.sim.rig import Rig
+
+    rig = Rig.load("default")
+    goals = {n: Goal(n, a.x, a.y, radius=a.radius) for n, a in rig.areas.items()}
+    Library(goals=goals, controllers={("origin", "1"): ControllerSpec("origin", "1")}).save(tmp_path / "lib")
+    path = tmp_path / "p.insp"
+    path.write_text(program)
+    return main(["evaluate", "control", "--library", str(tmp_path / "lib"), "--programs", str(path),
+                 "--rigs", "default", "--seeds", "1", "--no-progress", *flags])
+
+
+def test_evaluate_control_rejects_zero_workers(tmp_path, capsys):
+    assert _evaluate(tmp_path, "--workers", "0", "--out", str(tmp_path / "out")) == 2
+    assert "--workers must be at least 1, not 0" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()
+
+
+def test_evaluate_control_rejects_an_out_that_is_a_file_before_any_run(tmp_path, capsys):
+    taken = tmp_path / "ok.insp"
+    taken.write_text("execute(1)\n")
+    assert _evaluate(tmp_path, "--out", str(taken)) == 2
+    err = capsys.readouterr().err
+    assert f"--out {taken}: {taken} exists and is not a folder" in err and "Traceback" not in err
+    assert taken.read_text() == "execute(1)\n"
+
+
+def test_evaluate_control_names_the_check_command_for_a_rejected_program(tmp_path, capsys):
+    out = tmp_path / "out"
+    assert _evaluate(tmp_path, "--out", str(out), program="execute(3)\n") == 1
+    err = capsys.readouterr().err
+    assert "p.insp:1" in err and "the checker rejects this program" in err
+    assert "inspectlang check" in err and "--unchecked" not in err
+    assert not out.exists()  # nothing written, no run started
