@@ -193,9 +193,11 @@ def load(path: str | Path) -> AttributionNet:
                          hint="retrain the network; the sidecar was not written by inspectlang") from None
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch raises many types for corrupt or unsafe files
-        raise ModelError(f"cannot read the network weights ({type(err).__name__}: {err})"[:300],
-                         file=str(path), hint="the file is corrupt or not a state dict; retrain it") from None
+    except Exception:  # torch raises many types for corrupt or unsafe files
+        # torch's own message advises weights_only=False (running the file's code): never relay it
+        raise ModelError("not a weights file inspectlang can load safely", file=str(path),
+                         hint="the file is corrupt, or holds pickled objects rather than tensors; "
+                              "retrain it with `inspectlang attribution train`") from None
     module = build_module(spec)
     try:
         module.load_state_dict(state)

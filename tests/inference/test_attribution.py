@@ -53,8 +53,22 @@ def test_save_and_load_round_trip(tiny, tiny_corpus, tmp_path):
 def test_corrupt_weights_are_a_model_error(tiny, tmp_path):
     tiny[0].save(tmp_path / "net.pt")
     (tmp_path / "net.pt").write_bytes(b"not a torch file at all")
-    with pytest.raises(ModelError, match="cannot read the network weights"):
+    with pytest.raises(ModelError, match="not a weights file inspectlang can load safely"):
         attribution.load(tmp_path / "net.pt")
+
+
+def test_a_pickled_object_is_refused_without_unsafe_advice(tiny, tmp_path):
+    import fractions
+
+    import torch
+
+    tiny[0].save(tmp_path / "net.pt")
+    torch.save({"payload": fractions.Fraction(1, 3)}, tmp_path / "net.pt")  # not plain tensors
+    with pytest.raises(ModelError) as caught:
+        attribution.load(tmp_path / "net.pt")
+    text = str(caught.value)
+    assert "not a weights file inspectlang can load safely" in text
+    assert "weights_only" not in text and "trust" not in text.lower()
 
 
 def test_metadata_that_does_not_fit_the_weights_is_a_model_error(tiny, tmp_path):
