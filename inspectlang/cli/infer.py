@@ -62,6 +62,9 @@ def _config(args):
     from inspectlang.errors import UsageError
     from inspectlang.inference.build import InferenceConfig
 
+    if args.seed < 0:
+        raise UsageError(f"--seed must be a non-negative integer, not {args.seed}",
+                         hint="e.g. --seed 0")
     config = InferenceConfig(seed=args.seed)
     if args.particles is not None:
         if args.particles < 2:

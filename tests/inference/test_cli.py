@@ -59,3 +59,13 @@ def test_induce_from_a_demonstration_prints_its_program(demo_file, capsys):
     assert main(["induce", str(demo_file)]) == 0
     out = capsys.readouterr().out
     assert "1 2 3 2 1" in out and "palindrome(1, 2, 3)" in out
+
+
+@pytest.mark.parametrize("command", [["infer"], ["library", "build", "-o", "lib"]])
+def test_a_negative_seed_is_a_usage_error(demo_file, tmp_path, capsys, command):
+    argv = command[:1] + command[1:2] + [str(demo_file)] + command[2:]
+    argv = [a if a != "lib" else str(tmp_path / "lib") for a in argv]
+    assert main(argv + ["--seed", "-1", "--particles", "50", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--seed must be a non-negative integer, not -1" in err and "Traceback" not in err
+    assert not (tmp_path / "lib").exists()
