@@ -73,6 +73,15 @@ def _config(args):
     return config
 
 
+def _check_plot(path) -> None:
+    """The figure is PNG data, so its name must say .png (a .gif name would lie about it)."""
+    from inspectlang.errors import UsageError
+
+    if path is not None and Path(path).suffix.lower() != ".png":
+        raise UsageError(f"--plot writes a PNG picture; its file name must end in .png, not {path!r}",
+                         hint="e.g. --plot goals.png")
+
+
 def _infer(args):
     import torch
 
@@ -92,6 +101,7 @@ def infer_handler(args) -> int:
     from inspectlang.fileio import write_atomic
     from inspectlang.inference.build import trace_of
 
+    _check_plot(args.plot)
     files, demos, result = _infer(args)
     if args.output:
         write_atomic(args.output, json.dumps(result.to_json()) + "\n")
@@ -126,6 +136,7 @@ def train_handler(args) -> int:
 
     if args.epochs < 1:
         raise UsageError("--epochs must be at least 1")
+    _check_plot(args.plot)
     torch.set_num_threads(1)
     demos = load_demos(args.demos)
     net, report = attribution.train(demos, attribution.NetSpec(),

@@ -69,3 +69,10 @@ def test_a_negative_seed_is_a_usage_error(demo_file, tmp_path, capsys, command):
     err = capsys.readouterr().err
     assert "--seed must be a non-negative integer, not -1" in err and "Traceback" not in err
     assert not (tmp_path / "lib").exists()
+
+
+def test_plot_must_be_named_png(demo_file, tmp_path, capsys):
+    assert main(["infer", str(demo_file), "--particles", "50", "--quiet",
+                 "--plot", str(tmp_path / "x.gif")]) == 2
+    assert "must end in .png, not" in capsys.readouterr().err
+    assert not (tmp_path / "x.gif").exists()
