@@ -779,13 +779,7 @@ def _library_segments(path: Path, library):
 def _trace_moment(events_file: Path, at: float, rig) -> Moment:
     events = _read_events(events_file)
     arrays_file = events_file.with_suffix(".npz")
-    try:
-        with np.load(arrays_file, allow_pickle=False) as data:
-            t, pose = np.asarray(data["t"], float), np.asarray(data["pose"], float)
-    except (OSError, KeyError, ValueError) as err:
-        raise ExplainError(f"cannot read the trace's arrays ({err})", file=str(arrays_file),
-                           hint="a trace is the .jsonl written by `inspectlang run --trace` with "
-                                "its .npz beside it") from None
+    t, pose = _trace_arrays(arrays_file)
     if len(t) < 2 or pose.shape != (len(t), 3):
         raise ExplainError("the trace's arrays are empty or malformed", file=str(arrays_file))
     if rig is None:
@@ -798,6 +792,23 @@ def _trace_moment(events_file: Path, at: float, rig) -> Moment:
     time = float(t[index] - t[0])
     return Moment(str(events_file), "trace", time, index, _as_rig(rig), tuple(map(float, pose[index])),
                   _finite_velocity(t, pose, index), _running_controller(events, time))
+
+
+def _trace_arrays(arrays_file: Path) -> tuple[np.ndarray, np.ndarray]:
+    """Times and poses from the .npz beside a trace; ExplainError when missing or damaged."""
+    import zipfile
+    import zlib
+
+    hint = ("a trace is the .jsonl written by `inspectlang run --trace` with its .npz beside it; "
+            "run the program again with --trace to write both afresh")
+    if not arrays_file.is_file():
+        raise ExplainError("the trace's arrays file is missing", file=str(arrays_file), hint=hint)
+    try:
+        with np.load(arrays_file, allow_pickle=False) as data:
+            return np.asarray(data["t"], float), np.asarray(data["pose"], float)
+    except (OSError, KeyError, ValueError, EOFError, zipfile.BadZipFile, zlib.error):
+        # truncated or empty files surface as any of these, depending on where they end
+        raise ExplainError("trace arrays are corrupted", file=str(arrays_file), hint=hint) from None
 
 
 def _named_rig(name: str, trace: Path):
@@ -979,8 +990,7 @@ def _tour_moments(trace: Path, library, rig, candidates: int) -> tuple[list[floa
     """Times a learned controller runs with an obstacle ahead (evenly thinned to ``candidates``),
     and the middle of the first learned stage as a fallback."""
     events = _read_events(trace)
-    with np.load(trace.with_suffix(".npz"), allow_pickle=False) as data:
-        t, pose = np.asarray(data["t"], float), np.asarray(data["pose"], float)
+    t, pose = _trace_arrays(trace.with_suffix(".npz"))
     rel = t - t[0]
     learned = [(float(e["time"]), (str(e.get("from")), str(e.get("to")))) for e in events
                if e.get("event") == "controller_started"

@@ -1,6 +1,7 @@
 """`inspectlang explain` end to end, and reading moments from demonstrations and traces."""
 
 import json
+import shutil
 
 import pytest
 
@@ -73,3 +74,14 @@ def test_no_model_error_names_what_has_one(files):
     with pytest.raises(ExplainError) as caught:
         explain_moment(files / "demo.npz", 0.0, Library.load(files / "lib"), transition=("origin", "1"))
     assert "1-2" in caught.value.hint
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
+def test_corrupted_trace_arrays_are_a_clear_error(files, tmp_path, damage):
+    shutil.copy(files / "run.jsonl", tmp_path / "t.jsonl")
+    whole = (files / "run.npz").read_bytes()
+    (tmp_path / "t.npz").write_bytes(whole[:len(whole) // 2] if damage == "truncated" else b"")
+    with pytest.raises(ExplainError) as caught:
+        load_moment(tmp_path / "t.jsonl", 1.0, rig=files / "rig.toml")
+    assert str(caught.value).startswith(f"{tmp_path / 't.npz'}: error: trace arrays are corrupted")
+    assert "--trace" in caught.value.hint
