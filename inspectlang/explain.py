@@ -568,7 +568,8 @@ def _apply(rig, edit: Edit):
 
     if isinstance(edit, Add):
         if edit.cls not in OBSTACLE_CLASSES:
-            raise ExplainError(f"cannot add a {edit.cls!r}: no such object class",
+            article = "an" if edit.cls[:1].lower() in "aeiou" else "a"
+            raise ExplainError(f"cannot add {article} {edit.cls!r}: no such object class",
                                hint=f"classes: {', '.join(OBSTACLE_CLASSES)}")
         _inside_deck(rig, edit.x, edit.y, edit.describe())
         ident = edit.id or _fresh_id(rig, edit.cls)

@@ -51,7 +51,7 @@ def _explain(args) -> int:
     from pathlib import Path
 
     from inspectlang.errors import UsageError
-    from inspectlang.explain import explain_moment, parse_edit
+    from inspectlang.explain import explain_moment
     from inspectlang.fileio import write_atomic
     from inspectlang.library import Library
 
@@ -62,7 +62,7 @@ def _explain(args) -> int:
             raise UsageError(f"--transition takes A-B (two goal labels), not {args.transition!r}",
                              hint="e.g. --transition 3-4")
         transition = match.groups()
-    edits = [parse_edit(kind, text) for kind, text in args.edits]
+    edits = [_edit(kind, text) for kind, text in args.edits]
     library = Library.load(args.library)
     moment, explanation, edited = explain_moment(args.recording, args.at, library,
                                                  transition=transition, edits=edits, rig=args.rig,
@@ -80,6 +80,17 @@ def _explain(args) -> int:
     write_atomic(out / "explanation.json", json.dumps(record, indent=1) + "\n")
     print(_summary(explanation, edited))
     return 0
+
+
+def _edit(kind: str, text: str):
+    """One --remove/--add/--move flag; a malformed one is a usage error (exit 2), like --transition."""
+    from inspectlang.errors import ExplainError, UsageError
+    from inspectlang.explain import parse_edit
+
+    try:
+        return parse_edit(kind, text)
+    except ExplainError as err:
+        raise UsageError(err.message, hint=err.hint) from None
 
 
 def _summary(explanation, edited) -> str:

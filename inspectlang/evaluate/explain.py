@@ -102,6 +102,10 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     from inspectlang.sim.demo import Demonstration
 
     library = library if isinstance(library, Library) else Library.load(library)
+    if not any(library.model_path(a, b) is not None for a, b in library.controllers):
+        raise ExplainError("the library has no behaviour models to explain",
+                           file=str(library.root) if library.root is not None else None,
+                           hint="train them first: `inspectlang train LIB`")
     paths = [Path(p) for p in (demos or library_demos(library))]
     if not paths:
         raise ExplainError("no demonstrations to evaluate on",

@@ -85,3 +85,20 @@ def test_corrupted_trace_arrays_are_a_clear_error(files, tmp_path, damage):
         load_moment(tmp_path / "t.jsonl", 1.0, rig=files / "rig.toml")
     assert str(caught.value).startswith(f"{tmp_path / 't.npz'}: error: trace arrays are corrupted")
     assert "--trace" in caught.value.hint
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--add", "barrel@abc"], "--add takes CLASS@X,Y[,THETA], not 'barrel@abc'"),
+    (["--remove", "a b"], "--remove takes an object id"),
+    (["--transition", "xx"], "--transition takes A-B"),
+])
+def test_malformed_edit_flags_are_usage_errors(files, tmp_path, capsys, argv, message):
+    code = main(["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
+                 "-o", str(tmp_path / "out")] + argv)
+    assert code == 2 and message in capsys.readouterr().err
+
+
+def test_an_unknown_class_reads_with_the_right_article(files, tmp_path, capsys):
+    code = main(["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
+                 "-o", str(tmp_path / "out"), "--add", "elephant@1,2"])
+    assert code == 1 and "cannot add an 'elephant': no such object class" in capsys.readouterr().err

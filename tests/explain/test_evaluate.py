@@ -74,3 +74,16 @@ def test_tour_frame_summary(files, labelled_library, tmp_path):
     for name, _ in summary["figures"]:
         assert (tmp_path / "explain" / name).is_file()
     assert summary["counterfactual"]["max_divergence_m"] > 1.0
+
+
+def test_a_library_without_models_is_an_error_not_zero_frames(labelled_library, tmp_path, capsys):
+    bare = tmp_path / "bare"
+    shutil.copytree(labelled_library, bare)
+    shutil.rmtree(bare / "models")
+    toml = bare / "library.toml"
+    toml.write_text("\n".join(l for l in toml.read_text().splitlines() if not l.startswith("model")))
+    assert main(["evaluate", "explain", "--library", str(bare), "--out", str(tmp_path / "ev"),
+                 "--no-progress"]) == 1
+    err = capsys.readouterr().err
+    assert "the library has no behaviour models" in err and "inspectlang train" in err
+    assert not (tmp_path / "ev" / "explain.md").exists()
