@@ -27,8 +27,7 @@ def register(experiments) -> None:
 
 
 def _evaluate(args) -> int:
-    from pathlib import Path
-
+    from inspectlang.cli._output import output_folder
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.explain import evaluate, markdown
     from inspectlang.fileio import write_atomic
@@ -37,8 +36,7 @@ def _evaluate(args) -> int:
         raise UsageError("--step must be at least 1")
     if not 0.0 <= args.threshold <= 1.0:
         raise UsageError("--threshold must lie in [0, 1]")
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out, "--out")
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
                       ahead_only=args.ahead_only, frames_file=out / "frames.jsonl", progress=not args.no_progress)
     table = markdown(result)

@@ -26,10 +26,10 @@ def register(experiments) -> None:
 
 def _evaluate(args) -> int:
     import json
-    from pathlib import Path
 
     import torch
 
+    from inspectlang.cli._output import output_folder
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.inference import as_records, evaluate, markdown, summary
     from inspectlang.fileio import write_atomic
@@ -38,13 +38,12 @@ def _evaluate(args) -> int:
 
     if args.seeds < 1 or args.particles < 2 or args.route_length < 1:
         raise UsageError("--seeds and --route-length must be at least 1, --particles at least 2")
+    out = output_folder(args.out, "--out")  # before the long run, not after it
     torch.set_num_threads(1)
     rigs = args.rigs or training_rigs()
     scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
                       route_length=args.route_length, peak_goal=args.peak_goal,
                       progress=not args.no_progress)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     table = markdown(scores)
     write_atomic(out / "inference.md", table)
     write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")

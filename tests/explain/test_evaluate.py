@@ -76,6 +76,15 @@ def test_tour_frame_summary(files, labelled_library, tmp_path):
     assert summary["counterfactual"]["max_divergence_m"] > 1.0
 
 
+def test_an_output_path_that_is_a_file_fails_before_any_work(labelled_library, tmp_path, capsys):
+    blocker = tmp_path / "ok.insp"
+    blocker.write_text("execute(1)\n")
+    assert main(["evaluate", "explain", "--library", str(labelled_library), "--out", str(blocker),
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{blocker}: error: --out must be a folder") and "Traceback" not in err
+
+
 def test_a_library_without_models_is_an_error_not_zero_frames(labelled_library, tmp_path, capsys):
     bare = tmp_path / "bare"
     shutil.copytree(labelled_library, bare)

@@ -36,3 +36,15 @@ def test_one_run_scores_ours_and_the_baseline(shipped_net):
     assert [r["method"] for r in rows] == ["ours", "baseline", "baseline-areas"]
     table = markdown(scores)
     assert table.startswith("| method |") and "| default | baseline |" in table
+
+
+def test_an_output_path_that_is_a_file_fails_before_any_work(tmp_path, capsys):
+    from inspectlang.cli import main
+
+    blocker = tmp_path / "ok.insp"
+    blocker.write_text("execute(1)\n")
+    assert main(["evaluate", "inference", "--out", str(blocker), "--seeds", "1", "--particles", "10",
+                 "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"{blocker}: error: --out must be a folder") and "Traceback" not in err
+    assert blocker.read_text() == "execute(1)\n"
