@@ -48,8 +48,8 @@ def register(sub) -> None:
 
 def _explain(args) -> int:
     import json
-    from pathlib import Path
 
+    from inspectlang.cli._output import output_folder
     from inspectlang.errors import UsageError
     from inspectlang.explain import explain_moment
     from inspectlang.fileio import write_atomic
@@ -63,14 +63,13 @@ def _explain(args) -> int:
                              hint="e.g. --transition 3-4")
         transition = match.groups()
     edits = [_edit(kind, text) for kind, text in args.edits]
+    out = output_folder(args.out, "-o/--out")
     library = Library.load(args.library)
     moment, explanation, edited = explain_moment(args.recording, args.at, library,
                                                  transition=transition, edits=edits, rig=args.rig,
                                                  threshold=args.threshold)
     from inspectlang.plots.explain import plot_counterfactual, plot_explanation
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     plot_explanation(explanation, out / "explanation.png")
     if edited is not None:
         plot_counterfactual(edited, out / "counterfactual.png")

@@ -76,15 +76,16 @@ def test_no_model_error_names_what_has_one(files):
     assert "1-2" in caught.value.hint
 
 
-@pytest.mark.parametrize("damage", ["truncated", "empty"])
-def test_corrupted_trace_arrays_are_a_clear_error(files, tmp_path, damage):
-    shutil.copy(files / "run.jsonl", tmp_path / "t.jsonl")
-    whole = (files / "run.npz").read_bytes()
-    (tmp_path / "t.npz").write_bytes(whole[:len(whole) // 2] if damage == "truncated" else b"")
-    with pytest.raises(ExplainError) as caught:
-        load_moment(tmp_path / "t.jsonl", 1.0, rig=files / "rig.toml")
-    assert str(caught.value).startswith(f"{tmp_path / 't.npz'}: error: trace arrays are corrupted")
-    assert "--trace" in caught.value.hint
+@pytest.mark.parametrize("under_file", [False, True])
+def test_an_output_path_that_is_a_file_is_a_usage_error(files, tmp_path, capsys, under_file):
+    blocker = tmp_path / "ok.insp"
+    blocker.write_text("execute(1)\n")
+    out = blocker / "sub" if under_file else blocker
+    code = main(["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
+                 "-o", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"{out}: error: -o/--out must be a folder")
+    assert "Traceback" not in err and blocker.read_text() == "execute(1)\n"
 
 
 @pytest.mark.parametrize("argv, message", [
@@ -102,3 +103,14 @@ def test_an_unknown_class_reads_with_the_right_article(files, tmp_path, capsys):
     code = main(["explain", str(files / "demo.npz"), "--at", "1.0", "--library", str(files / "lib"),
                  "-o", str(tmp_path / "out"), "--add", "elephant@1,2"])
     assert code == 1 and "cannot add an 'elephant': no such object class" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty"])
+def test_corrupted_trace_arrays_are_a_clear_error(files, tmp_path, damage):
+    shutil.copy(files / "run.jsonl", tmp_path / "t.jsonl")
+    whole = (files / "run.npz").read_bytes()
+    (tmp_path / "t.npz").write_bytes(whole[:len(whole) // 2] if damage == "truncated" else b"")
+    with pytest.raises(ExplainError) as caught:
+        load_moment(tmp_path / "t.jsonl", 1.0, rig=files / "rig.toml")
+    assert str(caught.value).startswith(f"{tmp_path / 't.npz'}: error: trace arrays are corrupted")
+    assert "--trace" in caught.value.hint
