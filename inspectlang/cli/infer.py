@@ -155,12 +155,15 @@ def train_handler(args) -> int:
 def library_handler(args) -> int:
     import torch
 
-    from inspectlang.inference.build import demo_files, build_library
+    from inspectlang.cli._output import output_folder
+    from inspectlang.inference.build import build_library, demo_files
 
-    torch.set_num_threads(1)
+    config = _config(args)
     files = demo_files(args.demos)
+    output_folder(args.output, "-o/--output")
+    torch.set_num_threads(1)
     library = build_library(files, Path(args.output), attribution=args.attribution,
-                            baseline=args.baseline, config=_config(args), progress=not args.quiet)
+                            baseline=args.baseline, config=config, progress=not args.quiet)
     print(f"wrote {Path(args.output) / 'library.toml'}: {len(library.goals)} goals, "
           f"{len(library.controllers)} transitions", file=sys.stderr)
     return 0

@@ -76,3 +76,15 @@ def test_plot_must_be_named_png(demo_file, tmp_path, capsys):
                  "--plot", str(tmp_path / "x.gif")]) == 2
     assert "must end in .png, not" in capsys.readouterr().err
     assert not (tmp_path / "x.gif").exists()
+
+
+@pytest.mark.parametrize("target", ["file", "under-file"])
+def test_library_build_into_a_file_is_a_usage_error(demo_file, tmp_path, capsys, target):
+    blocker = tmp_path / "ok.insp"
+    blocker.write_text("execute(1)\n")
+    out = blocker if target == "file" else blocker / "lib"
+    assert main(["library", "build", str(demo_file), "--particles", "50", "--quiet", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    blamed = "it is a file" if target == "file" else f"{blocker} is a file"
+    assert err.startswith(f"{out}: error: -o/--output must be a folder, but {blamed}")
+    assert "Traceback" not in err and blocker.read_text() == "execute(1)\n"
