@@ -41,6 +41,8 @@ def register(sub) -> None:
         "(LIB/segments.json) for training behaviour models.")
     _common(build)
     build.add_argument("-o", "--output", required=True, metavar="LIB", help="library folder to write")
+    build.add_argument("--force", action="store_true",
+                       help="replace a library already in LIB (its demos/, models/ and segments.json go)")
     build.set_defaults(func=library_handler)
     library.set_defaults(func=lambda args: (library.print_help(sys.stderr), 2)[1])
 
@@ -156,9 +158,10 @@ def library_handler(args) -> int:
     import torch
 
     from inspectlang.cli._output import output_folder
-    from inspectlang.inference.build import build_library, demo_files
+    from inspectlang.inference.build import build_library, demo_files, refuse_existing_library
 
     config = _config(args)
+    refuse_existing_library(args.output, args.force)
     files = demo_files(args.demos)
     output_folder(args.output, "-o/--output")
     torch.set_num_threads(1)

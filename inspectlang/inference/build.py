@@ -434,6 +434,11 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
     the objects came from) are copied byte for byte when given, otherwise the demos are saved.
     Every transition seen (origin -> first goal included) becomes a controller with its mean
     duration in seconds. Returns the saved Library.
+
+    A folder that already holds a library is rebuilt cleanly: once inference has succeeded,
+    the old library's demos/, models/ and segments.json go, so no trained model or
+    demonstration of the old library is left behind looking like part of the new one (the
+    CLI asks for --force first; see ``refuse_existing_library``).
     """
     from inspectlang.library import ControllerSpec, Goal, Library
 
@@ -445,6 +450,8 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
         names = names or [s.stem for s in sources]
     result = result or infer(demos, names=names, **kwargs)
     out = Path(out_dir)
+    if (out / "library.toml").exists():
+        _remove_old_library(out)
     (out / "demos").mkdir(parents=True, exist_ok=True)
     files = []
     for i, (demo, info) in enumerate(zip(demos, result.demos)):
@@ -481,6 +488,31 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
     write_atomic(out / "segments.json", json.dumps(segments, indent=1) + "\n")
     write_atomic(out / "goals.json", json.dumps(result.to_json()) + "\n")
     return Library.load(out)
+
+
+def refuse_existing_library(out_dir, force: bool) -> None:
+    """UsageError when ``out_dir`` already holds a library and ``force`` is not set."""
+    from inspectlang.errors import UsageError
+
+    existing = Path(out_dir) / "library.toml"
+    if existing.exists() and not force:
+        raise UsageError("the output folder already holds a library; rebuilding would orphan its "
+                         "trained models and demonstrations", file=str(existing),
+                         hint="choose a new folder, or pass --force to replace that library "
+                              "(its demos/, models/ and segments.json are removed)")
+
+
+def _remove_old_library(out: Path) -> None:
+    """Delete what a previous build and training wrote into ``out`` (never through a link);
+    library.toml goes too, so an interrupted rebuild cannot look like a whole library."""
+    for name in ("demos", "models"):
+        folder = out / name
+        if folder.is_symlink() or folder.is_file():
+            folder.unlink()
+        elif folder.is_dir():
+            shutil.rmtree(folder)
+    for name in ("segments.json", "goals.json", "library.toml"):
+        (out / name).unlink(missing_ok=True)
 
 
 def _rig_of(demos):

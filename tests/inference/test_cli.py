@@ -55,12 +55,6 @@ def test_bad_particle_count_is_a_usage_error(demo_file, capsys):
     assert main(["infer", str(demo_file), "--particles", "1"]) == 2
 
 
-def test_induce_from_a_demonstration_prints_its_program(demo_file, capsys):
-    assert main(["induce", str(demo_file)]) == 0
-    out = capsys.readouterr().out
-    assert "1 2 3 2 1" in out and "palindrome(1, 2, 3)" in out
-
-
 @pytest.mark.parametrize("command", [["infer"], ["library", "build", "-o", "lib"]])
 def test_a_negative_seed_is_a_usage_error(demo_file, tmp_path, capsys, command):
     argv = command[:1] + command[1:2] + [str(demo_file)] + command[2:]
@@ -88,3 +82,27 @@ def test_library_build_into_a_file_is_a_usage_error(demo_file, tmp_path, capsys,
     blamed = "it is a file" if target == "file" else f"{blocker} is a file"
     assert err.startswith(f"{out}: error: -o/--output must be a folder, but {blamed}")
     assert "Traceback" not in err and blocker.read_text() == "execute(1)\n"
+
+
+def test_library_build_over_a_library_needs_force(demo_file, tmp_path, capsys):
+    lib = tmp_path / "lib"
+    build = ["library", "build", str(demo_file), "--particles", "50", "--quiet", "-o", str(lib)]
+    assert main(build) == 0
+    (lib / "models").mkdir()
+    (lib / "models" / "1-2.pt").write_bytes(b"trained")
+    (lib / "demos" / "stale.npz").write_bytes(b"old")
+    before = (lib / "library.toml").read_text()
+    assert main(build) == 2
+    err = capsys.readouterr().err
+    assert "already holds a library" in err and "--force" in err
+    assert (lib / "library.toml").read_text() == before and (lib / "models" / "1-2.pt").is_file()
+    assert main(build + ["--force"]) == 0
+    assert not (lib / "models").exists()
+    assert sorted(p.name for p in (lib / "demos").iterdir()) == ["patrol.npz"]
+    assert (lib / "library.toml").is_file() and (lib / "segments.json").is_file()
+
+
+def test_induce_from_a_demonstration_prints_its_program(demo_file, capsys):
+    assert main(["induce", str(demo_file)]) == 0
+    out = capsys.readouterr().out
+    assert "1 2 3 2 1" in out and "palindrome(1, 2, 3)" in out
