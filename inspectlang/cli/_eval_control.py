@@ -2,8 +2,7 @@
 
 from __future__ import annotations
 
-# Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
-CONTROLLER_CHOICES = ("mpc", "mpc-raw", "proportional", "proportional-clear")
+from inspectlang.cli.control import CONTROLLER_CHOICES
 
 
 def register(experiments) -> None:
