@@ -73,6 +73,9 @@ def _route_options(parser) -> None:
                         help="drive each leg between neighbouring areas in the left lane")
     parser.add_argument("--time-limit", type=_positive_float, default=None, metavar="S",
                         help="give up after S simulated seconds (default 120 per goal)")
+    parser.add_argument("--scatter", type=_whole(0), default=0, metavar="N",
+                        help="blocked passages: drive a copy of the rig with N more obstacles "
+                             "dropped on the route, a fresh layout for each seed (default 0)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -127,9 +130,11 @@ def _require_suffix(path: str | None, suffix: str, example: str) -> None:
 
 def _record(args) -> int:
     from inspectlang.sim.operator import record_demo
+    from inspectlang.sim.scatter import scattered_rig
 
     _require_suffix(args.output, ".npz", "-o OUT.npz")
-    demo = record_demo(args.rig, args.route, seed=args.seed, keep_left=args.keep_left,
+    rig = scattered_rig(args.rig, args.route, args.scatter, args.seed)
+    demo = record_demo(rig, args.route, seed=args.seed, keep_left=args.keep_left,
                        time_limit=args.time_limit, progress=not args.no_progress,
                        interruptible=True)
     demo.save(args.output)
@@ -150,7 +155,7 @@ def _batch(args) -> int:
 
         raise UsageError("--rigs names no rig", hint="e.g. --rigs default,west_barrels")
     jobs = plan_batch(rigs, args.route, args.count, args.output, seed=args.seed,
-                      keep_left=args.keep_left, time_limit=args.time_limit)
+                      keep_left=args.keep_left, time_limit=args.time_limit, scatter=args.scatter)
     try:
         paths = record_batch(jobs, workers=args.jobs, overwrite=args.overwrite,
                              progress=not args.no_progress)

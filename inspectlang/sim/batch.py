@@ -21,12 +21,14 @@ class Job:
     keep_left: bool
     time_limit: float | None
     path: str
+    scatter: int = 0  # obstacles dropped on the route, a layout per seed (sim.scatter)
 
 
 def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path, *,
-               seed: int = 0, keep_left: bool = False,
-               time_limit: float | None = None) -> list[Job]:
-    """``count`` demonstrations per rig, seeds ``seed .. seed+count-1``, named RIG-sSEED.npz."""
+               seed: int = 0, keep_left: bool = False, time_limit: float | None = None,
+               scatter: int = 0) -> list[Job]:
+    """``count`` demonstrations per rig, seeds ``seed .. seed+count-1``, named RIG-sSEED.npz
+    (RIG-scatterN-sSEED.npz when each runs on a layout with ``scatter`` obstacles added)."""
     from inspectlang.sim.rig import Rig
 
     if count < 1:
@@ -34,9 +36,11 @@ def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path,
     jobs = []
     for rig in rigs:
         name = Rig.load(rig).name  # fail fast on unknown rigs
+        if scatter:
+            name = f"{name}-scatter{scatter}"
         for k in range(count):
             path = Path(out_dir) / f"{name}-s{seed + k}.npz"
-            jobs.append(Job(str(rig), route, seed + k, keep_left, time_limit, str(path)))
+            jobs.append(Job(str(rig), route, seed + k, keep_left, time_limit, str(path), scatter))
     return jobs
 
 
@@ -114,9 +118,11 @@ def _remove_partial_files(jobs: Sequence[Job]) -> None:
 def record_job(job: Job) -> str:
     """Record and save one job (runs in a worker process)."""
     from inspectlang.sim.operator import record_demo
+    from inspectlang.sim.scatter import scattered_rig
 
     try:
-        demo = record_demo(job.rig, job.route, seed=job.seed, keep_left=job.keep_left,
+        rig = scattered_rig(job.rig, job.route, job.scatter, job.seed)
+        demo = record_demo(rig, job.route, seed=job.seed, keep_left=job.keep_left,
                            time_limit=job.time_limit)
     except SimulationError as err:  # say which of many recordings failed
         if err.file is None:
