@@ -87,12 +87,17 @@ def timing(frame_count: int) -> None:
           f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")
 
 
-def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig: int) -> Path:
-    """Demonstrations on the training rigs with obstacles, goals = the areas, trained models."""
+def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig: int,
+                      scatter_count: int = 0, obstacle_weight: float = 1.0,
+                      obstacle_reach: float = 1.5) -> Path:
+    """Demonstrations on the training rigs with obstacles, goals = the areas, trained models.
+    With ``scatter_count``, each demonstration runs on its own copy of the rig with that many
+    obstacles scattered on the route (blocked passages)."""
     from inspectlang.control.dataset import arrival_segments, write_segments
     from inspectlang.control.train import TrainConfig, train_library
     from inspectlang.library import ControllerSpec, Goal, Library
     from inspectlang.sim.rig import Rig
+    from inspectlang.sim.scatter import scatter
 
     lib = folder / "library"
     if not (lib / "segments.json").is_file():
@@ -101,7 +106,10 @@ def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig:
         labelled, transitions = {}, {}
         runs = [(rig, copy) for copy in range(per_rig) for rig in DETECTION_RIGS]
         for index, (rig, copy) in enumerate(runs):
-            demo = record_demo(rig, ROUTE, seed=index, keep_left=copy % 2 == 0)
+            layout = Rig.load(rig)
+            if scatter_count:
+                layout = scatter(layout, ROUTE, scatter_count, np.random.default_rng([index, 8]))
+            demo = record_demo(layout, ROUTE, seed=index, keep_left=copy % 2 == 0)
             name = f"demos/{index + 1}_{rig}.npz"
             demo.save(lib / name)
             labelled[name] = arrival_segments(demo.pose, goals.values())
@@ -109,16 +117,20 @@ def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig:
                 transitions[(a, b)] = ControllerSpec(a, b, None, None)
         Library(goals=goals, controllers=transitions).save(lib)
         write_segments(lib, labelled)
-    config = TrainConfig(epochs=epochs, max_pairs=max_pairs, seed=0)
+    config = TrainConfig(epochs=epochs, max_pairs=max_pairs, seed=0, obstacle_weight=obstacle_weight,
+                         obstacle_reach=obstacle_reach)
     train_library(lib, config, progress=True)
     return lib
 
 
-def detection(folder: Path, epochs: int, max_pairs: int | None, per_rig: int, step: int) -> None:
+def detection(folder: Path, epochs: int, max_pairs: int | None, per_rig: int, step: int,
+              scatter_count: int = 0, ahead_only: bool = False, obstacle_weight: float = 1.0,
+              obstacle_reach: float = 1.5) -> None:
     from inspectlang.evaluate.explain import evaluate, markdown
 
-    lib = detection_library(folder, epochs, max_pairs, per_rig)
-    result = evaluate(lib, step=step, frames_file=folder / "frames.jsonl")
+    lib = detection_library(folder, epochs, max_pairs, per_rig, scatter_count, obstacle_weight,
+                            obstacle_reach)
+    result = evaluate(lib, step=step, frames_file=folder / "frames.jsonl", ahead_only=ahead_only)
     print(markdown(result))
 
 
@@ -133,14 +145,25 @@ def main() -> None:
     parser.add_argument("--demos-per-rig", type=int, default=1,
                         help="demonstrations per rig (every other one takes the other lane)")
     parser.add_argument("--step", type=int, default=5)
+    parser.add_argument("--scatter", type=int, default=0, metavar="N",
+                        help="scatter N obstacles on the route of each demonstration's rig")
+    parser.add_argument("--obstacle-weight", type=float, default=1.0,
+                        help="loss weight of steps near an obstacle (training)")
+    parser.add_argument("--obstacle-reach", type=float, default=1.5,
+                        help="m: steps passing this close to an obstacle get --obstacle-weight")
+    parser.add_argument("--ahead-only", action="store_true",
+                        help="explain only frames with an obstacle ahead (the detection figure)")
+    parser.add_argument("--no-timing", action="store_true", help="skip the timing part")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, torch "
           f"{torch.__version__}, {torch.get_num_threads()} thread(s)\n")
-    timing(args.frames)
-    if args.detection is not None:
+    if not args.no_timing:
+        timing(args.frames)
         print()
-        detection(args.detection, args.epochs, args.max_pairs or None, args.demos_per_rig, args.step)
+    if args.detection is not None:
+        detection(args.detection, args.epochs, args.max_pairs or None, args.demos_per_rig, args.step,
+                  args.scatter, args.ahead_only, args.obstacle_weight, args.obstacle_reach)
 
 
 if __name__ == "__main__":

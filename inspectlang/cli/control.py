@@ -25,6 +25,11 @@ def register(sub) -> None:
     train.add_argument("--seed", type=int, default=0, help="default 0")
     train.add_argument("--max-pairs", type=int, default=None,
                        help="use at most this many pairs per transition (evenly thinned)")
+    train.add_argument("--obstacle-weight", type=float, default=1.0, metavar="W",
+                       help="loss weight of steps that pass close to an obstacle, where it and not "
+                            "the walls decides the motion (default 1: unweighted)")
+    train.add_argument("--obstacle-reach", type=float, default=1.5, metavar="M",
+                       help="how close counts for --obstacle-weight, in m (default 1.5)")
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
@@ -67,7 +72,8 @@ def _train(args) -> int:
     transitions = [_transition(t) for t in args.transition] if args.transition else None
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
                          learning_rate=args.learning_rate, patience=args.patience,
-                         width=args.width, seed=args.seed, max_pairs=args.max_pairs)
+                         width=args.width, seed=args.seed, max_pairs=args.max_pairs,
+                         obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -104,6 +110,11 @@ def _check_train_flags(args) -> None:
     if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
         raise UsageError(f"--learning-rate must be a positive number, not {args.learning_rate:g}",
                          hint="e.g. --learning-rate 0.001 (the default)")
+    for name in ("obstacle_weight", "obstacle_reach"):
+        value = getattr(args, name)
+        if not (math.isfinite(value) and value > 0):
+            raise UsageError(f"--{name.replace('_', '-')} must be a positive number, not {value:g}",
+                             hint="e.g. --obstacle-weight 8 --obstacle-reach 1.5")
     if args.max_pairs is not None and args.max_pairs < 1:
         raise UsageError(f"--max-pairs must be at least 1, not {args.max_pairs}",
                          hint="leave it out to use every pair")

@@ -53,13 +53,15 @@ class Pairs:
     demo: np.ndarray  # (N,) int index into ``demos``
     demos: tuple[str, ...]
     durations: tuple[float, ...]  # seconds of each segment used
+    gap: np.ndarray | None = None  # (N,) m from the next 5 s of path to an obstacle (obstacle_gap)
 
     def __len__(self) -> int:
         return len(self.states)
 
     def subset(self, mask: np.ndarray) -> "Pairs":
         return Pairs(self.transition, self.crops[mask], self.states[mask], self.targets[mask],
-                     self.demo[mask], self.demos, self.durations)
+                     self.demo[mask], self.demos, self.durations,
+                     None if self.gap is None else self.gap[mask])
 
 
 def state_features(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -87,6 +89,29 @@ def segment_arrays(pose: np.ndarray, velocity: np.ndarray, start: int, end: int,
                          f"{len(pose)} steps", hint="rebuild the library with `library build`")
     return (state_features(pose[start:end], velocity[start:end]),
             future_offsets(np.asarray(pose)[:, :2], start, end, horizons))
+
+
+def obstacle_gap(xy: np.ndarray, targets: np.ndarray, obstacles) -> np.ndarray:
+    """(N,) metres: how close the robot comes to an obstacle's edge between now and the last
+    horizon (its position now and at each horizon, to the obstacle's true outline; inf when the
+    rig has none). Small gaps mark the steps where an obstacle, not the walls, decides the way."""
+    if not len(obstacles):
+        return np.full(len(xy), np.inf, dtype=np.float32)
+    points = np.concatenate([xy[:, None, :], xy[:, None, :] + targets], axis=1)  # (N, H+1, 2)
+    gaps = np.stack([_distance_to(o, points) for o in obstacles], axis=-1)
+    return gaps.min(axis=(1, 2)).astype(np.float32)
+
+
+def _distance_to(obstacle, points: np.ndarray) -> np.ndarray:
+    """Distance from (..., 2) points to a circle's or a rotated box's outline (0 inside)."""
+    offset = points - np.array([obstacle.x, obstacle.y])
+    if obstacle.shape == "circle":
+        return np.maximum(np.linalg.norm(offset, axis=-1) - obstacle.dims[0], 0.0)
+    cos, sin = np.cos(obstacle.theta), np.sin(obstacle.theta)
+    local = np.stack([offset[..., 0] * cos + offset[..., 1] * sin,
+                      -offset[..., 0] * sin + offset[..., 1] * cos], axis=-1)
+    outside = np.maximum(np.abs(local) - np.array(obstacle.dims[:2]) / 2, 0.0)
+    return np.linalg.norm(outside, axis=-1)
 
 
 def augment(crops, states: np.ndarray, rng: np.random.Generator,
@@ -181,7 +206,7 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         raise ModelError(f"no demonstration step is labelled {'->'.join(transition)}",
                          hint="record a demonstration that drives this transition")
     names = tuple(dict.fromkeys(s.demo for s in chosen))
-    crops, states, targets, demo_idx, durations = [], [], [], [], []
+    crops, states, targets, demo_idx, durations, gaps = [], [], [], [], [], []
     loaded = dict(demos or {})
     for seg in chosen:
         demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
@@ -192,10 +217,12 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
                                for p in demo.pose[seg.start:seg.end]]))
         states.append(s)
         targets.append(t)
+        gaps.append(obstacle_gap(demo.pose[seg.start:seg.end, :2], t, demo.rig.obstacles))
         demo_idx.append(np.full(len(s), names.index(seg.demo)))
         durations.append(float(demo.t[seg.end - 1] - demo.t[seg.start]))
     return Pairs(tuple(transition), np.concatenate(crops), np.concatenate(states),
-                 np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations))
+                 np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations),
+                 np.concatenate(gaps))
 
 
 def _channels_first(image: np.ndarray) -> np.ndarray:

@@ -36,6 +36,12 @@ class TrainConfig:
     augment: bool = True
     max_pairs: int | None = None  # cap per transition (evenly thinned), for quick runs
     features: tuple[str, ...] = DEFAULT_FEATURES  # state columns the network reads
+    # Loss weight of steps whose next 5 s pass within obstacle_reach m of an obstacle (dataset.
+    # obstacle_gap; the operator keeps 0.8 m), against 1 for the rest. Those steps are where an
+    # obstacle decides the motion; unweighted, the walls, which shape every step, teach the
+    # network nearly everything.
+    obstacle_weight: float = 1.0
+    obstacle_reach: float = 1.5
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -88,7 +94,7 @@ def fit(pairs: Pairs, config: TrainConfig = TrainConfig(), *, checkpoint: Path |
     if checkpoint is not None:
         state = _resume(checkpoint, fingerprint, model, optimiser) or state
     started = time.perf_counter() - state.seconds
-    inputs = _tensors(model, train), _tensors(model, val) if len(val) else None
+    inputs = _tensors(model, train, config), _tensors(model, val, config) if len(val) else None
     bar = tqdm(total=config.epochs, initial=state.epoch, desc="->".join(pairs.transition),
                unit="epoch", disable=not progress, leave=False)
     try:
@@ -168,13 +174,22 @@ def _spec_for(pairs: Pairs, train: Pairs, config: TrainConfig) -> ModelSpec:
                      target_scale=max(scale, 0.1))
 
 
-def _tensors(model: BehaviourModel, pairs: Pairs):
+def _tensors(model: BehaviourModel, pairs: Pairs, config: TrainConfig):
     targets = torch.from_numpy(pairs.targets.reshape(len(pairs), -1) / model.spec.target_scale)
-    return model.encode_crops(pairs.crops), model.encode_states(pairs.states), targets.float()
+    weights = torch.ones(len(pairs))
+    if pairs.gap is not None:
+        weights[torch.from_numpy(pairs.gap < config.obstacle_reach)] = float(config.obstacle_weight)
+    return model.encode_crops(pairs.crops), model.encode_states(pairs.states), targets.float(), weights
+
+
+def _weighted_mse(predicted, targets, weights) -> torch.Tensor:
+    """Mean squared error with a weight per pair (all ones: plain MSE)."""
+    per_pair = ((predicted - targets) ** 2).mean(dim=1)
+    return (per_pair * weights).sum() / weights.sum()
 
 
 def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) -> float:
-    crops, states, targets = tensors
+    crops, states, targets, weights = tensors
     model.net.train()
     order = rng.permutation(len(pairs))
     total = 0.0
@@ -184,7 +199,7 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
         if config.augment:
             batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng)
             batch_states = model.encode_states(noisy_states)
-        loss = torch.nn.functional.mse_loss(model.net(batch_crops, batch_states), targets[idx])
+        loss = _weighted_mse(model.net(batch_crops, batch_states), targets[idx], weights[idx])
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -193,10 +208,10 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
 
 
 def _evaluate(model, tensors) -> float:
-    crops, states, targets = tensors
+    crops, states, targets, weights = tensors
     model.net.eval()
     with torch.inference_mode():
-        return float(torch.nn.functional.mse_loss(model.net(crops, states), targets))
+        return float(_weighted_mse(model.net(crops, states), targets, weights))
 
 
 def _figures(pairs, train, val, state, config, model, val_tensors) -> dict:
@@ -205,7 +220,8 @@ def _figures(pairs, train, val, state, config, model, val_tensors) -> dict:
                "epochs": state.epoch, "best_epoch": state.best_epoch,
                "train_loss": [h[0] for h in state.history], "val_loss": [h[1] for h in state.history],
                "seconds": round(state.seconds, 3), "config": config.to_json(),
-               "mean_duration_s": float(np.mean(pairs.durations)) if pairs.durations else None}
+               "mean_duration_s": float(np.mean(pairs.durations)) if pairs.durations else None,
+               "obstacle_pairs": None if pairs.gap is None else int(np.sum(pairs.gap < config.obstacle_reach))}
     if val_tensors is not None:
         predicted = model.predict(val.crops, val.states)
         error = np.linalg.norm(predicted - val.targets, axis=-1).mean(axis=0)

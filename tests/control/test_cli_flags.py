@@ -10,6 +10,8 @@ from inspectlang.cli import main
     (["--learning-rate", "-1"], "--learning-rate must be a positive number, not -1"),
     (["--learning-rate", "0"], "--learning-rate must be a positive number"),
     (["--learning-rate", "nan"], "--learning-rate must be a positive number"),
+    (["--obstacle-weight", "0"], "--obstacle-weight must be a positive number, not 0"),
+    (["--obstacle-reach", "inf"], "--obstacle-reach must be a positive number"),
     (["--epochs", "-2"], "--epochs must be at least 1, not -2"),
     (["--batch-size", "0"], "--batch-size must be at least 1"),
     (["--patience", "-1"], "--patience must be at least 1"),

@@ -131,3 +131,19 @@ def test_arrival_segments_label_each_stretch_between_goals(tmp_path):
     assert all(s[3] == t[2] for s, t in zip(segments, segments[1:]))
     write_segments(tmp_path, {"demos/x.npz": segments})
     assert [(s.from_, s.to, s.start, s.end) for s in load_segments(tmp_path)] == segments
+
+
+def test_obstacle_gap_is_the_closest_pass_to_a_true_outline():
+    from inspectlang.control.dataset import obstacle_gap
+    from inspectlang.sim.rig import Obstacle
+
+    xy = np.column_stack([np.arange(60) * 0.1, np.zeros(60)])  # east along y = 0, 0.1 m a step
+    targets = future_offsets(xy, 0, 60)
+    barrel = Obstacle.make("barrel-1", "barrel", 4.0, 1.0)  # radius 0.35: 0.65 m off the path
+    barrier = Obstacle.make("barrier-1", "barrier", 4.0, -2.0, np.pi / 2)  # 3 m long, north-south
+    gap = obstacle_gap(xy, targets, [barrel])
+    assert gap[0] == gap[30] == pytest.approx(0.65, abs=1e-6)  # from x = 0, 5 s reach x = 5
+    assert gap[59] == pytest.approx(np.hypot(1.9, 1.0) - 0.35, abs=1e-6)  # past it: stays put
+    # The enclosing circle (radius 1.5) would say 0.5 m; the box's near end is 0.5 m off the path.
+    assert obstacle_gap(xy, targets, [barrier])[30] == pytest.approx(0.5, abs=1e-6)
+    assert np.isinf(obstacle_gap(xy, targets, [])).all()

@@ -69,3 +69,29 @@ def test_a_checkpoint_of_other_data_is_ignored(tmp_path):
         checkpoint=checkpoint, fingerprint="old", progress=False)
     model = fit(_synthetic_pairs(), CONFIG, checkpoint=checkpoint, fingerprint="new", progress=False)
     assert len(model.training["train_loss"]) == 4
+
+
+def test_obstacle_weight_one_is_plain_mse_and_weights_shift_the_loss():
+    from inspectlang.control.train import _weighted_mse
+
+    rng = np.random.default_rng(3)
+    predicted, targets = (torch.from_numpy(rng.normal(size=(16, 10)).astype(np.float32)) for _ in "ab")
+    ones = torch.ones(16)
+    assert float(_weighted_mse(predicted, targets, ones)) == pytest.approx(
+        float(torch.nn.functional.mse_loss(predicted, targets)), rel=1e-6)
+    per_pair = ((predicted - targets) ** 2).mean(dim=1)
+    heavy = ones.clone()
+    heavy[int(per_pair.argmax())] = 10.0
+    assert float(_weighted_mse(predicted, targets, heavy)) > float(_weighted_mse(predicted, targets, ones))
+
+
+def test_steps_near_obstacles_get_the_obstacle_weight():
+    pairs = _synthetic_pairs()
+    gap = np.full(len(pairs), np.inf, np.float32)
+    gap[:20] = 0.5
+    near = Pairs(*[getattr(pairs, f) for f in ("transition", "crops", "states", "targets", "demo",
+                                                "demos", "durations")], gap)
+    weighted = fit(near, TrainConfig(epochs=2, batch_size=32, seed=1, obstacle_weight=5.0), progress=False)
+    plain = fit(near, TrainConfig(epochs=2, batch_size=32, seed=1), progress=False)
+    assert weighted.training["obstacle_pairs"] == 20
+    assert weighted.training["train_loss"] != plain.training["train_loss"]
