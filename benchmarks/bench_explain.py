@@ -87,51 +87,72 @@ def timing(frame_count: int) -> None:
           f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")
 
 
-def detection_library(folder: Path, epochs: int, max_pairs: int | None, per_rig: int,
-                      scatter_count: int = 0, obstacle_weight: float = 1.0,
-                      obstacle_reach: float = 1.5) -> Path:
+def detection_library(folder: Path, args) -> Path:
     """Demonstrations on the training rigs with obstacles, goals = the areas, trained models.
-    With ``scatter_count``, each demonstration runs on its own copy of the rig with that many
-    obstacles scattered on the route (blocked passages)."""
+    With ``--scatter N``, each demonstration runs on its own copy of the rig with N obstacles
+    dropped on the route (blocked passages, ``sim.scatter``)."""
     from inspectlang.control.dataset import arrival_segments, write_segments
     from inspectlang.control.train import TrainConfig, train_library
     from inspectlang.library import ControllerSpec, Goal, Library
     from inspectlang.sim.rig import Rig
-    from inspectlang.sim.scatter import scatter
 
     lib = folder / "library"
     if not (lib / "segments.json").is_file():
         areas = Rig.load("default").areas
         goals = {name: Goal(name, a.x, a.y, "visiting", a.radius) for name, a in areas.items()}
         labelled, transitions = {}, {}
-        runs = [(rig, copy) for copy in range(per_rig) for rig in DETECTION_RIGS]
+        runs = [(rig, copy) for copy in range(args.demos_per_rig) for rig in DETECTION_RIGS]
         for index, (rig, copy) in enumerate(runs):
-            layout = Rig.load(rig)
-            if scatter_count:
-                layout = scatter(layout, ROUTE, scatter_count, np.random.default_rng([index, 8]))
-            demo = record_demo(layout, ROUTE, seed=index, keep_left=copy % 2 == 0)
             name = f"demos/{index + 1}_{rig}.npz"
+            demo = _record(rig, args.scatter, index, copy % 2 == 0)
             demo.save(lib / name)
             labelled[name] = arrival_segments(demo.pose, goals.values())
             for a, b, start, end in labelled[name]:
                 transitions[(a, b)] = ControllerSpec(a, b, None, None)
         Library(goals=goals, controllers=transitions).save(lib)
         write_segments(lib, labelled)
-    config = TrainConfig(epochs=epochs, max_pairs=max_pairs, seed=0, obstacle_weight=obstacle_weight,
-                         obstacle_reach=obstacle_reach)
+    config = TrainConfig(epochs=args.epochs, max_pairs=args.max_pairs or None, seed=0,
+                         obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
+                         wall_cutout=args.wall_cutout)
     train_library(lib, config, progress=True)
     return lib
 
 
-def detection(folder: Path, epochs: int, max_pairs: int | None, per_rig: int, step: int,
-              scatter_count: int = 0, ahead_only: bool = False, obstacle_weight: float = 1.0,
-              obstacle_reach: float = 1.5) -> None:
+def _record(rig: str, scatter_count: int, seed: int, keep_left: bool):
+    from inspectlang.sim.scatter import scattered_rig
+
+    return record_demo(scattered_rig(rig, ROUTE, scatter_count, seed), ROUTE, seed=seed,
+                       keep_left=keep_left)
+
+
+def heldout_demos(folder: Path, args) -> list[Path]:
+    """Fresh demonstrations the models never saw: the held-out rigs, seeds from 1000, scattered
+    like the training ones."""
+    from inspectlang.sim.rig import list_rigs
+
+    paths = []
+    for rig in list_rigs("heldout"):
+        for copy in range(args.heldout):
+            path = folder / "heldout" / f"{rig}-{copy}.npz"
+            if not path.is_file():
+                _record(rig, args.scatter, 1000 + copy, copy % 2 == 0).save(path)
+            paths.append(path)
+    return paths
+
+
+def detection(folder: Path, args) -> None:
     from inspectlang.evaluate.explain import evaluate, markdown
 
-    lib = detection_library(folder, epochs, max_pairs, per_rig, scatter_count, obstacle_weight,
-                            obstacle_reach)
-    result = evaluate(lib, step=step, frames_file=folder / "frames.jsonl", ahead_only=ahead_only)
+    lib = detection_library(folder, args)
+    result = evaluate(lib, step=args.step, frames_file=folder / "frames.jsonl",
+                      ahead_only=args.ahead_only)
+    print("On the library's own demonstrations (the training rigs):\n")
     print(markdown(result))
+    if args.heldout:
+        result = evaluate(lib, heldout_demos(folder, args), step=args.step,
+                          frames_file=folder / "frames-heldout.jsonl", ahead_only=args.ahead_only)
+        print(f"On {args.heldout} fresh demonstrations per held-out rig:\n")
+        print(markdown(result))
 
 
 def main() -> None:
@@ -153,6 +174,10 @@ def main() -> None:
                         help="m: steps passing this close to an obstacle get --obstacle-weight")
     parser.add_argument("--ahead-only", action="store_true",
                         help="explain only frames with an obstacle ahead (the detection figure)")
+    parser.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
+                        help="share of training crops given a floor notch in a wall")
+    parser.add_argument("--heldout", type=int, default=0, metavar="N",
+                        help="also evaluate on N fresh demonstrations per held-out rig")
     parser.add_argument("--no-timing", action="store_true", help="skip the timing part")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -162,8 +187,7 @@ def main() -> None:
         timing(args.frames)
         print()
     if args.detection is not None:
-        detection(args.detection, args.epochs, args.max_pairs or None, args.demos_per_rig, args.step,
-                  args.scatter, args.ahead_only, args.obstacle_weight, args.obstacle_reach)
+        detection(args.detection, args)
 
 
 if __name__ == "__main__":

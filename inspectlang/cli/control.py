@@ -30,6 +30,9 @@ def register(sub) -> None:
                             "the walls decides the motion (default 1: unweighted)")
     train.add_argument("--obstacle-reach", type=float, default=1.5, metavar="M",
                        help="how close counts for --obstacle-weight, in m (default 1.5)")
+    train.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
+                       help="share of training crops given a 1 m notch of floor in a wall "
+                            "(augmentation; default 0)")
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
@@ -73,7 +76,8 @@ def _train(args) -> int:
     config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
                          learning_rate=args.learning_rate, patience=args.patience,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
-                         obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach)
+                         obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
+                         wall_cutout=args.wall_cutout)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -115,6 +119,8 @@ def _check_train_flags(args) -> None:
         if not (math.isfinite(value) and value > 0):
             raise UsageError(f"--{name.replace('_', '-')} must be a positive number, not {value:g}",
                              hint="e.g. --obstacle-weight 8 --obstacle-reach 1.5")
+    if not 0.0 <= args.wall_cutout <= 1.0:
+        raise UsageError(f"--wall-cutout is a probability from 0 to 1, not {args.wall_cutout:g}")
     if args.max_pairs is not None and args.max_pairs < 1:
         raise UsageError(f"--max-pairs must be at least 1, not {args.max_pairs}",
                          hint="leave it out to use every pair")

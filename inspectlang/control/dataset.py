@@ -29,6 +29,7 @@ from inspectlang.errors import ModelError
 SEGMENTS_FILE = "segments.json"
 PIXEL_NOISE = 0.02  # std of additive image noise (fraction of full scale)
 VELOCITY_NOISE = 0.02  # std of additive velocity noise (m/s, rad/s)
+CUTOUT_PATCH = 10  # px (1 m): the robot-sized square wall_cutout paints, as occlusion does
 
 
 @dataclass(frozen=True)
@@ -131,6 +132,31 @@ def augment(crops, states: np.ndarray, rng: np.random.Generator,
     noisy_states = np.array(states, dtype=np.float32, copy=True)
     noisy_states[:, 4:] += rng.normal(0.0, velocity_noise, (len(states), 3)).astype(np.float32)
     return noisy_crops, noisy_states
+
+
+def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int = CUTOUT_PATCH):
+    """Paint a ``patch`` x ``patch`` square of floor over plain wall and floor, in a random place
+    of each crop with ``probability``; returns a new (N, C, H, W) tensor.
+
+    Physically honest where other edits are not: the square holds only wall and floor pixels
+    (never an obstacle, area, marker or the robot), and a 1 m notch in a wall opens no way the
+    robot fits through (the operator keeps 0.8 m either side), so the demonstrated motion is
+    still the right label. It teaches the network that the exact outline of a wall does not
+    decide the motion, which is what occlusion explanations then see (explain.md).
+    """
+    import torch
+
+    out = crops.clone()
+    n, _, height, width = out.shape
+    chosen = np.flatnonzero(rng.random(n) < probability)
+    rows = rng.integers(0, height - patch + 1, len(chosen))
+    cols = rng.integers(0, width - patch + 1, len(chosen))
+    for i, r, c in zip(chosen, rows, cols):
+        square = out[i, :, r:r + patch, c:c + patch]
+        grey = (square.amax(0) - square.amin(0) < 0.05) & (square.amax(0) < 0.6)
+        if bool(grey.all()):
+            square.zero_()
+    return out if len(chosen) else torch.as_tensor(crops)
 
 
 # --- segments.json -----------------------------------------------------------------

@@ -13,7 +13,7 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments,
+from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments, wall_cutout,
                                          split_validation, transitions_in)
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
@@ -42,6 +42,7 @@ class TrainConfig:
     # network nearly everything.
     obstacle_weight: float = 1.0
     obstacle_reach: float = 1.5
+    wall_cutout: float = 0.0  # share of training crops given a floor-coloured notch in a wall
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -197,6 +198,8 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
         idx = order[first:first + config.batch_size]
         batch_crops, batch_states = crops[idx], states[idx]
         if config.augment:
+            if config.wall_cutout > 0:
+                batch_crops = wall_cutout(batch_crops, rng, config.wall_cutout)
             batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng)
             batch_states = model.encode_states(noisy_states)
         loss = _weighted_mse(model.net(batch_crops, batch_states), targets[idx], weights[idx])

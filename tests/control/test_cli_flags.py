@@ -12,6 +12,7 @@ from inspectlang.cli import main
     (["--learning-rate", "nan"], "--learning-rate must be a positive number"),
     (["--obstacle-weight", "0"], "--obstacle-weight must be a positive number, not 0"),
     (["--obstacle-reach", "inf"], "--obstacle-reach must be a positive number"),
+    (["--wall-cutout", "1.5"], "--wall-cutout is a probability from 0 to 1, not 1.5"),
     (["--epochs", "-2"], "--epochs must be at least 1, not -2"),
     (["--batch-size", "0"], "--batch-size must be at least 1"),
     (["--patience", "-1"], "--patience must be at least 1"),

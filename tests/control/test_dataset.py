@@ -147,3 +147,19 @@ def test_obstacle_gap_is_the_closest_pass_to_a_true_outline():
     # The enclosing circle (radius 1.5) would say 0.5 m; the box's near end is 0.5 m off the path.
     assert obstacle_gap(xy, targets, [barrier])[30] == pytest.approx(0.5, abs=1e-6)
     assert np.isinf(obstacle_gap(xy, targets, [])).all()
+
+
+def test_wall_cutout_paints_floor_over_walls_only():
+    from inspectlang.control.dataset import wall_cutout
+
+    crops = torch.zeros((200, 3, 20, 20))
+    crops[:, :, :, :10] = 0.5  # wall on the west half
+    crops[:, 0, 5:8, 12:15], crops[:, 1, 5:8, 12:15] = 0.9, 0.2  # a barrel on the floor
+    out = wall_cutout(crops, np.random.default_rng(0), 1.0, patch=4)
+    assert torch.equal(crops[:, :, :, :10].amax(), torch.tensor(0.5))  # the input is untouched
+    changed = (out != crops).any(dim=1)  # (N, H, W)
+    assert changed.any() and not changed[:, 5:8, 12:15].any()  # walls notched, barrel never
+    assert set(out.permute(0, 2, 3, 1)[changed].unique().tolist()) == {0.0}  # painted floor-black
+    assert torch.equal(wall_cutout(crops, np.random.default_rng(0), 0.0), crops)
+    again = wall_cutout(crops, np.random.default_rng(0), 1.0, patch=4)
+    assert torch.equal(out, again)  # seeded
