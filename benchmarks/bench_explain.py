@@ -8,8 +8,11 @@ on real frames of a scripted demonstration on a training rig; the per-patch base
 the batched variants run in the same process on the same frames.
 
 With --detection DIR, the script also records demonstrations on the training rigs with
-obstacles (--demos-per-rig, alternating lanes), builds a library whose visiting goals are the rigs' inspection areas (labels
-by arrival), trains its behaviour models and runs `evaluate explain` on it.
+obstacles (--demos-per-rig, alternating lanes; --scatter N drops N more obstacles on each
+one's route, a blocked-passage layout per demonstration), builds a library whose visiting
+goals are the rigs' inspection areas (labels by arrival), trains its behaviour models
+(--epochs, --obstacle-weight, --obstacle-reach, --wall-cutout) and runs `evaluate explain` on
+it; --heldout N also evaluates on N fresh demonstrations per held-out rig.
 Run: .venv/bin/python benchmarks/bench_explain.py [--frames 20] [--threads 1] [--detection DIR]
 """
 
