@@ -144,8 +144,6 @@ def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int 
     still the right label. It teaches the network that the exact outline of a wall does not
     decide the motion, which is what occlusion explanations then see (explain.md).
     """
-    import torch
-
     out = crops.clone()
     n, _, height, width = out.shape
     chosen = np.flatnonzero(rng.random(n) < probability)
@@ -156,7 +154,7 @@ def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int 
         grey = (square.amax(0) - square.amin(0) < 0.05) & (square.amax(0) < 0.6)
         if bool(grey.all()):
             square.zero_()
-    return out if len(chosen) else torch.as_tensor(crops)
+    return out
 
 
 # --- segments.json -----------------------------------------------------------------

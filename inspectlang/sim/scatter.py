@@ -3,11 +3,11 @@
 On the shipped layouts the operator keeps to the middle of the corridor and the
 walls alone say where it drives; a model trained on that learns the walls. The
 paper adds demonstrations with blocked passages. ``scatter`` makes such a layout
-from any rig: it plans the route on the rig as it is, drops obstacles (barrels,
-crates, barriers, any heading) on that path with a small sideways offset, and
-keeps the draw only if the layout is valid and the operator can still drive the
-whole route with no leg much longer than before (a swerve, not the long way
-round the deck). Each demonstration gets its own draw, so where the robot swerves
+from any rig: it plans the route on the rig as it is, then drops obstacles
+(barrels, crates, barriers) on that path one at a time with a small sideways
+offset, keeping each only if the layout stays valid and the operator can still
+drive the whole route with no leg much longer than before (a swerve, not the
+long way round the deck). Each demonstration gets its own draw, so where the robot swerves
 changes from one to the next and only the obstacles explain it.
 """
 
