@@ -122,10 +122,9 @@ def detection_library(folder: Path, args) -> Path:
 
 
 def _record(rig: str, scatter_count: int, seed: int, keep_left: bool):
-    from inspectlang.sim.scatter import scattered_rig
+    from inspectlang.sim.scatter import record_scattered
 
-    return record_demo(scattered_rig(rig, ROUTE, scatter_count, seed), ROUTE, seed=seed,
-                       keep_left=keep_left)
+    return record_scattered(rig, ROUTE, scatter_count, seed, keep_left=keep_left)
 
 
 def heldout_demos(folder: Path, args) -> list[Path]:

@@ -129,14 +129,12 @@ def _require_suffix(path: str | None, suffix: str, example: str) -> None:
 
 
 def _record(args) -> int:
-    from inspectlang.sim.operator import record_demo
-    from inspectlang.sim.scatter import scattered_rig
+    from inspectlang.sim.scatter import record_scattered
 
     _require_suffix(args.output, ".npz", "-o OUT.npz")
-    rig = scattered_rig(args.rig, args.route, args.scatter, args.seed)
-    demo = record_demo(rig, args.route, seed=args.seed, keep_left=args.keep_left,
-                       time_limit=args.time_limit, progress=not args.no_progress,
-                       interruptible=True)
+    demo = record_scattered(args.rig, args.route, args.scatter, args.seed, keep_left=args.keep_left,
+                            time_limit=args.time_limit, progress=not args.no_progress,
+                            interruptible=True)
     demo.save(args.output)
     interrupted = demo.options.get("interrupted", False)
     state = "interrupted; saved the first" if interrupted else "recorded"

@@ -117,13 +117,11 @@ def _remove_partial_files(jobs: Sequence[Job]) -> None:
 
 def record_job(job: Job) -> str:
     """Record and save one job (runs in a worker process)."""
-    from inspectlang.sim.operator import record_demo
-    from inspectlang.sim.scatter import scattered_rig
+    from inspectlang.sim.scatter import record_scattered
 
     try:
-        rig = scattered_rig(job.rig, job.route, job.scatter, job.seed)
-        demo = record_demo(rig, job.route, seed=job.seed, keep_left=job.keep_left,
-                           time_limit=job.time_limit)
+        demo = record_scattered(job.rig, job.route, job.scatter, job.seed, keep_left=job.keep_left,
+                                time_limit=job.time_limit)
     except SimulationError as err:  # say which of many recordings failed
         if err.file is None:
             err.file = job.path

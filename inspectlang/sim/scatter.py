@@ -68,15 +68,39 @@ def scatter(rig: Rig, route, count: int, rng: np.random.Generator,
     return replace(layout, name=name or f"{rig.name}-scattered")
 
 
-def scattered_rig(rig: Rig | str, route, count: int, seed: int) -> Rig:
+def scattered_rig(rig: Rig | str, route, count: int, seed: int, attempt: int = 0) -> Rig:
     """The layout a seeded recording with ``count`` scattered obstacles drives (the rig itself
-    when ``count`` is 0). The draw's generator is derived from the seed, so the same seed gives
-    the same layout while the operator's own noise stays as it was."""
+    when ``count`` is 0). The draw's generator is derived from the seed (and the attempt, see
+    ``record_scattered``), so the same seed gives the same layout while the operator's own
+    noise stays as it was."""
     rig = rig if isinstance(rig, Rig) else Rig.load(rig)
     if not count:
         return rig
-    return scatter(rig, route, count, np.random.default_rng([int(seed), SCATTER_STREAM]),
+    return scatter(rig, route, count, np.random.default_rng([int(seed), SCATTER_STREAM, attempt]),
                    name=f"{rig.name}-scatter{count}-s{seed}")
+
+
+def record_scattered(rig: Rig | str, route, count: int, seed: int = 0, *, attempts: int = 5,
+                     **options):
+    """Record a demonstration on ``scattered_rig(rig, route, count, seed)``; ``options`` go to
+    ``record_demo``. The planner's check cannot promise the operator gets through (it keeps
+    its lane with keep_left, it wobbles); when it does not, the next layout drawn from the
+    same seed is tried, up to ``attempts`` layouts, so a seed always names one outcome."""
+    from inspectlang.sim.operator import record_demo
+
+    failure = None
+    for attempt in range(attempts if count else 1):
+        layout = scattered_rig(rig, route, count, seed, attempt)
+        try:
+            return record_demo(layout, route, seed=seed, **options)
+        except SimulationError as err:
+            if not count or "did not finish the route" not in err.message:
+                raise
+            failure = err
+    failure.message = (f"{failure.message}, on each of {attempts} layouts with {count} obstacles "
+                       f"scattered")
+    failure.hint = "scatter fewer obstacles, or raise the time limit"
+    raise failure
 
 
 def _route_legs(rig: Rig, goals, planner) -> list[np.ndarray]:

@@ -84,3 +84,25 @@ def test_demo_batch_scatter_records_one_layout_per_seed(tmp_path, capsys):
     assert [len(d.rig.obstacles) for d in demos] == [2, 2]  # the default deck has none of its own
     assert demos[0].rig.obstacles != demos[1].rig.obstacles
     assert demos[0].rig == scattered_rig("default", "1 2", 2, seed=0)  # embedded: reproducible
+
+
+def test_a_layout_the_operator_cannot_finish_is_redrawn_from_the_same_seed(monkeypatch):
+    import inspectlang.sim.operator as operator
+    from inspectlang.sim.scatter import record_scattered
+
+    real, tried = operator.record_demo, []
+
+    def stuck_on_the_first(rig, route, **options):
+        tried.append(rig.obstacles)
+        if len(tried) == 1:
+            raise SimulationError("the operator did not finish the route within 1 s (stuck on the "
+                                  "way to '2')")
+        return real(rig, route, **options)
+
+    monkeypatch.setattr(operator, "record_demo", stuck_on_the_first)
+    demo = record_scattered("default", "1 2", 2, seed=4)
+    assert len(tried) == 2 and tried[0] != tried[1]
+    assert demo.rig == scattered_rig("default", "1 2", 2, seed=4, attempt=1)
+    with pytest.raises(SimulationError, match="on each of 5 layouts with 2 obstacles") as err:
+        record_scattered("default", "1 2", 2, seed=4, time_limit=0.5)
+    assert "fewer" in err.value.hint
