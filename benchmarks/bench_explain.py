@@ -116,7 +116,7 @@ def detection_library(folder: Path, args) -> Path:
         write_segments(lib, labelled)
     config = TrainConfig(epochs=args.epochs, max_pairs=args.max_pairs or None, seed=args.seed,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
-                         wall_cutout=args.wall_cutout)
+                         wall_cutout=args.wall_cutout, width=args.width)
     train_library(lib, config, progress=True)
     return lib
 
@@ -179,6 +179,8 @@ def main() -> None:
     parser.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
                         help="share of training crops given a floor notch in a wall")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
+    parser.add_argument("--width", type=int, default=1,
+                        help="network width (1 = the paper's 3 filters per convolution)")
     parser.add_argument("--heldout", type=int, default=0, metavar="N",
                         help="also evaluate on N fresh demonstrations per held-out rig")
     parser.add_argument("--no-timing", action="store_true", help="skip the timing part")
