@@ -10,7 +10,8 @@ b the controller hands over, so "where the robot will be" is b.
 
 Augmentation is limited to what does not change the physics the labels
 describe (see ``augment``): sensor noise on the image and on the measured
-velocities. No flips, rotations or shifts: the deck, its goals and the world
+velocities, and optionally a 1 m notch of floor in a wall (``wall_cutout``), which opens
+no way the robot fits through. No flips, rotations or shifts: the deck, its goals and the world
 frame of the targets are not symmetric, so a flipped sample would teach a
 route nobody drove.
 """
