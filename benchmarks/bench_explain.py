@@ -68,8 +68,8 @@ def full_explain_ms(model, samples) -> list[float]:
     return times
 
 
-def timing(frame_count: int) -> None:
-    model = BehaviourModel.new(ModelSpec(("1", "2"), channels=3), seed=0)
+def timing(frame_count: int, width: int = 1) -> None:
+    model = BehaviourModel.new(ModelSpec(("1", "2"), channels=3, width=width), seed=0)
     samples = frames(frame_count)
     per_frame_ms(model, samples[:2])  # warm up torch's kernels
     rows = [
@@ -189,7 +189,7 @@ def main() -> None:
     print(f"machine: {platform.machine()}, {platform.processor() or 'cpu'}, torch "
           f"{torch.__version__}, {torch.get_num_threads()} thread(s)\n")
     if not args.no_timing:
-        timing(args.frames)
+        timing(args.frames, args.width)
         print()
     if args.detection is not None:
         detection(args.detection, args)
