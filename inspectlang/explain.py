@@ -572,7 +572,7 @@ def _apply(rig, edit: Edit):
             raise ExplainError(f"cannot add {article} {edit.cls!r}: no such object class",
                                hint=f"classes: {', '.join(OBSTACLE_CLASSES)}")
         _inside_deck(rig, edit.x, edit.y, edit.describe())
-        ident = edit.id or _fresh_id(rig, edit.cls)
+        ident = edit.id or rig.fresh_obstacle_id(f"added-{edit.cls}-")
         if any(o.id == ident for o in rig.obstacles):
             raise ExplainError(f"cannot add object {ident!r}: the scene already has one",
                                hint="pick another id, or use move")
@@ -600,14 +600,6 @@ def _inside_deck(rig, x: float, y: float, action: str) -> None:
     if not (0.0 <= x <= rig.width and 0.0 <= y <= rig.height and math.isfinite(x + y)):
         raise ExplainError(f"cannot {action}: ({x:g}, {y:g}) is off the {rig.width:g} m x "
                            f"{rig.height:g} m deck", hint="give deck coordinates in metres")
-
-
-def _fresh_id(rig, cls: str) -> str:
-    taken = {o.id for o in rig.obstacles}
-    n = 1
-    while f"added-{cls}-{n}" in taken:
-        n += 1
-    return f"added-{cls}-{n}"
 
 
 @dataclass(frozen=True, eq=False)

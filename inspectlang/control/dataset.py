@@ -100,20 +100,8 @@ def obstacle_gap(xy: np.ndarray, targets: np.ndarray, obstacles) -> np.ndarray:
     if not len(obstacles):
         return np.full(len(xy), np.inf, dtype=np.float32)
     points = np.concatenate([xy[:, None, :], xy[:, None, :] + targets], axis=1)  # (N, H+1, 2)
-    gaps = np.stack([_distance_to(o, points) for o in obstacles], axis=-1)
+    gaps = np.stack([o.distance(points) for o in obstacles], axis=-1)
     return gaps.min(axis=(1, 2)).astype(np.float32)
-
-
-def _distance_to(obstacle, points: np.ndarray) -> np.ndarray:
-    """Distance from (..., 2) points to a circle's or a rotated box's outline (0 inside)."""
-    offset = points - np.array([obstacle.x, obstacle.y])
-    if obstacle.shape == "circle":
-        return np.maximum(np.linalg.norm(offset, axis=-1) - obstacle.dims[0], 0.0)
-    cos, sin = np.cos(obstacle.theta), np.sin(obstacle.theta)
-    local = np.stack([offset[..., 0] * cos + offset[..., 1] * sin,
-                      -offset[..., 0] * sin + offset[..., 1] * cos], axis=-1)
-    outside = np.maximum(np.abs(local) - np.array(obstacle.dims[:2]) / 2, 0.0)
-    return np.linalg.norm(outside, axis=-1)
 
 
 def augment(crops, states: np.ndarray, rng: np.random.Generator,

@@ -13,6 +13,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, Mapping
 
+import numpy as np
+
 from inspectlang.errors import RigError, SimulationError
 from inspectlang.sim import geometry
 from inspectlang.sim.geometry import Point, Polygon
@@ -82,6 +84,17 @@ class Obstacle:
         if self.shape == "circle":
             return geometry.circle_polygon_penetration((self.x, self.y), self.dims[0], polygon)
         return geometry.polygon_penetration(self.footprint(), polygon)
+
+    def distance(self, points) -> np.ndarray:
+        """Distance from (..., 2) points to the true outline, circle or rotated box (0 inside)."""
+        offset = np.asarray(points, dtype=np.float64) - np.array([self.x, self.y])
+        if self.shape == "circle":
+            return np.maximum(np.linalg.norm(offset, axis=-1) - self.dims[0], 0.0)
+        cos, sin = math.cos(self.theta), math.sin(self.theta)
+        local = np.stack([offset[..., 0] * cos + offset[..., 1] * sin,
+                          -offset[..., 0] * sin + offset[..., 1] * cos], axis=-1)
+        outside = np.maximum(np.abs(local) - np.array(self.dims[:2]) / 2, 0.0)
+        return np.linalg.norm(outside, axis=-1)
 
     def overlap(self, other: "Obstacle") -> float:
         """How deep two obstacles overlap (<= 0 when apart)."""
@@ -211,6 +224,11 @@ class Rig:
         """A copy with one obstacle added (or replaced, when its id exists)."""
         rest = tuple(o for o in self.obstacles if o.id != obstacle.id)
         return dataclasses.replace(self, obstacles=rest + (obstacle,))
+
+    def fresh_obstacle_id(self, prefix: str) -> str:
+        """``prefix`` + the smallest whole number >= 1 that no obstacle's id uses yet."""
+        taken = {o.id for o in self.obstacles}
+        return next(f"{prefix}{n}" for n in range(1, len(taken) + 2) if f"{prefix}{n}" not in taken)
 
     def without_obstacle(self, obstacle_id: str) -> "Rig":
         self.obstacle(obstacle_id)

@@ -138,11 +138,11 @@ def _add_one(rig: Rig, candidates: np.ndarray, rng: np.random.Generator, style: 
         # Long barriers lie roughly along the way, as one put aside would; a crosswise one would
         # close a 4 m hall outright.
         theta = heading + rng.normal(0.0, 0.35) if kind == "barrier" else rng.uniform(-math.pi, math.pi)
-        obstacle = Obstacle.make(_fresh_id(rig, kind), kind, x, y, float(theta))
+        obstacle = Obstacle.make(rig.fresh_obstacle_id(f"{kind}-s"), kind, x, y, float(theta))
         if _near_an_area(rig, obstacle) or any(
                 math.hypot(o.x - x, o.y - y) < style.spacing for o in rig.obstacles):
             continue
-        layout = replace(rig, obstacles=rig.obstacles + (obstacle,))
+        layout = rig.with_obstacle(obstacle)
         try:
             layout.validate()
         except RigError:
@@ -156,11 +156,6 @@ def _near_an_area(rig: Rig, obstacle: Obstacle, gap: float = 0.3) -> bool:
     """Whether any part of ``obstacle`` may come within ``gap`` m of an area the operator stops in."""
     return any(math.hypot(obstacle.x - a.x, obstacle.y - a.y) < a.radius + obstacle.radius + gap
                for a in rig.areas.values())
-
-
-def _fresh_id(rig: Rig, kind: str) -> str:
-    taken = {o.id for o in rig.obstacles}
-    return next(f"{kind}-s{n}" for n in range(1, len(taken) + 2) if f"{kind}-s{n}" not in taken)
 
 
 def _drivable(rig: Rig, goals, limits) -> bool:
