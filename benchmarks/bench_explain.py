@@ -116,7 +116,8 @@ def detection_library(folder: Path, args) -> Path:
         write_segments(lib, labelled)
     config = TrainConfig(epochs=args.epochs, max_pairs=args.max_pairs or None, seed=args.seed,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
-                         wall_cutout=args.wall_cutout, width=args.width)
+                         wall_cutout=args.wall_cutout, cutout_count=args.cutout_count,
+                         width=args.width)
     train_library(lib, config, progress=True)
     return lib
 
@@ -177,7 +178,9 @@ def main() -> None:
     parser.add_argument("--ahead-only", action="store_true",
                         help="explain only frames with an obstacle ahead (the detection figure)")
     parser.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
-                        help="share of training crops given a floor notch in a wall")
+                        help="share of training crops given floor notches in a wall")
+    parser.add_argument("--cutout-count", type=int, default=1, metavar="K",
+                        help="notches per crop --wall-cutout picks")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     parser.add_argument("--width", type=int, default=1,
                         help="network width (1 = the paper's 3 filters per convolution)")

@@ -31,8 +31,10 @@ def register(sub) -> None:
     train.add_argument("--obstacle-reach", type=float, default=1.5, metavar="M",
                        help="how close counts for --obstacle-weight, in m (default 1.5)")
     train.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
-                       help="share of training crops given a 1 m notch of floor in a wall "
+                       help="share of training crops given 1 m notches of floor in a wall "
                             "(augmentation; default 0)")
+    train.add_argument("--cutout-count", type=int, default=1, metavar="K",
+                       help="notches per crop --wall-cutout picks (default 1)")
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
@@ -77,7 +79,7 @@ def _train(args) -> int:
                          learning_rate=args.learning_rate, patience=args.patience,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
-                         wall_cutout=args.wall_cutout)
+                         wall_cutout=args.wall_cutout, cutout_count=args.cutout_count)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -106,7 +108,7 @@ def _check_train_flags(args) -> None:
 
     from inspectlang.errors import UsageError
 
-    for name in ("epochs", "patience", "batch_size", "width"):
+    for name in ("epochs", "patience", "batch_size", "width", "cutout_count"):
         if getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1, not {getattr(args, name)}")
     if args.seed < 0:

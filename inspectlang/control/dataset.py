@@ -123,27 +123,55 @@ def augment(crops, states: np.ndarray, rng: np.random.Generator,
     return noisy_crops, noisy_states
 
 
-def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int = CUTOUT_PATCH):
-    """Paint a ``patch`` x ``patch`` square of floor over plain wall and floor, in a random place
-    of each crop with ``probability``; returns a new (N, C, H, W) tensor.
+def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int = CUTOUT_PATCH,
+                count: int = 1):
+    """Paint up to ``count`` ``patch`` x ``patch`` squares of floor over wall, in a share
+    ``probability`` of the crops; returns a new (N, C, H, W) tensor.
 
-    Physically honest where other edits are not: the square holds only wall and floor pixels
-    (never an obstacle, area, marker or the robot), and a 1 m notch in a wall opens no way the
-    robot fits through (the operator keeps 0.8 m either side), so the demonstrated motion is
-    still the right label. It teaches the network that the exact outline of a wall does not
-    decide the motion, which is what occlusion explanations then see (explain.md).
+    Each square lies where the crop holds wall and nothing but wall and floor (never an
+    obstacle, area, marker or the robot), so every notch changes the image. Physically honest
+    where other edits are not: a 1 m notch in a wall opens no way the robot fits through (the
+    operator keeps 0.8 m either side), so the demonstrated motion is still the right label. It
+    teaches the network that the exact outline of a wall does not decide the motion, which is
+    what occlusion explanations then see (explain.md): occluding a wall with the black patch is
+    exactly such a notch.
     """
     out = crops.clone()
-    n, _, height, width = out.shape
-    chosen = np.flatnonzero(rng.random(n) < probability)
-    rows = rng.integers(0, height - patch + 1, len(chosen))
-    cols = rng.integers(0, width - patch + 1, len(chosen))
-    for i, r, c in zip(chosen, rows, cols):
-        square = out[i, :, r:r + patch, c:c + patch]
-        grey = (square.amax(0) - square.amin(0) < 0.05) & (square.amax(0) < 0.6)
-        if bool(grey.all()):
-            square.zero_()
+    chosen = np.flatnonzero(rng.random(len(out)) < probability)
+    _, _, height, width = out.shape
+    if not len(chosen) or count < 1 or patch > min(height, width):
+        return out
+    # Rejection sampling, vectorised: draw several squares per crop, keep the first plain ones.
+    # Uniform over the allowed places; walls fill about half a crop, so few draws suffice.
+    tries = 4 * count + 8
+    rows = rng.integers(0, height - patch + 1, (len(chosen), tries))
+    cols = rng.integers(0, width - patch + 1, (len(chosen), tries))
+    allowed = _plain_wall(crops.numpy(), chosen, rows, cols, patch)  # (n, tries)
+    out_pixels = out.numpy()  # shares memory with out
+    for k, i in enumerate(chosen):
+        picked = dict.fromkeys(zip(rows[k][allowed[k]], cols[k][allowed[k]]))  # distinct, in order
+        for r, c in list(picked)[:count]:
+            out_pixels[i, :, r:r + patch, c:c + patch] = 0.0
     return out
+
+
+def _plain_wall(pixels: np.ndarray, chosen, rows, cols, patch: int) -> np.ndarray:
+    """(n, tries) bool: the square at (rows, cols) of crop ``chosen`` holds only wall and floor
+    pixels (by the class colours the crops are rendered in) and some wall."""
+    from inspectlang.sim.sensors import CLASS_COLOURS
+
+    images = pixels[chosen]  # (n, C, H, W)
+
+    def painted(cls):  # (n, H, W)
+        colour = np.asarray(CLASS_COLOURS[cls], np.float32)[:images.shape[1], None, None]
+        return (np.abs(images - colour) < 0.05).all(axis=1)
+
+    wall = painted("wall")
+    plain = wall | painted("floor")
+    offsets = np.arange(patch)
+    at = (np.arange(len(chosen))[:, None, None, None], rows[:, :, None, None] + offsets[:, None],
+          cols[:, :, None, None] + offsets)  # indexes (n, tries, patch, patch)
+    return plain[at].all(axis=(2, 3)) & wall[at].any(axis=(2, 3))
 
 
 # --- segments.json -----------------------------------------------------------------

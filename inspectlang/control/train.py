@@ -42,7 +42,8 @@ class TrainConfig:
     # network nearly everything.
     obstacle_weight: float = 1.0
     obstacle_reach: float = 1.5
-    wall_cutout: float = 0.0  # share of training crops given a floor-coloured notch in a wall
+    wall_cutout: float = 0.0  # share of training crops given floor-coloured notches in a wall
+    cutout_count: int = 1  # notches per such crop
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -199,7 +200,8 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
         batch_crops, batch_states = crops[idx], states[idx]
         if config.augment:
             if config.wall_cutout > 0:
-                batch_crops = wall_cutout(batch_crops, rng, config.wall_cutout)
+                batch_crops = wall_cutout(batch_crops, rng, config.wall_cutout,
+                                          count=config.cutout_count)
             batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng)
             batch_states = model.encode_states(noisy_states)
         loss = _weighted_mse(model.net(batch_crops, batch_states), targets[idx], weights[idx])

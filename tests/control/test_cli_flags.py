@@ -17,6 +17,7 @@ from inspectlang.cli import main
     (["--batch-size", "0"], "--batch-size must be at least 1"),
     (["--patience", "-1"], "--patience must be at least 1"),
     (["--width", "0"], "--width must be at least 1"),
+    (["--cutout-count", "0"], "--cutout-count must be at least 1, not 0"),
     (["--max-pairs", "0"], "--max-pairs must be at least 1, not 0"),
 ])
 def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, capsys, flags, says):

@@ -158,8 +158,25 @@ def test_wall_cutout_paints_floor_over_walls_only():
     out = wall_cutout(crops, np.random.default_rng(0), 1.0, patch=4)
     assert torch.equal(crops[:, :, :, :10].amax(), torch.tensor(0.5))  # the input is untouched
     changed = (out != crops).any(dim=1)  # (N, H, W)
-    assert changed.any() and not changed[:, 5:8, 12:15].any()  # walls notched, barrel never
+    assert not changed[:, 5:8, 12:15].any()  # the barrel is never painted over
+    assert changed[:, :, :10].reshape(200, -1).any(dim=1).all()  # every crop got its notch in the wall
+    assert (changed.reshape(200, -1).sum(dim=1) <= 16).all()  # one 4 x 4 notch each
     assert set(out.permute(0, 2, 3, 1)[changed].unique().tolist()) == {0.0}  # painted floor-black
     assert torch.equal(wall_cutout(crops, np.random.default_rng(0), 0.0), crops)
     again = wall_cutout(crops, np.random.default_rng(0), 1.0, patch=4)
     assert torch.equal(out, again)  # seeded
+
+
+def test_wall_cutout_count_and_crops_without_plain_wall():
+    from inspectlang.control.dataset import wall_cutout
+
+    crops = torch.zeros((50, 3, 30, 30))
+    crops[:, :, :, :15] = 0.5
+    out = wall_cutout(crops, np.random.default_rng(1), 1.0, patch=3, count=3)
+    notched = (out != crops).any(dim=1).reshape(50, -1).sum(dim=1)
+    assert (notched > 9).all() and (notched <= 27).all()  # several notches, at most three
+    floor_only = torch.zeros((5, 3, 30, 30))
+    assert torch.equal(wall_cutout(floor_only, np.random.default_rng(0), 1.0, count=2), floor_only)
+    coloured = torch.zeros((5, 3, 30, 30))
+    coloured[:, 2] = 0.8  # no pixel is wall or floor
+    assert torch.equal(wall_cutout(coloured, np.random.default_rng(0), 1.0), coloured)
