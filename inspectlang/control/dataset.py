@@ -19,6 +19,7 @@ route nobody drove.
 from __future__ import annotations
 
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -30,6 +31,7 @@ from inspectlang.errors import ModelError
 SEGMENTS_FILE = "segments.json"
 PIXEL_NOISE = 0.02  # std of additive image noise (fraction of full scale)
 VELOCITY_NOISE = 0.02  # std of additive velocity noise (m/s, rad/s)
+VALIDATION_SHARE = 0.15  # of the demonstrations, held out whole for validation
 CUTOUT_PATCH = 10  # px (1 m): the robot-sized square wall_cutout paints, as occlusion does
 
 
@@ -274,11 +276,19 @@ def _channels_first(image: np.ndarray) -> np.ndarray:
 
 
 def split_validation(pairs: Pairs) -> tuple[Pairs, Pairs]:
-    """Hold out one whole demonstration for validation (the last one); with a single
-    demonstration, hold out its last 20 % of steps instead (never a random mix of
-    neighbouring steps, which would leak)."""
-    if len(pairs.demos) > 1:
-        held = pairs.demo == len(pairs.demos) - 1
+    """Hold out whole demonstrations for validation: the last ``VALIDATION_SHARE`` of them,
+    at least one (with 2 to 6 demonstrations, the last one). With a single demonstration,
+    hold out its last 20 % of steps instead (never a random mix of neighbouring steps, which
+    would leak).
+
+    More than one held-out demonstration matters once demonstrations differ in layout
+    (``demo batch --scatter``): the best epoch is chosen on the validation loss, and one
+    layout's few obstacle passages make that loss noisy enough to keep a model after its
+    first epoch."""
+    count = len(pairs.demos)
+    if count > 1:
+        held_out = min(count - 1, max(1, math.ceil(count * VALIDATION_SHARE - 1e-9)))
+        held = pairs.demo >= count - held_out
     else:
         cut = int(len(pairs) * 0.8)
         held = np.arange(len(pairs)) >= cut

@@ -219,9 +219,16 @@ def _evaluate(model, tensors) -> float:
         return float(_weighted_mse(model.net(crops, states), targets, weights))
 
 
+def _held_out(pairs: Pairs, val: Pairs) -> list[str]:
+    """Names of the demonstrations validation holds out whole (none: a single one's tail)."""
+    if len(pairs.demos) < 2:
+        return []
+    return [pairs.demos[i] for i in sorted({int(d) for d in val.demo})]
+
+
 def _figures(pairs, train, val, state, config, model, val_tensors) -> dict:
     figures = {"pairs": len(pairs), "train_pairs": len(train), "val_pairs": len(val),
-               "demos": list(pairs.demos), "validation_demo": pairs.demos[-1] if len(pairs.demos) > 1 else None,
+               "demos": list(pairs.demos), "validation_demos": _held_out(pairs, val),
                "epochs": state.epoch, "best_epoch": state.best_epoch,
                "train_loss": [h[0] for h in state.history], "val_loss": [h[1] for h in state.history],
                "seconds": round(state.seconds, 3), "config": config.to_json(),

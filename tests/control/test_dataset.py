@@ -1,6 +1,7 @@
 """Training pairs: future offsets clamped at the segment's end, honest augmentation, labels read safely."""
 
 import json
+import math
 
 import numpy as np
 import pytest
@@ -71,6 +72,16 @@ def test_validation_holds_out_a_whole_demonstration():
     train, val = split_validation(_pairs([0, 0, 1, 1, 2, 2, 2]))
     assert set(val.demo) == {2} and len(val) == 3
     assert 2 not in set(train.demo)
+
+
+def test_many_demonstrations_hold_out_the_last_share_of_them():
+    from inspectlang.control.dataset import VALIDATION_SHARE
+
+    for count, held in [(2, 1), (6, 1), (7, 2), (10, 2), (30, 5)]:
+        train, val = split_validation(_pairs([d for d in range(count) for _ in range(3)]))
+        assert sorted(set(val.demo)) == list(range(count - held, count)), count
+        assert not set(train.demo) & set(val.demo)
+        assert held == max(1, math.ceil(count * VALIDATION_SHARE - 1e-9))
 
 
 def test_single_demonstration_holds_out_its_tail():

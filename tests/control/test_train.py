@@ -31,7 +31,7 @@ def test_training_reduces_the_loss_and_reports_figures():
     model = fit(_synthetic_pairs(), CONFIG, progress=False)
     figures = model.training
     assert figures["epochs"] == 4 and figures["train_pairs"] == 75 and figures["val_pairs"] == 75
-    assert figures["validation_demo"] == "d1"
+    assert figures["validation_demos"] == ["d1"]
     assert figures["train_loss"][-1] < figures["train_loss"][0]
     assert set(figures["val_error_m"]) == {"10", "20", "30", "40", "50"}
 
