@@ -72,12 +72,17 @@ def timing(frame_count: int, width: int = 1) -> None:
     model = BehaviourModel.new(ModelSpec(("1", "2"), channels=3, width=width), seed=0)
     samples = frames(frame_count)
     per_frame_ms(model, samples[:2])  # warm up torch's kernels
+    everything = {"skip_blank": False}  # every placement runs, as the per-patch baseline does
     rows = [
         ("one forward pass per patch (baseline)", per_frame_ms(model, samples[: max(3, frame_count // 4)],
-                                                               batch_size=1, incremental=False)),
-        ("batched, 64 crops per pass", per_frame_ms(model, samples, batch_size=64, incremental=False)),
-        ("batched, all 361 in one pass", per_frame_ms(model, samples, batch_size=512, incremental=False)),
-        ("batched + incremental first layer (default)", per_frame_ms(model, samples)),
+                                                               batch_size=1, incremental=False,
+                                                               **everything)),
+        ("batched, 64 crops per pass", per_frame_ms(model, samples, batch_size=64, incremental=False,
+                                                    **everything)),
+        ("batched, all 361 in one pass", per_frame_ms(model, samples, batch_size=512, incremental=False,
+                                                      **everything)),
+        ("batched + incremental first layer", per_frame_ms(model, samples, **everything)),
+        ("batched + incremental, bare floor skipped (default)", per_frame_ms(model, samples)),
         ("whole explain() call (default)", full_explain_ms(model, samples)),
     ]
     print("| method | median ms/frame | min | max | frames |")
@@ -85,9 +90,9 @@ def timing(frame_count: int, width: int = 1) -> None:
     for name, times in rows:
         print(f"| {name} | {statistics.median(times):.1f} | {min(times):.1f} | "
               f"{max(times):.1f} | {len(times)} |")
-    speedup = statistics.median(rows[0][1]) / statistics.median(rows[3][1])
+    speedup = statistics.median(rows[0][1]) / statistics.median(rows[4][1])
     print(f"\nspeed-up of the default over one pass per patch: {speedup:.1f}x; "
-          f"target <= 100 ms/frame: {'met' if statistics.median(rows[4][1]) <= 100 else 'NOT met'}")
+          f"target <= 100 ms/frame: {'met' if statistics.median(rows[5][1]) <= 100 else 'NOT met'}")
 
 
 def detection_library(folder: Path, args) -> Path:

@@ -9,7 +9,8 @@ prediction:
   Euclidean change of the predicted positions (all horizons together, metres) is
   recorded, spread over the pixels the patch covered (mean over the placements
   covering a pixel) and normalised so the largest change is 1. Occluded crops go
-  through the network in batches, one forward pass per batch. The robot's own
+  through the network in batches, one forward pass per batch; a placement over
+  nothing but black floor changes nothing, so it gets 0 without a pass. The robot's own
   drawing is never painted over: it is where the robot is, not a cause.
 * **salient objects** — the obstacles (and inspection areas) in the crop whose
   footprint reaches a heat of at least ``threshold`` (0.8, the paper's value);
@@ -107,13 +108,15 @@ def model_input(model, crops: np.ndarray) -> np.ndarray:
 def occlusion_heat(model, crop: np.ndarray, state: np.ndarray, *, patch: tuple[int, int] | None = None,
                    stride: tuple[int, int] | None = None, keep: np.ndarray | None = None,
                    batch_size: int = DEFAULT_BATCH, resolution: float = DEFAULT_RESOLUTION,
-                   incremental: bool = True) -> HeatMap:
+                   incremental: bool = True, skip_blank: bool = True) -> HeatMap:
     """Occlusion heat map of ``model``'s prediction for one (H, W, C) crop and (7,) state.
 
     ``keep`` (H, W) bool marks pixels the patch never paints (the robot's own body).
     ``batch_size`` occluded crops share one forward pass; 1 gives one pass per patch.
     ``incremental`` reuses the unoccluded first convolution (see ``_Occluder``); the
     result is the same as running every occluded crop through the whole network.
+    ``skip_blank`` gives placements that would paint only black floor (or kept pixels) their
+    exact change, 0, without running them; False runs every placement.
     """
     import torch
 
@@ -127,18 +130,33 @@ def occlusion_heat(model, crop: np.ndarray, state: np.ndarray, *, patch: tuple[i
     rows, cols = _starts(size_r, patch[0], stride[0]), _starts(size_c, patch[1], stride[1])
     placements = np.stack(np.meshgrid(rows, cols, indexing="ij"), -1).reshape(-1, 2)
     keep = np.zeros((size_r, size_c), bool) if keep is None else np.asarray(keep, bool)
-    change = np.empty(len(placements))
+    # A patch over nothing but black floor (and the robot, never painted) leaves the crop as it
+    # is: its change is exactly 0 and it needs no forward pass.
+    active = (np.flatnonzero(_paints_something(crop, keep, placements, patch)) if skip_blank
+              else np.arange(len(placements)))
+    change = np.zeros(len(placements))
     batch_size = max(1, int(batch_size))
     with torch.inference_mode():
         occluder = _Occluder(model, crop, np.asarray(state, np.float32), patch, keep, incremental)
         base = occluder.base()
-        for first in range(0, len(placements), batch_size):
-            chunk = placements[first:first + batch_size]
-            change[first:first + len(chunk)] = occluder.change(chunk, base)
+        for first in range(0, len(active), batch_size):
+            chunk = active[first:first + batch_size]
+            change[chunk] = occluder.change(placements[chunk], base)
     change = change.reshape(len(rows), len(cols))
     heat = _pixel_heat(change, _cover(rows, patch[0], size_r), _cover(cols, patch[1], size_c))
     return HeatMap(heat, change, rows, cols, patch, stride, float(change.max(initial=0.0)),
-                   1 + -(-len(placements) // batch_size))
+                   1 + -(-len(active) // batch_size))
+
+
+def _paints_something(crop: np.ndarray, keep: np.ndarray, placements: np.ndarray,
+                      patch: tuple[int, int]) -> np.ndarray:
+    """(placements,) bool: the patch at each placement covers a pixel that is not black and
+    not kept (a summed-area table of the paintable pixels)."""
+    paintable = (np.abs(crop).reshape(*crop.shape[:2], -1).max(axis=-1) > 0) & ~keep
+    table = np.pad(paintable.astype(np.int64).cumsum(0).cumsum(1), ((1, 0), (1, 0)))
+    r, c = placements[:, 0], placements[:, 1]
+    pr, pc = patch
+    return (table[r + pr, c + pc] - table[r, c + pc] - table[r + pr, c] + table[r, c]) > 0
 
 
 class _Occluder:

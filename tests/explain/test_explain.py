@@ -9,7 +9,7 @@ import pytest
 from inspectlang.control.models import BehaviourModel, ModelSpec
 from inspectlang.errors import ExplainError, InspectError
 from inspectlang.explain import (Add, Move, Remove, apply_edits, counterfactual, explain,
-                                 occlusion_heat, parse_edit, robot_patch)
+                                 occlusion_heat, parse_edit, robot_mask, robot_patch)
 from tests.explain import scene
 
 
@@ -80,13 +80,28 @@ def test_heat_map_is_deterministic(model, explained):
 def test_batches_and_the_shortcut_give_the_per_patch_result(model, explained):
     state = np.array([*scene.POSE[:2], 1, 0, *scene.VELOCITY], np.float32)
     keep = np.zeros((100, 100), bool)
-    reference = occlusion_heat(model, explained.crop, state, keep=keep, batch_size=1, incremental=False)
+    reference = occlusion_heat(model, explained.crop, state, keep=keep, batch_size=1, incremental=False,
+                               skip_blank=False)
     assert reference.passes == 1 + 361
-    for batch, incremental in ((512, True), (50, True), (64, False)):
+    for batch, incremental, skip in ((512, True, True), (50, True, False), (64, False, True), (1, False, True)):
         other = occlusion_heat(model, explained.crop, state, keep=keep, batch_size=batch,
-                               incremental=incremental)
+                               incremental=incremental, skip_blank=skip)
         np.testing.assert_allclose(other.change, reference.change, atol=1e-4)
         np.testing.assert_allclose(other.heat, reference.heat, atol=1e-4)
+
+
+def test_placements_over_bare_floor_are_skipped_and_score_zero(model, explained):
+    state = np.array([*scene.POSE[:2], 1, 0, *scene.VELOCITY], np.float32)
+    keep = robot_mask(explained.frame, scene.POSE)
+    full = occlusion_heat(model, explained.crop, state, keep=keep, batch_size=1, skip_blank=False)
+    fast = occlusion_heat(model, explained.crop, state, keep=keep, batch_size=1)
+    blank = (np.abs(explained.crop).max(axis=-1) == 0) | keep
+    bare = np.array([[blank[r:r + 10, c:c + 10].all() for c in full.cols] for r in full.rows])
+    assert bare.any() and not bare.all()
+    assert fast.passes == 1 + int((~bare).sum()) < full.passes
+    assert (fast.change[bare] == 0).all()
+    np.testing.assert_allclose(full.change[bare], 0.0, atol=1e-5)  # painting black on black
+    np.testing.assert_allclose(fast.change, full.change, atol=1e-5)
 
 
 def test_shortcut_is_exact_for_other_patches(model, explained):
