@@ -107,13 +107,17 @@ def obstacle_gap(xy: np.ndarray, targets: np.ndarray, obstacles) -> np.ndarray:
 
 
 def augment(crops, states: np.ndarray, rng: np.random.Generator,
-            pixel_noise: float = PIXEL_NOISE, velocity_noise: float = VELOCITY_NOISE):
-    """Sensor noise only: the image and the velocity readings a real robot would see vary this much.
+            pixel_noise: float = PIXEL_NOISE, velocity_noise: float = VELOCITY_NOISE,
+            position_noise: float = 0.0):
+    """Sensor noise only: the image, the velocity and (optionally) the position readings a real
+    robot would see vary this much.
 
     ``crops`` is a float tensor (N, C, H, W) in [0, 1], ``states`` raw (N, 7)
     features. Poses and targets are untouched, so every augmented pair still
-    describes a motion that was demonstrated. The image noise is drawn by a
-    torch generator seeded from ``rng`` (fast, and still reproducible).
+    describes a motion that was demonstrated: the crop is still the view from where the
+    robot was, only its position reading (``position_noise`` m, x and y) is off, as a
+    localiser's would be. The image noise is drawn by a torch generator seeded from
+    ``rng`` (fast, and still reproducible).
     """
     import torch
 
@@ -122,6 +126,8 @@ def augment(crops, states: np.ndarray, rng: np.random.Generator,
     noisy_crops = (crops + noise * pixel_noise).clamp_(0.0, 1.0)
     noisy_states = np.array(states, dtype=np.float32, copy=True)
     noisy_states[:, 4:] += rng.normal(0.0, velocity_noise, (len(states), 3)).astype(np.float32)
+    if position_noise > 0:
+        noisy_states[:, :2] += rng.normal(0.0, position_noise, (len(states), 2)).astype(np.float32)
     return noisy_crops, noisy_states
 
 

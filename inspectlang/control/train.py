@@ -44,6 +44,10 @@ class TrainConfig:
     obstacle_reach: float = 1.5
     wall_cutout: float = 0.0  # share of training crops given floor-coloured notches in a wall
     cutout_count: int = 1  # notches per such crop
+    # Std (m) of noise on the position the network reads (the crop stays at the true pose).
+    # Where the robot swerves differs from layout to layout, so an exact position lets the
+    # network learn each training layout's swerves by heart instead of seeing the obstacle.
+    position_noise: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -202,7 +206,8 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
             if config.wall_cutout > 0:
                 batch_crops = wall_cutout(batch_crops, rng, config.wall_cutout,
                                           count=config.cutout_count)
-            batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng)
+            batch_crops, noisy_states = augment(batch_crops, pairs.states[idx], rng,
+                                                position_noise=config.position_noise)
             batch_states = model.encode_states(noisy_states)
         loss = _weighted_mse(model.net(batch_crops, batch_states), targets[idx], weights[idx])
         optimiser.zero_grad()

@@ -18,6 +18,7 @@ from inspectlang.cli import main
     (["--patience", "-1"], "--patience must be at least 1"),
     (["--width", "0"], "--width must be at least 1"),
     (["--cutout-count", "0"], "--cutout-count must be at least 1, not 0"),
+    (["--position-noise", "-1"], "--position-noise must be 0 or a positive number, not -1"),
     (["--max-pairs", "0"], "--max-pairs must be at least 1, not 0"),
 ])
 def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, capsys, flags, says):

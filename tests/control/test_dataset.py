@@ -61,6 +61,18 @@ def test_augmentation_is_seeded_sensor_noise_only():
     assert a[0].min() >= 0 and a[0].max() <= 1
 
 
+def test_position_noise_moves_only_the_position_reading():
+    rng = np.random.default_rng(0)
+    crops = torch.from_numpy(rng.random((500, 1, 8, 8), dtype=np.float32))
+    states = rng.random((500, 7), dtype=np.float32)
+    plain = augment(crops, states, np.random.default_rng(3))
+    noisy = augment(crops, states, np.random.default_rng(3), position_noise=0.5)
+    assert np.array_equal(noisy[1][:, 2:4], states[:, 2:4])  # heading untouched
+    assert np.std(noisy[1][:, :2] - states[:, :2]) == pytest.approx(0.5, rel=0.1)
+    assert np.array_equal(plain[1][:, :2], states[:, :2])  # off by default
+    assert torch.equal(noisy[0], plain[0])  # the crop is still the view from the true pose
+
+
 def _pairs(demo_of_each):
     n = len(demo_of_each)
     return Pairs(("1", "2"), np.zeros((n, 1, 4, 4), np.float32), np.zeros((n, 7), np.float32),
