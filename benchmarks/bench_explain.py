@@ -122,7 +122,8 @@ def detection_library(folder: Path, args) -> Path:
     config = TrainConfig(epochs=args.epochs, max_pairs=args.max_pairs or None, seed=args.seed,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
                          wall_cutout=args.wall_cutout, cutout_count=args.cutout_count,
-                         position_noise=args.position_noise, width=args.width)
+                         position_noise=args.position_noise, erase_passed=args.erase_passed,
+                         width=args.width)
     train_library(lib, config, progress=True)
     return lib
 
@@ -186,6 +187,8 @@ def main() -> None:
                         help="share of training crops given floor notches in a wall")
     parser.add_argument("--cutout-count", type=int, default=1, metavar="K",
                         help="notches per crop --wall-cutout picks")
+    parser.add_argument("--erase-passed", type=float, default=0.0, metavar="P",
+                        help="share of training crops with passed obstacles painted over")
     parser.add_argument("--position-noise", type=float, default=0.0, metavar="M",
                         help="std (m) of noise on the position the network reads (training)")
     parser.add_argument("--seed", type=int, default=0, help="training seed (default 0)")

@@ -302,11 +302,9 @@ class CropFrame:
 
     @classmethod
     def of(cls, rig, pose, size: int, resolution: float) -> "CropFrame":
-        # The same pixel arithmetic as sensors.crop: the robot's pixel sits at (size//2, size//2).
-        row = math.floor((rig.height - float(pose[1])) / resolution)
-        col = math.floor(float(pose[0]) / resolution)
-        half = size // 2
-        return cls((col - half) * resolution, rig.height - (row - half) * resolution, size, resolution)
+        from inspectlang.sim.sensors import crop_corner
+
+        return cls(*crop_corner(rig.height, pose, size, resolution), size, resolution)
 
     @property
     def extent(self) -> tuple[float, float, float, float]:

@@ -35,6 +35,9 @@ def register(sub) -> None:
                             "(augmentation; default 0)")
     train.add_argument("--cutout-count", type=int, default=1, metavar="K",
                        help="notches per crop --wall-cutout picks (default 1)")
+    train.add_argument("--erase-passed", type=float, default=0.0, metavar="P",
+                       help="share of training crops with the obstacles the robot has passed "
+                            "painted over (augmentation; default 0)")
     train.add_argument("--position-noise", type=float, default=0.0, metavar="M",
                        help="std in m of noise on the position the network reads while training "
                             "(augmentation; default 0)")
@@ -83,7 +86,7 @@ def _train(args) -> int:
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
                          wall_cutout=args.wall_cutout, cutout_count=args.cutout_count,
-                         position_noise=args.position_noise)
+                         position_noise=args.position_noise, erase_passed=args.erase_passed)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -128,8 +131,10 @@ def _check_train_flags(args) -> None:
     if not (math.isfinite(args.position_noise) and args.position_noise >= 0):
         raise UsageError(f"--position-noise must be 0 or a positive number, not {args.position_noise:g}",
                          hint="e.g. --position-noise 0.5")
-    if not 0.0 <= args.wall_cutout <= 1.0:
-        raise UsageError(f"--wall-cutout is a probability from 0 to 1, not {args.wall_cutout:g}")
+    for name in ("wall_cutout", "erase_passed"):
+        if not 0.0 <= getattr(args, name) <= 1.0:
+            raise UsageError(f"--{name.replace('_', '-')} is a probability from 0 to 1, "
+                             f"not {getattr(args, name):g}")
     if args.max_pairs is not None and args.max_pairs < 1:
         raise UsageError(f"--max-pairs must be at least 1, not {args.max_pairs}",
                          hint="leave it out to use every pair")

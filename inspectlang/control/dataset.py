@@ -31,6 +31,8 @@ from inspectlang.errors import ModelError
 SEGMENTS_FILE = "segments.json"
 PIXEL_NOISE = 0.02  # std of additive image noise (fraction of full scale)
 VELOCITY_NOISE = 0.02  # std of additive velocity noise (m/s, rad/s)
+PASSED_BEHIND = 0.5  # m: an obstacle wholly this far behind the robot (half its length) ...
+PASSED_GAP = 1.5  # m: ... that the next 5 s of path keep this far from is "passed"
 VALIDATION_SHARE = 0.15  # of the demonstrations, held out whole for validation
 CUTOUT_PATCH = 10  # px (1 m): the robot-sized square wall_cutout paints, as occlusion does
 
@@ -58,6 +60,12 @@ class Pairs:
     demos: tuple[str, ...]
     durations: tuple[float, ...]  # seconds of each segment used
     gap: np.ndarray | None = None  # (N,) m from the next 5 s of path to an obstacle (obstacle_gap)
+    passed: np.ndarray | None = None  # (N, H, ceil(W/8)) packed bits: pixels of passed obstacles
+
+    def passed_masks(self, index) -> np.ndarray:
+        """(n, H, W) bool: the crop pixels of obstacles the robot has passed (``passed_obstacles``)."""
+        width = self.crops.shape[-1]
+        return np.unpackbits(self.passed[index], axis=-1, count=width).astype(bool)
 
     def __len__(self) -> int:
         return len(self.states)
@@ -65,7 +73,8 @@ class Pairs:
     def subset(self, mask: np.ndarray) -> "Pairs":
         return Pairs(self.transition, self.crops[mask], self.states[mask], self.targets[mask],
                      self.demo[mask], self.demos, self.durations,
-                     None if self.gap is None else self.gap[mask])
+                     None if self.gap is None else self.gap[mask],
+                     None if self.passed is None else self.passed[mask])
 
 
 def state_features(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
@@ -104,6 +113,86 @@ def obstacle_gap(xy: np.ndarray, targets: np.ndarray, obstacles) -> np.ndarray:
     points = np.concatenate([xy[:, None, :], xy[:, None, :] + targets], axis=1)  # (N, H+1, 2)
     gaps = np.stack([o.distance(points) for o in obstacles], axis=-1)
     return gaps.min(axis=(1, 2)).astype(np.float32)
+
+
+def passed_obstacles(pose, targets: np.ndarray, obstacles, *, behind: float = PASSED_BEHIND,
+                     gap: float = PASSED_GAP) -> list[list[int]]:
+    """Per step, the indices of the obstacles the robot has passed: every point of the outline
+    at least ``behind`` m behind the robot (along its heading), and the next 5 s of path
+    (``targets``, offsets from the pose) never within ``gap`` m of it.
+
+    The operator's path from here on is the best one around the obstacles that are left, and it
+    keeps away from these ones, so without them it would be the same path: a crop with them
+    erased still has the demonstrated motion as its label (``erase_passed``).
+    """
+    pose = np.asarray(pose, np.float64)
+    xy, heading = pose[:, :2], np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=-1)
+    path = np.concatenate([xy[:, None, :], xy[:, None, :] + targets], axis=1)  # (N, H+1, 2)
+    result = [[] for _ in range(len(pose))]
+    for k, obstacle in enumerate(obstacles):
+        ahead = _furthest_along(obstacle, xy, heading)  # (N,) m of its outline ahead of the robot
+        away = obstacle.distance(path).min(axis=1) > gap
+        for step in np.flatnonzero((ahead < -behind) & away):
+            result[step].append(k)
+    return result
+
+
+def _furthest_along(obstacle, xy: np.ndarray, heading: np.ndarray) -> np.ndarray:
+    """(N,) the largest projection of the obstacle's outline on each heading, from each point."""
+    if obstacle.shape == "circle":
+        centre = np.array([obstacle.x, obstacle.y])
+        return ((centre - xy) * heading).sum(axis=-1) + obstacle.dims[0]
+    corners = np.asarray(obstacle.footprint(), np.float64)  # (4, 2)
+    return np.einsum("nkd,nd->nk", corners[None] - xy[:, None], heading).max(axis=1)
+
+
+def passed_obstacle_pixels(rig, pose, targets: np.ndarray, crops: np.ndarray, size: int,
+                           resolution: float = 0.1) -> np.ndarray:
+    """(N, size, size) bool: the pixels of each (N, C, size, size) crop that show an obstacle
+    the robot has passed (``passed_obstacles``), where painting floor over them leaves the
+    plain floor an empty deck would show (an obstacle over an inspection area is kept)."""
+    from inspectlang.sim.sensors import CLASS_COLOURS, crop_corner
+
+    masks = np.zeros((len(pose), size, size), bool)
+    erasable = [not _over_area(rig, o) for o in rig.obstacles]
+    for step, indices in enumerate(passed_obstacles(pose, targets, rig.obstacles)):
+        left, top = crop_corner(rig.height, pose[step], size, resolution)
+        for k in (k for k in indices if erasable[k]):
+            obstacle = rig.obstacles[k]
+            # Only the pixels round the obstacle: its enclosing circle, clipped to the crop.
+            reach = obstacle.dims[0] if obstacle.shape == "circle" else math.hypot(*obstacle.dims[:2]) / 2
+            c0, c1 = (max(0, math.floor((v - left) / resolution)) for v in (obstacle.x - reach, obstacle.x + reach))
+            r0, r1 = (max(0, math.floor((top - v) / resolution)) for v in (obstacle.y + reach, obstacle.y - reach))
+            rows, cols = np.arange(r0, min(size, r1 + 1)), np.arange(c0, min(size, c1 + 1))
+            if not len(rows) or not len(cols):
+                continue
+            X, Y = np.meshgrid(left + (cols + 0.5) * resolution, top - (rows + 0.5) * resolution)
+            inside = obstacle.distance(np.stack([X, Y], axis=-1)) <= 0.0
+            colour = np.asarray(CLASS_COLOURS[obstacle.cls], np.float32)[:, None, None]
+            window = crops[step][:, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+            shown = (np.abs(window - colour) < 0.05).all(axis=0)
+            masks[step, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] |= inside & shown
+    return masks
+
+
+def _over_area(rig, obstacle) -> bool:
+    return any(obstacle.distance(np.array([a.x, a.y])) < a.radius for a in rig.areas.values())
+
+
+def erase_passed(crops, masks: np.ndarray, rng: np.random.Generator, probability: float):
+    """Paint floor over the passed obstacles (``masks``, (N, H, W) bool) of a share
+    ``probability`` of the crops; returns a new (N, C, H, W) tensor.
+
+    Honest for the same reason as the wall cutout: the demonstrated motion is still what the
+    operator would have done (``passed_obstacles``). It teaches the network that an obstacle
+    the robot has left behind does not decide where it goes next, which is what an
+    explanation of the way ahead needs to see.
+    """
+    import torch
+
+    chosen = rng.random(len(crops)) < probability
+    erase = torch.from_numpy(masks & chosen[:, None, None])
+    return crops.masked_fill(erase[:, None], 0.0)
 
 
 def augment(crops, states: np.ndarray, rng: np.random.Generator,
@@ -255,7 +344,7 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         raise ModelError(f"no demonstration step is labelled {'->'.join(transition)}",
                          hint="record a demonstration that drives this transition")
     names = tuple(dict.fromkeys(s.demo for s in chosen))
-    crops, states, targets, demo_idx, durations, gaps = [], [], [], [], [], []
+    crops, states, targets, demo_idx, durations, gaps, passed = [], [], [], [], [], [], []
     loaded = dict(demos or {})
     for seg in chosen:
         demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
@@ -267,11 +356,13 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         states.append(s)
         targets.append(t)
         gaps.append(obstacle_gap(demo.pose[seg.start:seg.end, :2], t, demo.rig.obstacles))
+        passed.append(np.packbits(passed_obstacle_pixels(demo.rig, demo.pose[seg.start:seg.end], t,
+                                                         crops[-1], crop_size), axis=-1))
         demo_idx.append(np.full(len(s), names.index(seg.demo)))
         durations.append(float(demo.t[seg.end - 1] - demo.t[seg.start]))
     return Pairs(tuple(transition), np.concatenate(crops), np.concatenate(states),
                  np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations),
-                 np.concatenate(gaps))
+                 np.concatenate(gaps), np.concatenate(passed))
 
 
 def _channels_first(image: np.ndarray) -> np.ndarray:

@@ -13,7 +13,8 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
-from inspectlang.control.dataset import (Pairs, augment, build_pairs, load_segments, wall_cutout,
+from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed, load_segments,
+                                         wall_cutout,
                                          split_validation, transitions_in)
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
@@ -48,6 +49,9 @@ class TrainConfig:
     # Where the robot swerves differs from layout to layout, so an exact position lets the
     # network learn each training layout's swerves by heart instead of seeing the obstacle.
     position_noise: float = 0.0
+    # Share of training crops with the obstacles the robot has passed painted over (dataset.
+    # passed_obstacles): the way ahead, not the obstacle just left behind, decides the motion.
+    erase_passed: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -203,6 +207,8 @@ def _epoch(model, optimiser, pairs: Pairs, tensors, config: TrainConfig, rng) ->
         idx = order[first:first + config.batch_size]
         batch_crops, batch_states = crops[idx], states[idx]
         if config.augment:
+            if config.erase_passed > 0 and pairs.passed is not None:
+                batch_crops = erase_passed(batch_crops, pairs.passed_masks(idx), rng, config.erase_passed)
             if config.wall_cutout > 0:
                 batch_crops = wall_cutout(batch_crops, rng, config.wall_cutout,
                                           count=config.cutout_count)

@@ -139,6 +139,16 @@ def _polygon_mask(poly, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     return mask
 
 
+def crop_corner(height_m: float, pose, size: int, resolution: float) -> tuple[float, float]:
+    """World (x, y) of the north-west corner of the north-up crop ``crop`` cuts at ``pose`` on
+    a deck ``height_m`` tall: pixel (i, j) covers x from left + j*res, y down from top - i*res.
+    The same pixel arithmetic as ``crop``: the robot's pixel sits at (size//2, size//2)."""
+    row = math.floor((height_m - float(pose[1])) / resolution)
+    col = math.floor(float(pose[0]) / resolution)
+    half = size // 2
+    return (col - half) * resolution, height_m - (row - half) * resolution
+
+
 def crop(rig_or_view: "Rig | TopView | np.ndarray", pose, size: int = 100, *, aligned: bool = False,
          draw_robot: bool = True, resolution: float = 0.1) -> np.ndarray:
     """The size x size crop of the top view centred on the robot, float32 (size, size, 3).

@@ -203,3 +203,54 @@ def test_wall_cutout_count_and_crops_without_plain_wall():
     coloured = torch.zeros((5, 3, 30, 30))
     coloured[:, 2] = 0.8  # no pixel is wall or floor
     assert torch.equal(wall_cutout(coloured, np.random.default_rng(0), 1.0), coloured)
+
+
+def _deck(*obstacles):
+    from inspectlang.sim.rig import Area, Rig
+
+    walls = (((0, 0), (12, 0), (12, 0.5), (0, 0.5)), ((0, 11.5), (12, 11.5), (12, 12), (0, 12)))
+    return Rig("passed-test", 12.0, 12.0, walls, {"1": Area("1", 3.0, 9.0, 1.0)}, {},
+               tuple(obstacles), (6.0, 6.0, 0.0))
+
+
+def test_passed_obstacles_are_wholly_behind_and_away_from_the_way_ahead():
+    from inspectlang.control.dataset import passed_obstacles
+    from inspectlang.sim.rig import Obstacle
+
+    behind = Obstacle.make("barrel-1", "barrel", 4.0, 6.0)  # 2 m behind a robot facing east
+    beside = Obstacle.make("barrel-2", "barrel", 6.2, 7.5)  # level with it, off the path
+    ahead = Obstacle.make("barrel-3", "barrel", 8.0, 6.0)
+    close_behind = Obstacle.make("barrel-4", "barrel", 5.3, 6.0)  # its front 0.35 m behind
+    pose = np.array([[6.0, 6.0, 0.0], [6.0, 6.0, np.pi]])  # facing east, then west
+    east = np.tile(np.array([[1.0, 0.0], [2.0, 0.0], [3.0, 0.0], [4.0, 0.0], [5.0, 0.0]]), (1, 1))
+    targets = np.stack([east, -east])
+    found = passed_obstacles(pose, targets, [behind, beside, ahead, close_behind])
+    assert found[0] == [0]  # only the one wholly behind, with the way ahead far from it
+    assert found[1] == [2]  # turned round, the other one is behind and the path leaves it
+    returning = np.stack([-east * 0.5, -east])  # the path heads back west, past the barrel
+    assert passed_obstacles(pose, returning, [behind])[0] == []
+
+
+def test_erasing_passed_obstacles_paints_only_their_pixels():
+    from inspectlang.control.dataset import (_channels_first, erase_passed, passed_obstacle_pixels,
+                                             passed_obstacles)
+    from inspectlang.sim.rig import Obstacle
+    from inspectlang.sim.sensors import crop
+
+    behind = Obstacle.make("barrel-1", "barrel", 4.0, 6.0)
+    on_area = Obstacle.make("crate-1", "crate", 3.0, 9.0)  # passed too, but over area 1: kept
+    ahead = Obstacle.make("barrel-3", "barrel", 8.0, 6.0)
+    deck = _deck(behind, on_area, ahead)
+    pose = np.array([[6.0, 6.0, 0.0], [6.0, 6.0, 0.0]])
+    targets = np.tile(np.array([[0.0, -0.5], [0.0, -1.0], [0.0, -1.5], [0.0, -2.0], [0.0, -2.5]]), (2, 1, 1))
+    crops = np.stack([_channels_first(crop(deck, p)) for p in pose])
+    masks = passed_obstacle_pixels(deck, pose, targets, crops, 100)
+    barrel_pixels = (np.abs(crops[0] - np.array([0.9, 0.2, 0.1])[:, None, None]) < 0.05).all(axis=0)
+    left_half = np.zeros((100, 100), bool)
+    left_half[:, :50] = True
+    assert passed_obstacles(pose, targets, deck.obstacles)[0] == [0, 1]
+    assert masks[0].any() and np.array_equal(masks[0], barrel_pixels & left_half)
+    out = erase_passed(torch.from_numpy(crops), masks, np.random.default_rng(0), 1.0)
+    assert (out[0][:, masks[0]] == 0).all() and torch.equal(out[0][:, ~masks[0]], torch.from_numpy(crops[0][:, ~masks[0]]))
+    assert torch.equal(erase_passed(torch.from_numpy(crops), masks, np.random.default_rng(0), 0.0),
+                       torch.from_numpy(crops))
