@@ -330,11 +330,13 @@ def transitions_in(segments: list[Segment]) -> list[tuple[str, str]]:
 
 
 def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str, str],
-                crop_size: int = 100, horizons: tuple[int, ...] = HORIZONS, demos=None) -> Pairs:
+                crop_size: int = 100, horizons: tuple[int, ...] = HORIZONS, demos=None,
+                passed: bool = False) -> Pairs:
     """Load every segment of ``transition`` with its demonstration and render the crops.
 
     ``demos``, when given, maps a segment's demo path to an already loaded
-    Demonstration (saves reloading one file per transition).
+    Demonstration (saves reloading one file per transition). ``passed`` also finds the
+    pixels of the obstacles the robot has passed (``Pairs.passed``, for ``erase_passed``).
     """
     from inspectlang.sim.demo import Demonstration
     from inspectlang.sim.sensors import crop, render_top_view
@@ -344,7 +346,7 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         raise ModelError(f"no demonstration step is labelled {'->'.join(transition)}",
                          hint="record a demonstration that drives this transition")
     names = tuple(dict.fromkeys(s.demo for s in chosen))
-    crops, states, targets, demo_idx, durations, gaps, passed = [], [], [], [], [], [], []
+    crops, states, targets, demo_idx, durations, gaps, masks = [], [], [], [], [], [], []
     loaded = dict(demos or {})
     for seg in chosen:
         demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
@@ -356,13 +358,14 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         states.append(s)
         targets.append(t)
         gaps.append(obstacle_gap(demo.pose[seg.start:seg.end, :2], t, demo.rig.obstacles))
-        passed.append(np.packbits(passed_obstacle_pixels(demo.rig, demo.pose[seg.start:seg.end], t,
-                                                         crops[-1], crop_size), axis=-1))
+        if passed:
+            masks.append(np.packbits(passed_obstacle_pixels(demo.rig, demo.pose[seg.start:seg.end], t,
+                                                            crops[-1], crop_size), axis=-1))
         demo_idx.append(np.full(len(s), names.index(seg.demo)))
         durations.append(float(demo.t[seg.end - 1] - demo.t[seg.start]))
     return Pairs(tuple(transition), np.concatenate(crops), np.concatenate(states),
                  np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations),
-                 np.concatenate(gaps), np.concatenate(passed))
+                 np.concatenate(gaps), np.concatenate(masks) if passed else None)
 
 
 def _channels_first(image: np.ndarray) -> np.ndarray:

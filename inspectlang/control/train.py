@@ -14,8 +14,7 @@ import torch
 from tqdm import tqdm
 
 from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed, load_segments,
-                                         wall_cutout,
-                                         split_validation, transitions_in)
+                                         split_validation, transitions_in, wall_cutout)
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
 from inspectlang.fileio import atomic_path
@@ -334,7 +333,7 @@ def _train_one(root, segments, demos, transition, config, force, progress) -> Tr
     if steps < MIN_PAIRS:
         return TransitionReport(transition, None, steps, 0, None, 0.0,
                                 skipped=f"only {steps} labelled steps (need {MIN_PAIRS})")
-    pairs = build_pairs(root, segments, transition, demos=demos)
+    pairs = build_pairs(root, segments, transition, demos=demos, passed=config.erase_passed > 0)
     checkpoint = target.with_name(f".{target.stem}.ckpt")
     model = fit(pairs, config, checkpoint=checkpoint, fingerprint=fingerprint, progress=progress)
     model.training["fingerprint"] = fingerprint

@@ -95,3 +95,19 @@ def test_steps_near_obstacles_get_the_obstacle_weight():
     plain = fit(near, TrainConfig(epochs=2, batch_size=32, seed=1), progress=False)
     assert weighted.training["obstacle_pairs"] == 20
     assert weighted.training["train_loss"] != plain.training["train_loss"]
+
+
+def test_erasing_passed_obstacles_changes_training_only_where_masks_are_set():
+    import dataclasses
+
+    pairs = _synthetic_pairs()
+    config = dataclasses.replace(CONFIG, erase_passed=1.0)
+    plain = _weights(fit(pairs, CONFIG, progress=False))
+    no_masks = _weights(fit(pairs, config, progress=False))  # no masks: nothing to erase
+    assert all(torch.equal(plain[k], no_masks[k]) for k in plain)
+    empty = dataclasses.replace(pairs, passed=np.packbits(np.zeros((150, 32, 32), bool), axis=-1))
+    kept = _weights(fit(empty, config, progress=False))
+    full = dataclasses.replace(pairs, passed=np.packbits(np.ones((150, 32, 32), bool), axis=-1))
+    erased = _weights(fit(full, config, progress=False))
+    assert any(not torch.equal(kept[k], erased[k]) for k in kept)
+    assert all(torch.equal(erased[k], v) for k, v in _weights(fit(full, config, progress=False)).items())
