@@ -32,6 +32,7 @@ class FrameRecord:
     unseen: tuple[str, ...]  # flagged objects a finer camera does not see (should be empty)
     seconds: float  # time to explain this frame
     ahead_heat: float | None = None  # highest heat of an obstacle ahead (None: none ahead)
+    ahead_first: bool | None = None  # an obstacle ahead is the hottest obstacle the camera sees
 
     @property
     def detected(self) -> bool:
@@ -66,6 +67,13 @@ class ExplainEvaluation:
         in view by definition, so only their heat decides)."""
         ahead = self.ahead_frames
         return sum(r.ahead_heat >= threshold for r in ahead) / len(ahead) if ahead else None
+
+    @property
+    def ranked_first_rate(self) -> float | None:
+        """Share of the frames with an obstacle ahead where one of them is the hottest obstacle
+        the camera sees (ranked first, whatever its heat against walls or unseen objects)."""
+        ahead = [r for r in self.ahead_frames if r.ahead_first is not None]
+        return sum(r.ahead_first for r in ahead) / len(ahead) if ahead else None
 
     def by_transition(self) -> list[dict]:
         rows = []
@@ -169,8 +177,11 @@ def _frame(path, demo, index, pair, models, library, threshold) -> FrameRecord:
     ahead = obstacles_ahead(demo.rig, pose)
     heat = {o.id: o.heat for o in result.objects}
     ahead_heat = round(max(heat.get(i, 0.0) for i in ahead), 4) if ahead else None
+    visible = [o for o in result.objects if o.seen and o.cls != "area"]  # hottest first
+    ahead_first = bool(visible) and visible[0].id in ahead if ahead else None
     return FrameRecord(path.name, int(index), round(float(demo.t[index]), 2), pair, ahead, flagged,
-                       tuple(i for i in flagged if i not in finer), round(seconds, 4), ahead_heat)
+                       tuple(i for i in flagged if i not in finer), round(seconds, 4), ahead_heat,
+                       ahead_first)
 
 
 def markdown(result: ExplainEvaluation) -> str:
@@ -205,4 +216,7 @@ def markdown(result: ExplainEvaluation) -> str:
         lines += ["", f"Detection had the threshold been {sweep}. Heat of the obstacle ahead: "
                   f"median {np.median(heats):.2f}, quartiles {np.percentile(heats, 25):.2f}–"
                   f"{np.percentile(heats, 75):.2f}."]
+        if result.ranked_first_rate is not None:
+            lines += ["", f"An obstacle ahead is the hottest obstacle the camera sees on "
+                      f"{share(result.ranked_first_rate)} of those frames (ranked, not thresholded)."]
     return "\n".join(lines) + "\n"

@@ -43,10 +43,13 @@ def test_evaluation_flags_the_barrier_and_nothing_unseen(labelled_library, tmp_p
     assert result.unseen_rate == 0.0
     assert all(r.ahead_heat >= 0.8 for r in result.records if r.detected)
     assert result.detection_at(0.0) == 1.0 and result.detection_at(0.8) == result.detection_rate
+    # The barrier is the only visible obstacle, so it always ranks first.
+    assert all(r.ahead_first for r in result.records) and result.ranked_first_rate == 1.0
     lines = (tmp_path / "frames.jsonl").read_text().splitlines()
     assert len(lines) == 6 and json.loads(lines[0])["transition"] == ["1", "2"]
     table = markdown(result)
     assert "| 1->2 | 6 | 6 |" in table and "must be 0" in table
+    assert "hottest obstacle the camera sees on 100.0% of those frames" in table
 
 
 def test_evaluate_explain_command(labelled_library, tmp_path, capsys):
