@@ -151,7 +151,7 @@ def passed_obstacle_pixels(rig, pose, targets: np.ndarray, crops: np.ndarray, si
     """(N, size, size) bool: the pixels of each (N, C, size, size) crop that show an obstacle
     the robot has passed (``passed_obstacles``), where painting floor over them leaves the
     plain floor an empty deck would show (an obstacle over an inspection area is kept)."""
-    from inspectlang.sim.sensors import CLASS_COLOURS, crop_corner
+    from inspectlang.sim.sensors import crop_corner
 
     masks = np.zeros((len(pose), size, size), bool)
     erasable = [not _over_area(rig, o) for o in rig.obstacles]
@@ -160,7 +160,7 @@ def passed_obstacle_pixels(rig, pose, targets: np.ndarray, crops: np.ndarray, si
         for k in (k for k in indices if erasable[k]):
             obstacle = rig.obstacles[k]
             # Only the pixels round the obstacle: its enclosing circle, clipped to the crop.
-            reach = obstacle.dims[0] if obstacle.shape == "circle" else math.hypot(*obstacle.dims[:2]) / 2
+            reach = obstacle.radius
             c0, c1 = (max(0, math.floor((v - left) / resolution)) for v in (obstacle.x - reach, obstacle.x + reach))
             r0, r1 = (max(0, math.floor((top - v) / resolution)) for v in (obstacle.y + reach, obstacle.y - reach))
             rows, cols = np.arange(r0, min(size, r1 + 1)), np.arange(c0, min(size, c1 + 1))
@@ -168,10 +168,8 @@ def passed_obstacle_pixels(rig, pose, targets: np.ndarray, crops: np.ndarray, si
                 continue
             X, Y = np.meshgrid(left + (cols + 0.5) * resolution, top - (rows + 0.5) * resolution)
             inside = obstacle.distance(np.stack([X, Y], axis=-1)) <= 0.0
-            colour = np.asarray(CLASS_COLOURS[obstacle.cls], np.float32)[:, None, None]
-            window = crops[step][:, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
-            shown = (np.abs(window - colour) < 0.05).all(axis=0)
-            masks[step, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] |= inside & shown
+            window = crops[step][None, :, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1]
+            masks[step, rows[0]:rows[-1] + 1, cols[0]:cols[-1] + 1] |= inside & _painted(window, obstacle.cls)[0]
     return masks
 
 
@@ -255,20 +253,21 @@ def wall_cutout(crops, rng: np.random.Generator, probability: float, patch: int 
 def _plain_wall(pixels: np.ndarray, chosen, rows, cols, patch: int) -> np.ndarray:
     """(n, tries) bool: the square at (rows, cols) of crop ``chosen`` holds only wall and floor
     pixels (by the class colours the crops are rendered in) and some wall."""
-    from inspectlang.sim.sensors import CLASS_COLOURS
-
     images = pixels[chosen]  # (n, C, H, W)
-
-    def painted(cls):  # (n, H, W)
-        colour = np.asarray(CLASS_COLOURS[cls], np.float32)[:images.shape[1], None, None]
-        return (np.abs(images - colour) < 0.05).all(axis=1)
-
-    wall = painted("wall")
-    plain = wall | painted("floor")
+    wall = _painted(images, "wall")
+    plain = wall | _painted(images, "floor")
     offsets = np.arange(patch)
     at = (np.arange(len(chosen))[:, None, None, None], rows[:, :, None, None] + offsets[:, None],
           cols[:, :, None, None] + offsets)  # indexes (n, tries, patch, patch)
     return plain[at].all(axis=(2, 3)) & wall[at].any(axis=(2, 3))
+
+
+def _painted(images: np.ndarray, cls: str) -> np.ndarray:
+    """(N, H, W) bool: the pixels of (N, C, H, W) rendered crops in ``cls``'s class colour."""
+    from inspectlang.sim.sensors import CLASS_COLOURS
+
+    colour = np.asarray(CLASS_COLOURS[cls], np.float32)[:images.shape[1], None, None]
+    return (np.abs(images - colour) < 0.05).all(axis=1)
 
 
 # --- segments.json -----------------------------------------------------------------
