@@ -20,6 +20,10 @@ def register(experiments) -> None:
     parser.add_argument("--ahead-only", action="store_true",
                         help="explain only frames with an obstacle ahead (the detection figure, "
                              "much faster; the unseen share then covers those frames only)")
+    parser.add_argument("--oracle", action="store_true",
+                        help="also explain each frame of a scripted recording by the operator "
+                             "itself: its own future with each obstacle removed in turn, by the "
+                             "same rule (the ground truth, and the ceiling of the detection rate)")
     parser.add_argument("--out", default="eval-explain", metavar="DIR",
                         help="folder for explain.md and frames.jsonl (default eval-explain)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -38,7 +42,8 @@ def _evaluate(args) -> int:
         raise UsageError("--threshold must lie in [0, 1]")
     out = output_folder(args.out, "--out")
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
-                      ahead_only=args.ahead_only, frames_file=out / "frames.jsonl", progress=not args.no_progress)
+                      ahead_only=args.ahead_only, oracle=args.oracle, frames_file=out / "frames.jsonl",
+                      progress=not args.no_progress)
     table = markdown(result)
     write_atomic(out / "explain.md", table)
     print(table, end="")

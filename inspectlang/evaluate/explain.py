@@ -9,6 +9,13 @@ frames whose explanation flags such an obstacle (detection rate; target ≥ 90 %
 and the share of all explained frames flagging an object the on-board camera
 cannot see (must be 0; checked against a camera with four times the rays).
 Frames stream to a JSON Lines file, so an interrupted evaluation keeps them.
+
+With ``oracle``, each frame of a scripted recording is also explained by the
+operator itself: its own future with each object of the crop removed in turn
+(``sim.operator.operator_future``), under the same rule (heat ≥ threshold of the
+frame's peak, then only what the camera sees). That is the ground truth a
+faithful explanation would reproduce, and its detection rate is the ceiling of
+the model's under this definition.
 """
 
 from __future__ import annotations
@@ -33,10 +40,17 @@ class FrameRecord:
     seconds: float  # time to explain this frame
     ahead_heat: float | None = None  # highest heat of an obstacle ahead (None: none ahead)
     ahead_first: bool | None = None  # an obstacle ahead is the hottest obstacle the camera sees
+    operator_heat: dict[str, float] | None = None  # oracle: normalised change of its future
+    operator_flagged: tuple[str, ...] | None = None  # oracle: salient by that heat, in view
 
     @property
     def detected(self) -> bool:
         return bool(set(self.ahead) & set(self.flagged))
+
+    @property
+    def operator_detected(self) -> bool | None:
+        """Whether the operator's own counterfactual flags an obstacle ahead (None: not asked)."""
+        return None if self.operator_flagged is None else bool(set(self.ahead) & set(self.operator_flagged))
 
 
 @dataclass(frozen=True)
@@ -46,6 +60,7 @@ class ExplainEvaluation:
     step: int
     interrupted: bool = False
     ahead_only: bool = False
+    oracle: bool = False
 
     @property
     def ahead_frames(self) -> tuple[FrameRecord, ...]:
@@ -75,6 +90,30 @@ class ExplainEvaluation:
         ahead = [r for r in self.ahead_frames if r.ahead_first is not None]
         return sum(r.ahead_first for r in ahead) / len(ahead) if ahead else None
 
+    @property
+    def operator_frames(self) -> tuple[FrameRecord, ...]:
+        """Frames with an obstacle ahead that the operator's counterfactual answered."""
+        return tuple(r for r in self.ahead_frames if r.operator_flagged is not None)
+
+    @property
+    def operator_detection_rate(self) -> float | None:
+        """The detection rate of the ground truth itself: the ceiling of any faithful explanation."""
+        frames = self.operator_frames
+        return sum(r.operator_detected for r in frames) / len(frames) if frames else None
+
+    @property
+    def operator_agreement(self) -> float | None:
+        """Share of those frames where the model's explanation and the operator's agree on
+        whether an obstacle ahead is salient."""
+        frames = self.operator_frames
+        return sum(r.detected == r.operator_detected for r in frames) / len(frames) if frames else None
+
+    @property
+    def detection_where_operator_detects(self) -> float | None:
+        """The model's detection rate on the frames where the operator's counterfactual detects."""
+        frames = [r for r in self.operator_frames if r.operator_detected]
+        return sum(r.detected for r in frames) / len(frames) if frames else None
+
     def by_transition(self) -> list[dict]:
         rows = []
         for pair in sorted({r.transition for r in self.records}):
@@ -97,11 +136,14 @@ def library_demos(library) -> list[Path]:
 
 
 def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahead_only: bool = False,
-             frames_file: str | Path | None = None, progress: bool = True) -> ExplainEvaluation:
+             oracle: bool = False, frames_file: str | Path | None = None,
+             progress: bool = True) -> ExplainEvaluation:
     """Explain every ``step``-th frame of each demonstration (default: the library's own).
 
     ``ahead_only`` explains only the frames with an obstacle ahead (the detection figure,
-    at a fraction of the cost; the unseen share then covers those frames only).
+    at a fraction of the cost; the unseen share then covers those frames only). ``oracle``
+    also asks the scripted operator what it would have done with each object removed
+    (frames of other recordings are left without that answer).
     """
     from tqdm import tqdm
 
@@ -129,7 +171,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     bar = tqdm(total=len(jobs), desc="evaluate explain", unit="frame", disable=not progress)
     try:
         for path, demo, index, pair in jobs:
-            record = _frame(path, demo, index, pair, models, library, threshold)
+            record = _frame(path, demo, index, pair, models, library, threshold, oracle)
             records.append(record)
             if sink is not None:
                 sink.write(json.dumps(asdict(record)) + "\n")
@@ -141,7 +183,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
         bar.close()
         if sink is not None:
             sink.close()
-    return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only)
+    return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only, oracle)
 
 
 def _obstacles_ahead(rig, pose):
@@ -161,7 +203,7 @@ def _frames(path: Path, demo, library, step: int):
             yield index, (a, b)
 
 
-def _frame(path, demo, index, pair, models, library, threshold) -> FrameRecord:
+def _frame(path, demo, index, pair, models, library, threshold, oracle=False) -> FrameRecord:
     from inspectlang.explain import explain, load_model, obstacles_ahead
     from inspectlang.sim.sensors import onboard
 
@@ -179,16 +221,61 @@ def _frame(path, demo, index, pair, models, library, threshold) -> FrameRecord:
     ahead_heat = round(max(heat.get(i, 0.0) for i in ahead), 4) if ahead else None
     visible = [o for o in result.objects if o.seen and o.cls != "area"]  # hottest first
     ahead_first = bool(visible) and visible[0].id in ahead if ahead else None
+    operator_heat, operator_flagged = (_operator_answer(demo, index, result.objects, threshold)
+                                       if oracle else (None, None))
     return FrameRecord(path.name, int(index), round(float(demo.t[index]), 2), pair, ahead, flagged,
                        tuple(i for i in flagged if i not in finer), round(seconds, 4), ahead_heat,
-                       ahead_first)
+                       ahead_first, operator_heat, operator_flagged)
+
+
+def operator_heat(demo, index: int, ids, steps=None) -> dict[str, float]:
+    """For each obstacle id, the Euclidean change (m) of the scripted operator's future positions
+    (the behaviour models' horizons by default) had that obstacle not been there."""
+    from inspectlang.control.models import HORIZONS
+    from inspectlang.explain import Remove, apply_edits
+    from inspectlang.sim.operator import operator_future
+
+    steps = HORIZONS if steps is None else steps
+    base = operator_future(demo, index, steps)
+    return {i: float(np.linalg.norm(operator_future(demo, index, steps, apply_edits(demo.rig, [Remove(i)]))
+                                    - base)) for i in ids}
+
+
+def _operator_answer(demo, index, objects, threshold):
+    """(normalised heat, salient ids in view) of the operator's counterfactual over the crop's
+    obstacles, by the explanation's own rule; (None, None) for a recording it did not make."""
+    from inspectlang.errors import SimulationError
+
+    obstacles = [o for o in objects if o.cls != "area"]  # an area is a goal, not something to remove
+    try:
+        raw = operator_heat(demo, index, [o.id for o in obstacles])
+    except SimulationError:
+        return None, None
+    peak = max(raw.values(), default=0.0)
+    heat = {i: round(h / peak, 4) if peak > 0 else 0.0 for i, h in raw.items()}
+    flagged = tuple(o.id for o in obstacles if peak > 0 and heat[o.id] >= threshold and o.seen)
+    return heat, flagged
+
+
+def _share(value: float | None) -> str:
+    return "–" if value is None else f"{value:.1%}"
+
+
+def _oracle_line(result: ExplainEvaluation) -> str:
+    frames = result.operator_frames
+    if not frames:
+        return ("Ground truth: no frame with an obstacle ahead comes from a recording by the "
+                "scripted operator, so the operator cannot say what it would have done.")
+    return (f"Ground truth (the scripted operator's own future with each obstacle in the crop "
+            f"removed in turn, by the same rule): it flags an obstacle ahead on "
+            f"{_share(result.operator_detection_rate)} of {len(frames)} frames, the most a faithful "
+            f"explanation can score under this definition. The model's explanation agrees with it "
+            f"on {_share(result.operator_agreement)} of them; where the operator flags the obstacle "
+            f"ahead, the model does on {_share(result.detection_where_operator_detects)}.")
 
 
 def markdown(result: ExplainEvaluation) -> str:
     """The figures as a markdown table, one row per transition and a total."""
-    def share(value):
-        return "–" if value is None else f"{value:.1%}"
-
     lines = [f"Explanations on {len(result.records)} frames (one step in {result.step}; "
              f"threshold {result.threshold:g}"
              + ("; only frames with an obstacle ahead" if result.ahead_only else "") + ")"
@@ -199,24 +286,26 @@ def markdown(result: ExplainEvaluation) -> str:
     for row in result.by_transition():
         rate = row["detected"] / row["ahead"] if row["ahead"] else None
         lines.append(f"| {row['transition']} | {row['frames']} | {row['ahead']} | {row['detected']} | "
-                     f"{share(rate)} | {row['unseen']} |")
+                     f"{_share(rate)} | {row['unseen']} |")
     ahead = result.ahead_frames
     lines.append(f"| **all** | {len(result.records)} | {len(ahead)} | "
-                 f"{sum(r.detected for r in ahead)} | {share(result.detection_rate)} | "
+                 f"{sum(r.detected for r in ahead)} | {_share(result.detection_rate)} | "
                  f"{sum(bool(r.unseen) for r in result.records)} |")
     if result.records:
         times = np.array([r.seconds for r in result.records]) * 1000
         lines += ["", f"Detection rate (obstacle within 3 m ahead flagged salient): "
-                  f"{share(result.detection_rate)} (target ≥ 90 %). Frames flagging an object the "
-                  f"camera cannot see: {share(result.unseen_rate)} (must be 0). Explanation time: "
+                  f"{_share(result.detection_rate)} (target ≥ 90 %). Frames flagging an object the "
+                  f"camera cannot see: {_share(result.unseen_rate)} (must be 0). Explanation time: "
                   f"median {np.median(times):.0f} ms per frame."]
     if ahead:
-        sweep = ", ".join(f"{t:g}: {share(result.detection_at(t))}" for t in (0.8, 0.6, 0.4, 0.2))
+        sweep = ", ".join(f"{t:g}: {_share(result.detection_at(t))}" for t in (0.8, 0.6, 0.4, 0.2))
         heats = np.array([r.ahead_heat for r in ahead])
         lines += ["", f"Detection had the threshold been {sweep}. Heat of the obstacle ahead: "
                   f"median {np.median(heats):.2f}, quartiles {np.percentile(heats, 25):.2f}–"
                   f"{np.percentile(heats, 75):.2f}."]
         if result.ranked_first_rate is not None:
             lines += ["", f"An obstacle ahead is the hottest obstacle the camera sees on "
-                      f"{share(result.ranked_first_rate)} of those frames (ranked, not thresholded)."]
+                      f"{_share(result.ranked_first_rate)} of those frames (ranked, not thresholded)."]
+    if result.oracle:
+        lines += ["", _oracle_line(result)]
     return "\n".join(lines) + "\n"

@@ -7,13 +7,17 @@ toward a point ``lookahead`` metres ahead on the path, with hysteresis (turn whe
 error passes ``turn_on``, go again once it is under ``turn_off``), a slowly wandering heading
 misjudgement, short random hesitations, and a pause in every area. All randomness comes from
 ``numpy.random.default_rng(seed)``.
+
+``operator_future`` replays the operator's intent from any sample of its own recording, without
+its noise, on the same rig or an edited copy: the ground truth that explanations are checked
+against ("would it have driven differently without that barrier?").
 """
 
 from __future__ import annotations
 
 import functools
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Sequence
 
 import numpy as np
@@ -98,20 +102,99 @@ def _progress_bar(progress: bool, goals):
     return tqdm(total=len(goals), desc="recording", unit="goal", leave=False)
 
 
+def operator_future(demo: Demonstration, index: int, steps: Sequence[int], rig: Rig | None = None
+                    ) -> np.ndarray:
+    """Where the scripted operator would be ``steps`` control steps after sample ``index`` of its
+    own recording ``demo``, as (len(steps), 2) positions in metres.
+
+    It starts from that sample's pose and velocity, replans on ``rig`` (default the recording's own;
+    an edited copy answers "what if that object were not there?") toward the goal it was
+    heading for, through its keep-left lane if it had not passed it yet, and drives with its
+    recorded style less the heading noise and the hesitations, so the answer is deterministic.
+    Raises SimulationError for a recording the scripted operator did not make.
+    """
+    if demo.operator != "scripted":
+        raise SimulationError("only a recording by the scripted operator can say what the operator "
+                              f"would have done (this one is by '{demo.operator}')",
+                              hint="record one with `inspectlang demo record` or `demo batch`")
+    if not demo.truth.route or not demo.truth.arrivals:
+        raise SimulationError("this recording keeps no route the operator drove, so its goals are "
+                              "unknown", hint="record it again with `inspectlang demo record`")
+    steps = [int(s) for s in steps]
+    style = _steady(demo.options.get("style", {}))
+    goals, previous, keep_left = _leg_at(demo, index, style)
+    driver = _Driver(rig or demo.rig, goals, 0, keep_left, style, tuple(demo.pose[index]),
+                     tuple(demo.velocity[index]))
+    driver.stop_after = max(steps)
+    try:
+        driver.wait(_pause_left(demo, index, previous, style))
+        for goal in goals:
+            driver.drive_leg(previous, goal, math.inf)
+            previous = goal
+    except _Horizon:
+        pass
+    positions = np.array([s[1:3] for s in driver.samples])
+    return positions[np.minimum(steps, len(positions) - 1)]  # a finished route stands still
+
+
+def _leg_at(demo: Demonstration, index: int, style: OperatorStyle
+            ) -> tuple[list[str], str | None, bool]:
+    """The goals left at sample ``index`` (the one being driven to first), the goal the leg set
+    out from (None once its keep-left lane is behind, so no lane is driven), and keep-left."""
+    route, arrivals = demo.truth.route, demo.truth.arrivals
+    now = float(demo.t[index])
+    k = next((i for i, (_, at) in enumerate(arrivals) if at > now), len(arrivals) - 1)
+    goals = list(route[k:len(arrivals)])
+    keep_left = bool(demo.options.get("keep_left", False))
+    if k == 0:
+        return goals, None, keep_left
+    previous, set_out = route[k - 1], arrivals[k - 1][1]
+    if keep_left:
+        planner = Planner(demo.rig, style.clearance, style.preferred_clearance)
+        lane = _leg_targets(demo.rig, planner, True, previous, goals[0])
+        since = (demo.t >= set_out) & (demo.t <= now)
+        passed = np.hypot(*(demo.pose[since, :2] - lane[0]).T) <= style.pass_radius
+        if len(lane) == 2 and passed.any():
+            previous = None
+    return goals, previous, keep_left
+
+
+def _pause_left(demo: Demonstration, index: int, previous: str | None, style: OperatorStyle) -> float:
+    """Seconds the operator still stood in the area it had reached, as recorded (0 when moving)."""
+    area = demo.rig.areas.get(previous) if previous is not None else None
+    if area is None or math.dist(demo.pose[index, :2], (area.x, area.y)) > style.arrive_radius:
+        return 0.0
+    moving = np.flatnonzero(demo.action[index:] != Action.IDLE)
+    return float(demo.t[index + moving[0]] - demo.t[index]) if len(moving) else 0.0
+
+
+def _steady(recorded: dict) -> OperatorStyle:
+    """The recorded style without its randomness: no heading noise, no hesitations, mean pauses."""
+    style = OperatorStyle(**{k: tuple(v) if isinstance(v, list) else v for k, v in recorded.items()
+                             if k in OperatorStyle.__dataclass_fields__})
+    pause = sum(style.pause) / 2
+    return replace(style, heading_noise=0.0, hesitation_rate=0.0, pause=(pause, pause))
+
+
+class _Horizon(Exception):
+    """Ends an ``operator_future`` rollout once it has driven the steps asked for."""
+
+
 class _Driver:
     """The operator's state through one recording."""
 
-    def __init__(self, rig, goals, seed, keep_left, style, start):
+    def __init__(self, rig, goals, seed, keep_left, style, start, velocity=None):
         self.rig, self.goals, self.style, self.keep_left = rig, goals, style, keep_left
         self.seed = seed
         self.rng = seeded_rng(seed)
-        self.sim = Simulator(rig, seed=seed, start=start)
+        self.sim = Simulator(rig, seed=seed, start=start, velocity=velocity)
         self.planner = Planner(rig, style.clearance, style.preferred_clearance)
         self.samples: list[tuple] = []
         self.arrivals: list[tuple[str, float]] = []
         self.turning = False
         self.noise = 0.0
         self.busy_until = -1.0  # hesitating or pausing until this time
+        self.stop_after: int | None = None  # operator_future: steps to drive, then stop
 
     # ----- the route ----------------------------------------------------------------------
 
@@ -155,15 +238,7 @@ class _Driver:
             self.wait(self.rng.uniform(*self.style.pause))
 
     def leg_targets(self, previous: str | None, goal: str) -> list[tuple[float, float]]:
-        """Points to drive through for one leg: the keep-left lane waypoint, then the goal."""
-        goal_xy = self.rig.goal_position(goal)
-        if not self.keep_left or previous is None:
-            return [goal_xy]
-        for leg in ((previous, goal), (goal, previous)):  # left lane, else the other lane
-            lane = self.rig.keep_left.get(leg)
-            if lane is not None and self.planner.reachable(self.rig.waypoints[lane]):
-                return [self.rig.waypoints[lane], goal_xy]
-        return [goal_xy]
+        return _leg_targets(self.rig, self.planner, self.keep_left, previous, goal)
 
     # ----- acting -------------------------------------------------------------------------
 
@@ -197,6 +272,8 @@ class _Driver:
 
     def record(self, action: Action, final: bool = False) -> None:
         self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, int(action)))
+        if self.stop_after is not None and len(self.samples) > self.stop_after:
+            raise _Horizon
         if not final:
             self.sim.step(action)
 
@@ -208,6 +285,19 @@ class _Driver:
                       tuple(self.sim.collision_events))
         return Demonstration(data[:, 0], data[:, 1:4], data[:, 4:7], data[:, 7].astype(np.int8),
                              self.rig, self.seed, "scripted", truth, options)
+
+
+def _leg_targets(rig: Rig, planner: "Planner", keep_left: bool, previous: str | None,
+                 goal: str) -> list[tuple[float, float]]:
+    """Points to drive through for one leg: the keep-left lane waypoint, then the goal."""
+    goal_xy = rig.goal_position(goal)
+    if not keep_left or previous is None:
+        return [goal_xy]
+    for leg in ((previous, goal), (goal, previous)):  # left lane, else the other lane
+        lane = rig.keep_left.get(leg)
+        if lane is not None and planner.reachable(rig.waypoints[lane]):
+            return [rig.waypoints[lane], goal_xy]
+    return [goal_xy]
 
 
 class _Follower:

@@ -141,11 +141,13 @@ class Simulator:
     ``action`` is an :class:`Action` (or its int) or a ``(v, omega)`` command (m/s, rad/s),
     clipped to the robot's limits. The same rig, seed and inputs give bit-identical results.
     ``actuation_noise`` (relative std of the wheel speeds, default 0) draws from the seeded
-    generator ``self.rng``.
+    generator ``self.rng``. The robot starts at ``start`` (default the rig's), at rest or with
+    world-frame ``velocity`` (vx, vy, omega).
     """
 
     def __init__(self, rig: Rig, seed: int = 0, *, physics_hz: int = 100,
-                 start: tuple[float, float, float] | None = None, actuation_noise: float = 0.0):
+                 start: tuple[float, float, float] | None = None, actuation_noise: float = 0.0,
+                 velocity: tuple[float, float, float] | None = None):
         if physics_hz < 100 or physics_hz % 10:
             raise SimulationError(f"physics_hz must be a multiple of 10 and >= 100, not {physics_hz}")
         self.base_rig = rig
@@ -155,6 +157,9 @@ class Simulator:
         self.substeps = physics_hz // 10
         self.dt = CONTROL_DT / self.substeps
         self.world = build_world(rig, start)
+        if velocity is not None:  # already moving (vx, vy, omega), as at a sample of a recording
+            self.world.robot.velocity = (float(velocity[0]), float(velocity[1]))
+            self.world.robot.angular_velocity = float(velocity[2])
         self.steps = 0
         self.collisions = 0
         self.collision_events: list[tuple[float, str]] = []  # (time, what was hit)

@@ -10,6 +10,8 @@ from inspectlang.cli import main
 from inspectlang.control.dataset import write_segments
 from inspectlang.evaluate.explain import evaluate, markdown
 from inspectlang.explain import explain_tour_frame, obstacles_ahead
+from inspectlang.sim.operator import record_demo
+from inspectlang.sim.rig import Obstacle
 from tests.explain import scene
 
 
@@ -22,6 +24,36 @@ def labelled_library(files, tmp_path_factory):
     shutil.copy(files / "demo.npz", lib / "demos" / "east.npz")
     write_segments(lib, {"demos/east.npz": [("1", "2", 0, 30)]})
     return lib
+
+
+@pytest.fixture(scope="module")
+def scripted_library(files, tmp_path_factory):
+    """The test library with a recording by the scripted operator itself on the scene (a shorter
+    barrier, so that it can get past), its first 4 s labelled 1->2."""
+    rig = scene.rig(Obstacle.make("barrier-1", "barrier", 4.5, 3.2, math.pi / 2, (1.2, 0.3)))
+    lib = tmp_path_factory.mktemp("oracle") / "lib"
+    shutil.copytree(files / "lib", lib)
+    record_demo(rig, "1", seed=0).save(lib / "demos" / "operator.npz")
+    write_segments(lib, {"demos/operator.npz": [("1", "2", 0, 40)]})
+    return lib
+
+
+def test_oracle_asks_the_operator_what_it_would_have_done(scripted_library, labelled_library):
+    result = evaluate(scripted_library, step=5, oracle=True, progress=False)
+    ahead = result.ahead_frames
+    assert ahead and all(r.operator_flagged == ("barrier-1",) for r in ahead)
+    # The barrel behind the wall is in the crop, but the operator's path never comes near it.
+    assert all(r.operator_heat["barrel-1"] == 0.0 for r in result.records)
+    assert all(max(r.operator_heat.values()) == 1.0 for r in ahead)  # normalised per frame
+    assert result.operator_detection_rate == 1.0
+    assert result.operator_agreement == result.detection_rate  # the operator always detects here
+    assert "Ground truth" in markdown(result) and "flags an obstacle ahead on 100.0% of" in markdown(result)
+    # A demonstration the operator did not record gets no answer, and the table says so.
+    plain = evaluate(labelled_library, step=10, oracle=True, progress=False)
+    assert plain.records and all(r.operator_flagged is None for r in plain.records)
+    assert plain.operator_detection_rate is None
+    assert "cannot say what it would have done" in markdown(plain)
+    assert "Ground truth" not in markdown(evaluate(scripted_library, step=20, progress=False))
 
 
 def test_obstacles_ahead_is_the_corridor_the_robot_faces():
@@ -62,6 +94,9 @@ def test_evaluate_explain_command(labelled_library, tmp_path, capsys):
     code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "10",
                  "--ahead-only", "--no-progress", "--out", str(out)])
     assert code == 0 and "only frames with an obstacle ahead" in capsys.readouterr().out
+    code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "10",
+                 "--oracle", "--no-progress", "--out", str(out)])
+    assert code == 0 and "the operator cannot say" in capsys.readouterr().out
     code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "0"])
     assert code == 2 and "--step" in capsys.readouterr().err
 

@@ -1,5 +1,6 @@
 """The scripted operator: reaches every area in order without collisions, reproducibly."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -9,7 +10,8 @@ from hypothesis import strategies as st
 
 from inspectlang.errors import SimulationError
 from inspectlang.sim import operator as operator_module
-from inspectlang.sim.operator import record_demo
+from inspectlang.sim.demo import Demonstration
+from inspectlang.sim.operator import operator_future, record_demo
 from inspectlang.sim.physics import Action
 from inspectlang.sim.rig import Obstacle, Rig, list_rigs
 
@@ -126,3 +128,51 @@ def test_interrupt_returns_what_was_recorded(default_rig, monkeypatch):
     calls["n"] = 0
     with pytest.raises(KeyboardInterrupt):
         record_demo(default_rig, "1 2 3")
+
+
+HORIZONS = (10, 20, 30, 40, 50)
+
+
+@pytest.fixture(scope="module")
+def hall_barrel():
+    """The default deck with a barrel in the west hall (on the way from 1 to 2) and a crate far
+    off in the east hall."""
+    rig = Rig.load("default").with_obstacle(Obstacle.make("barrel-1", "barrel", 2.3, 10.0))
+    return rig.with_obstacle(Obstacle.make("crate-1", "crate", 17.5, 10.0))
+
+
+@pytest.mark.parametrize("keep_left", [False, True])
+def test_operator_future_replays_the_recording(hall_barrel, keep_left):
+    demo = record_demo(hall_barrel, "1 2 3", seed=3, keep_left=keep_left)
+    errors = [np.linalg.norm(operator_future(demo, i, HORIZONS) - demo.pose[np.add(i, HORIZONS), :2],
+                             axis=1).mean() for i in range(0, len(demo) - 50, 20)]
+    # Off only by the recording's heading noise and hesitations, which the replay leaves out.
+    assert np.median(errors) < 0.8, errors
+    again = operator_future(demo, 100, HORIZONS)
+    assert again.shape == (5, 2) and np.array_equal(again, operator_future(demo, 100, HORIZONS))
+    # Past the end of the route it stands in the last area.
+    end = operator_future(demo, len(demo) - 5, HORIZONS)
+    assert np.allclose(end, demo.pose[-1, :2], atol=0.35)
+
+
+@pytest.mark.parametrize("keep_left", [False, True])
+def test_operator_future_answers_what_if(hall_barrel, keep_left):
+    demo = record_demo(hall_barrel, "1 2", seed=3, keep_left=keep_left)
+    before = int(np.argmax(demo.pose[:, 1] > 7.5))  # 2.5 m short of the barrel
+    future = operator_future(demo, before, HORIZONS)
+    without = {i: operator_future(demo, before, HORIZONS,
+                                  dataclasses.replace(hall_barrel, obstacles=tuple(
+                                      o for o in hall_barrel.obstacles if o.id != i)))
+               for i in ("barrel-1", "crate-1")}
+    assert np.linalg.norm(without["barrel-1"] - future) > 0.2  # it drives round the barrel
+    assert np.array_equal(without["crate-1"], future)  # a crate in another hall changes nothing
+
+
+def test_only_the_scripted_operator_can_answer(hall_barrel):
+    demo = record_demo(hall_barrel, "1 2", seed=3)
+    by_hand = Demonstration(demo.t, demo.pose, demo.velocity, demo.action, demo.rig, operator="teleop")
+    with pytest.raises(SimulationError, match="only a recording by the scripted operator.*'teleop'"):
+        operator_future(by_hand, 10, HORIZONS)
+    no_route = Demonstration(demo.t, demo.pose, demo.velocity, demo.action, demo.rig)
+    with pytest.raises(SimulationError, match="keeps no route"):
+        operator_future(no_route, 10, HORIZONS)

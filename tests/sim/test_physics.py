@@ -56,6 +56,16 @@ def test_forward_moves_along_the_heading(default_rig):
     assert abs(x - x0) < 1e-6 and y - y0 == pytest.approx(3.0 - 0.25, abs=0.02)
 
 
+def test_a_robot_can_start_already_moving(default_rig):
+    start = (2.5, 5.0, math.pi / 2)
+    rolling = Simulator(default_rig, start=start, velocity=(0.0, 0.8, 0.0))
+    still = Simulator(default_rig, start=start)
+    assert rolling.velocity[1] == pytest.approx(0.8)
+    rolling.step(Action.FORWARD)
+    still.step(Action.FORWARD)
+    assert rolling.pose[1] - start[1] > still.pose[1] - start[1] + 0.02  # it did not start from rest
+
+
 @pytest.mark.parametrize("heading", [math.pi, 0.0, math.pi / 2, -math.pi / 2, 0.7 * math.pi])
 def test_robot_never_passes_through_walls_at_top_speed(room, heading):
     sim = Simulator(room, start=(5.0, 5.0, heading))
