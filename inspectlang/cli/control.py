@@ -41,6 +41,10 @@ def register(sub) -> None:
     train.add_argument("--position-noise", type=float, default=0.0, metavar="M",
                        help="std in m of noise on the position the network reads while training "
                             "(augmentation; default 0)")
+    train.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
+                       help="share of steps with an obstacle in view also learnt with one such "
+                            "obstacle removed, the target moved by the scripted operator's own "
+                            "change (recordings by the scripted operator only; default 0)")
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
@@ -86,7 +90,8 @@ def _train(args) -> int:
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
                          wall_cutout=args.wall_cutout, cutout_count=args.cutout_count,
-                         position_noise=args.position_noise, erase_passed=args.erase_passed)
+                         position_noise=args.position_noise, erase_passed=args.erase_passed,
+                         counterfactuals=args.counterfactuals)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -131,7 +136,7 @@ def _check_train_flags(args) -> None:
     if not (math.isfinite(args.position_noise) and args.position_noise >= 0):
         raise UsageError(f"--position-noise must be 0 or a positive number, not {args.position_noise:g}",
                          hint="e.g. --position-noise 0.5")
-    for name in ("wall_cutout", "erase_passed"):
+    for name in ("wall_cutout", "erase_passed", "counterfactuals"):
         if not 0.0 <= getattr(args, name) <= 1.0:
             raise UsageError(f"--{name.replace('_', '-')} is a probability from 0 to 1, "
                              f"not {getattr(args, name):g}")

@@ -14,10 +14,19 @@ velocities, and optionally a 1 m notch of floor in a wall (``wall_cutout``), whi
 no way the robot fits through. No flips, rotations or shifts: the deck, its goals and the world
 frame of the targets are not symmetric, so a flipped sample would teach a
 route nobody drove.
+
+For recordings by the scripted operator, ``counterfactual_pairs`` adds what no
+demonstration shows: the same step with one obstacle of the crop removed, the
+target moved by exactly the change the operator itself makes without it
+(``sim.operator.operator_future``). An imitation network otherwise learns
+whatever correlates with the motion, such as the obstacle being passed, which the
+operator no longer steers by ("causal confusion", de Haan et al. 2019); these
+pairs show it which obstacles change the way and which do not.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 from dataclasses import dataclass
@@ -330,12 +339,16 @@ def transitions_in(segments: list[Segment]) -> list[tuple[str, str]]:
 
 def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str, str],
                 crop_size: int = 100, horizons: tuple[int, ...] = HORIZONS, demos=None,
-                passed: bool = False) -> Pairs:
+                passed: bool = False, counterfactuals: float = 0.0, seed: int = 0,
+                progress: bool = False) -> Pairs:
     """Load every segment of ``transition`` with its demonstration and render the crops.
 
     ``demos``, when given, maps a segment's demo path to an already loaded
     Demonstration (saves reloading one file per transition). ``passed`` also finds the
     pixels of the obstacles the robot has passed (``Pairs.passed``, for ``erase_passed``).
+    ``counterfactuals`` is the share of the steps with an obstacle in view of a scripted
+    recording that get a second pair with one such obstacle removed (``counterfactual_pairs``;
+    drawn with ``numpy.random.default_rng(seed)``).
     """
     from inspectlang.sim.demo import Demonstration
     from inspectlang.sim.sensors import crop, render_top_view
@@ -347,6 +360,7 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
     names = tuple(dict.fromkeys(s.demo for s in chosen))
     crops, states, targets, demo_idx, durations, gaps, masks = [], [], [], [], [], [], []
     loaded = dict(demos or {})
+    rng = np.random.default_rng(seed)
     for seg in chosen:
         demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
         loaded[seg.demo] = demo
@@ -362,9 +376,95 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
                                                             crops[-1], crop_size), axis=-1))
         demo_idx.append(np.full(len(s), names.index(seg.demo)))
         durations.append(float(demo.t[seg.end - 1] - demo.t[seg.start]))
+        if counterfactuals > 0 and demo.operator == "scripted":
+            extra = counterfactual_pairs(demo, seg.start, seg.end, t, counterfactuals, rng, crop_size,
+                                         horizons, passed=passed, progress=progress)
+            crops.append(extra.crops)
+            states.append(extra.states)
+            targets.append(extra.targets)
+            gaps.append(extra.gaps)
+            demo_idx.append(np.full(len(extra.states), names.index(seg.demo)))
+            if passed:
+                masks.append(np.packbits(extra.passed, axis=-1))
     return Pairs(tuple(transition), np.concatenate(crops), np.concatenate(states),
                  np.concatenate(targets), np.concatenate(demo_idx), names, tuple(durations),
                  np.concatenate(gaps), np.concatenate(masks) if passed else None)
+
+
+@dataclass(frozen=True)
+class Counterfactuals:
+    """Extra pairs from ``counterfactual_pairs``: the arrays ``Pairs`` holds, and which
+    obstacle each pair removes."""
+
+    steps: np.ndarray  # (N,) the demonstration's sample each pair is made from
+    crops: np.ndarray  # (N, C, H, W)
+    states: np.ndarray
+    targets: np.ndarray
+    gaps: np.ndarray
+    removed: tuple[str, ...]
+    passed: np.ndarray | None  # (N, H, W) bool, when asked for
+
+
+def counterfactual_pairs(demo, start: int, end: int, targets: np.ndarray, share: float,
+                         rng: np.random.Generator, crop_size: int = 100,
+                         horizons: tuple[int, ...] = HORIZONS, *, passed: bool = False,
+                         progress: bool = False) -> Counterfactuals:
+    """Pairs for a ``share`` of the steps in [start, end) with an obstacle in the crop: one of
+    those obstacles (uniformly) removed from the scene and the crop, and ``targets`` (the
+    recorded ones, (end - start, H, 2)) moved by the change the scripted operator's own future
+    makes without it. Where it would drive the same way the target stays as recorded. Steps
+    where the operator cannot replan (boxed in) are left out."""
+    from tqdm import tqdm
+
+    from inspectlang.errors import SimulationError
+    from inspectlang.sim.operator import operator_future
+    from inspectlang.sim.sensors import crop, render_top_view
+
+    pose, velocity = np.asarray(demo.pose), np.asarray(demo.velocity)
+    picks = []
+    for i in range(start, end):
+        ids = _obstacles_in_crop(demo.rig, pose[i], crop_size)
+        if ids and rng.random() < share:
+            picks.append((i, ids[int(rng.integers(len(ids)))]))
+    scenes, kept, images, moved, removed = {}, [], [], [], []
+    for i, ident in tqdm(picks, desc="counterfactual pairs", unit="pair", leave=False,
+                         disable=not progress):
+        if ident not in scenes:
+            rig = dataclasses.replace(demo.rig, obstacles=tuple(o for o in demo.rig.obstacles
+                                                                if o.id != ident))
+            scenes[ident] = (rig, render_top_view(rig))
+        rig, view = scenes[ident]
+        steps = np.minimum(i + np.asarray(horizons), end - 1) - i  # clamped as the targets are
+        try:
+            change = operator_future(demo, i, steps, rig) - operator_future(demo, i, steps)
+        except SimulationError:
+            continue
+        kept.append(i)
+        images.append(_channels_first(crop(view, pose[i], size=crop_size)))
+        moved.append(targets[i - start] + change)
+        removed.append(ident)
+    kept = np.asarray(kept, dtype=np.int64)
+    crops = (np.stack(images) if images else
+             np.zeros((0, 3, crop_size, crop_size), np.float32)).astype(np.float32)
+    moved = np.asarray(moved, np.float32).reshape(len(kept), len(horizons), 2)
+    gaps = np.array([obstacle_gap(pose[i:i + 1, :2], t[None], scenes[r][0].obstacles)[0]
+                     for i, t, r in zip(kept, moved, removed)], np.float32)
+    masks = None
+    if passed:
+        masks = np.zeros((len(kept), crop_size, crop_size), bool)
+        for k, (i, r) in enumerate(zip(kept, removed)):
+            masks[k] = passed_obstacle_pixels(scenes[r][0], pose[i:i + 1], moved[k:k + 1],
+                                              crops[k:k + 1], crop_size)[0]
+    return Counterfactuals(kept, crops, state_features(pose[kept], velocity[kept]), moved, gaps,
+                           tuple(removed), masks)
+
+
+def _obstacles_in_crop(rig, pose, size: int, resolution: float = 0.1) -> list[str]:
+    """Ids of the obstacles whose enclosing circle reaches into the crop centred on ``pose``."""
+    half = size * resolution / 2
+    x, y = float(pose[0]), float(pose[1])
+    return [o.id for o in rig.obstacles
+            if abs(o.x - x) < half + o.radius and abs(o.y - y) < half + o.radius]
 
 
 def _channels_first(image: np.ndarray) -> np.ndarray:

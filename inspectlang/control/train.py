@@ -51,6 +51,10 @@ class TrainConfig:
     # Share of training crops with the obstacles the robot has passed painted over (dataset.
     # passed_obstacles): the way ahead, not the obstacle just left behind, decides the motion.
     erase_passed: float = 0.0
+    # Share of the steps with an obstacle in view (of recordings by the scripted operator) also
+    # learnt with one such obstacle removed, the target moved by the operator's own change
+    # (dataset.counterfactual_pairs): which obstacles change the way, and which do not.
+    counterfactuals: float = 0.0
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -333,7 +337,8 @@ def _train_one(root, segments, demos, transition, config, force, progress) -> Tr
     if steps < MIN_PAIRS:
         return TransitionReport(transition, None, steps, 0, None, 0.0,
                                 skipped=f"only {steps} labelled steps (need {MIN_PAIRS})")
-    pairs = build_pairs(root, segments, transition, demos=demos, passed=config.erase_passed > 0)
+    pairs = build_pairs(root, segments, transition, demos=demos, passed=config.erase_passed > 0,
+                        counterfactuals=config.counterfactuals, seed=config.seed, progress=progress)
     checkpoint = target.with_name(f".{target.stem}.ckpt")
     model = fit(pairs, config, checkpoint=checkpoint, fingerprint=fingerprint, progress=progress)
     model.training["fingerprint"] = fingerprint

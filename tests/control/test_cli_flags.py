@@ -19,6 +19,7 @@ from inspectlang.cli import main
     (["--width", "0"], "--width must be at least 1"),
     (["--cutout-count", "0"], "--cutout-count must be at least 1, not 0"),
     (["--erase-passed", "2"], "--erase-passed is a probability from 0 to 1, not 2"),
+    (["--counterfactuals", "-0.1"], "--counterfactuals is a probability from 0 to 1, not -0.1"),
     (["--position-noise", "-1"], "--position-noise must be 0 or a positive number, not -1"),
     (["--max-pairs", "0"], "--max-pairs must be at least 1, not 0"),
 ])

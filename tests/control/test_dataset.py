@@ -254,3 +254,58 @@ def test_erasing_passed_obstacles_paints_only_their_pixels():
     assert (out[0][:, masks[0]] == 0).all() and torch.equal(out[0][:, ~masks[0]], torch.from_numpy(crops[0][:, ~masks[0]]))
     assert torch.equal(erase_passed(torch.from_numpy(crops), masks, np.random.default_rng(0), 0.0),
                        torch.from_numpy(crops))
+
+
+@pytest.fixture(scope="module")
+def barrel_in_the_hall():
+    """A recording by the scripted operator on the default deck with a barrel in its way up the
+    west hall and a crate by the hall's wall, out of its way."""
+    from inspectlang.sim.operator import record_demo
+    from inspectlang.sim.rig import Obstacle, Rig
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("barrel-1", "barrel", 2.3, 10.0))
+    return record_demo(rig.with_obstacle(Obstacle.make("crate-1", "crate", 1.0, 14.0)), "1 2", seed=3)
+
+
+def test_counterfactual_pairs_move_the_target_only_where_the_operator_would(barrel_in_the_hall):
+    import dataclasses
+
+    from inspectlang.control.dataset import _channels_first, counterfactual_pairs
+    from inspectlang.sim.sensors import crop
+
+    demo = barrel_in_the_hall
+    _, targets = segment_arrays(demo.pose, demo.velocity, 40, 200)
+    cf = counterfactual_pairs(demo, 40, 200, targets, 0.4, np.random.default_rng(0), passed=True)
+    removed = np.array(cf.removed)
+    assert {"barrel-1", "crate-1"} <= set(cf.removed) and len(cf.steps) == len(cf.crops) == len(cf.gaps)
+    moved = np.linalg.norm(cf.targets - targets[cf.steps - 40], axis=-1).max(axis=1)
+    assert (moved[removed == "barrel-1"] > 0.3).any()  # without the barrel it drives straight on
+    assert (moved == 0).sum() >= len(moved) // 3  # most removals change nothing: kept exactly
+    # Each crop is the scene without the removed obstacle, seen from the recorded pose.
+    k = int(np.flatnonzero(removed == "barrel-1")[0])
+    without = dataclasses.replace(demo.rig, obstacles=tuple(o for o in demo.rig.obstacles
+                                                            if o.id != "barrel-1"))
+    assert np.array_equal(cf.crops[k], _channels_first(crop(without, demo.pose[cf.steps[k]])))
+    assert np.array_equal(cf.states, state_features(demo.pose[cf.steps], demo.velocity[cf.steps]))
+    assert cf.passed.shape == (len(cf.steps), 100, 100)
+    again = counterfactual_pairs(demo, 40, 200, targets, 0.4, np.random.default_rng(0))
+    assert np.array_equal(again.targets, cf.targets) and again.removed == cf.removed
+    assert len(counterfactual_pairs(demo, 40, 200, targets, 0.0, np.random.default_rng(0)).steps) == 0
+
+
+def test_build_pairs_adds_counterfactuals_for_scripted_recordings_only(barrel_in_the_hall, tmp_path):
+    import dataclasses
+
+    from inspectlang.control.dataset import build_pairs
+
+    by_hand = dataclasses.replace(barrel_in_the_hall, operator="teleop")
+    barrel_in_the_hall.save(tmp_path / "scripted.npz")
+    by_hand.save(tmp_path / "teleop.npz")
+    write_segments(tmp_path, {"scripted.npz": [("1", "2", 40, 120)], "teleop.npz": [("1", "2", 40, 120)]})
+    segments = load_segments(tmp_path)
+    plain = build_pairs(tmp_path, segments, ("1", "2"))
+    more = build_pairs(tmp_path, segments, ("1", "2"), counterfactuals=0.5, seed=1)
+    assert len(plain) == 160 and len(more) > len(plain)
+    # The scripted recording gains pairs; the one by hand cannot say what the operator would do.
+    assert (more.demo == 0).sum() > 80 and (more.demo == 1).sum() == 80
+    assert more.gap.shape == (len(more),) and more.crops.shape[0] == more.targets.shape[0] == len(more)
