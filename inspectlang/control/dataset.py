@@ -412,8 +412,9 @@ def counterfactual_pairs(demo, start: int, end: int, targets: np.ndarray, share:
     """Pairs for a ``share`` of the steps in [start, end) with an obstacle in the crop: one of
     those obstacles (uniformly) removed from the scene and the crop, and ``targets`` (the
     recorded ones, (end - start, H, 2)) moved by the change the scripted operator's own future
-    makes without it. Where it would drive the same way the target stays as recorded. Steps
-    where the operator cannot replan (boxed in) are left out."""
+    makes without it. Where it would drive the same way the target stays as recorded. Each
+    pair keeps the obstacle gap of the step it is made from (so ``obstacle_weight`` weights
+    it alike). Steps where the operator cannot replan (boxed in) are left out."""
     from tqdm import tqdm
 
     from inspectlang.errors import SimulationError
@@ -447,8 +448,10 @@ def counterfactual_pairs(demo, start: int, end: int, targets: np.ndarray, share:
     crops = (np.stack(images) if images else
              np.zeros((0, 3, crop_size, crop_size), np.float32)).astype(np.float32)
     moved = np.asarray(moved, np.float32).reshape(len(kept), len(horizons), 2)
-    gaps = np.array([obstacle_gap(pose[i:i + 1, :2], t[None], scenes[r][0].obstacles)[0]
-                     for i, t, r in zip(kept, moved, removed)], np.float32)
+    # Weighted like the step it is made from: the lesson "this obstacle does not change the way"
+    # matters exactly where the recorded step passes close to it.
+    gaps = (obstacle_gap(pose[kept, :2], targets[kept - start], demo.rig.obstacles) if len(kept)
+            else np.zeros(0, np.float32))
     masks = None
     if passed:
         masks = np.zeros((len(kept), crop_size, crop_size), bool)

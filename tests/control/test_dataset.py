@@ -10,8 +10,8 @@ from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
 from inspectlang.control.dataset import (
-    Pairs, arrival_segments, augment, future_offsets, load_segments, segment_arrays, split_validation,
-    state_features, transitions_in, write_segments,
+    Pairs, arrival_segments, augment, future_offsets, load_segments, obstacle_gap, segment_arrays,
+    split_validation, state_features, transitions_in, write_segments,
 )
 from inspectlang.errors import ModelError
 
@@ -288,6 +288,9 @@ def test_counterfactual_pairs_move_the_target_only_where_the_operator_would(barr
     assert np.array_equal(cf.crops[k], _channels_first(crop(without, demo.pose[cf.steps[k]])))
     assert np.array_equal(cf.states, state_features(demo.pose[cf.steps], demo.velocity[cf.steps]))
     assert cf.passed.shape == (len(cf.steps), 100, 100)
+    # Weighted like the recorded step it comes from.
+    assert np.array_equal(cf.gaps, obstacle_gap(demo.pose[cf.steps, :2], targets[cf.steps - 40],
+                                                demo.rig.obstacles))
     again = counterfactual_pairs(demo, 40, 200, targets, 0.4, np.random.default_rng(0))
     assert np.array_equal(again.targets, cf.targets) and again.removed == cf.removed
     assert len(counterfactual_pairs(demo, 40, 200, targets, 0.0, np.random.default_rng(0)).steps) == 0
