@@ -68,27 +68,22 @@ class ExplainEvaluation:
 
     @property
     def detection_rate(self) -> float | None:
-        ahead = self.ahead_frames
-        return sum(r.detected for r in ahead) / len(ahead) if ahead else None
+        return _rate(self.ahead_frames, lambda r: r.detected)
 
     @property
     def unseen_rate(self) -> float | None:
-        if not self.records:
-            return None
-        return sum(bool(r.unseen) for r in self.records) / len(self.records)
+        return _rate(self.records, lambda r: bool(r.unseen))
 
     def detection_at(self, threshold: float) -> float | None:
         """The detection rate had the salient threshold been ``threshold`` (obstacles ahead are
         in view by definition, so only their heat decides)."""
-        ahead = self.ahead_frames
-        return sum(r.ahead_heat >= threshold for r in ahead) / len(ahead) if ahead else None
+        return _rate(self.ahead_frames, lambda r: r.ahead_heat >= threshold)
 
     @property
     def ranked_first_rate(self) -> float | None:
         """Share of the frames with an obstacle ahead where one of them is the hottest obstacle
         the camera sees (ranked first, whatever its heat against walls or unseen objects)."""
-        ahead = [r for r in self.ahead_frames if r.ahead_first is not None]
-        return sum(r.ahead_first for r in ahead) / len(ahead) if ahead else None
+        return _rate([r for r in self.ahead_frames if r.ahead_first is not None], lambda r: r.ahead_first)
 
     @property
     def operator_frames(self) -> tuple[FrameRecord, ...]:
@@ -98,21 +93,18 @@ class ExplainEvaluation:
     @property
     def operator_detection_rate(self) -> float | None:
         """The detection rate of the ground truth itself: the ceiling of any faithful explanation."""
-        frames = self.operator_frames
-        return sum(r.operator_detected for r in frames) / len(frames) if frames else None
+        return _rate(self.operator_frames, lambda r: r.operator_detected)
 
     @property
     def operator_agreement(self) -> float | None:
         """Share of those frames where the model's explanation and the operator's agree on
         whether an obstacle ahead is salient."""
-        frames = self.operator_frames
-        return sum(r.detected == r.operator_detected for r in frames) / len(frames) if frames else None
+        return _rate(self.operator_frames, lambda r: r.detected == r.operator_detected)
 
     @property
     def detection_where_operator_detects(self) -> float | None:
         """The model's detection rate on the frames where the operator's counterfactual detects."""
-        frames = [r for r in self.operator_frames if r.operator_detected]
-        return sum(r.detected for r in frames) / len(frames) if frames else None
+        return _rate([r for r in self.operator_frames if r.operator_detected], lambda r: r.detected)
 
     def by_transition(self) -> list[dict]:
         rows = []
@@ -123,6 +115,11 @@ class ExplainEvaluation:
                          "detected": sum(r.detected for r in ahead),
                          "unseen": sum(bool(r.unseen) for r in mine)})
         return rows
+
+
+def _rate(frames, holds) -> float | None:
+    """Share of ``frames`` for which ``holds(frame)`` is true (None when there are none)."""
+    return sum(bool(holds(r)) for r in frames) / len(frames) if frames else None
 
 
 def library_demos(library) -> list[Path]:
