@@ -487,6 +487,7 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
     (vx, vy, ω, world frame) on ``rig``. Deterministic: the model runs in eval mode."""
     from inspectlang.sim.sensors import onboard
 
+    _require_model(model)
     if not 0.0 <= threshold <= 1.0:
         raise ExplainError(f"threshold must lie in [0, 1], not {threshold}",
                            hint="heat is normalised; the paper uses 0.8")
@@ -504,6 +505,22 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
     return Explanation(tuple(model.spec.transition), time, pose, velocity,
                        tuple(model.spec.horizons), np.asarray(pose[:2]) + offsets, image, frame,
                        heat, float(threshold), objects, seen, rig)
+
+
+def _require_model(model) -> None:
+    """A Library (or anything else) in the model's place is the caller's mistake, not a crash:
+    the README lists ``explain`` beside ``Library``, so say how to get the model from one."""
+    if hasattr(model, "spec") and hasattr(model, "predict"):
+        return
+    from inspectlang.library import Library
+
+    if isinstance(model, Library):
+        raise ExplainError("explain() takes a behaviour model, not a Library",
+                           hint="load the model of one transition first: "
+                                "inspectlang.explain.load_model(library, ('1', '2'))")
+    raise ExplainError(f"explain() takes a behaviour model, not {type(model).__name__}",
+                       hint="load one with inspectlang.explain.load_model(library, (A, B)) "
+                            "or BehaviourModel.load(PATH)")
 
 
 # ----- counterfactual scenes ------------------------------------------------------------------
