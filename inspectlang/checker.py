@@ -102,6 +102,19 @@ def possible_transitions(program: Program, library: Library) -> dict[tuple[str, 
     return analysis.moves_by_name()
 
 
+def possible_positions(program: Program, library: Library) -> dict[tuple[int, int], list[str]]:
+    """Where the robot may be just before each reachable statement, over every path.
+
+    Keys are the (line, column) where a statement starts; values the goals, naturally
+    sorted. A procedure's statements get the union over every call. ``program`` must
+    pass ``validate`` (what the language server's hover shows).
+    """
+    analysis = _Analysis(program, library)
+    analysis.at = {}
+    analysis.run()
+    return {key: analysis.goals_of(mask) for key, mask in analysis.at.items()}
+
+
 MAIN = "main"
 CONDITIONAL = "conditional"
 VIOLATION = "violation"
@@ -205,6 +218,7 @@ class _Analysis:
         self.moves: dict[tuple[str, str], bool] = {}
         self.unconditional_moves: set[tuple[str, str]] = set()
         self.if_depth = 0  # how many if branches enclose the statement being walked
+        self.at: dict[tuple[int, int], int] | None = None  # statement start -> state (hover)
 
     # --- goals as bits ----------------------------------------------------------------
 
@@ -322,6 +336,9 @@ class _Analysis:
             if not state:
                 self.unreachable(stmts, index)
                 break
+            if self.at is not None and stmt.pos is not None:
+                key = (stmt.pos.line, stmt.pos.column)
+                self.at[key] = self.at.get(key, 0) | state
             kind = type(stmt)
             if kind is Execute:
                 self.move(stmt, state, first, stmt.goal, "", loop, proc)
