@@ -82,6 +82,7 @@ class RunResult:
     arrivals: tuple[str, ...] = ()
     stages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # index into events
     trace: Path | None = None
+    fault_explanation: object = None  # faults.FaultExplanation of a driving fault, when explained
 
 
 @dataclass(frozen=True)
@@ -101,7 +102,8 @@ ControllerFactory = Callable[[tuple[str, str], object, object], object]
 def run(program: Program | str, library, rig, controller: str | ControllerFactory = "mpc", seed: int = 0,
         *, unchecked: bool = False, trace: str | Path | None = None, limits: Limits = Limits(),
         on_event: Callable[[dict], None] | None = None, progress: bool = False,
-        actuation_noise: float = 0.0, start: tuple[float, float, float] | None = None) -> RunResult:
+        actuation_noise: float = 0.0, start: tuple[float, float, float] | None = None,
+        explain_fault: bool = True) -> RunResult:
     """Run ``program`` on ``rig`` with the library's controllers; see the module docstring.
 
     ``controller`` is "mpc" (behaviour models where the library has them,
@@ -112,7 +114,9 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
     a program the checker rejects unless ``unchecked``. ``actuation_noise``
     (relative std of the wheel speeds, drawn from ``seed``) makes seeds differ;
-    ``start`` overrides the robot's start pose (x, y, theta).
+    ``start`` overrides the robot's start pose (x, y, theta). A run that ends stuck, over
+    its collision budget or out of time is explained (``RunResult.fault_explanation``, and
+    the trace's ``fault`` event; see ``inspectlang.faults``) unless ``explain_fault`` is False.
     """
     from inspectlang.library import Library
     from inspectlang.sim.rig import Rig
@@ -123,7 +127,7 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     if not unchecked:
         refuse_if_rejected(program, library)
     runner = Runner(program, library, rig, controller, seed, limits, on_event, progress,
-                    actuation_noise, start)
+                    actuation_noise, start, explain_fault)
     return runner.run(trace)
 
 
@@ -160,7 +164,7 @@ class Runner(Walker):
 
     def __init__(self, program: Program, library, rig, controller, seed: int, limits: Limits,
                  on_event=None, progress: bool = False, actuation_noise: float = 0.0,
-                 start: tuple[float, float, float] | None = None):
+                 start: tuple[float, float, float] | None = None, explain_fault: bool = False):
         from inspectlang.sim.physics import Simulator
 
         super().__init__(program)
@@ -174,6 +178,7 @@ class Runner(Walker):
         self.sim = Simulator(rig, seed=seed, start=start or _start_pose(rig, library),
                              actuation_noise=actuation_noise)
         self.seed = seed
+        self.explain_fault = explain_fault
         self.t0 = self.sim.time
         self.stage: Stage | None = None
         self._stage_event = -1
@@ -193,7 +198,7 @@ class Runner(Walker):
     def run(self, trace: str | Path | None = None) -> RunResult:
         self.emit("program_started", program=self.program.filename, rig=self.rig.name,
                   seed=self.seed, start=self.position, controller=_controller_name(self.controller),
-                  actuation_noise=self.sim.actuation_noise)
+                  actuation_noise=self.sim.actuation_noise, limits=dataclasses.asdict(self.limits))
         self._record.add(self.sim, self.stage_index(), None, None)
         fault = None
         try:
@@ -204,16 +209,26 @@ class Runner(Walker):
             fault = err
         except KeyboardInterrupt:
             fault = self.fault("interrupted", "run interrupted (Ctrl-C)")
+        why = self._explain(fault)
         if fault is not None:
             self.emit("fault", reason=fault.reason, message=fault.message,
-                      **self._stage_fields(), line=fault.line)
+                      **self._stage_fields(), line=fault.line,
+                      **({"explanation": why.to_json()} if why is not None else {}))
         self.emit("finished", completed=fault is None, collisions=self.collisions,
                   arrivals=list(self.arrivals))
         self._bar.close()
-        result = self._result(fault)
+        result = dataclasses.replace(self._result(fault), fault_explanation=why)
         if trace is not None:
             result = dataclasses.replace(result, trace=write_trace(result, trace))
         return result
+
+    def _explain(self, fault):
+        """Why a driving fault happened (``faults.explain_run``); None when not asked or not one."""
+        if fault is None or not self.explain_fault:
+            return None
+        from inspectlang.faults import explain_run
+
+        return explain_run(self, fault)
 
     def choose(self, node: If) -> bool:
         taken = self.holds(node.cond)

@@ -75,6 +75,9 @@ def register(sub) -> None:
                      help="contacts allowed before the run stops (default 5)")
     run.add_argument("--limit-factor", type=float, default=None, metavar="F",
                      help="controller time limit as a multiple of its demonstrated duration (default 3)")
+    run.add_argument("--no-explain-fault", action="store_true",
+                     help="on a fault (stuck, collisions, time limit), skip re-simulating the stage "
+                          "without each nearby obstacle to say which one caused it")
     run.add_argument("--quiet", action="store_true", help="do not print stages as they start")
     run.set_defaults(func=_run)
 
@@ -169,12 +172,14 @@ def _run(args) -> int:
         limits = dataclasses.replace(limits, limit_factor=args.limit_factor)
     result = run(program, args.library, args.rig, controller=args.controller, seed=args.seed,
                  unchecked=args.unchecked, trace=args.trace, limits=limits,
-                 actuation_noise=args.noise,
+                 actuation_noise=args.noise, explain_fault=not args.no_explain_fault,
                  on_event=None if args.quiet else _print_stage)
     _pictures(args, result)
     status = "completed" if result.completed else f"stopped ({result.fault.reason})"
     print(f"{status}: {len(result.arrivals)} goals reached in {result.time:.1f} s simulated, "
           f"{result.collisions} collisions")
+    if result.fault_explanation is not None:
+        print(result.fault_explanation.describe())
     if result.fault is not None:
         print(result.fault, file=sys.stderr)
         return 130 if result.fault.reason == "interrupted" else result.fault.exit_code

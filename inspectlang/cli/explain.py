@@ -1,4 +1,5 @@
-"""`inspectlang explain`: salient objects and counterfactual scenes for one moment of a recording."""
+"""`inspectlang explain`: salient objects and counterfactual scenes for one moment of a recording,
+or (``--fault``) why a run's trace ended in a fault."""
 
 from __future__ import annotations
 
@@ -25,12 +26,20 @@ def register(sub) -> None:
                     "(only those the on-board camera sees) and the predicted path; with "
                     "--remove/--add/--move, the prediction in an edited copy of the scene. "
                     "Writes explanation.png, counterfactual.png (with edits) and "
-                    "explanation.json to DIR.")
+                    "explanation.json to DIR. With --fault, says why a trace's run ended "
+                    "stuck, over its collision budget or out of time, and which obstacle's "
+                    "removal would have let it go on.")
     parser.add_argument("recording", metavar="DEMO_OR_TRACE",
                         help="a demonstration (.npz) or a trace written by `run --trace` (.jsonl)")
-    parser.add_argument("--at", type=float, required=True, metavar="SECONDS",
-                        help="the moment, in seconds since the recording began")
-    parser.add_argument("--library", required=True, metavar="LIB", help="library with behaviour models")
+    parser.add_argument("--at", type=float, metavar="SECONDS",
+                        help="the moment, in seconds since the recording began (required "
+                             "unless --fault)")
+    parser.add_argument("--fault", action="store_true",
+                        help="explain how a trace's run ended: the fault, the obstacles near the "
+                             "robot and which removal lets it reach its goal (what `run` "
+                             "recorded; worked out again with --library when it recorded none)")
+    parser.add_argument("--library", metavar="LIB",
+                        help="library with behaviour models (required unless --fault)")
     parser.add_argument("--transition", metavar="A-B",
                         help="the controller to explain (default: the one active at that moment)")
     parser.add_argument("--remove", action=_EditAction, dest="edits", metavar="ID",
@@ -42,7 +51,9 @@ def register(sub) -> None:
     parser.add_argument("--rig", metavar="RIG", help="rig name or file (default: the recording's)")
     parser.add_argument("--threshold", type=float, default=0.8,
                         help="heat at which an object is salient (default 0.8, the paper's)")
-    parser.add_argument("-o", "--out", required=True, metavar="DIR", help="folder for the results")
+    parser.add_argument("-o", "--out", metavar="DIR",
+                        help="folder for the results (required unless --fault; with --fault, "
+                             "receives fault.json)")
     parser.set_defaults(func=_explain, edits=[])
 
 
@@ -55,6 +66,13 @@ def _explain(args) -> int:
     from inspectlang.fileio import write_atomic
     from inspectlang.library import Library
 
+    if args.fault:
+        return _explain_fault(args)
+    for flag, value in (("--at SECONDS", args.at), ("--library LIB", args.library),
+                        ("-o DIR", args.out)):
+        if value is None:
+            raise UsageError(f"explain needs {flag} to explain a moment",
+                             hint="or pass --fault to explain how a trace's run ended")
     transition = None
     if args.transition is not None:
         match = _TRANSITION.match(args.transition)
@@ -78,6 +96,41 @@ def _explain(args) -> int:
               "counterfactual": edited.to_json() if edited is not None else None}
     write_atomic(out / "explanation.json", json.dumps(record, indent=1) + "\n")
     print(_summary(explanation, edited))
+    return 0
+
+
+def _explain_fault(args) -> int:
+    """``explain TRACE --fault``: the finding the run recorded, else worked out from the trace."""
+    import json
+    from pathlib import Path
+
+    from inspectlang.cli._output import output_folder
+    from inspectlang.errors import ExplainError, UsageError
+    from inspectlang.explain import _trace_file
+    from inspectlang.faults import explain_trace, recorded_explanation
+    from inspectlang.fileio import write_atomic
+
+    if args.at is not None or args.edits or args.transition:
+        raise UsageError("--fault explains how the run ended, so it takes no --at, --transition, "
+                         "--remove, --add or --move", hint="drop them, or drop --fault")
+    trace = _trace_file(Path(args.recording))
+    if trace is None:
+        raise ExplainError("--fault needs an interpreter trace, not a demonstration",
+                           file=args.recording,
+                           hint="pass the .jsonl written by `inspectlang run --trace`")
+    out = output_folder(args.out, "-o/--out") if args.out else None
+    found = recorded_explanation(trace)
+    if found is None:
+        if args.library is None:
+            raise ExplainError("the trace records no fault explanation (the run was made with "
+                               "--no-explain-fault)", file=str(trace),
+                               hint="pass --library LIB to work it out from the trace")
+        from inspectlang.library import Library
+
+        found = explain_trace(trace, Library.load(args.library), rig=args.rig)
+    if out is not None:
+        write_atomic(out / "fault.json", json.dumps(found.to_json(), indent=1) + "\n")
+    print(found.describe())
     return 0
 
 

@@ -195,7 +195,8 @@ def run_job(job: Job) -> RunRecord:
                       lambda: parse(Path(job.program).read_bytes(), filename=job.program))
     demos_xy = _cached(("demos", job.library), lambda: demonstrated_positions(library))
     result = run(program, library, rig, controller=job.controller, seed=job.seed,
-                 actuation_noise=job.noise, start=start_pose(rig, job.seed) if job.jitter else None)
+                 actuation_noise=job.noise, start=start_pose(rig, job.seed) if job.jitter else None,
+                 explain_fault=False)  # figures only: re-simulating each fault would slow it down
     expected = len(expand(program, library.durations(), start=library.start))
     return RunRecord(rig=rig.name, split=rig.split, program=Path(job.program).name,
                      controller=job.controller, seed=job.seed, completed=result.completed,
