@@ -119,7 +119,8 @@ class Rerun:
 
 @dataclass(frozen=True)
 class FaultExplanation:
-    """What stopped a run and which single removal would have let it go on."""
+    """What stopped a run and which single removal would have let it go on (times in program
+    seconds, rounded to the millisecond as the trace stores them, so ``from_json`` round-trips)."""
 
     reason: str
     time: float  # program seconds at the fault
@@ -358,9 +359,10 @@ def explain_fault(case: FaultCase, *, lead: float = LEAD, near: float = NEAR,
     baseline = rerun(case, case.rig, start, models)
     removals = () if baseline.reached else tuple(
         rerun(case, case.rig.without_obstacle(c.id), start, models, removed=c.id) for c in found)
-    return FaultExplanation(case.reason, case.time, case.stage.origin, case.stage.destination,
-                            case.stage.line, _controller_name(case.controller),
-                            float(case.times[start]), found, baseline, removals,
+    return FaultExplanation(case.reason, round(case.time, 3), case.stage.origin,
+                            case.stage.destination, case.stage.line,
+                            _controller_name(case.controller), round(float(case.times[start]), 3),
+                            found, baseline, removals,
                             "-".join(model.spec.transition) if model is not None else None)
 
 
@@ -410,8 +412,9 @@ def candidates(case: FaultCase, start: int, explanations=(), *, near: float = NE
                                        ("seen", seen.get(obstacle.id, math.inf) <= seen_range))
                     if holds)
         if why:
-            found.append(Candidate(obstacle.id, obstacle.cls, distance, obstacle.id in seen,
-                                   heat.get(obstacle.id), why))
+            hottest = heat.get(obstacle.id)
+            found.append(Candidate(obstacle.id, obstacle.cls, round(distance, 3), obstacle.id in seen,
+                                   None if hottest is None else round(hottest, 4), why))
     found.sort(key=lambda c: (c.heat is None, -(c.heat or 0.0), c.distance, c.id))
     return tuple(found[:limit])
 
@@ -444,8 +447,8 @@ def rerun(case: FaultCase, scene, start: int, models: dict | None = None,
     try:
         replay.drive(controller, deadline)
     except ControllerFault as fault:
-        return Rerun(removed, False, fault.time, fault.reason)
-    return Rerun(removed, True, replay.time)
+        return Rerun(removed, False, round(fault.time, 3), fault.reason)
+    return Rerun(removed, True, round(replay.time, 3))
 
 
 def _replay(case: FaultCase, scene, start: int, models: dict):
