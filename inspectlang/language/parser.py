@@ -16,9 +16,10 @@ import threading
 from contextlib import contextmanager
 from importlib.resources import files
 
-from lark import Lark, Transformer
+from lark import Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
+from inspectlang.cachedir import cached_lark
 from inspectlang.errors import ErrorGroup, InspectError, ParseError, SourcePos
 from inspectlang.language import semantic
 from inspectlang.language.ast import (
@@ -546,8 +547,9 @@ class _Parser:
 
     def __init__(self):
         self.builder = _Builder()
-        self.lark = Lark(grammar_text(), parser="lalr", transformer=self.builder,
-                         lexer_callbacks={"COMMENT": self.builder.on_comment})
+        # the LALR tables come from the user's cache folder after the first run
+        self.lark = cached_lark(grammar_text(), parser="lalr", transformer=self.builder,
+                                lexer_callbacks={"COMMENT": self.builder.on_comment})
         self.lock = threading.Lock()
 
     def parse(self, text: str, filename: str | None) -> Program:
