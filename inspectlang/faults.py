@@ -9,8 +9,8 @@ interpreter calls :func:`explain_run`, which does three things:
    stretch re-simulated below, those the on-board camera sees from where the
    robot stopped (within ``SEEN_RANGE`` m), and, when the stage's controller
    steers by a behaviour model, those the model's occlusion explanation
-   (:func:`inspectlang.explain.explain`) finds salient and in view at the fault
-   and ``LEAD`` s before it. A controller without a model (the proportional
+   (:func:`inspectlang.explain.explain`) finds salient and in view at the rewind
+   point below, ``LEAD`` s before the fault and at the fault. A controller without a model (the proportional
    baseline) looks at nothing, so only the physical criteria apply to it. At
    most ``MAX_CANDIDATES``: salient first (hottest first), then nearest. Walls are
    never candidates: they cannot be taken away.
@@ -353,7 +353,7 @@ def explain_fault(case: FaultCase, *, lead: float = LEAD, near: float = NEAR,
     models = {} if models is None else models
     start = case.index_at(rewind_time(case, lead))
     model = _behaviour_model(_replay(case, case.rig, start, models).make_controller(case.transition)[0])
-    explanations = _last_moments(case, model, lead)
+    explanations = _last_moments(case, model, start, lead)
     found = candidates(case, start, explanations, near=near, seen_range=seen_range,
                        limit=max_candidates)
     baseline = rerun(case, case.rig, start, models)
@@ -380,13 +380,14 @@ def _behaviour_model(controller):
     return model if hasattr(model, "spec") and hasattr(model, "predict") else None
 
 
-def _last_moments(case: FaultCase, model, lead: float) -> list:
-    """The model's explanations at the fault and ``lead`` s before it (none without a model)."""
+def _last_moments(case: FaultCase, model, start: int, lead: float) -> list:
+    """The model's explanations at the rewind point, ``lead`` s before the fault and at the
+    fault (none without a model): what it saw as the trouble began and as it ended."""
     if model is None:
         return []
     from inspectlang.explain import _finite_velocity, explain
 
-    moments = sorted({case.index_at(max(case.stage.started, case.time - lead)),
+    moments = sorted({start, case.index_at(max(case.stage.started, case.time - lead)),
                       case.index_at(case.time)})
     return [explain(model, case.rig, case.poses[i], _finite_velocity(case.times, case.poses, i),
                     time=float(case.times[i])) for i in moments]
