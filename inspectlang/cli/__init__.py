@@ -2,7 +2,8 @@
 
 Each module in this package registers its subcommands with ``register(subparsers)``
 and sets ``func`` on its parsers; ``func(args)`` returns the exit code. Modules
-import heavy libraries inside their handlers so that start-up stays fast.
+import heavy libraries inside their handlers so that start-up stays fast. Every command
+gets ``-q/--quiet`` (no progress); stdout is line-buffered when piped.
 """
 
 from __future__ import annotations
@@ -12,7 +13,8 @@ import importlib
 import pkgutil
 import sys
 
-from inspectlang import __version__
+from inspectlang import __version__, progress
+from inspectlang.cli._console import add_quiet, leaf_parsers, line_buffer_when_piped
 from inspectlang.errors import InspectError
 
 
@@ -38,6 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for module in _command_modules():
         module.register(sub)
+    for command in leaf_parsers(parser):
+        add_quiet(command)
     return parser
 
 
@@ -47,6 +51,9 @@ def main(argv: list[str] | None = None) -> int:
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)
         return 2
+    line_buffer_when_piped()
+    progress.set_quiet(getattr(args, "quiet", False))
+    progress.silence_other_bars()
     try:
         return int(args.func(args) or 0)
     except InspectError as err:

@@ -28,7 +28,6 @@ def register(sub) -> None:
     train.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
     train.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
     train.add_argument("--plot", metavar="PNG", help="write the training curve here")
-    train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(func=train_handler)
     attribution.set_defaults(func=lambda args: (attribution.print_help(sys.stderr), 2)[1])
 
@@ -55,7 +54,6 @@ def _common(parser) -> None:
                         help="Burke 2019: deck-wide saliency prior, no path likelihood, no visiting/transit split")
     parser.add_argument("--particles", type=int, default=None, metavar="N", help="SIS particles (default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _config(args):

@@ -4,18 +4,27 @@ from __future__ import annotations
 
 import sys
 
+from inspectlang.cli._console import add_color
 from inspectlang.errors import ExpansionError, InspectError
 
 
 def register(sub) -> None:
     fmt = sub.add_parser(
         "fmt", help="rewrite .insp programs in the canonical format",
-        description="Rewrite each FILE in the canonical format (atomically; a file that does not "
-        "parse is left untouched). With --check nothing is written: print a diff for each file "
-        "that is not canonical and exit 1.")
-    fmt.add_argument("files", nargs="+", metavar="FILE", help=".insp programs ('-': stdin to stdout)")
+        description="Rewrite each program in the canonical format (atomically; a file that does "
+        "not parse is reported and left untouched, and the others are still formatted). Folders "
+        "are searched for *.insp. --diff prints what would change instead; --check also exits 1 "
+        "when anything would. Exit 0 when all is canonical, 1 when a program would change or "
+        "does not parse, 2 when a file cannot be read.")
+    fmt.add_argument("files", nargs="+", metavar="PATH",
+                     help=".insp programs or folders ('-': standard input to standard output)")
     fmt.add_argument("--check", action="store_true",
-                     help="only report files that are not canonical (exit 1, with a diff)")
+                     help="write nothing; print a diff for each program that is not canonical "
+                     "and exit 1")
+    fmt.add_argument("--diff", action="store_true",
+                     help="write nothing; print a diff for each program that is not canonical "
+                     "(exit 0 unless --check)")
+    add_color(fmt)
     fmt.set_defaults(func=fmt_command)
 
     expand = sub.add_parser(
@@ -56,47 +65,85 @@ def _positive_int(text: str) -> int:
 
 
 def fmt_command(args) -> int:
+    """Format every program named or found; the worst exit code wins."""
+    from inspectlang.cli._files import program_paths
+
+    show_diff = args.check or args.diff
+    status = changed = failed = 0
+    paths = program_paths(args.files)
+    for name in paths:
+        try:
+            result = _format_one(name, show_diff)
+        except InspectError as err:
+            print(err, file=sys.stderr)
+            status = max(status, err.exit_code)
+            failed += 1
+            continue
+        if result is None:
+            continue
+        changed += 1
+        if show_diff:
+            sys.stdout.write(_coloured_diff(result.diff, args.color))
+            if args.check:
+                print(f"{result.path}: not in canonical format", file=sys.stderr)
+        elif not args.quiet:
+            print(f"reformatted {result.path}", file=sys.stderr)
+    if not args.quiet:
+        _fmt_summary(len(paths), changed, failed, args)
+    return max(status, 1 if args.check and changed else 0)
+
+
+def _format_one(name: str, diff_only: bool):
+    """The FormatResult of one program, or None when it was already canonical."""
     from inspectlang.language.formatting import format_file
 
-    status = 0
-    for name in args.files:
-        try:
-            if name == "-":
-                if _stdin_not_canonical(args.check):
-                    status = 1
-                continue
-            result = format_file(name, check=args.check)
-        except InspectError as err:
-            if err.exit_code != 1:
-                raise
-            print(err, file=sys.stderr)
-            status = 1
-            continue
-        if result.changed and args.check:
-            sys.stdout.write(result.diff)
-            print(f"{name}: not in canonical format", file=sys.stderr)
-            status = 1
-        elif result.changed:
-            print(f"reformatted {name}", file=sys.stderr)
-    return status
+    if name == "-":
+        return _format_stdin(diff_only)
+    result = format_file(name, check=diff_only)
+    return result if result.changed else None
 
 
-def _stdin_not_canonical(check: bool) -> bool:
-    """Format standard input to standard output; with ``check`` print only a diff instead.
-    True when ``check`` found the input not canonical."""
-    from inspectlang.language.formatting import canonical, unified_diff
+def _fmt_summary(files: int, changed: int, failed: int, args) -> None:
+    """``2 programs reformatted, 5 left unchanged, 1 failed`` on stderr."""
+    from inspectlang.words import plural
+
+    if not files:
+        print("no .insp programs found: nothing to format", file=sys.stderr)
+        return
+    verb = "would be reformatted" if args.check or args.diff else "reformatted"
+    text = f"{plural(changed, 'program')} {verb}, {files - changed - failed} left unchanged"
+    print(text + (f", {failed} failed" if failed else ""), file=sys.stderr)
+
+
+def _format_stdin(diff_only: bool):
+    """Format standard input to standard output; with ``diff_only`` return its diff instead.
+    None when nothing is to be shown as a change."""
+    from inspectlang.language.formatting import FormatResult, canonical, unified_diff
 
     data = sys.stdin.buffer.read()
     new = canonical(data, "<stdin>")
-    if not check:
+    if not diff_only:
         sys.stdout.write(new)
-        return False
+        return None
     old = data.decode("utf-8")  # canonical() parsed it, so it is valid UTF-8
     if old == new:
-        return False
-    sys.stdout.write(unified_diff(old, new, "<stdin>"))
-    print("<stdin>: not in canonical format", file=sys.stderr)
-    return True
+        return None
+    return FormatResult("<stdin>", True, unified_diff(old, new, "<stdin>"))
+
+
+def _coloured_diff(diff: str, choice: str) -> str:
+    """``diff`` with removed lines red, added green and hunk headers cyan, when colour is on."""
+    from inspectlang.cli._console import colour
+
+    if not colour(choice):
+        return diff
+    styles = (("+++", "\033[1m"), ("---", "\033[1m"), ("@@", "\033[36m"), ("+", "\033[32m"),
+              ("-", "\033[31m"))
+    out = []
+    for line in diff.splitlines(keepends=True):
+        style = next((code for prefix, code in styles if line.startswith(prefix)), None)
+        out.append(line if style is None else f"{style}{line.rstrip(chr(10))}\033[0m\n")
+    return "".join(out)
 
 
 def expand_command(args) -> int:

@@ -18,7 +18,6 @@ def register(sub) -> None:
     parser.add_argument("--per-rig", type=int, default=6, help="demonstrations per layout (default 6)")
     parser.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of recording and training (default 0)")
-    parser.add_argument("--quiet", action="store_true", help="no progress bars")
     parser.set_defaults(func=handler)
 
 

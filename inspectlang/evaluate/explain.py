@@ -142,10 +142,9 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     also asks the scripted operator what it would have done with each object removed
     (frames of other recordings are left without that answer).
     """
-    from tqdm import tqdm
-
     from inspectlang.errors import ExplainError
     from inspectlang.library import Library
+    from inspectlang.progress import bar as progress_bar
     from inspectlang.sim.demo import Demonstration
 
     library = library if isinstance(library, Library) else Library.load(library)
@@ -165,7 +164,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
             if not ahead_only or _obstacles_ahead(demo.rig, demo.pose[index])]
     records, interrupted, models = [], False, {}
     sink = open(frames_file, "w", encoding="utf-8") if frames_file is not None else None
-    bar = tqdm(total=len(jobs), desc="evaluate explain", unit="frame", disable=not progress)
+    bar = progress_bar(total=len(jobs), enabled=progress, desc="evaluate explain", unit="frame")
     try:
         for path, demo, index, pair in jobs:
             record = _frame(path, demo, index, pair, models, library, threshold, oracle)

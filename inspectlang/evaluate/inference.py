@@ -99,9 +99,8 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
     """
     from dataclasses import replace
 
-    from tqdm import tqdm
-
     from inspectlang.inference import attribution as attr
+    from inspectlang.progress import bar
     from inspectlang.inference.build import InferenceConfig, infer, shipped_network_path
     from inspectlang.inference.corpus import random_route
     from inspectlang.sim.operator import record_demo
@@ -115,7 +114,7 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
     jobs = [(Rig.load(r) if isinstance(r, str) else r, s) for r in rigs for s in range(seeds)]
     scores: list[DemoScore] = []
     try:
-        for rig, seed in tqdm(jobs, desc="evaluate inference", unit="demo", disable=not progress):
+        for rig, seed in bar(jobs, enabled=progress, desc="evaluate inference", unit="demo"):
             rng = np.random.default_rng([seed, 7])
             start_area = next((n for n, a in rig.areas.items()
                                if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)

@@ -285,7 +285,7 @@ def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig())
     import time
 
     import torch
-    from tqdm import tqdm
+    from inspectlang.progress import bar
 
     started = time.perf_counter()
     module = build_module(spec, config.seed)
@@ -302,7 +302,7 @@ def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig())
     x_all, y_all = torch.from_numpy(inputs), torch.from_numpy(targets)
     optimiser = torch.optim.Adam(module.parameters(), lr=config.lr)
     train_rmse, val_rmse = [], []
-    epochs = tqdm(range(config.epochs), desc="attribution", disable=not config.progress, leave=False)
+    epochs = bar(range(config.epochs), enabled=config.progress, desc="attribution", leave=False)
     try:
         for _ in epochs:
             module.train()

@@ -231,7 +231,7 @@ def infer(demos, *, attribution=None, baseline: bool = False, config: InferenceC
     Saliency``, ``False`` for none, or ``None`` for the network shipped in stdlib/models.
     ``baseline`` switches to Burke 2019 (deck-wide saliency prior, no L_b, no split).
     """
-    from tqdm import tqdm
+    from inspectlang.progress import bar as progress_bar
 
     config = config or InferenceConfig()
     if baseline and not config.baseline:
@@ -244,7 +244,7 @@ def infer(demos, *, attribution=None, baseline: bool = False, config: InferenceC
     _check_same_deck(traces)
     saliency_of = _saliency_source(attribution, traces)
     runs = []
-    bar = tqdm(traces, desc="infer", unit="demo", disable=not progress, leave=False)
+    bar = progress_bar(traces, enabled=progress, desc="infer", unit="demo", leave=False)
     for i, trace in enumerate(bar):
         started = time.perf_counter()
         rng = np.random.default_rng([config.seed, i])

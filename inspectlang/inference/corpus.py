@@ -82,15 +82,14 @@ def _free_spot(rig, radius, rng, taken, tries: int = 400):
 def training_corpus(rigs, per_rig: int = 4, seed: int = 0, progress: bool = True,
                     route_length: int = 5) -> list:
     """Record ``per_rig`` demonstrations on each rig (half with moved areas)."""
-    from tqdm import tqdm
-
+    from inspectlang.progress import bar
     from inspectlang.sim.operator import record_demo
     from inspectlang.sim.rig import Rig
 
     rng = np.random.default_rng(seed)
     jobs = [(Rig.load(r) if isinstance(r, str) else r, k) for r in rigs for k in range(per_rig)]
     demos = []
-    for rig, k in tqdm(jobs, desc="recording", unit="demo", disable=not progress, leave=False):
+    for rig, k in bar(jobs, enabled=progress, desc="recording", unit="demo", leave=False):
         layout = moved_areas(rig, rng) if k % 2 else rig
         start = _area_at(layout, layout.start[:2])
         for _ in range(5):  # a random route can be unreachable on a moved layout: draw again

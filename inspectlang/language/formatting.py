@@ -47,10 +47,13 @@ def canonical(data: bytes | str, filename: str | None = None) -> str:
 
 
 def unified_diff(old: str, new: str, name: str) -> str:
-    """The diff ``fmt --check`` prints: from ``old`` to its canonical form ``new``."""
-    return "".join(difflib.unified_diff(old.splitlines(keepends=True),
-                                        new.splitlines(keepends=True),
-                                        fromfile=name, tofile=f"{name} (formatted)"))
+    """The diff ``fmt --check``/``--diff`` prints, from ``old`` to its canonical form ``new``;
+    ``patch -p0`` applies it (a last line without a newline is marked as diff(1) does)."""
+    lines = difflib.unified_diff(old.splitlines(keepends=True), new.splitlines(keepends=True),
+                                 fromfile=name, tofile=name,
+                                 fromfiledate="(original)", tofiledate="(formatted)")
+    marker = "\n\\ No newline at end of file\n"
+    return "".join(line if line.endswith(("\n", "\r")) else line + marker for line in lines)
 
 
 def format_file(path: str | os.PathLike, check: bool = False) -> FormatResult:

@@ -107,6 +107,11 @@ def create_server(library: str | None = None) -> InspServer:
         for uri in list(ls.workspace.text_documents):  # a saved library.toml re-checks them all
             ls.publish(uri)
 
+    @server.feature(types.WORKSPACE_DID_CHANGE_WATCHED_FILES)
+    def did_change_watched_files(ls: InspServer, params: types.DidChangeWatchedFilesParams):
+        for uri in list(ls.workspace.text_documents):  # the editor watches library.toml files
+            ls.publish(uri)
+
     @server.feature(types.TEXT_DOCUMENT_DID_CLOSE)
     def did_close(ls: InspServer, params: types.DidCloseTextDocumentParams):
         ls.text_document_publish_diagnostics(

@@ -187,6 +187,6 @@ def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
 def _bar(progress: bool, total: int):
     if not progress:
         return None
-    from tqdm import tqdm
+    from inspectlang.progress import bar
 
-    return tqdm(total=total, desc="frames", unit="frame", leave=False)
+    return bar(total=total, desc="frames", unit="frame", leave=False)

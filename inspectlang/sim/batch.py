@@ -145,9 +145,9 @@ def _valid(path: str) -> bool:
 def _bar(progress: bool, total: int, done: int):
     if not progress:
         return None
-    from tqdm import tqdm
+    from inspectlang.progress import bar
 
-    return tqdm(total=total, initial=done, desc="demonstrations", unit="demo")
+    return bar(total=total, initial=done, desc="demonstrations", unit="demo")
 
 
 def _tick(bar) -> None:

@@ -1,0 +1,34 @@
+"""The files a command works on: names as given, folders searched for *.insp, '-' for stdin."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+# folders never searched: tool and environment folders (hidden ones are skipped too)
+SKIPPED = frozenset({"__pycache__", "node_modules", "site-packages", "venv", "__pypackages__"})
+SUFFIX = ".insp"
+
+
+def program_paths(names: list[str]) -> list[str]:
+    """``names`` with every folder replaced by the .insp programs under it (in natural order,
+    hidden and tool folders skipped). Anything else, '-' and missing paths included, is
+    kept as given, for the command to read or report."""
+    paths: list[str] = []
+    for name in names:
+        if name != "-" and Path(name).is_dir():
+            paths += _programs_under(Path(name))
+        else:
+            paths.append(name)
+    return list(dict.fromkeys(paths))  # a file named twice is processed once
+
+
+def _programs_under(folder: Path) -> list[str]:
+    from inspectlang.words import natural_key
+
+    found = []
+    for root, dirs, files in os.walk(folder):
+        dirs[:] = [d for d in dirs if not d.startswith(".") and d not in SKIPPED]
+        found += [os.path.join(root, f) for f in files
+                  if f.endswith(SUFFIX) and not f.startswith(".")]
+    return sorted(found, key=lambda p: [natural_key(part) for part in Path(p).parts])
