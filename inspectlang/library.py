@@ -192,6 +192,16 @@ class Library:
         return target
 
 
+def nearest_library(folder: str | os.PathLike) -> Path | None:
+    """The library.toml in ``folder`` or the closest folder above it; None when there is none
+    (how `check` without --library and the language server find a program's library)."""
+    folder = Path(folder).resolve()
+    for candidate in (folder, *folder.parents):
+        if (candidate / FILENAME).is_file():
+            return candidate / FILENAME
+    return None
+
+
 def _natural(name: str):
     return (0, int(name), "") if name.isdigit() else (1, 0, name)
 

@@ -12,12 +12,13 @@ SUFFIX = ".insp"
 
 def program_paths(names: list[str]) -> list[str]:
     """``names`` with every folder replaced by the .insp programs under it (in natural order,
-    hidden and tool folders skipped). Anything else, '-' and missing paths included, is
-    kept as given, for the command to read or report."""
+    hidden and tool folders skipped). Anything else, '-', missing paths and folders with no
+    programs included, is kept as given, for the command to read or report."""
     paths: list[str] = []
     for name in names:
         if name != "-" and Path(name).is_dir():
-            paths += _programs_under(Path(name))
+            # a folder without programs stays, so that the command reports it
+            paths += _programs_under(Path(name)) or [name]
         else:
             paths.append(name)
     return list(dict.fromkeys(paths))  # a file named twice is processed once
@@ -32,3 +33,19 @@ def _programs_under(folder: Path) -> list[str]:
         found += [os.path.join(root, f) for f in files
                   if f.endswith(SUFFIX) and not f.startswith(".")]
     return sorted(found, key=lambda p: [natural_key(part) for part in Path(p).parts])
+
+
+def read_program_source(name: str) -> bytes:
+    """The bytes of the program ``name`` ('-': standard input); a folder (one with no
+    programs in it, since the others were searched) or a missing file is a UsageError."""
+    import sys
+
+    from inspectlang.errors import UsageError
+    from inspectlang.language.formatting import read_source
+
+    if name == "-":
+        return sys.stdin.buffer.read()
+    if Path(name).is_dir():
+        raise UsageError("no .insp programs in this folder", file=name,
+                         hint="name .insp files, or a folder that holds some")
+    return read_source(name)

@@ -14,12 +14,15 @@ def register(sub) -> None:
         "check",
         help="check programs against a controller library before they run",
         description="Report every execute whose controller was not seen in the demonstrations, "
-        "every unknown goal and unreachable code, with positions. Exit 0 when clean, 1 on any "
-        "error, 2 on a usage or library problem.",
+        "every unknown goal and unreachable code, with positions. Folders are searched for "
+        "*.insp; a file that cannot be read is reported and the others are still checked. "
+        "Exit 0 when clean, 1 on any error, 2 on a usage or library problem (the worst wins).",
     )
-    parser.add_argument("files", nargs="+", metavar="FILE", help=".insp programs to check")
-    parser.add_argument("--library", "-l", required=True, metavar="PATH",
-                        help="library.toml, or the folder holding it")
+    parser.add_argument("files", nargs="+", metavar="PATH",
+                        help=".insp programs or folders ('-': the program on standard input)")
+    parser.add_argument("--library", "-l", metavar="PATH",
+                        help="library.toml, or the folder holding it (default: for each program, "
+                        "the nearest library.toml in its folder or a folder above)")
     parser.add_argument("--format", choices=("text", "json"), default="text",
                         help="text: FILE:LINE:COL: severity: message lines (default); json: one object")
     parser.set_defaults(func=check_command)
@@ -39,12 +42,52 @@ def register(sub) -> None:
 
 
 def _read_program(name: str):
-    from inspectlang.language.formatting import read_source
+    from inspectlang.cli._files import read_program_source
     from inspectlang.language.parser import parse
 
-    data = read_source(name)  # a missing file or a folder is a UsageError naming it
+    data = read_program_source(name)  # a missing file or a folder is a UsageError naming it
+    name = display_name(name)
     program = parse(data, filename=name)  # invalid UTF-8 is a ParseError at the bad byte
     return data.decode("utf-8"), program
+
+
+def display_name(name: str) -> str:
+    return "<stdin>" if name == "-" else name
+
+
+class _Libraries:
+    """The library for each program: --library for all, else the nearest library.toml."""
+
+    def __init__(self, given: str | None):
+        from inspectlang.library import Library
+
+        self.given = given
+        self.shared = Library.load(given) if given else None  # a broken one stops at once
+        self.loaded: dict = {}
+        self.paths: dict[str, str | None] = {}  # program -> its library, for --format json
+
+    def for_program(self, name: str):
+        from inspectlang.library import Library, nearest_library
+
+        if self.shared is not None:
+            self.paths[display_name(name)] = self.given
+            return self.shared
+        folder = Path.cwd() if name == "-" else Path(name).resolve().parent
+        path = nearest_library(folder)
+        self.paths[display_name(name)] = str(path) if path else None
+        if path is None:
+            raise UsageError("no library.toml in this program's folder or any folder above",
+                             file=display_name(name),
+                             hint="pass --library PATH, or put a library.toml beside the programs")
+        if path not in self.loaded:
+            try:
+                self.loaded[path] = Library.load(path)
+            except InspectError as err:  # kept, so that each program it checks says so
+                self.loaded[path] = err
+        found = self.loaded[path]
+        if isinstance(found, InspectError):
+            raise found
+        return found
 
 
 def _error_records(err: InspectError, file: str) -> list[dict]:
@@ -55,21 +98,29 @@ def _error_records(err: InspectError, file: str) -> list[dict]:
 
 def check_command(args) -> int:
     from inspectlang.checker import ERROR, check
-    from inspectlang.library import Library
+    from inspectlang.cli._files import program_paths
 
-    library = Library.load(args.library)
+    libraries = _Libraries(args.library)
     records: list[dict] = []
     texts: list[str] = []
-    for name in args.files:
+    paths = program_paths(args.files)
+    worst = 0  # the exit code of the worst problem that is not a finding (2: unreadable)
+    for name in paths:
         try:
             text, program = _read_program(name)
-        except UsageError:
-            raise
+            library = libraries.for_program(name)
         except InspectError as err:
+            if err.exit_code != 1:  # unreadable, or no library: reported now, on stderr
+                print(err, file=sys.stderr)
+                worst = max(worst, err.exit_code)
+                records += _error_records(err, display_name(name))
+                continue
+            name = display_name(name)
             if args.format == "text":
                 texts.append(str(err))
             records += _error_records(err, name)
             continue
+        name = display_name(name)
         for diagnostic in check(program, library):
             records.append({"file": name, **diagnostic.to_dict()})
             if args.format == "text":
@@ -77,17 +128,24 @@ def check_command(args) -> int:
     errors = sum(r["severity"] == ERROR for r in records)
     warnings = len(records) - errors
     if args.format == "json":
-        json.dump({"version": 1, "library": str(args.library), "files": list(args.files),
+        json.dump({"version": 1, "library": args.library, "libraries": libraries.paths,
+                   "files": [display_name(p) for p in paths],
                    "errors": errors, "warnings": warnings, "diagnostics": records},
                   sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
         for text in texts:
             print(text)
-        files = len(args.files)
-        print(f"checked {files} file{'s' * (files != 1)}: {errors} error{'s' * (errors != 1)}, "
-              f"{warnings} warning{'s' * (warnings != 1)}", file=sys.stderr)
-    return 1 if errors else 0
+        if not args.quiet:
+            _summary(len(paths), errors, warnings)
+    return max(worst, 1 if errors else 0)
+
+
+def _summary(files: int, errors: int, warnings: int) -> None:
+    from inspectlang.words import plural
+
+    print(f"checked {plural(files, 'file')}: {plural(errors, 'error')}, "
+          f"{plural(warnings, 'warning')}", file=sys.stderr)
 
 
 def graph_command(args) -> int:

@@ -95,10 +95,15 @@ def fmt_command(args) -> int:
 
 def _format_one(name: str, diff_only: bool):
     """The FormatResult of one program, or None when it was already canonical."""
+    from pathlib import Path
+
+    from inspectlang.cli._files import read_program_source
     from inspectlang.language.formatting import format_file
 
     if name == "-":
         return _format_stdin(diff_only)
+    if Path(name).is_dir():
+        read_program_source(name)  # raises: a folder with no programs in it
     result = format_file(name, check=diff_only)
     return result if result.changed else None
 

@@ -14,13 +14,13 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from inspectlang.errors import ErrorGroup, ExpansionError, InspectError
+from inspectlang.errors import ErrorGroup, InspectError
 from inspectlang.language.ast import (
     Break, Call, Const, Def, Execute, If, Palindrome, Program, Repeat,
 )
-from inspectlang.language.expand import _DryRun
-from inspectlang.language.walk import BreakSignal
-from inspectlang.library import FILENAME, ORIGIN, Library, _natural
+from inspectlang.language.expand import DEFAULT_DURATION
+from inspectlang.language.walk import BreakSignal, Walker
+from inspectlang.library import FILENAME, ORIGIN, Library, _natural, nearest_library
 
 ERROR, WARNING = "error", "warning"
 KEYWORDS = ("execute", "palindrome", "repeat", "if", "else", "break", "const", "def", "timer",
@@ -79,14 +79,8 @@ def find_library(document: str | os.PathLike | None, setting: str | os.PathLike 
         if not path.is_absolute() and root is not None:
             path = Path(root) / path
         return path / FILENAME if path.is_dir() else path
-    start = Path(document).resolve().parent if document else (Path(root) if root else None)
-    if start is None:
-        return None
-    for folder in (start, *start.parents):
-        candidate = folder / FILENAME
-        if candidate.is_file():
-            return candidate
-    return None
+    start = Path(document).resolve().parent if document else root
+    return nearest_library(start) if start is not None else None
 
 
 class LibraryCache:
@@ -337,35 +331,83 @@ def _key(node) -> tuple[int, int]:
 
 
 def dry_run_records(program: Program, library: Library | None) -> dict[tuple[int, int], tuple[list[str], int]]:
-    """Statement start -> (the goals its first run executes, how many times it runs)."""
-    durations = library.durations() if library is not None else None
-    start = library.start if library is not None else ORIGIN
-    recorder = _Recorder(program, durations, start, DRY_RUN_LIMIT, None)
+    """Statement start -> (the goals its first run executes, how many times it runs), on the
+    clock ``expand`` uses (the library's durations, else 1 s per execute)."""
+    recorder = _Recorder(program, library)
     try:
         recorder.block(program.body)
-    except (ExpansionError, RecursionError, BreakSignal):
+    except (_Stop, RecursionError):
         pass  # what ran before the limit is still shown
     return {key: (recorder.goals[a:b], runs) for key, (a, b, runs) in recorder.spans.items()}
 
 
-class _Recorder(_DryRun):
-    """The dry run of ``expand``, noting which goals each statement's first run made."""
+class _Stop(Exception):
+    """The hover's dry run has made DRY_RUN_LIMIT executes (or met a stray break)."""
 
-    def __init__(self, *args):
-        super().__init__(*args)
+
+class _Recorder(Walker):
+    """The dry run of ``expand``, statement by statement, noting what each one's first run
+    executes (``expand`` gives only the whole sequence). Conditions are read by the shared
+    ``Walker.holds``; a test keeps the sequence equal to ``expand``'s."""
+
+    def __init__(self, program: Program, library: Library | None):
+        super().__init__(program)
+        self.durations = library.durations() if library is not None else {}
+        self.position = library.start if library is not None else ORIGIN
+        self.time = 0.0
+        self.goals: list[str] = []
         self.spans: dict[tuple[int, int], list] = {}
 
-    def stmt(self, stmt) -> None:
-        before = len(self.goals)
-        try:
-            super().stmt(stmt)
-        finally:
-            if stmt.pos is not None:
-                span = self.spans.get(_key(stmt))
-                if span is None:
-                    self.spans[_key(stmt)] = [before, len(self.goals), 1]
-                else:
-                    span[2] += 1
+    def block(self, stmts) -> None:
+        for stmt in stmts:
+            before = len(self.goals)
+            try:
+                self.run(stmt)
+            finally:
+                self.note(stmt, before)
+
+    def note(self, stmt, before: int) -> None:
+        if stmt.pos is None:
+            return
+        span = self.spans.get(_key(stmt))
+        if span is None:
+            self.spans[_key(stmt)] = [before, len(self.goals), 1]
+        else:
+            span[2] += 1
+
+    def run(self, stmt) -> None:
+        if isinstance(stmt, Execute):
+            self.step(stmt.goal)
+        elif isinstance(stmt, Palindrome):
+            for goal in stmt.goals + stmt.goals[-2::-1]:
+                self.step(goal)
+        elif isinstance(stmt, Repeat):
+            self.loop(stmt)
+        elif isinstance(stmt, If):
+            branch = stmt.then if self.holds(stmt.cond) else stmt.orelse
+            self.block(branch or ())
+        elif isinstance(stmt, Break):
+            raise BreakSignal
+        elif isinstance(stmt, Call):
+            self.block(self.procedures[stmt.name])
+
+    def loop(self, stmt: Repeat) -> None:
+        count = self.consts[stmt.count] if isinstance(stmt.count, str) else stmt.count
+        for _ in range(int(count)):
+            before = len(self.goals)
+            try:
+                self.block(stmt.body)
+            except BreakSignal:
+                return
+            if len(self.goals) == before:
+                return  # a round that executed nothing: every later round is the same
+
+    def step(self, goal: str) -> None:
+        if len(self.goals) >= DRY_RUN_LIMIT:
+            raise _Stop
+        self.time += self.durations.get((self.position, goal), DEFAULT_DURATION)
+        self.position = goal
+        self.goals.append(goal)
 
 
 # --- go to definition ---------------------------------------------------------------------

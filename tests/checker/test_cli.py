@@ -81,10 +81,9 @@ def test_usage_errors_exit_2(tmp_path, library, capsys):
     assert main(["check", str(missing), "--library", str(library)]) == 2
     assert capsys.readouterr().err.startswith(f"{missing}: error: no such file\n")
     assert main(["check", str(tmp_path), "--library", str(library)]) == 2
-    assert f"{tmp_path}: error: a folder, not a file" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as info:
-        main(["check", "x.insp"])  # --library is required
-    assert info.value.code == 2
+    assert f"{tmp_path}: error: no .insp programs in this folder" in capsys.readouterr().err
+    assert main(["check", str(missing)]) == 2  # no --library: still reported, not a traceback
+    assert "no such file" in capsys.readouterr().err
 
 
 def test_graph_draws_a_png(tmp_path, library, capsys):
