@@ -23,8 +23,9 @@ import difflib
 import gc
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from typing import Iterator
+from typing import Iterator, Sequence
 
+from inspectlang.errors import quote_source, split_lines
 from inspectlang.language.ast import (
     Break, Call, Const, Def, Execute, If, Palindrome, Program, Repeat,
 )
@@ -44,14 +45,17 @@ class Diagnostic:
     message: str
     hint: str | None = None
 
-    def format(self, file: str | None = None, source: str | None = None) -> str:
-        """``FILE:LINE:COL: severity: message``, then the source line with a caret and the hint."""
+    def format(self, file: str | None = None, source: str | Sequence[str] | None = None) -> str:
+        """``FILE:LINE:COL: severity: message``, then the source line with a caret and the hint.
+
+        ``source`` is the program's text or, when formatting many diagnostics of one
+        file, its lines split once with :func:`inspectlang.errors.split_lines`.
+        """
         where = [file or "<program>"] + [str(v) for v in (self.line, self.column) if v is not None]
         text = f"{':'.join(where)}: {self.severity}: {self.message}"
-        lines = source.splitlines() if source is not None else []
+        lines = split_lines(source) if isinstance(source, str) else (source or [])
         if self.line is not None and self.column is not None and 0 < self.line <= len(lines):
-            shown = lines[self.line - 1].expandtabs(1)
-            text += f"\n    {shown}\n    {' ' * (self.column - 1)}^"
+            text += quote_source(lines[self.line - 1], self.column)
         if self.hint:
             text += f"\n  hint: {self.hint}"
         return text
@@ -245,8 +249,10 @@ class _Analysis:
 
     def run(self) -> None:
         self.find_unknown_goals()
+        for name in _callees_first(self.procs):
+            self.proc_summary(name)  # callees first: a summary never recurses through calls
         start = self.bit(self.library.start)
-        self.block(self.program.body, start, start, None, None)
+        _drive(self.block(self.program.body, start, start, None, None))
 
     def find_unknown_goals(self) -> None:
         declared = set(self.library.goal_names)
@@ -329,8 +335,13 @@ class _Analysis:
     # state: the goals the robot may be at; first: those it may be at without the innermost
     # loop having re-entered (to say "when the repeat runs again"); loop: that loop.
 
-    def block(self, stmts, state: int, first: int, loop, proc) -> tuple[int, int, int]:
-        """Walk ``stmts`` from ``state``; returns (fall-through state, its first-pass part, break state)."""
+    def block(self, stmts, state: int, first: int, loop, proc):
+        """Walk ``stmts`` from ``state``; returns (fall-through state, its first-pass part, break state).
+
+        A generator run by :func:`_drive`: it yields each inner walk (a branch, a loop
+        body, a procedure) and is sent its result, so that a chain of thousands of
+        nested calls needs no Python stack.
+        """
         brk = 0
         for index, stmt in enumerate(stmts):
             if not state:
@@ -350,20 +361,21 @@ class _Analysis:
                 first = state if first else 0
             elif kind is If:
                 self.if_depth += 1
-                fall, fall_first, b1 = self.block(stmt.then, state, first, loop, proc)
+                fall, fall_first, b1 = yield self.block(stmt.then, state, first, loop, proc)
                 if stmt.orelse is not None:
-                    other, other_first, b2 = self.block(stmt.orelse, state, first, loop, proc)
+                    other, other_first, b2 = yield self.block(stmt.orelse, state, first, loop,
+                                                              proc)
                 else:
                     other, other_first, b2 = state, first, 0
                 self.if_depth -= 1
                 state, first, brk = fall | other, fall_first | other_first, brk | b1 | b2
             elif kind is Repeat:
-                state, first = self.repeat(stmt, state, first, proc)
+                state, first = yield self.repeat(stmt, state, first, proc)
             elif kind is Break:
                 brk |= state
                 state = first = 0
             elif kind is Call:
-                state, first = self.call(stmt, state, first, proc)
+                state, first = yield self.call(stmt, state, first, proc)
         return state, first, brk
 
     def unreachable(self, stmts, index: int) -> None:
@@ -380,7 +392,8 @@ class _Analysis:
             WARNING, line, column, message,
             "remove the statements after the break, or make the break conditional with if"))
 
-    def repeat(self, stmt: Repeat, state: int, first: int, proc) -> tuple[int, int]:
+    def repeat(self, stmt: Repeat, state: int, first: int, proc):
+        """The walk of a repeat (a generator, like :meth:`block`): (exit state, its first-pass part)."""
         body = self.summary(stmt.body)
         count = self.count_of(stmt)
         if count >= 2 and not body.reenters:
@@ -392,10 +405,11 @@ class _Analysis:
         entry = state
         if count >= 2:
             entry |= body.falls(state)
-        fall, _, brk = self.block(stmt.body, entry, state, stmt, proc)
+        fall, _, brk = yield self.block(stmt.body, entry, state, stmt, proc)
         return fall | brk, self.stmt_summary(stmt).falls(first)
 
-    def call(self, stmt: Call, state: int, first: int, proc) -> tuple[int, int]:
+    def call(self, stmt: Call, state: int, first: int, proc):
+        """The walk of a call (a generator, like :meth:`block`): (exit state, its first-pass part)."""
         name = stmt.name
         events = self.events[-1]
         events.append(("enter", name, (stmt,)))
@@ -403,7 +417,7 @@ class _Analysis:
         memo = self.proc_memo.get(key)
         if memo is None:
             self.events.append([])
-            fall, _, _ = self.block(self.procs[name].body, state, state, None, name)
+            fall, _, _ = yield self.block(self.procs[name].body, state, state, None, name)
             memo = self.proc_memo[key] = (fall, self.events.pop())
         fall, inner = memo
         for event in inner:
@@ -529,6 +543,60 @@ def _chain_text(chain) -> str:
     if len(chain) > 1:
         text += " (reached through " + ", then ".join(f"{c.name}() on {_line(c)}" for c in chain[:-1]) + ")"
     return text
+
+
+def _drive(walk):
+    """Run a generator walk to its result on an explicit stack: each inner walk it yields
+    runs to completion and its result is sent back (Python recursion would stop at a
+    chain of about 300 nested procedure calls)."""
+    stack, value = [walk], None
+    while True:
+        try:
+            inner = stack[-1].send(value)
+        except StopIteration as done:
+            stack.pop()
+            if not stack:
+                return done.value
+            value = done.value
+        else:
+            stack.append(inner)
+            value = None
+
+
+def _callees_first(procs: dict) -> list[str]:
+    """Procedure names with every procedure after the ones it calls (the call graph has no
+    cycle: validate() rejects recursion). Iterative, for the same reason as :func:`_drive`."""
+    calls = {name: [s.name for s in _statements(proc.body) if isinstance(s, Call)
+                    and s.name in procs] for name, proc in procs.items()}
+    order, done = [], set()
+    for root in procs:
+        pending = [(root, iter(calls[root]))]
+        while pending:
+            name, callees = pending[-1]
+            callee = next(callees, None)
+            if callee is None:
+                pending.pop()
+                if name not in done:
+                    done.add(name)
+                    order.append(name)
+            elif callee not in done:
+                pending.append((callee, iter(calls[callee])))
+    return order
+
+
+def _statements(stmts):
+    """Every statement in ``stmts``, nested ones too."""
+    pending = [iter(stmts)]
+    while pending:
+        stmt = next(pending[-1], None)
+        if stmt is None:
+            pending.pop()
+            continue
+        yield stmt
+        if isinstance(stmt, (Repeat, Def)):
+            pending.append(iter(stmt.body))
+        elif isinstance(stmt, If):
+            pending.append(iter(stmt.then + (stmt.orelse or ())))
 
 
 def _goal_uses(stmts) -> list[tuple[object, str]]:

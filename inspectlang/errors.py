@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass
 
 
@@ -60,13 +61,48 @@ class InspectError(Exception):
     def __str__(self) -> str:
         text = f"{self.location}: {self.kind}: {self.message}"
         if self.source_line is not None and self.column is not None:
-            line = self.source_line.rstrip("\r\n").expandtabs(1)
-            # a binary or hostile file must not drive the terminal (escape sequences)
-            line = "".join("\ufffd" if _is_control(c) else c for c in line)
-            text += f"\n    {line}\n    {' ' * (self.column - 1)}^"
+            text += quote_source(self.source_line, self.column)
         if self.hint:
             text += f"\n  hint: {self.hint}"
         return text
+
+
+SOURCE_WINDOW = 100  # characters of a source line quoted around a caret
+_LINE_END = re.compile(r"\r\n?|\n")
+_CONTROL = re.compile(r"[\x00-\x1f\x7f-\x9f]")
+
+
+def quote_source(line: str, column: int) -> str:
+    """The two lines under a message: ``line`` and a caret below ``column`` (from 1).
+
+    A long line is clipped to a window of :data:`SOURCE_WINDOW` characters round
+    the caret, with ``...`` where text is cut (as rustc and clang do), so that a
+    thousand diagnostics on one long line print a thousand short excerpts rather
+    than the line a thousand times. Control characters become U+FFFD.
+    """
+    line = escape_controls(line.rstrip("\r\n").expandtabs(1), keep="")
+    caret = max(column - 1, 0)
+    start, end = 0, len(line)
+    if end > SOURCE_WINDOW:
+        start = min(max(caret - SOURCE_WINDOW // 2, 0), max(end - SOURCE_WINDOW, 0))
+        end = start + SOURCE_WINDOW
+    shown = ("..." if start else "") + line[start:end] + ("..." if end < len(line) else "")
+    offset = caret - start + (3 if start else 0)
+    return f"\n    {shown}\n    {' ' * offset}^"
+
+
+def escape_controls(text: str, keep: str = "\t\n") -> str:
+    """``text`` with every control character outside ``keep`` shown as U+FFFD: a binary
+    or hostile file must not drive the terminal (escape sequences, bells)."""
+    if not _CONTROL.search(text):
+        return text
+    return "".join("\ufffd" if _is_control(c) and c not in keep else c for c in text)
+
+
+def split_lines(text: str) -> list[str]:
+    """The lines of a source as the parser counts them: LF, CR LF and a lone CR end a line
+    (``str.splitlines`` also splits at form feeds and U+2028, which the parser does not)."""
+    return _LINE_END.split(text)
 
 
 def _is_control(char: str) -> bool:
@@ -82,6 +118,9 @@ class SemanticError(InspectError):
     """A .insp program that parses but breaks a language rule (break outside repeat, ...)."""
 
 
+MAX_SHOWN = 20  # errors printed per file before a closing "N more" line (clang's default)
+
+
 class ErrorGroup(InspectError):
     """Several errors reported at once (every semantic error, not only the first)."""
 
@@ -92,7 +131,22 @@ class ErrorGroup(InspectError):
                          source_line=first.source_line, hint=first.hint, label=first.label)
 
     def __str__(self) -> str:
-        return "\n".join(str(e) for e in self.errors)
+        return self.format()
+
+    def format(self, limit: int | None = MAX_SHOWN, how: str = "fix these first") -> str:
+        """Every error, or the first ``limit`` and a closing "N more" line (None or 0: all);
+        ``how`` tells the reader what to do about the rest."""
+        shown = self.errors if not limit else self.errors[:limit]
+        return "\n".join([str(e) for e in shown] + capped_line(len(self.errors), limit, how))
+
+
+def capped_line(total: int, limit: int | None, how: str = "fix these first") -> list[str]:
+    """The closing line of a capped listing (``[]`` when nothing was left out): a file
+    with thousands of mistakes must not print megabytes."""
+    more = total - limit if limit else 0
+    if more <= 0:
+        return []
+    return [f"... and {more} more error{'s' * (more != 1)} ({how})"]
 
 
 class ExpansionError(InspectError):

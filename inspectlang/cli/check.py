@@ -6,7 +6,9 @@ import json
 import sys
 from pathlib import Path
 
-from inspectlang.errors import ErrorGroup, InspectError, UsageError
+from inspectlang.errors import (
+    MAX_SHOWN, ErrorGroup, InspectError, UsageError, capped_line, split_lines,
+)
 
 
 def register(sub) -> None:
@@ -25,6 +27,9 @@ def register(sub) -> None:
                         "the nearest library.toml in its folder or a folder above)")
     parser.add_argument("--format", choices=("text", "json"), default="text",
                         help="text: FILE:LINE:COL: severity: message lines (default); json: one object")
+    parser.add_argument("--max-errors", type=_count, default=MAX_SHOWN, metavar="N",
+                        help=f"print at most N diagnostics per file, then how many more "
+                        f"(default {MAX_SHOWN}; 0: all; --format json always lists all)")
     parser.set_defaults(func=check_command)
 
     graph = sub.add_parser(
@@ -39,6 +44,17 @@ def register(sub) -> None:
                        help="library.toml, or the folder holding it")
     graph.add_argument("-o", "--output", required=True, metavar="PNG", help="picture to write (.png)")
     graph.set_defaults(func=graph_command)
+
+
+_MORE = "in {}; --max-errors 0 lists them all"
+
+
+def _count(text: str) -> int:
+    import argparse
+
+    if not text.isdigit():
+        raise argparse.ArgumentTypeError(f"expected a whole number >= 0, not {text!r}")
+    return int(text)
 
 
 def _read_program(name: str):
@@ -116,15 +132,20 @@ def check_command(args) -> int:
                 records += _error_records(err, display_name(name))
                 continue
             name = display_name(name)
+            found = _error_records(err, name)
             if args.format == "text":
-                texts.append(str(err))
-            records += _error_records(err, name)
+                texts.append(err.format(args.max_errors, _MORE.format(name))
+                             if isinstance(err, ErrorGroup) else str(err))
+            records += found
             continue
         name = display_name(name)
-        for diagnostic in check(program, library):
-            records.append({"file": name, **diagnostic.to_dict()})
-            if args.format == "text":
-                texts.append(diagnostic.format(name, text))
+        diagnostics = check(program, library)
+        records += [{"file": name, **d.to_dict()} for d in diagnostics]
+        if args.format == "text":
+            lines = split_lines(text)  # once per file: each diagnostic quotes one line
+            shown = diagnostics[:args.max_errors] if args.max_errors else diagnostics
+            texts += [d.format(name, lines) for d in shown]
+            texts += capped_line(len(diagnostics), args.max_errors, _MORE.format(name))
     errors = sum(r["severity"] == ERROR for r in records)
     warnings = len(records) - errors
     if args.format == "json":

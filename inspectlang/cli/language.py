@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 
 from inspectlang.cli._console import add_color
-from inspectlang.errors import ExpansionError, InspectError
+from inspectlang.errors import ExpansionError, InspectError, escape_controls, split_lines
 
 
 def register(sub) -> None:
@@ -177,7 +177,7 @@ def _located(err: InspectError, path: str) -> InspectError:
     if err.file is None:
         err.file = path
     if err.source_line is None and err.line is not None:
-        lines = read_source(path).decode("utf-8", errors="replace").splitlines()
+        lines = split_lines(read_source(path).decode("utf-8", errors="replace"))
         if err.line <= len(lines):
             err.source_line = lines[err.line - 1]
     return err
@@ -195,7 +195,10 @@ def show_command(args) -> int:
     from inspectlang.language.formatting import load_program, read_source
 
     load_program(args.file)  # a program that does not parse is reported, not coloured
-    text = read_source(args.file).decode("utf-8")
+    text = read_source(args.file).decode("utf-8").removeprefix("\ufeff")
+    # A comment may hold ESC or BEL: shown raw they would drive the terminal. Lines end as
+    # the parser reads them (a lone CR too); control characters show as U+FFFD.
+    text = escape_controls("\n".join(split_lines(text)))
     colour = args.color == "always" or (args.color == "auto" and sys.stdout.isatty())
     if colour:
         from inspectlang.language.highlight import highlight_terminal

@@ -100,13 +100,16 @@ class If(Stmt):
     then: tuple[Stmt, ...]
     orelse: tuple[Stmt, ...] | None = None
     _: KW_ONLY
-    then_end_comments: tuple[str, ...] = _trivia(())
+    then_end_comments: tuple[str, ...] = _trivia(())  # comments before the ``}`` of ``then``
     else_end_comments: tuple[str, ...] = _trivia(())
-    then_close_comment: str | None = _trivia()  # after the ``}`` (or ``} else {``) of ``then``
+    then_close_comment: str | None = _trivia()  # after the ``}`` of ``then``, before ``else``
+    before_else_comments: tuple[str, ...] = _trivia(())  # lines between ``}`` and ``else``
+    else_comment: str | None = _trivia()  # after ``else {``
     else_close_comment: str | None = _trivia()  # after the final ``}`` of ``else``
 
     def __post_init__(self):
-        for name in ("then", "orelse", "then_end_comments", "else_end_comments"):
+        for name in ("then", "orelse", "then_end_comments", "else_end_comments",
+                     "before_else_comments"):
             _as_tuple(self, name)
 
 

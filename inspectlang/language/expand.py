@@ -52,22 +52,18 @@ class _DryRun(Walker):
             label="limit",
         )
 
-    def repeat(self, count: int, body, node) -> None:
-        for _ in range(count):
-            before = len(self.goals)
-            try:
-                self.block(body)
-            except BreakSignal:
-                return
-            if len(self.goals) == before:
-                # A round that executed nothing left clock and position unchanged, so
-                # without `decide` every later round is the same: skip them. With a
-                # `decide` callback the rounds may differ; charge them to the budget.
-                if self.decide is None:
-                    return
-                if self.budget <= 0:
-                    self.over_limit(node)
-                self.budget -= 1
+    def next_round(self, loop) -> bool:
+        if loop.mark is not None and len(self.goals) == loop.mark:
+            # A round that executed nothing left clock and position unchanged, so
+            # without `decide` every later round is the same: skip them. With a
+            # `decide` callback the rounds may differ; charge them to the budget.
+            if self.decide is None:
+                return False
+            if self.budget <= 0:
+                self.over_limit(loop.node)
+            self.budget -= 1
+        loop.mark = len(self.goals)
+        return super().next_round(loop)
 
     def choose(self, node: If) -> bool:
         if self.decide is not None:
@@ -99,7 +95,4 @@ def expand(
         run.block(program.body)
     except BreakSignal:  # validate() rules this out; kept so a break can never escape
         pass
-    except RecursionError:
-        raise ExpansionError("program nests procedure calls too deeply to expand",
-                             hint="flatten some procedures") from None
     return run.goals

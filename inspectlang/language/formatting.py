@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import difflib
 import os
+import re
 import stat
 import tempfile
 from dataclasses import dataclass
@@ -42,8 +43,23 @@ def load_program(path: str | os.PathLike) -> Program:
 
 
 def canonical(data: bytes | str, filename: str | None = None) -> str:
-    """The canonical text of a program given as text or bytes."""
-    return pretty(parse(data, filename=filename))
+    """The canonical text of a program given as text or bytes, with the line ends the
+    input uses (CR LF stays CR LF, a lone CR stays CR; LF when it has none)."""
+    text = pretty(parse(data, filename=filename))
+    ending = line_ending(data)
+    return text if ending == "\n" else text.replace("\n", ending)
+
+
+_FIRST_LINE_END = re.compile(r"\r\n?|\n")
+
+
+def line_ending(data: bytes | str) -> str:
+    """The line end a file uses: its first one (a mixed file gets the style it starts
+    with), or LF when it has none."""
+    if isinstance(data, (bytes, bytearray)):
+        data = bytes(data[: data.find(b"\n") + 1 or len(data)]).decode("latin-1")
+    match = _FIRST_LINE_END.search(data)
+    return match.group() if match else "\n"
 
 
 def unified_diff(old: str, new: str, name: str) -> str:
@@ -80,7 +96,7 @@ def _replace_keeping_mode(path: Path, text: str) -> None:
         raise UsageError(f"cannot write the formatted file ({err.strerror})", file=str(path),
                          hint="check the folder's permissions, or use fmt --check") from None
     try:
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as handle:
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:  # ends as given
             handle.write(text)
         os.chmod(tmp, mode)
         os.replace(tmp, path)

@@ -30,6 +30,9 @@ from inspectlang.language.ast import (
 _BLANK_BEFORE = Comments(blank_before=True)
 _BLANK_LINE = re.compile(r"\n[ \t\r]*(?=\n)")
 _INT = re.compile(r"-?\d+")
+_LEADING_BLANKS = re.compile(r"[ \t]*")
+_LINE_END = re.compile(r"\r\n?")
+_BYTE_LINE_END = re.compile(rb"\r\n?|\n")
 
 # how each terminal reads in a message
 _TERMINAL_WORDS = {
@@ -53,9 +56,22 @@ def _pos(first, last) -> SourcePos:
     return SourcePos(first.line, first.column, last.end_line, last.end_column)
 
 
-def _number(token):
-    text = token.value
-    return int(text) if _INT.fullmatch(text) else float(text)
+def _literal(text: str) -> str:
+    """A literal as a message quotes it: a 5,000-digit number shortened to its ends."""
+    return text if len(text) <= 24 else f"{text[:10]}...{text[-6:]} ({len(text)} characters)"
+
+
+def _digits(text: str) -> int:
+    """Significant digits of an integer literal, counted without converting it (Python
+    refuses to convert more than 4,300 digits, and a huge one is slow)."""
+    return len(text.lstrip("-").lstrip("0"))
+
+
+def _int(text: str) -> int:
+    """An integer literal's value; leading zeros are dropped first, since Python counts
+    them against its 4,300-digit limit."""
+    value = int(text.lstrip("-").lstrip("0") or "0")
+    return -value if text.startswith("-") else value
 
 
 class _Builder(Transformer):
@@ -72,6 +88,7 @@ class _Builder(Transformer):
         self.comments: list = []
         self.events: list = []
         self.problems: list[InspectError] = []
+        self.line_firsts: dict[int, int] = {}  # line -> offset of its first token
 
     def on_comment(self, token) -> None:
         self.comments.append(token)
@@ -88,8 +105,14 @@ class _Builder(Transformer):
         return node
 
     def _first_on_line(self, token) -> bool:
-        line_start = self.text.rfind("\n", 0, token.start_pos) + 1
-        return not self.text[line_start:token.start_pos].strip()
+        # Where the line's first token starts, found once per line: searching back to the
+        # line start for every statement made a long line after a blank one quadratic.
+        first = self.line_firsts.get(token.line)
+        if first is None:
+            line_start = self.text.rfind("\n", 0, token.start_pos) + 1
+            first = _LEADING_BLANKS.match(self.text, line_start).end()
+            self.line_firsts[token.line] = first
+        return token.start_pos == first
 
     def _closer(self, token, role: str, node) -> None:
         if self.want_events:
@@ -124,11 +147,34 @@ class _Builder(Transformer):
     def _count(self, token):
         if token.type == "NAME":
             return token.value
-        if _INT.fullmatch(token.value) and int(token.value) >= 1:
-            return int(token.value)
-        self.problem(token, f"repeat count must be a positive integer, not {token.value}",
+        text = token.value
+        if _INT.fullmatch(text) and not text.startswith("-"):
+            if _digits(text) <= len(str(semantic.MAX_COUNT)) and semantic.is_count(_int(text)):
+                return _int(text)
+            if _digits(text) > 0:
+                self.problem(token, f"repeat count {_literal(text)} is too large: a repeat "
+                             "runs at most 10^18 times",
+                             "write a smaller count, or loop inside a loop", "bad-count")
+                return 1
+        self.problem(token, f"repeat count must be a positive integer, not {_literal(text)}",
                      "write repeat N { ... } with a whole number N >= 1, or a const", "bad-count")
         return 1
+
+    def _number(self, token):
+        """A NUMBER token's value: an int when written as one; one past the language's
+        range (+-MAX_NUMBER) is reported here, at the literal, and read as 0."""
+        text = token.value
+        if _INT.fullmatch(text):
+            value = _int(text) if _digits(text) <= semantic.MAX_NUMBER_DIGITS else None
+        else:
+            value = float(text)  # any length is fine; too large reads as inf
+        if value is None or not semantic.is_finite_number(value):
+            self.problem(token, f"number {_literal(text)} is too large: numbers lie within "
+                         f"+-{semantic.MAX_NUMBER:.6g}",
+                         "write a smaller number (timer() counts seconds: 1e9 is 30 years)",
+                         "value")
+            return 0
+        return value
 
     def if_stmt(self, children):
         keyword, cond, (then, then_rbrace) = children[:3]
@@ -149,7 +195,8 @@ class _Builder(Transformer):
 
     def const(self, children):
         keyword, name, value = children
-        return self._statement(Const(name.value, _number(value), pos=_pos(keyword, value)), keyword)
+        node = Const(name.value, self._number(value), pos=_pos(keyword, value))
+        return self._statement(node, keyword)
 
     def def_stmt(self, children):
         keyword, name, (body, rbrace) = children
@@ -171,7 +218,7 @@ class _Builder(Transformer):
         if op.value not in COMPARE_OPS:
             self.problem(op, f"unknown operator '{op.value}'",
                          "compare timer() with one of < <= > >=", "unknown-operator")
-        operand = value.value if value.type == "NAME" else _number(value)
+        operand = value.value if value.type == "NAME" else self._number(value)
         return Compare(op.value if op.value in COMPARE_OPS else "<", operand,
                        pos=_pos(timer, value))
 
@@ -257,7 +304,7 @@ def _flush(pending, first_line, event, trivia, nodes, blank_lines):
         slot["first_line"] = first_line
     else:
         name = {"close": "end_comments", "then_close": "then_end_comments",
-                "else_keyword": "then_end_comments", "else_close": "else_end_comments"}[role]
+                "else_keyword": "before_else_comments", "else_close": "else_end_comments"}[role]
         group = _blank_prefix(first_line, blank_lines) + tuple(pending)
         slot[name] = slot.get(name, ()) + group
     return [], 0
@@ -268,11 +315,8 @@ def _set_trailing(event, text: str, trivia, nodes) -> None:
     slot = trivia.setdefault(id(node), {})
     nodes[id(node)] = node
     name = {"stmt": "trailing", "close": "close_comment", "then_close": "then_close_comment",
-            "else_keyword": "then_close_comment", "else_close": "else_close_comment"}[role]
-    if name in slot:  # `} # a` then `else { # b`: both describe the turn to else
-        slot[name] = f"{slot[name]} |{text}"
-    else:
-        slot[name] = text
+            "else_keyword": "else_comment", "else_close": "else_close_comment"}[role]
+    slot[name] = text
 
 
 def _apply(trivia, nodes, blank_lines: set[int]) -> None:
@@ -591,10 +635,12 @@ def decode(data: bytes, filename: str | None = None) -> str:
         return data.decode("utf-8")
     except UnicodeDecodeError as err:
         before = data[: err.start]
-        line = before.count(b"\n") + 1
-        line_start = before.rfind(b"\n") + 1
+        ends = [m.end() for m in _BYTE_LINE_END.finditer(before)]  # as parse() counts lines
+        line = len(ends) + 1
+        line_start = ends[-1] if ends else 0
         column = len(before[line_start:].decode("utf-8", errors="replace")) + 1
-        source_line = data[line_start:].split(b"\n", 1)[0].decode("utf-8", errors="replace")
+        rest = _BYTE_LINE_END.split(data[line_start:], maxsplit=1)[0]
+        source_line = rest.decode("utf-8", errors="replace")
         raise ParseError(f"invalid UTF-8 (byte 0x{data[err.start]:02x})", file=filename,
                          line=line, column=column, source_line=source_line,
                          hint="save the file as UTF-8", label="encoding") from None
@@ -613,6 +659,10 @@ def parse(text: str | bytes, filename: str | None = None) -> Program:
         raise TypeError(f"parse() takes str or bytes, not {type(text).__name__}")
     if text.startswith("\ufeff"):
         text = text[1:]  # a byte-order mark is not part of the program
+    if "\r" in text:
+        # CR LF and a lone CR (old Mac files) end a line as LF does; positions stay the same
+        # (a column never counts the CR) and comments cannot swallow the lines that follow.
+        text = _LINE_END.sub("\n", text)
     nul = text.find("\x00")
     if nul >= 0:
         source = _Source(text, filename)

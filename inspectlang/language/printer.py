@@ -117,6 +117,19 @@ def _close(indent: str, end_comments, close_comment: str | None, out: _Lines) ->
     out.close_block(_with_comment(f"{indent}}}", close_comment))
 
 
+def _turn_to_else(stmt: If, indent: str, out: _Lines) -> None:
+    """``} else {``, or, when comments were written between the ``}`` and the ``else``,
+    ``}`` and ``else {`` on lines of their own with each comment where it was."""
+    between = stmt.before_else_comments
+    if stmt.then_close_comment is None and all(text is None for text in between):
+        out.close_block(_with_comment(f"{indent}}} else {{", stmt.else_comment))
+    else:
+        out.close_block(_with_comment(f"{indent}}}", stmt.then_close_comment))
+        out.comments(between, indent)
+        out.close_block(_with_comment(f"{indent}else {{", stmt.else_comment))  # no blank before
+    out.fresh = True
+
+
 def _stmt(stmt, indent: str, trailing: str | None, out: _Lines) -> None:
     inner = indent + INDENT
     match stmt:
@@ -135,8 +148,7 @@ def _stmt(stmt, indent: str, trailing: str | None, out: _Lines) -> None:
             if orelse is None:
                 out.close_block(_with_comment(f"{indent}}}", stmt.then_close_comment))
                 return
-            out.close_block(_with_comment(f"{indent}}} else {{", stmt.then_close_comment))
-            out.fresh = True
+            _turn_to_else(stmt, indent, out)
             _block(orelse, inner, out)
             _close(indent, stmt.else_end_comments, stmt.else_close_comment, out)
         case Break():

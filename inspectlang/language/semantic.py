@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import re
+import sys
 from dataclasses import dataclass, field
 
 from inspectlang.errors import InspectError, SemanticError
@@ -25,11 +26,34 @@ KEYWORDS = frozenset({
     "timer", "and", "or", "not",
 })
 MAX_DEPTH = 100  # blocks nested deeper than this are refused (and would exhaust the stack)
+# The largest repeat count: a round a nanosecond would take 30 years to finish, so no real
+# program is refused, and every count stays exact in a 64-bit integer.
+MAX_COUNT = 10**18
+# The largest number magnitude (const values, timer comparisons): the largest 64-bit float,
+# so that every number, integer or not, compares with the clock and prints back exactly.
+MAX_NUMBER = sys.float_info.max
+_MAX_NUMBER_INT = int(MAX_NUMBER)
+MAX_NUMBER_DIGITS = len(str(_MAX_NUMBER_INT))  # 309: a longer integer literal is too large
 
 
 def is_number(value) -> bool:
     """An int or float that is a real number literal (bool is not a number here)."""
     return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+def is_finite_number(value) -> bool:
+    """A number within +-MAX_NUMBER. Integers are compared exactly: ``math.isfinite``
+    would convert them to float, which overflows past 10**308."""
+    if not is_number(value):
+        return False
+    if isinstance(value, int):
+        return -_MAX_NUMBER_INT <= value <= _MAX_NUMBER_INT
+    return math.isfinite(value)
+
+
+def is_count(value) -> bool:
+    """A whole number a repeat may take: 1 to MAX_COUNT."""
+    return isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= MAX_COUNT
 
 
 @dataclass
@@ -134,9 +158,11 @@ class _Validator:
                 if not top:
                     self.nested_definition(stmt, path, "const")
                 self.name(stmt, path, name, "const")
-                if not is_number(value) or not math.isfinite(value):
-                    self.error(stmt, path, f"const {name} must be a finite number, not {value!r}",
-                               "write const NAME = NUMBER, e.g. const TIME_LIMIT = 500", "value")
+                if not is_finite_number(value):
+                    self.error(stmt, path,
+                               f"const {name} must be a finite number, not {_shown(value)}",
+                               f"write const NAME = NUMBER within +-{MAX_NUMBER:.6g}, "
+                               "e.g. const TIME_LIMIT = 500", "value")
             case Def(name=name, body=body):
                 if not top:
                     self.nested_definition(stmt, path, "def")
@@ -168,9 +194,10 @@ class _Validator:
     def count(self, stmt: Repeat, path: str, count) -> None:
         if isinstance(count, str):
             self.use_const(count, stmt, path, integer=True)
-        elif not is_number(count) or not isinstance(count, int) or count < 1:
-            self.error(stmt, path, f"repeat count must be a positive integer, not {count!r}",
-                       "write repeat N { ... } with N >= 1, or a const holding one", "bad-count")
+        elif not is_count(count):
+            self.error(stmt, path, _count_problem(count),
+                       "write repeat N { ... } with 1 <= N <= 10^18, or a const holding one",
+                       "bad-count")
 
     def cond(self, cond, path: str, depth: int = 0) -> None:
         if depth > MAX_DEPTH:
@@ -186,9 +213,11 @@ class _Validator:
                                "compare timer() with one of < <= > >=", "unknown-operator")
                 if isinstance(value, str):
                     self.use_const(value, cond, path, integer=False)
-                elif not is_number(value) or not math.isfinite(value):
-                    self.error(cond, path, f"timer() is compared with {value!r}, not a number",
-                               "compare with a number or a const", "value")
+                elif not is_finite_number(value):
+                    self.error(cond, path,
+                               f"timer() is compared with {_shown(value)}, not a finite number",
+                               f"compare with a number within +-{MAX_NUMBER:.6g}, or a const",
+                               "value")
             case And(left=left, right=right) | Or(left=left, right=right):
                 self.cond(left, f"{path}.left", depth + 1)
                 self.cond(right, f"{path}.right", depth + 1)
@@ -206,11 +235,9 @@ class _Validator:
             self.error(node, path, f"undefined const '{name}'", hint, "undefined-const")
             return
         self.scope.const_uses.append((name, node, path, self.top_index))
-        if integer and (not isinstance(const.value, int) or isinstance(const.value, bool)
-                        or const.value < 1):
-            self.error(node, path,
-                       f"repeat count {name} = {const.value!r} is not a positive integer",
-                       "a repeat count must be a whole number >= 1", "bad-count")
+        if integer and not is_count(const.value):
+            self.error(node, path, _count_problem(const.value, name),
+                       "a repeat count must be a whole number from 1 to 10^18", "bad-count")
 
     # -- whole-program rules ---------------------------------------------------
 
@@ -261,6 +288,24 @@ class _Validator:
                     state[call.name] = 1
                     chain.append(call.name)
                     stack.append((call.name, iter(graph[call.name])))
+
+
+def _count_problem(count, name: str | None = None) -> str:
+    """What is wrong with a repeat count (``name``: the const holding it)."""
+    what = f"repeat count {name} = {_shown(count)}" if name else f"repeat count {_shown(count)}"
+    if isinstance(count, int) and not isinstance(count, bool) and count > MAX_COUNT:
+        return f"{what} is too large: a repeat runs at most 10^18 times"
+    if name:
+        return f"{what} is not a positive integer"
+    return f"repeat count must be a positive integer, not {_shown(count)}"
+
+
+def _shown(value) -> str:
+    """``repr(value)``, shortened for a huge integer (and never failing on one: Python
+    refuses to print integers of more than 4,300 digits)."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > _MAX_NUMBER_INT:
+        return f"an integer of more than {MAX_NUMBER_DIGITS} digits"
+    return repr(value)
 
 
 def validate(program: Program) -> list[InspectError]:

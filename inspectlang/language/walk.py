@@ -21,8 +21,21 @@ class BreakSignal(Exception):
     """Unwinds to the innermost repeat when a ``break`` runs."""
 
 
+class _Loop:
+    """A repeat being run: its node, its body and the rounds still to start."""
+
+    __slots__ = ("node", "body", "left", "mark")
+
+    def __init__(self, node: Repeat, body, count: int):
+        self.node, self.body, self.left, self.mark = node, body, count, None
+
+
 class Walker:
-    """Walks a validated program; ``execute(goal, node)`` and ``time`` are the subclass's."""
+    """Walks a validated program; ``execute(goal, node)`` and ``time`` are the subclass's.
+
+    The walk keeps its own stack of open blocks instead of recursing, so a chain of
+    thousands of nested procedure calls runs as far as a flat program does.
+    """
 
     time: float
 
@@ -31,37 +44,51 @@ class Walker:
         self.procedures = {s.name: s.body for s in program.body if isinstance(s, Def)}
 
     def block(self, stmts) -> None:
-        for stmt in stmts:
-            self.stmt(stmt)
+        """Run ``stmts``; a ``break`` with no repeat open inside them raises BreakSignal."""
+        stack: list[tuple] = [(iter(stmts), None)]  # (statements left, the loop they belong to)
+        while stack:
+            rest, loop = stack[-1]
+            stmt = next(rest, None)
+            if stmt is None:
+                stack.pop()
+                if loop is not None and self.next_round(loop):
+                    stack.append((iter(loop.body), loop))
+                continue
+            match stmt:
+                case Execute(goal=goal):
+                    self.execute(goal, stmt)
+                case Palindrome(goals=goals):
+                    for goal in goals + goals[-2::-1]:
+                        self.execute(goal, stmt)
+                case Repeat(count=count, body=body):
+                    loop = _Loop(stmt, body, self.consts[count] if isinstance(count, str) else count)
+                    if self.next_round(loop):
+                        stack.append((iter(body), loop))
+                case If(then=then, orelse=orelse):
+                    if self.choose(stmt):
+                        stack.append((iter(then), None))
+                    elif orelse is not None:
+                        stack.append((iter(orelse), None))
+                case Break():
+                    self.on_break(stmt)
+                    while stack and stack[-1][1] is None:  # leave the innermost repeat
+                        stack.pop()
+                    if not stack:
+                        raise BreakSignal
+                    stack.pop()
+                case Call(name=name):
+                    stack.append((iter(self.procedures[name]), None))
+                case Const() | Def():
+                    pass  # definitions run nothing
 
     def stmt(self, stmt) -> None:
-        match stmt:
-            case Execute(goal=goal):
-                self.execute(goal, stmt)
-            case Palindrome(goals=goals):
-                for goal in goals + goals[-2::-1]:
-                    self.execute(goal, stmt)
-            case Repeat(count=count, body=body):
-                self.repeat(self.consts[count] if isinstance(count, str) else count, body, stmt)
-            case If(then=then, orelse=orelse):
-                if self.choose(stmt):
-                    self.block(then)
-                elif orelse is not None:
-                    self.block(orelse)
-            case Break():
-                self.on_break(stmt)
-                raise BreakSignal
-            case Call(name=name):
-                self.block(self.procedures[name])
-            case Const() | Def():
-                pass  # definitions run nothing
+        """Run one statement."""
+        self.block((stmt,))
 
-    def repeat(self, count: int, body, node) -> None:
-        for _ in range(count):
-            try:
-                self.block(body)
-            except BreakSignal:
-                return
+    def next_round(self, loop: _Loop) -> bool:
+        """Whether ``loop`` runs its body (again); called before each round."""
+        loop.left -= 1
+        return loop.left >= 0
 
     def choose(self, node: If) -> bool:
         """Which branch of ``node`` runs; by default its condition on the clock."""

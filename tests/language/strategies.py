@@ -156,6 +156,7 @@ def _statement(draw, env: _Env, depth: int, in_repeat: bool):
                   then_close_comment=_close(draw, env), **trivia)
     return If(cond, then, _block(draw, env, depth - 1, in_repeat),
               then_end_comments=_end(draw, env), then_close_comment=_close(draw, env),
+              before_else_comments=_end(draw, env), else_comment=_close(draw, env),
               else_end_comments=_end(draw, env), else_close_comment=_close(draw, env), **trivia)
 
 

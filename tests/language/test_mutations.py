@@ -6,7 +6,7 @@ from pathlib import Path
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from inspectlang.errors import ErrorGroup, InspectError
+from inspectlang.errors import ErrorGroup, InspectError, split_lines
 from inspectlang.language.ast import Program
 from inspectlang.language.parser import parse
 from inspectlang.language.printer import pretty
@@ -43,7 +43,7 @@ def damaged(draw):
 
 def _assert_in_range(err: InspectError, data: bytes) -> None:
     text = data.decode("utf-8", errors="replace").removeprefix("\ufeff")
-    lines = text.split("\n")
+    lines = split_lines(text)  # LF, CR LF and a lone CR end a line
     assert err.line is not None and err.column is not None, str(err)
     assert 1 <= err.line <= len(lines), (err.line, len(lines), str(err))
     assert 1 <= err.column <= len(lines[err.line - 1]) + 1, (err.column, str(err))

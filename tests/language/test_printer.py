@@ -104,11 +104,20 @@ def test_blank_line_is_never_first_in_a_block():
 
 def test_if_comments_on_each_closing_line():
     stmt = If(A, [Execute("1")], [Execute("2")], then_end_comments=(" t",),
-              then_close_comment=" otherwise", else_end_comments=(" e",),
+              else_comment=" otherwise", else_end_comments=(" e",),
               else_close_comment=" end")
     assert pretty(Program([stmt])) == (
         "if timer() < 1 {\n    execute(1)\n    # t\n} else {  # otherwise\n"
         "    execute(2)\n    # e\n}  # end\n")
+
+
+def test_comments_between_the_brace_and_else_stay_there():
+    # `} # a`, a comment line, then `else { # b`: each comment where it was written
+    stmt = If(A, [Execute("1")], [Execute("2")], then_close_comment=" a",
+              before_else_comments=(" between",), else_comment=" b")
+    assert pretty(Program([stmt])) == (
+        "if timer() < 1 {\n    execute(1)\n}  # a\n# between\nelse {  # b\n"
+        "    execute(2)\n}\n")
 
 
 def test_trivia_does_not_change_equality():

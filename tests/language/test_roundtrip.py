@@ -49,6 +49,11 @@ def _attached_comments(node, where="program"):
                  "orelse": "else_close_comment"}[name]
         if getattr(node, close, None) is not None:
             found.append((where, close, getattr(node, close)))
+        if name == "then":  # what lies between the `}` of then and the else block
+            found += [(where, "before_else", t) for t in getattr(node, "before_else_comments", ())
+                      if t is not None]
+            if getattr(node, "else_comment", None) is not None:
+                found.append((where, "else_comment", node.else_comment))
     return found
 
 
