@@ -12,6 +12,7 @@ from typing import Any, Iterable
 
 from inspectlang.errors import LibraryError
 from inspectlang.fileio import write_atomic
+from inspectlang.words import natural_key
 
 FILENAME = "library.toml"
 ORIGIN = "origin"  # the pseudo-goal "wherever the robot stands"; needs no declaration
@@ -147,19 +148,22 @@ class Library:
     # --- writing -----------------------------------------------------------------
 
     def to_dict(self) -> dict[str, Any]:
-        """The library as TOML-ready data (defaults left out)."""
+        """The library as TOML-ready data (defaults left out), goals and controllers in
+        natural order, so that the same library always writes the same file."""
         data: dict[str, Any] = {"start": self.start}
         if self.rig is not None:
             data["rig"] = self.rig
         goals = {}
-        for name, goal in self.goals.items():
+        for name in sorted(self.goals, key=natural_key):
+            goal = self.goals[name]
             entry = {"x": float(goal.x), "y": float(goal.y), "kind": goal.kind}
             if goal.radius != DEFAULT_RADIUS:
                 entry["radius"] = float(goal.radius)
             goals[name] = entry
         data["goals"] = goals
         controllers = []
-        for spec in self.controllers.values():
+        for pair in sorted(self.controllers, key=lambda p: (natural_key(p[0]), natural_key(p[1]))):
+            spec = self.controllers[pair]
             entry = {"from": spec.from_, "to": spec.to}
             if spec.model is not None:
                 entry["model"] = spec.model
@@ -203,7 +207,7 @@ def nearest_library(folder: str | os.PathLike) -> Path | None:
 
 
 def _natural(name: str):
-    return (0, int(name), "") if name.isdigit() else (1, 0, name)
+    return natural_key(name)
 
 
 def _toml_syntax_error(err: tomllib.TOMLDecodeError, file: Path, text: str) -> LibraryError:

@@ -110,12 +110,13 @@ def _usage(parser) -> int:
 
 def _rigs(args) -> int:
     from inspectlang.sim.rig import Rig, list_rigs
+    from inspectlang.words import plural
 
     names = list_rigs(args.split)
     width = max((len(n) for n in names), default=4)
     for name in names:
         rig = Rig.load(name)
-        print(f"{name:<{width}}  {rig.split:<8}  {len(rig.obstacles)} obstacles  {rig.description}")
+        print(f"{name:<{width}}  {rig.split:<8}  {plural(len(rig.obstacles), 'obstacle'):<12}  {rig.description}")
     return 0
 
 
@@ -130,6 +131,7 @@ def _require_suffix(path: str | None, suffix: str, example: str) -> None:
 
 def _record(args) -> int:
     from inspectlang.sim.scatter import record_scattered
+    from inspectlang.words import plural
 
     _require_suffix(args.output, ".npz", "-o OUT.npz")
     demo = record_scattered(args.rig, args.route, args.scatter, args.seed, keep_left=args.keep_left,
@@ -140,7 +142,7 @@ def _record(args) -> int:
     state = "interrupted; saved the first" if interrupted else "recorded"
     print(f"{args.output}: {state} {demo.duration:.1f} s on {demo.rig.name}, "
           f"{len(demo.truth.arrivals)}/{len(demo.truth.route)} goals reached, "
-          f"{demo.truth.collisions} collisions", file=sys.stderr)
+          f"{plural(demo.truth.collisions, 'collision')}", file=sys.stderr)
     return 130 if interrupted else 0
 
 

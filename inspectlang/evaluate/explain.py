@@ -27,6 +27,8 @@ from pathlib import Path
 
 import numpy as np
 
+from inspectlang.words import plural
+
 
 @dataclass(frozen=True)
 class FrameRecord:
@@ -264,7 +266,7 @@ def _oracle_line(result: ExplainEvaluation) -> str:
                 "scripted operator, so the operator cannot say what it would have done.")
     return (f"Ground truth (the scripted operator's own future with each obstacle in the crop "
             f"removed in turn, by the same rule): it flags an obstacle ahead on "
-            f"{_share(result.operator_detection_rate)} of {len(frames)} frames, the most a faithful "
+            f"{_share(result.operator_detection_rate)} of {plural(len(frames), 'frame')}, the most a faithful "
             f"explanation can score under this definition. The model's explanation agrees with it "
             f"on {_share(result.operator_agreement)} of them; where the operator flags the obstacle "
             f"ahead, the model does on {_share(result.detection_where_operator_detects)}.")
@@ -272,7 +274,7 @@ def _oracle_line(result: ExplainEvaluation) -> str:
 
 def markdown(result: ExplainEvaluation) -> str:
     """The figures as a markdown table, one row per transition and a total."""
-    lines = [f"Explanations on {len(result.records)} frames (one step in {result.step}; "
+    lines = [f"Explanations on {plural(len(result.records), 'frame')} (one step in {result.step}; "
              f"threshold {result.threshold:g}"
              + ("; only frames with an obstacle ahead" if result.ahead_only else "") + ")"
              + (" — interrupted, partial" if result.interrupted else ""),

@@ -20,6 +20,7 @@ import numpy as np
 
 from inspectlang.errors import RigError, SimulationError
 from inspectlang.sim.rig import Obstacle, Rig
+from inspectlang.words import plural
 
 
 SCATTER_STREAM = 0x5CA77E4  # keeps layout draws apart from the operator's stream of the same seed
@@ -62,7 +63,7 @@ def scatter(rig: Rig, route, count: int, rng: np.random.Generator,
     for k in range(count):
         layout = _add_one(layout, candidates, rng, style, goals, limits)
         if layout is None:
-            raise SimulationError(f"could not scatter {count} obstacles on rig '{rig.name}' and keep "
+            raise SimulationError(f"could not scatter {plural(count, 'obstacle')} on rig '{rig.name}' and keep "
                                   f"the route '{' '.join(goals)}' drivable: obstacle {k + 1} found no "
                                   f"place in {style.tries} tries", hint="scatter fewer obstacles")
     return replace(layout, name=name or f"{rig.name}-scattered")
@@ -97,7 +98,7 @@ def record_scattered(rig: Rig | str, route, count: int, seed: int = 0, *, attemp
             if not count or "did not finish the route" not in err.message:
                 raise
             failure = err
-    failure.message = (f"{failure.message}, on each of {attempts} layouts with {count} obstacles "
+    failure.message = (f"{failure.message}, on each of {plural(attempts, 'layout')} with {plural(count, 'obstacle')} "
                        f"scattered")
     failure.hint = "scatter fewer obstacles, or raise the time limit"
     raise failure
