@@ -3,7 +3,7 @@ VENV   := .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: setup test tour models bench docs clean
+.PHONY: setup test tour models bench mutate docs clean
 
 $(STAMP): pyproject.toml
 	python3 -m venv $(VENV)
@@ -25,6 +25,13 @@ models: $(STAMP)
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
+
+# Mutation testing of the core, not part of `test`: mutmut in snapshots of HEAD under /tmp,
+# never in the checkout. MODULES=checker,inducer picks modules; SAMPLE=N mutants per module (0: all).
+MODULES ?= language,checker,inducer,segment,sis,physics,interpreter,controllers,explain
+SAMPLE  ?= 120
+mutate: $(STAMP)
+	nice -n 19 $(PY) benchmarks/mutate.py --modules $(MODULES) --sample $(SAMPLE)
 
 docs: $(STAMP)
 	$(PY) -m inspectlang.cli._reference docs/cli.md
