@@ -42,7 +42,8 @@ def register(sub) -> None:
     graph.add_argument("program", nargs="?", metavar="PROGRAM", help="an .insp program to overlay")
     graph.add_argument("--library", "-l", required=True, metavar="PATH",
                        help="library.toml, or the folder holding it")
-    graph.add_argument("-o", "--output", required=True, metavar="PNG", help="picture to write (.png)")
+    graph.add_argument("-o", "--output", required=True, metavar="OUT.png",
+                       help="picture to write: PNG, SVG or PDF, as its extension says")
     graph.set_defaults(func=graph_command)
 
 
@@ -173,10 +174,10 @@ def graph_command(args) -> int:
     from inspectlang.library import Library
     from inspectlang.plots.graph import plot_transition_graph
 
+    from inspectlang.plots import check_picture_name
+
+    check_picture_name(args.output, "-o", "graph")
     output = Path(args.output)
-    if output.suffix.lower() != ".png":
-        raise UsageError("the picture must be a .png file", file=args.output,
-                         hint="write the picture as -o graph.png")
     library = Library.load(args.library)
     program = None
     if args.program:

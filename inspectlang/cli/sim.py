@@ -45,11 +45,12 @@ def register(sub) -> None:
     batch.set_defaults(func=_batch)
 
     render = sub.add_parser(
-        "render", help="draw a rig or a demonstration (PNG, or GIF animation)",
+        "render", help="draw a rig or a demonstration (PNG, SVG or PDF, or a GIF animation)",
         description="Draw the deck, its obstacles, areas and waypoints; for a demonstration "
                     "(.npz) also the path coloured by time, or an animation with --gif.")
     render.add_argument("source", metavar="RIG_OR_DEMO", help="rig name, rig .toml or demo .npz")
-    render.add_argument("-o", "--output", metavar="OUT.png", help="PNG picture")
+    render.add_argument("-o", "--output", metavar="OUT.png",
+                        help="picture to write: PNG, SVG or PDF, as its extension says")
     render.add_argument("--gif", metavar="OUT.gif", help="GIF animation (demonstrations only)")
     render.add_argument("--speed", type=_positive_float, default=10.0,
                         help="GIF playback as a multiple of real time (default 10)")
@@ -172,7 +173,9 @@ def _render(args) -> int:
 
     if not args.output and not args.gif:
         raise UsageError("nothing to write", hint="give -o OUT.png and/or --gif OUT.gif")
-    _require_suffix(args.output, ".png", "-o OUT.png")
+    from inspectlang.plots import check_picture_name
+
+    check_picture_name(args.output, "-o", "OUT")
     _require_suffix(args.gif, ".gif", "--gif OUT.gif")
     from inspectlang.plots import deck
 

@@ -15,6 +15,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from inspectlang.fileio import atomic_path  # noqa: E402
+from inspectlang.plots import picture_format  # noqa: E402
 
 DECK_COLOURS = {
     "floor": "#f4f1ea", "wall": "#6b6b6b", "area": "#3b6fd6", "waypoint": "#444444",
@@ -94,7 +95,7 @@ def _figure(rig):
 def _save(fig, out: str | Path) -> Path:
     out = Path(out)
     with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
+        fig.savefig(tmp, format=picture_format(out), dpi=120, bbox_inches="tight")
     plt.close(fig)
     return out
 

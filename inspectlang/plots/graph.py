@@ -67,6 +67,7 @@ def plot_transition_graph(library, path, program=None, *, title: str | None = No
     from matplotlib.lines import Line2D
 
     from inspectlang.fileio import atomic_path
+    from inspectlang.plots import picture_format
 
     rig = _load_rig(library)
     positions = _positions(library, rig)
@@ -141,6 +142,6 @@ def plot_transition_graph(library, path, program=None, *, title: str | None = No
                                                   and program.filename else "")))
     path = Path(path)
     with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
+        fig.savefig(tmp, format=picture_format(path), dpi=110, bbox_inches="tight")
     plt.close(fig)
     return path

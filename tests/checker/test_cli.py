@@ -94,7 +94,11 @@ def test_graph_draws_a_png(tmp_path, library, capsys):
     capsys.readouterr()
     jpg = tmp_path / "g.jpg"
     assert main(["graph", "--library", str(library), "-o", str(jpg)]) == 2
-    assert capsys.readouterr().err.startswith(f"{jpg}: error: the picture must be a .png file")
+    assert capsys.readouterr().err.startswith(f"{jpg}: error: -o writes a picture: name it .png")
+    for suffix, magic in ((".svg", b"<?xml"), (".pdf", b"%PDF")):
+        picture = tmp_path / f"graph{suffix}"
+        assert main(["graph", "--library", str(library), bad, "-o", str(picture)]) == 0
+        assert picture.read_bytes().startswith(magic)
 
 
 def test_a_library_without_goals_says_so(tmp_path, capsys):
