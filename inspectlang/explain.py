@@ -1,4 +1,5 @@
-"""Why the robot moved as it did: occlusion sensitivity, salient objects and counterfactual scenes (SPEC §7).
+"""Why the robot moved as it did: occlusion sensitivity, salient objects and counterfactual
+scenes (docs/explain.md).
 
 A behaviour model predicts where the robot will be 1 … 5 s ahead from the
 100 × 100 crop of the top view centred on it and its velocities. To explain one

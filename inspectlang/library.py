@@ -48,7 +48,7 @@ class ControllerSpec:
 
 @dataclass(frozen=True)
 class Library:
-    """Goals and controllers taught by the demonstrations (SPEC section 3).
+    """Goals and controllers taught by the demonstrations (docs/checker.md, "The library").
 
     Construct directly (nothing is validated) or through ``Library.load`` /
     ``Library.from_dict`` (everything is). ``transitions`` is derived from

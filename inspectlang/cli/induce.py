@@ -11,8 +11,8 @@ def register(sub) -> None:
     parser = sub.add_parser(
         "induce",
         help="write the smallest program that executes a goal sequence",
-        description="Induce the smallest .insp program (nested repeat and palindrome, SPEC "
-        "size) whose expansion is the given goal sequence. Several sequences (demonstrations "
+        description="Induce the smallest .insp program (nested repeat and palindrome, by the "
+        "size of docs/language.md) whose expansion is the given goal sequence. Several sequences (demonstrations "
         "of one task) give one program for all of them, or an error saying where they "
         "disagree.",
     )

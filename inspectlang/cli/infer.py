@@ -9,7 +9,7 @@ from pathlib import Path
 def register(sub) -> None:
     infer = sub.add_parser(
         "infer", help="find the goals and goal sequence of demonstrations (no labels needed)",
-        description="Sequential importance sampling with the attribution prior (SPEC section 5): "
+        description="Sequential importance sampling with the attribution prior (docs/method.md): "
         "the visiting goals (inspection areas), the transit goals on the way and the order "
         "they were visited. Several demonstrations share one set of goal names.")
     _common(infer)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 
-from inspectlang.cli._console import add_color
+from inspectlang.cli._console import add_color, colour
 from inspectlang.errors import ExpansionError, InspectError, escape_controls, split_lines
 
 
@@ -39,7 +39,7 @@ def register(sub) -> None:
     expand.set_defaults(func=expand_command)
 
     size = sub.add_parser("size", help="print a program's size (the metric the inducer minimises)",
-                          description="Print the size of the program in FILE (SPEC §2).")
+                          description="Print the size of the program in FILE (docs/language.md, Size).")
     size.add_argument("file", metavar="FILE", help="an .insp program")
     size.set_defaults(func=size_command)
 
@@ -47,8 +47,7 @@ def register(sub) -> None:
                           description="Print FILE highlighted (plain text when output is not a "
                           "terminal, unless --color always).")
     show.add_argument("file", metavar="FILE", help="an .insp program")
-    show.add_argument("--color", choices=("auto", "always", "never"), default="auto",
-                      help="colour the output: auto (when a terminal), always or never")
+    add_color(show)
     show.set_defaults(func=show_command)
 
 
@@ -138,8 +137,6 @@ def _format_stdin(diff_only: bool):
 
 def _coloured_diff(diff: str, choice: str) -> str:
     """``diff`` with removed lines red, added green and hunk headers cyan, when colour is on."""
-    from inspectlang.cli._console import colour
-
     if not colour(choice):
         return diff
     styles = (("+++", "\033[1m"), ("---", "\033[1m"), ("@@", "\033[36m"), ("+", "\033[32m"),
@@ -199,8 +196,7 @@ def show_command(args) -> int:
     # A comment may hold ESC or BEL: shown raw they would drive the terminal. Lines end as
     # the parser reads them (a lone CR too); control characters show as U+FFFD.
     text = escape_controls("\n".join(split_lines(text)))
-    colour = args.color == "always" or (args.color == "auto" and sys.stdout.isatty())
-    if colour:
+    if colour(args.color):
         from inspectlang.language.highlight import highlight_terminal
 
         text = highlight_terminal(text)

@@ -1,4 +1,4 @@
-"""The inducer: the smallest .insp program (SPEC §2 size) that executes a goal sequence.
+"""The inducer: the smallest .insp program (the size of docs/language.md) that executes a goal sequence.
 
 ``induce(goals)`` returns a :class:`~inspectlang.language.ast.Program` built
 from ``execute``, ``palindrome`` and nested ``repeat`` whose expansion is

@@ -1,4 +1,4 @@
-"""Exact interval DP: the smallest block (SPEC §2 size) whose expansion is a token sequence.
+"""Exact interval DP: the smallest block (the size of docs/language.md) whose expansion is a token sequence.
 
 A *token* is a goal label or an already-built statement (a folded ``repeat`` or
 a procedure call) that the DP treats as one atomic, weighted symbol. Labels can

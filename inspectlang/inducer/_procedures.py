@@ -1,6 +1,6 @@
 """Procedures: factor repeated pieces of a sequence into ``def`` blocks when that lowers the size.
 
-Grammar compression in the spirit of Sequitur, but scored by the SPEC §2 size
+Grammar compression in the spirit of Sequitur, but scored by the size (docs/language.md, Size)
 rather than by rule count. Each round lists the pieces (2 to ``MAX_PIECE``
 tokens) that occur at least twice without overlapping and not only back to
 back (that is a repeat's job), ranks them by the flat saving

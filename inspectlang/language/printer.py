@@ -1,4 +1,4 @@
-"""The canonical .insp format (SPEC §2): what ``inspectlang fmt`` writes.
+"""The canonical .insp format (docs/language.md, Canonical format): what ``inspectlang fmt`` writes.
 
 4-space indent, one statement a line, ``{`` on the opening line and ``}``
 alone, ``, `` between arguments, one space around operators, comments kept on

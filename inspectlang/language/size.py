@@ -1,4 +1,4 @@
-"""The size metric of SPEC §2: what the inducer minimises and `inspectlang size` prints."""
+"""The size metric (docs/language.md, Size): what the inducer minimises and `inspectlang size` prints."""
 
 from __future__ import annotations
 

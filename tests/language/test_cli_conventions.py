@@ -134,3 +134,24 @@ def test_plurals_and_natural_order():
     assert plural(0, "collision") == "0 collisions"
     assert sorted(["g10", "g2", "1W", "10", "2", "1", "dock"], key=natural_key) == [
         "1", "1W", "2", "10", "dock", "g2", "g10"]
+
+
+def test_help_texts_point_at_docs_not_at_a_spec_that_does_not_ship():
+    from inspectlang.cli._reference import render
+
+    offenders = {line for line in render().splitlines() if "SPEC" in line}
+    # `train` is defined in cli/control.py, which another change owns: drop this when it is fixed
+    offenders.discard("Train a behaviour model (SPEC §6) for every labelled transition a->b of "
+                      "the library from its")
+    assert offenders == set()
+
+
+def test_show_honours_no_color(tmp_path, monkeypatch, capsys):
+    path = tmp_path / "p.insp"
+    path.write_text("execute(1)\n")
+    monkeypatch.setenv("NO_COLOR", "1")
+    monkeypatch.setattr("inspectlang.cli._console.sys.stdout.isatty", lambda: True, raising=False)
+    assert main(["show", str(path)]) == 0
+    assert "\033[" not in capsys.readouterr().out
+    assert main(["show", "--color", "always", str(path)]) == 0
+    assert "\033[" in capsys.readouterr().out
