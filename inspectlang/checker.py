@@ -23,7 +23,7 @@ import difflib
 import gc
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
-from typing import Iterator, Sequence
+from typing import Sequence
 
 from inspectlang.errors import quote_source, split_lines
 from inspectlang.language.ast import (
@@ -179,7 +179,46 @@ class _Violation:
     state: int = 0
     bad: int = 0
     bad_first_pass: int = 0
-    bad_chains: list = field(default_factory=list)
+    chains: int = 0  # how many call chains lead to the failure (each counted once)
+    bad_chains: list = field(default_factory=list)  # the first CHAIN_EXAMPLES of them
+
+    def absorb(self, other: "_Violation", call=None) -> None:
+        """Merge ``other`` (found inside the procedure that ``call`` enters, when given)."""
+        self.state |= other.state
+        self.bad |= other.bad
+        self.bad_first_pass |= other.bad_first_pass
+        self.chains += other.chains
+        room = CHAIN_EXAMPLES - len(self.bad_chains)
+        prefix = (call,) if call is not None else ()
+        self.bad_chains += [prefix + chain for chain in other.bad_chains[:room]]
+
+
+CHAIN_EXAMPLES = 3  # call chains a message names; the rest are counted
+
+
+class _Log:
+    """What the walk of one block found, kept compact: per procedure, how many call chains
+    reach it; per statement, its merged violation. Through k nested "diamonds" (a
+    procedure calling the next one twice) there are 2**k chains, so chains are counted
+    and only the first few kept, never listed in full."""
+
+    __slots__ = ("calls", "violations")
+
+    def __init__(self):
+        self.calls: dict[str, int] = {}
+        self.violations: dict[int, _Violation] = {}
+
+    def add_call(self, call, inner: "_Log") -> None:
+        """Fold in the log of the procedure that ``call`` enters."""
+        self.calls[call.name] = self.calls.get(call.name, 0) + 1
+        for name, count in inner.calls.items():
+            self.calls[name] = self.calls.get(name, 0) + count
+        for key, found in inner.violations.items():
+            mine = self.violations.get(key)
+            if mine is None:
+                mine = self.violations[key] = _Violation(found.node, found.goal, found.step,
+                                                         found.loop, found.proc)
+            mine.absorb(found, call)
 
 
 def _pos(node) -> tuple[int | None, int | None]:
@@ -214,9 +253,8 @@ class _Analysis:
             self.successors.setdefault(a, []).append(b)
         self.summaries: dict[int, _Summary] = {}
         self.proc_summaries: dict[str, _Summary] = {}
-        self.proc_memo: dict[tuple[str, int], tuple[int, list]] = {}
-        self.proc_chains: dict[str, set] = {}
-        self.events: list[list] = [[]]  # a stack: one event list per procedure being analysed
+        self.proc_memo: dict[tuple[str, int], tuple[int, _Log]] = {}
+        self.logs: list[_Log] = [_Log()]  # a stack: one log per procedure being analysed
         self.static: dict[tuple, Diagnostic] = {}
         self.collect_moves = collect_moves
         self.moves: dict[tuple[str, str], bool] = {}
@@ -411,17 +449,14 @@ class _Analysis:
     def call(self, stmt: Call, state: int, first: int, proc):
         """The walk of a call (a generator, like :meth:`block`): (exit state, its first-pass part)."""
         name = stmt.name
-        events = self.events[-1]
-        events.append(("enter", name, (stmt,)))
         key = (name, state)
         memo = self.proc_memo.get(key)
         if memo is None:
-            self.events.append([])
+            self.logs.append(_Log())
             fall, _, _ = yield self.block(self.procs[name].body, state, state, None, name)
-            memo = self.proc_memo[key] = (fall, self.events.pop())
+            memo = self.proc_memo[key] = (fall, self.logs.pop())
         fall, inner = memo
-        for event in inner:
-            events.append(event[:-1] + ((stmt,) + event[-1],))
+        self.logs[-1].add_call(stmt, inner)
         return fall, self.proc_summary(name).falls(first)
 
     # --- checks ------------------------------------------------------------------------------
@@ -433,7 +468,13 @@ class _Analysis:
             return  # an unknown goal: reported once, by find_unknown_goals
         bad = state & ~self.allowed(goal)
         if bad:
-            self.events[-1].append(("move", node, goal, step, loop, proc, state, bad, bad & first, ()))
+            found = _Violation(node, goal, step, loop, proc, state, bad, bad & first, 1,
+                               [()] if proc is not None else [])
+            mine = self.logs[-1].violations.get(id(node))
+            if mine is None:
+                self.logs[-1].violations[id(node)] = found
+            else:
+                mine.absorb(found)
 
     def palindrome(self, node: Palindrome, state: int, first: int, loop, proc) -> None:
         goals = node.goals
@@ -478,27 +519,10 @@ class _Analysis:
                      else f"no controller to {goal} was seen at all")
         return "; ".join(parts)
 
-    def merged_violations(self) -> Iterator[_Violation]:
-        merged: dict[int, _Violation] = {}
-        for event in self.events[0]:
-            if event[0] == "enter":
-                self.proc_chains.setdefault(event[1], set()).add(tuple(map(id, event[2])))
-                continue
-            _, node, goal, step, loop, proc, state, bad, bad_first, chain = event
-            v = merged.get(id(node))
-            if v is None:
-                v = merged[id(node)] = _Violation(node, goal, step, loop, proc)
-            v.state |= state
-            v.bad |= bad
-            v.bad_first_pass |= bad_first
-            if chain:
-                v.bad_chains.append(chain)
-        return iter(merged.values())
-
     def diagnostics(self) -> list[Diagnostic]:
-        found = [self.violation(v) for v in self.merged_violations()]
+        found = [self.violation(v) for v in self.logs[0].violations.values()]
         for name, proc in self.procs.items():
-            if name not in self.proc_chains:
+            if name not in self.logs[0].calls:
                 line, column = _pos(proc)
                 self.static[(id(proc), "uncalled")] = Diagnostic(
                     WARNING, line, column, f"procedure {name} is never called, so it was not checked",
@@ -528,12 +552,13 @@ class _Analysis:
         return Diagnostic(ERROR, line, column, message, self.hint(bad, v.goal))
 
     def call_note(self, v: _Violation) -> str:
-        every = self.proc_chains.get(v.proc, set())
-        bad = list({tuple(map(id, chain)): chain for chain in v.bad_chains}.values())
-        if len(every) > 1 and {tuple(map(id, chain)) for chain in bad} >= every:
+        # Each chain is walked once, and a failure inside a procedure is reached only through
+        # chains that enter it, so equal counts mean every chain fails.
+        every = self.logs[0].calls.get(v.proc, 0)
+        if every > 1 and v.chains >= every:
             return f"in every call of {v.proc}"
-        shown = [_chain_text(chain) for chain in bad[:3]]
-        more = f" and {len(bad) - 3} more" if len(bad) > 3 else ""
+        shown = [_chain_text(chain) for chain in v.bad_chains[:CHAIN_EXAMPLES]]
+        more = f" and {v.chains - CHAIN_EXAMPLES:,} more" if v.chains > CHAIN_EXAMPLES else ""
         return f"when {v.proc} is called from {', '.join(shown)}{more}"
 
 

@@ -82,3 +82,34 @@ def test_diagnostic_format_counts_lines_as_the_parser_does():
     library = Library.from_transitions([("origin", "1")])
     (diagnostic,) = [d for d in check(parse(text), library) if d.line == 3]
     assert diagnostic.format("p.insp", text).split("\n")[1] == "    execute(3)"
+
+
+# --- call chains: deep, and exponentially many ------------------------------------------
+
+def _procedures(depth: int, calls_per_level: int, bottom: str) -> str:
+    lines = [f"def p0 {{\n    {bottom}\n}}"]
+    for i in range(1, depth):
+        body = "\n".join(f"    p{i - 1}()" for _ in range(calls_per_level))
+        lines.append(f"def p{i} {{\n{body}\n}}")
+    return "\n".join(lines + ["execute(1)", f"p{depth - 1}()"]) + "\n"
+
+
+def test_a_chain_of_two_thousand_nested_calls_is_checked():
+    library = Library.from_transitions([("origin", "1"), ("1", "1")])
+    assert check(parse(_procedures(2000, 1, "execute(1)")), library) == []
+
+
+def test_a_violation_reached_through_two_to_the_forty_call_chains_is_counted():
+    # p_i calls p_(i-1) twice: 2**39 chains reach p0; the checker once listed them all
+    library = Library.from_transitions([("origin", "1"), ("1", "1"), ("2", "1")])
+    (diagnostic,) = check(parse(_procedures(40, 2, "execute(2)")), library)
+    assert (diagnostic.line, diagnostic.column) == (2, 5)
+    assert diagnostic.message.endswith("(in every call of p0)")
+
+
+def test_only_the_first_chain_fails_and_is_named():
+    library = Library.from_transitions([("origin", "1"), ("1", "1"), ("2", "1"), ("2", "2")])
+    (diagnostic,) = check(parse(_procedures(40, 2, "execute(2)")), library)
+    assert "no controller from 1 to 2" in diagnostic.message
+    assert "when p0 is called from line 5 (reached through p39() on line 1" in diagnostic.message
+    assert "more" not in diagnostic.message
