@@ -43,45 +43,22 @@ def cache_key(grammar: str, options: dict) -> str:
 
 
 def cached_lark(grammar: str, **options):
-    """``Lark(grammar, **options)``, with its tables loaded from the user's cache folder, or
-    built and saved there (atomically) when missing or unreadable. The file's name is a
-    hash of the grammar, the options, Lark's and Python's versions, so a change to any of
-    them makes a new file rather than loading stale tables."""
+    """``Lark(grammar, **options)`` with Lark's ``cache=`` option pointed at the user's cache
+    folder. Lark checks the saved tables against the grammar, the options and its version, and
+    rebuilds (and rewrites) them when they do not match or cannot be read; the file's name
+    holds the same hash, so versions side by side do not overwrite each other."""
     from lark import Lark
 
     try:
         folder = user_cache_dir()
     except RuntimeError:  # no home folder to be found
         folder = None
-    if folder is None:
+    if folder is not None:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            folder = None
+    if folder is None or not os.access(folder, os.W_OK | os.X_OK):
         return Lark(grammar, **options)
     path = folder / f"grammar-{cache_key(grammar, options)}.lark-cache"
-    loadable = {k: v for k, v in options.items() if k in _LOADABLE}
-    try:
-        with path.open("rb") as handle:
-            return Lark.load(handle, **loadable)
-    except Exception:  # missing, or damaged: build it and (re)write it
-        pass
-    parser = Lark(grammar, **options)
-    _save(parser, path)
-    return parser
-
-
-# options Lark.load accepts on top of the saved tables (lark.lark._LOAD_ALLOWED_OPTIONS)
-_LOADABLE = frozenset({"postlex", "transformer", "lexer_callbacks", "use_bytes", "debug",
-                       "g_regex_flags", "regex", "propagate_positions", "tree_class"})
-
-
-def _save(parser, path: Path) -> None:
-    """Write ``parser``'s tables to ``path`` through a temporary file; failing is not an error."""
-    partial = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # readers never see half a file
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        with partial.open("wb") as handle:
-            parser.save(handle)
-        os.replace(partial, path)
-    except OSError:
-        try:
-            partial.unlink(missing_ok=True)
-        except OSError:
-            pass
+    return Lark(grammar, cache=str(path), **options)

@@ -46,3 +46,17 @@ def test_the_default_folder_follows_xdg(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     if os.name == "posix" and os.uname().sysname == "Linux":
         assert cachedir.user_cache_dir() == tmp_path / "inspectlang"
+
+
+def test_the_real_parser_loads_its_tables_with_its_transformer(tmp_path, monkeypatch):
+    from inspectlang.language import parser
+
+    monkeypatch.setenv(cachedir.ENV, str(tmp_path))
+    first = parser._Parser()
+    (saved,) = tmp_path.iterdir()
+    stamp = saved.stat().st_mtime_ns
+    second = parser._Parser()  # the transformer and the comment callback are not pickled
+    assert saved.stat().st_mtime_ns == stamp
+    for instance in (first, second):
+        program = instance.parse("execute(1)  # here\n", None)
+        assert program.body[0].goal == "1" and program.body[0].comments.trailing == " here"
