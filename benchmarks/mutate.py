@@ -43,6 +43,7 @@ class Module:
     name: str
     files: tuple[str, ...]  # globs relative to the repository root
     tests: tuple[str, ...]  # pytest paths (files or node ids)
+    max_sample: int = 0  # cap on --sample where each mutant's tests are slow (0: none)
 
 
 MODULES = (
@@ -56,7 +57,8 @@ MODULES = (
            ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py")),
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
     Module("controllers", ("inspectlang/control/controllers.py",), ("tests/control/test_controllers.py",)),
-    Module("explain", ("inspectlang/explain.py",), ("tests/explain/test_explain.py",)),
+    # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
+    Module("explain", ("inspectlang/explain.py",), ("tests/explain/test_explain.py",), max_sample=40),
 )
 BY_NAME = {m.name: m for m in MODULES}
 
@@ -178,10 +180,19 @@ def run_module(module: Module, args, log) -> dict:
     if not names:
         raise SystemExit(f"mutmut generated no mutants for {module.name}")
     chosen = names
-    if args.sample and len(names) > args.sample:
-        chosen = sorted(random.Random(f"{args.seed}:{module.name}").sample(names, args.sample))
-    for i in range(0, len(chosen), 200):  # keep the command line short
-        mutmut(root, "run", "--max-children", str(args.jobs), *chosen[i:i + 200], log=log)
+    size = min(filter(None, (args.sample, module.max_sample)), default=0)
+    if size and len(names) > size:
+        chosen = sorted(random.Random(f"{args.seed}:{module.name}").sample(names, size))
+    run_mutants(root, chosen, args, log)
+    return tally(module, root, names, chosen, started)
+
+
+def run_mutants(root: Path, names: list[str], args, log) -> None:
+    for i in range(0, len(names), 200):  # keep the command line short
+        mutmut(root, "run", "--max-children", str(args.jobs), *names[i:i + 200], log=log)
+
+
+def tally(module: Module, root: Path, names: list[str], chosen: list[str], started: float) -> dict:
     status = statuses(root)
     counts: dict[str, int] = {}
     for name in chosen:
@@ -195,8 +206,27 @@ def run_module(module: Module, args, log) -> dict:
         "generated": len(names), "run": len(chosen), "sampled": len(chosen) < len(names),
         "counts": counts, "killed": killed, "checked": checked,
         "score": round(killed / checked, 4) if checked else None,
-        "survivors": survivors, "diffs": diffs, "seconds": round(time.time() - started, 1),
+        "survivors": survivors, "diffs": diffs, "chosen": chosen, "all": names,
+        "seconds": round(time.time() - started, 1),
     }
+
+
+def rerun_survivors(previous: dict, args, log) -> dict:
+    """The survivors of an earlier run again, against the tests of ``--ref`` (after new tests)."""
+    module = BY_NAME[previous["module"]]
+    started = time.time()
+    root = args.workdir / module.name
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", args.ref, "tests"],
+                             check=True, capture_output=True).stdout
+    shutil.rmtree(root / "tests")
+    with tarfile.open(fileobj=BytesIO(archive)) as tar:
+        tar.extractall(root, filter="data")
+    (root / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)  # new tests: map them again
+    if previous["survivors"]:
+        run_mutants(root, previous["survivors"], args, log)
+    result = tally(module, root, previous["all"], previous["chosen"], started)
+    result["seconds"] = round(previous["seconds"] + result["seconds"], 1)
+    return result
 
 
 def write_reports(results: list[dict], args) -> None:
@@ -204,9 +234,14 @@ def write_reports(results: list[dict], args) -> None:
         ["git", "-C", str(REPO), "rev-parse", args.ref], capture_output=True, text=True).stdout.strip(),
         "sample": args.sample, "seed": args.seed, "jobs": args.jobs,
         "modules": [{k: v for k, v in r.items() if k != "diffs"} for r in results]}
+    if getattr(args, "rerun_of", None):
+        summary["survivors_rerun_against"] = args.rerun_of
     (args.workdir / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
     lines = ["# Surviving mutants", ""]
     for r in results:
+        if "error" in r:
+            lines += [f"## {r['module']}: failed", "", r["error"], ""]
+            continue
         lines += [f"## {r['module']}: {r['killed']}/{r['checked']} killed", ""]
         for name, diff in r["diffs"].items():
             lines += [f"### {name}", "", "```diff", diff.strip(), "```", ""]
@@ -217,15 +252,19 @@ def table(results: list[dict]) -> str:
     rows = ["| module | mutants | run | killed | survived | no tests | timeout | score | time |",
             "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in results:
+        if "error" in r:
+            rows.append(f"| {r['module']} | failed: {r['error'][:60]} | | | | | | | |")
+            continue
         c = r["counts"]
         score = "n/a" if r["score"] is None else f"{100 * r['score']:.1f} %"
         rows.append(f"| {r['module']} | {r['generated']} | {r['run']}{' (sample)' if r['sampled'] else ''}"
                     f" | {r['killed']} | {c.get('survived', 0)} | {c.get('no tests', 0)}"
                     f" | {c.get('timeout', 0)} | {score} | {r['seconds'] / 60:.1f} min |")
-    killed = sum(r["killed"] for r in results)
-    checked = sum(r["checked"] for r in results)
+    done = [r for r in results if "error" not in r]
+    killed = sum(r["killed"] for r in done)
+    checked = sum(r["checked"] for r in done)
     if checked:
-        rows.append(f"| **all** | | {sum(r['run'] for r in results)} | {killed} | | | | "
+        rows.append(f"| **all** | | {sum(r['run'] for r in done)} | {killed} | | | | "
                     f"**{100 * killed / checked:.1f} %** | |")
     return "\n".join(rows)
 
@@ -240,6 +279,9 @@ def main(argv=None) -> int:
     parser.add_argument("--jobs", type=int, default=2, help="mutants run at once (mutmut --max-children)")
     parser.add_argument("--ref", default="HEAD", help="the commit to snapshot (default HEAD)")
     parser.add_argument("--workdir", type=Path, default=Path("/tmp/inspectlang-mutate"))
+    parser.add_argument("--rerun-survivors", action="store_true",
+                        help="run the survivors of the last run in --workdir again, with the tests "
+                             "of --ref (the same mutants: the score stays comparable)")
     args = parser.parse_args(argv)
     args.workdir = args.workdir.resolve()
     if args.workdir.is_relative_to(REPO):
@@ -253,12 +295,28 @@ def main(argv=None) -> int:
         pass
     args.workdir.mkdir(parents=True, exist_ok=True)
     results = []
-    with open(args.workdir / "mutmut.log", "w", encoding="utf-8") as log:
+    previous = {}
+    if args.rerun_survivors:
+        summary = json.loads((args.workdir / "summary.json").read_text())
+        previous = {m["module"]: m for m in summary["modules"] if "error" not in m}
+        args.rerun_of = summary["commit"]
+    with open(args.workdir / "mutmut.log", "a", encoding="utf-8") as log:
         for name in args.modules.split(","):
+            if args.rerun_survivors and name not in previous:
+                continue
             print(f"mutating {name} ...", flush=True)
-            results.append(run_module(BY_NAME[name], args, log))
+            try:
+                if args.rerun_survivors:
+                    results.append(rerun_survivors(previous[name], args, log))
+                else:
+                    results.append(run_module(BY_NAME[name], args, log))
+            except SystemExit as failed:  # one module's failure does not lose the others
+                print(f"  {name} failed: {failed}", flush=True)
+                results.append({"module": name, "error": str(failed)})
+                continue
+            finally:
+                write_reports(results, args)
             print(table(results[-1:]).splitlines()[-1], flush=True)
-            write_reports(results, args)
     print()
     print(table(results))
     print(f"\nsurvivors: {args.workdir / 'survivors.md'}; summary: {args.workdir / 'summary.json'}")
