@@ -148,6 +148,57 @@ def sidecar_path(path: Path) -> Path:
     return path.with_name(path.name + ".json")
 
 
+# What a sidecar may ask for: generous round the shipped network (48 cells, widths 8 16 16,
+# 64 hidden units, 40 k weights), and small enough that building it cannot exhaust memory.
+SPEC_LIMITS = {"size": (8, 1024), "deck_channels": (1, 3), "width": (1, 1024),
+               "layers": (1, 8), "hidden": (1, 65536)}
+MAX_WEIGHTS = 20_000_000
+
+
+def spec_from_json(raw) -> NetSpec:
+    """The NetSpec a sidecar describes; ValueError saying what is out of range, checked
+    before any module is built (a size of 10**6 would ask torch for 64 TB)."""
+    if not isinstance(raw, dict):
+        raise ValueError("'spec' must be an object with size, deck_channels, widths, hidden")
+    widths = raw.get("widths")
+    if not isinstance(widths, list):
+        raise ValueError("'spec.widths' must be a list of whole numbers")
+    low, high = SPEC_LIMITS["layers"]
+    if not low <= len(widths) <= high:
+        raise ValueError(f"'spec.widths' lists {len(widths)} layers, not {low} to {high}")
+    spec = NetSpec(size=_whole(raw.get("size"), "size", "size"),
+                   deck_channels=_whole(raw.get("deck_channels"), "deck_channels", "deck_channels"),
+                   widths=tuple(_whole(w, f"widths[{i}]", "width") for i, w in enumerate(widths)),
+                   hidden=_whole(raw.get("hidden"), "hidden", "hidden"))
+    weights = weight_count(spec)
+    if weights > MAX_WEIGHTS:
+        raise ValueError(f"the architecture would have {weights:,} weights, more than "
+                         f"{MAX_WEIGHTS:,}")
+    return spec
+
+
+def _whole(value, name: str, limit: str) -> int:
+    """``value`` when it is a whole number within ``SPEC_LIMITS[limit]``."""
+    if not isinstance(value, int) or isinstance(value, bool):
+        raise ValueError(f"'spec.{name}' must be a whole number, not {value!r}")
+    low, high = SPEC_LIMITS[limit]
+    if not low <= value <= high:
+        raise ValueError(f"'spec.{name}' is {value}, outside {low} to {high}")
+    return value
+
+
+def weight_count(spec: NetSpec) -> int:
+    """How many weights ``build_module(spec)`` makes (computed, not allocated)."""
+    count, channels, size = 0, spec.in_channels, spec.size
+    for i, width in enumerate(spec.widths):
+        kernel = 5 if i == 0 else 3
+        count += channels * width * kernel * kernel + width
+        channels, size = width, (size + 1) // 2
+    flat = channels * size * size
+    return count + flat * spec.hidden + spec.hidden + spec.hidden * 2 * len(HORIZONS_S) \
+        + 2 * len(HORIZONS_S)
+
+
 def build_module(spec: NetSpec, seed: int = 0):
     """The CNN: strided 3x3/5x5 convolutions with ReLU, a dense hidden layer, 10 outputs."""
     import torch
@@ -181,13 +232,16 @@ def load(path: str | Path) -> AttributionNet:
                          hint="keep the .json sidecar written with the network next to it")
     try:
         meta = json.loads(side.read_text(encoding="utf-8"))
+        if not isinstance(meta, dict):
+            raise ValueError(f"the sidecar holds {type(meta).__name__}, not a JSON object")
         if meta.get("format") != FORMAT:
             raise ValueError(f"format is {meta.get('format')!r}, expected {FORMAT!r}")
         if meta.get("version") != VERSION:
             raise ValueError(f"version {meta.get('version')!r} is not {VERSION}")
-        raw = meta["spec"]
-        spec = NetSpec(size=int(raw["size"]), deck_channels=int(raw["deck_channels"]),
-                       widths=tuple(int(w) for w in raw["widths"]), hidden=int(raw["hidden"]))
+        spec = spec_from_json(meta.get("spec"))
+    except RecursionError:
+        raise ModelError("bad network metadata: nested too deeply to read", file=str(side),
+                         hint="retrain the network; the sidecar was not written by inspectlang") from None
     except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
         raise ModelError(f"bad network metadata: {err}", file=str(side),
                          hint="retrain the network; the sidecar was not written by inspectlang") from None
