@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import zipfile
 import zlib
 from dataclasses import dataclass, field
@@ -128,8 +129,13 @@ class Demonstration:
     @classmethod
     def _from_bytes(cls, raw: bytes, where: str) -> "Demonstration":
         try:
+            _check_array_sizes(raw, where)  # before numpy allocates what a header claims
             with np.load(io.BytesIO(raw), allow_pickle=False) as archive:
                 contents = {name: archive[name] for name in archive.files}
+        except MemoryError:
+            raise DemoError("the demonstration's arrays do not fit in memory", file=where,
+                            hint="record a shorter demonstration, or load it on a machine "
+                                 "with more memory") from None
         except ValueError as err:
             if "pickle" not in str(err):
                 raise _unreadable(err, where) from None
@@ -151,16 +157,54 @@ class Demonstration:
             truth = Truth.from_json(meta.get("truth", {}))
             seed = meta.get("seed")
             seed = None if seed is None else int(seed)
-        except (TypeError, ValueError, AttributeError) as err:
+            options = meta.get("options") or {}
+            if not isinstance(options, dict):
+                raise TypeError(f"'options' must be a table, not {type(options).__name__}")
+        except (TypeError, ValueError, AttributeError, OverflowError) as err:
             raise DemoError(f"malformed metadata: {err}", file=where) from None
         return cls(arrays["t"], arrays["pose"], arrays["velocity"], arrays["action"], rig, seed,
-                   str(meta.get("operator", "unknown")), truth, dict(meta.get("options") or {}))
+                   str(meta.get("operator", "unknown")), truth, dict(options))
 
 
 def _unreadable(err: Exception, where: str) -> DemoError:
     return DemoError(f"not a readable demonstration (truncated or corrupted file: {err})",
                      file=where, hint="record it again; saving is atomic, so a partial "
                                       "file comes from copying or downloading")
+
+
+# Deflate expands at most 1032:1, so a member claiming more was made to lie; numpy would
+# allocate what its header claims before reading a byte.
+_DEFLATE_RATIO = 1032
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0,
+                   (2, 0): np.lib.format.read_array_header_2_0}
+
+
+def _check_array_sizes(raw: bytes, where: str) -> None:
+    """Refuse an archive whose array headers claim more data than the archive holds (a
+    pose.npy claiming shape (10**12, 3) would make numpy try to allocate 24 TB)."""
+    with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+        for info in archive.infolist():
+            if not info.filename.endswith(".npy"):
+                continue
+            name = info.filename[:-4]
+            if info.compress_type not in (zipfile.ZIP_STORED, zipfile.ZIP_DEFLATED):
+                raise DemoError(f"array '{name}' uses an unsupported compression", file=where)
+            bound = info.compress_size * (_DEFLATE_RATIO if info.compress_type else 1)
+            if info.file_size > bound + 1024:
+                raise DemoError(f"array '{name}' claims {info.file_size:,} bytes, more than "
+                                f"its {info.compress_size:,} compressed bytes can hold", file=where)
+            with archive.open(info) as member:
+                version = np.lib.format.read_magic(member)
+                reader = _HEADER_READERS.get(version)
+                if reader is None:
+                    raise DemoError(f"array '{name}' has an unsupported .npy version {version}",
+                                    file=where)
+                shape, _, dtype = reader(member)
+                needed = math.prod(shape) * dtype.itemsize
+                held = info.file_size - member.tell()
+            if needed > held:
+                raise DemoError(f"array '{name}' claims shape {shape} ({needed:,} bytes) but the "
+                                f"archive holds {max(held, 0):,} bytes of it", file=where)
 
 
 def _metadata(contents: dict, where: str) -> dict[str, Any]:
@@ -171,6 +215,8 @@ def _metadata(contents: dict, where: str) -> dict[str, Any]:
         meta = json.loads(np.asarray(contents["meta"], dtype=np.uint8).tobytes().decode("utf-8"))
     except (ValueError, UnicodeDecodeError) as err:
         raise DemoError(f"corrupted metadata: {err}", file=where) from None
+    except RecursionError:  # the JSON decoder recurses once per level of nesting
+        raise DemoError("corrupted metadata: nested too deeply to read", file=where) from None
     if not isinstance(meta, dict) or meta.get("format") != FORMAT:
         raise DemoError("not an inspectlang demonstration (wrong format tag)", file=where)
     version = meta.get("version")
