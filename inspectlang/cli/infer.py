@@ -54,6 +54,8 @@ def _common(parser) -> None:
                         help="Burke 2019: deck-wide saliency prior, no path likelihood, no visiting/transit split")
     parser.add_argument("--particles", type=int, default=None, metavar="N", help="SIS particles (default 2000)")
     parser.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    parser.add_argument("--allow-partial", action="store_true",
+                        help="accept recordings interrupted part-way (refused by default)")
 
 
 def _config(args):
@@ -89,7 +91,7 @@ def _infer(args):
 
     torch.set_num_threads(1)
     files = demo_files(args.demos)
-    demos = load_demos(files)
+    demos = load_demos(files, allow_partial=args.allow_partial)
     result = infer(demos, attribution=args.attribution, baseline=args.baseline, config=_config(args),
                    progress=not args.quiet, names=[f.stem for f in files])
     return files, demos, result
@@ -164,7 +166,8 @@ def library_handler(args) -> int:
     output_folder(args.output, "-o/--output")
     torch.set_num_threads(1)
     library = build_library(files, Path(args.output), attribution=args.attribution,
-                            baseline=args.baseline, config=config, progress=not args.quiet)
+                            baseline=args.baseline, config=config, progress=not args.quiet,
+                            allow_partial=args.allow_partial)
     print(f"wrote {Path(args.output) / 'library.toml'}: {len(library.goals)} goals, "
           f"{len(library.controllers)} transitions", file=sys.stderr)
     return 0

@@ -138,13 +138,20 @@ def _record(args) -> int:
     demo = record_scattered(args.rig, args.route, args.scatter, args.seed, keep_left=args.keep_left,
                             time_limit=args.time_limit, progress=not args.no_progress,
                             interruptible=True)
+    if demo.interrupted:  # complete or absent: the requested name never holds a part
+        from inspectlang.sim.demo import partial_path
+
+        saved = demo.save(partial_path(args.output))
+        print(f"{args.output}: interrupted, not written; saved the first {demo.duration:.1f} s "
+              f"as {saved} ({len(demo.truth.arrivals)}/{len(demo.truth.route)} goals reached). "
+              "Record again for the whole route; library build refuses a partial recording "
+              "unless given --allow-partial", file=sys.stderr)
+        return 130
     demo.save(args.output)
-    interrupted = demo.options.get("interrupted", False)
-    state = "interrupted; saved the first" if interrupted else "recorded"
-    print(f"{args.output}: {state} {demo.duration:.1f} s on {demo.rig.name}, "
+    print(f"{args.output}: recorded {demo.duration:.1f} s on {demo.rig.name}, "
           f"{len(demo.truth.arrivals)}/{len(demo.truth.route)} goals reached, "
           f"{plural(demo.truth.collisions, 'collision')}", file=sys.stderr)
-    return 130 if interrupted else 0
+    return 0
 
 
 def _batch(args) -> int:

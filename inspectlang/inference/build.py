@@ -179,8 +179,12 @@ def _deck_of(pose) -> tuple[float, float]:
     return (float(max(1.0, pose[:, 0].max() + 2.0)), float(max(1.0, pose[:, 1].max() + 2.0)))
 
 
-def load_demos(paths: Sequence[str | os.PathLike]) -> list:
-    """Load demonstration files (sim.demo.Demonstration), each named by its file stem."""
+def load_demos(paths: Sequence[str | os.PathLike], *, allow_partial: bool = False) -> list:
+    """Load demonstration files (sim.demo.Demonstration), each named by its file stem.
+
+    A recording interrupted part-way is refused unless ``allow_partial``: taken for the
+    whole route it would teach a library the wrong transitions.
+    """
     from inspectlang.sim.demo import Demonstration
 
     if not paths:
@@ -188,6 +192,11 @@ def load_demos(paths: Sequence[str | os.PathLike]) -> list:
     demos = []
     for path in demo_files(paths):
         demo = Demonstration.load(path)
+        if demo.interrupted and not allow_partial:
+            raise DemoError("an interrupted recording: it holds only part of the route "
+                            f"({len(demo.truth.arrivals)}/{len(demo.truth.route)} goals reached)",
+                            file=str(path), hint="record the demonstration again, or pass "
+                            "--allow-partial to use it as it is")
         demos.append(demo)
     return demos
 
@@ -427,10 +436,11 @@ def sequences_from_demos(paths, **kwargs) -> list[list[str]]:
 
 def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
                   sources: Sequence[str | os.PathLike] | None = None, result: InferenceResult | None = None,
-                  **kwargs):
+                  allow_partial: bool = False, **kwargs):
     """Infer over all demos, then write ``out_dir``: library.toml, demos/, segments.json.
 
-    ``demos`` are Demonstration objects or paths to demonstration files; ``sources`` (the files
+    ``demos`` are Demonstration objects or paths to demonstration files (an interrupted
+    recording among the files is refused unless ``allow_partial``); ``sources`` (the files
     the objects came from) are copied byte for byte when given, otherwise the demos are saved.
     Every transition seen (origin -> first goal included) becomes a controller with its mean
     duration in seconds. Returns the saved Library.
@@ -444,7 +454,7 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
 
     if demos and isinstance(demos[0], (str, os.PathLike)):
         sources = demo_files(demos)
-        demos = load_demos(sources)
+        demos = load_demos(sources, allow_partial=allow_partial)
     if sources is not None:
         sources = [Path(s) for s in sources]
         names = names or [s.stem for s in sources]

@@ -83,6 +83,11 @@ class Demonstration:
     def xy(self) -> np.ndarray:
         return self.pose[:, :2]
 
+    @property
+    def interrupted(self) -> bool:
+        """True for a recording stopped part-way (Ctrl-C): it is not the whole route."""
+        return bool(self.options.get("interrupted", False))
+
     def metadata(self) -> dict[str, Any]:
         return {"format": FORMAT, "version": VERSION, "operator": self.operator,
                 "seed": self.seed, "rig_name": self.rig.name, "rig": self.rig.to_toml(),
@@ -182,7 +187,11 @@ _HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0,
 def _check_array_sizes(raw: bytes, where: str) -> None:
     """Refuse an archive whose array headers claim more data than the archive holds (a
     pose.npy claiming shape (10**12, 3) would make numpy try to allocate 24 TB)."""
-    with zipfile.ZipFile(io.BytesIO(raw)) as archive:
+    try:
+        archive = zipfile.ZipFile(io.BytesIO(raw))
+    except zipfile.BadZipFile:
+        return  # not an archive at all: numpy's own reading says so
+    with archive:
         for info in archive.infolist():
             if not info.filename.endswith(".npy"):
                 continue
@@ -267,6 +276,13 @@ def _validated(arrays: dict[str, Any], where: str) -> dict[str, np.ndarray]:
     for value in result.values():
         value.flags.writeable = False
     return result
+
+
+def partial_path(path: str | Path) -> Path:
+    """Where an interrupted recording meant for ``path`` is saved: ``d1.npz`` ->
+    ``d1.partial.npz``, so that no command takes it for the whole demonstration."""
+    path = Path(path)
+    return path.with_name(f"{path.stem}.partial{path.suffix or '.npz'}")
 
 
 def arrival_times(demo: Demonstration) -> dict[str, list[float]]:
