@@ -19,7 +19,6 @@ procedure entry states).
 
 from __future__ import annotations
 
-import difflib
 import gc
 from contextlib import contextmanager
 from dataclasses import asdict, dataclass, field
@@ -299,7 +298,9 @@ class _Analysis:
                 continue
             self.unknown |= self.bit(goal)
             line, column = _pos(node)
-            close = difflib.get_close_matches(goal, sorted(declared), n=1)
+            from difflib import get_close_matches  # here: only a misspelt goal needs it
+
+            close = get_close_matches(goal, sorted(declared), n=1)
             hint = f"did you mean {close[0]}? " if close else ""
             names = sorted(declared - {ORIGIN}, key=_natural)
             hint += (f"the library declares {_names(names)}" if names else

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import pkgutil
 import sys
 
 from inspectlang import __version__, progress
@@ -23,14 +22,39 @@ PIPELINE_ORDER = ("language", "induce", "check", "sim", "infer", "models", "cont
                   "explain", "evaluate", "tour")
 
 
-def _command_modules():
-    names = [m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")]
+# The module that registers each command, so that running one builds only its parser (building
+# all of them is most of a short command's start-up). A test keeps this in step with the modules;
+# a command missing here still works, through the full parser.
+COMMAND_MODULES = {
+    "fmt": "language", "expand": "language", "size": "language", "show": "language",
+    "induce": "induce", "check": "check", "graph": "check", "rigs": "sim", "demo": "sim",
+    "render": "sim", "teleop": "sim", "infer": "infer", "attribution": "infer",
+    "library": "infer", "models": "models", "train": "control", "run": "control",
+    "explain": "explain", "evaluate": "evaluate", "tour": "tour", "lsp": "lsp",
+}
+
+
+def _command_modules(only: tuple[str, ...] | None = None):
+    if only is not None:
+        names = list(only)
+    else:
+        import pkgutil  # only for the full parser: it costs start-up time
+
+        names = [m.name for m in pkgutil.iter_modules(__path__) if not m.name.startswith("_")]
     rank = {name: i for i, name in enumerate(PIPELINE_ORDER)}
     for name in sorted(names, key=lambda n: (rank.get(n, len(rank)), n)):
         yield importlib.import_module(f"{__name__}.{name}")
 
 
-def build_parser() -> argparse.ArgumentParser:
+def _module_for(argv: list[str]) -> tuple[str, ...] | None:
+    """The module of the command ``argv`` names, or None (build every command's parser)."""
+    command = next((a for a in argv if not a.startswith("-")), None)
+    module = COMMAND_MODULES.get(command)
+    return (module,) if module else None
+
+
+def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser:
+    """The whole command line, or with ``only`` just the commands of those modules."""
     parser = argparse.ArgumentParser(
         prog="inspectlang",
         description="Learn an inspection route from demonstrations, write it as a "
@@ -38,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--version", action="version", version=f"inspectlang {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for module in _command_modules():
+    for module in _command_modules(only):
         module.register(sub)
     for command in leaf_parsers(parser):
         add_quiet(command)
@@ -46,7 +70,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = build_parser(_module_for(argv))
     args = parser.parse_args(argv)
     if not hasattr(args, "func"):
         parser.print_help(sys.stderr)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 
@@ -150,6 +149,8 @@ def check_command(args) -> int:
     errors = sum(r["severity"] == ERROR for r in records)
     warnings = len(records) - errors
     if args.format == "json":
+        import json
+
         json.dump({"version": 1, "library": args.library, "libraries": libraries.paths,
                    "files": [display_name(p) for p in paths],
                    "errors": errors, "warnings": warnings, "diagnostics": records},
@@ -157,7 +158,7 @@ def check_command(args) -> int:
         sys.stdout.write("\n")
     else:
         for text in texts:
-            print(text)
+            sys.stdout.write(text + "\n")  # one write: a line-buffered pipe gets whole lines
         if not args.quiet:
             _summary(len(paths), errors, warnings)
     return max(worst, 1 if errors else 0)

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import difflib
 import os
 import re
 import stat
@@ -65,9 +64,11 @@ def line_ending(data: bytes | str) -> str:
 def unified_diff(old: str, new: str, name: str) -> str:
     """The diff ``fmt --check``/``--diff`` prints, from ``old`` to its canonical form ``new``;
     ``patch -p0`` applies it (a last line without a newline is marked as diff(1) does)."""
-    lines = difflib.unified_diff(old.splitlines(keepends=True), new.splitlines(keepends=True),
-                                 fromfile=name, tofile=name,
-                                 fromfiledate="(original)", tofiledate="(formatted)")
+    from difflib import unified_diff as diff_lines
+
+    lines = diff_lines(old.splitlines(keepends=True), new.splitlines(keepends=True),
+                       fromfile=name, tofile=name,
+                       fromfiledate="(original)", tofiledate="(formatted)")
     marker = "\n\\ No newline at end of file\n"
     return "".join(line if line.endswith(("\n", "\r")) else line + marker for line in lines)
 

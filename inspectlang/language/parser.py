@@ -14,7 +14,7 @@ import gc
 import re
 import threading
 from contextlib import contextmanager
-from importlib.resources import files
+from pathlib import Path
 
 from lark import Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
@@ -46,6 +46,13 @@ _STATEMENT_START = frozenset({"EXECUTE", "PALINDROME", "REPEAT", "IF", "BREAK", 
 
 def grammar_text() -> str:
     """The grammar shipped in the wheel (``inspectlang.grammar/inspect.lark``)."""
+    import inspectlang.grammar as package
+
+    path = Path(package.__file__).with_name("inspect.lark")
+    if path.is_file():  # read directly: importlib.resources costs start-up time
+        return path.read_text(encoding="utf-8")
+    from importlib.resources import files  # installed inside a zip
+
     return (files("inspectlang.grammar") / "inspect.lark").read_text(encoding="utf-8")
 
 

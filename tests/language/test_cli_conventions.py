@@ -155,3 +155,17 @@ def test_show_honours_no_color(tmp_path, monkeypatch, capsys):
     assert "\033[" not in capsys.readouterr().out
     assert main(["show", "--color", "always", str(path)]) == 0
     assert "\033[" in capsys.readouterr().out
+
+
+def test_each_command_is_found_in_the_module_the_fast_path_names():
+    from inspectlang.cli import COMMAND_MODULES, _command_modules
+
+    def commands(parser):
+        return {name for action in parser._actions if hasattr(action, "choices")
+                and isinstance(action.choices, dict) for name in action.choices}
+
+    everything = commands(build_parser())
+    assert set(COMMAND_MODULES) == everything
+    for module in {m.__name__.rsplit(".", 1)[1] for m in _command_modules()}:
+        mine = {c for c, m in COMMAND_MODULES.items() if m == module}
+        assert commands(build_parser((module,))) == mine, module
