@@ -6,12 +6,13 @@ import math
 import os
 import re
 import tomllib
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath, PureWindowsPath
-from typing import Any, Iterable
+from typing import Any, Iterable, Iterator
 
 from inspectlang.errors import LibraryError
-from inspectlang.fileio import write_atomic
+from inspectlang.fileio import folder_lock, write_atomic
 from inspectlang.words import natural_key
 
 FILENAME = "library.toml"
@@ -61,6 +62,9 @@ class Library:
     rig: str | None = None
     root: Path | None = None
     transitions: frozenset[tuple[str, str]] = field(init=False, repr=False, compare=False)
+    # (file, text) this library was loaded from: save() merges onto a file changed since.
+    # An init field, so that dataclasses.replace() carries it to the edited copies.
+    loaded_from: tuple[Path, str] | None = field(default=None, repr=False, compare=False)
 
     def __post_init__(self):
         object.__setattr__(self, "transitions", frozenset(self.controllers))
@@ -88,7 +92,9 @@ class Library:
             data = tomllib.loads(text)
         except tomllib.TOMLDecodeError as err:
             raise _toml_syntax_error(err, file, text) from None
-        return cls.from_dict(data, file=str(file), root=file.parent.resolve(), text=text)
+        library = cls.from_dict(data, file=str(file), root=file.parent.resolve(), text=text)
+        object.__setattr__(library, "loaded_from", (file.resolve(), text))
+        return library
 
     @classmethod
     def from_dict(cls, data: dict, *, file: str | None = None, root: Path | None = None,
@@ -190,10 +196,78 @@ class Library:
         return "".join(parts)
 
     def save(self, folder: str | os.PathLike) -> Path:
-        """Write ``folder/library.toml`` atomically (temp file + rename); returns its path."""
+        """Write ``folder/library.toml`` atomically (temp file + rename); returns its path.
+
+        Under the folder's lock (:func:`library_lock`). When this library was loaded from
+        that file and another process has changed the file since, the changes made here
+        are merged onto the file as it is now (a three-way merge against what was
+        loaded), so two ``train`` runs on one library keep each other's models.
+        """
         target = Path(folder) / FILENAME
-        write_atomic(target, self.to_toml())
+        with library_lock(folder, purpose="saving library.toml"):
+            write_atomic(target, self._merged_onto(target).to_toml())
         return target
+
+    def _merged_onto(self, target: Path) -> Library:
+        """This library, or its changes applied to ``target`` when that changed meanwhile."""
+        if self.loaded_from is None or self.loaded_from[0] != target.resolve() \
+                or not target.is_file():
+            return self
+        base_text = self.loaded_from[1]
+        if target.read_bytes().decode("utf-8-sig", errors="replace") == base_text:
+            return self  # nobody else wrote it
+        theirs = Library.load(target)
+        base = Library.from_dict(tomllib.loads(base_text), root=self.root)
+        data = {
+            "start": self.start if self.start != base.start else theirs.start,
+            "goals": _merge(base.goals, self.goals, theirs.goals),
+            "controllers": _merge(base.controllers, self.controllers, theirs.controllers),
+        }
+        rig = self.rig if self.rig != base.rig else theirs.rig
+        merged = Library(data["goals"], data["controllers"], data["start"], rig, self.root)
+        try:
+            return Library.from_dict(merged.to_dict(), root=self.root)
+        except LibraryError as err:
+            raise LibraryError(
+                f"library.toml changed while this command ran, and its changes conflict with "
+                f"this one's: {err.message}", file=str(target),
+                hint="run the command again on the library as it is now") from None
+
+
+def _merge(base: dict, mine: dict, theirs: dict) -> dict:
+    """``theirs`` with every entry ``mine`` added, changed or removed relative to ``base``."""
+    merged = dict(theirs)
+    for key in base.keys() | mine.keys():
+        if base.get(key) == mine.get(key):
+            continue
+        if key in mine:
+            merged[key] = mine[key]
+        else:
+            merged.pop(key, None)
+    return merged
+
+
+@contextmanager
+def library_lock(folder: str | os.PathLike, *, wait: float = 60.0,
+                 purpose: str = "writing the library") -> Iterator[Path]:
+    """Hold the library folder's lock while writing to it (reentrant within a process).
+
+    Every ``Library.save`` takes it. A long command that must not run beside another on
+    the same library (``train``) holds it throughout with ``wait=0``: a second one then
+    stops at once with a LibraryError naming the process in the way. ``purpose`` is what
+    that message says the holder is doing.
+    """
+    with folder_lock(folder, wait=wait, purpose=purpose, error=LibraryError) as locked:
+        yield locked
+
+
+def update_library(folder: str | os.PathLike, change) -> Library:
+    """Re-read ``folder``'s library under its lock, apply ``change(library) -> library``,
+    save and return the result: the read-modify-write no other writer can interleave."""
+    with library_lock(folder, purpose="updating library.toml"):
+        updated = change(Library.load(folder))
+        updated.save(folder)
+    return updated
 
 
 def nearest_library(folder: str | os.PathLike) -> Path | None:
@@ -424,4 +498,5 @@ class _Validator:
         return value
 
 
-__all__ = ["Library", "Goal", "ControllerSpec", "ORIGIN", "FILENAME", "GOAL_KINDS", "DEFAULT_RADIUS"]
+__all__ = ["Library", "Goal", "ControllerSpec", "ORIGIN", "FILENAME", "GOAL_KINDS", "DEFAULT_RADIUS",
+           "library_lock", "update_library"]

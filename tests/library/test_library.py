@@ -6,6 +6,7 @@ from pathlib import Path
 import pytest
 
 from inspectlang.errors import LibraryError, UsageError
+from inspectlang.fileio import LOCK_FILE
 from inspectlang.library import ControllerSpec, Goal, Library
 
 GOOD = """start = "origin"
@@ -76,7 +77,7 @@ def test_save_round_trips_and_leaves_no_temporary_files(tmp_path):
     assert (again.goals, again.controllers, again.start, again.rig) == (
         library.goals, library.controllers, library.start, library.rig)
     assert "[[controllers]]" in (out / "library.toml").read_text()
-    assert sorted(p.name for p in out.iterdir()) == ["library.toml"]
+    assert sorted(p.name for p in out.iterdir()) == [LOCK_FILE, "library.toml"]
 
 
 def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
@@ -91,7 +92,7 @@ def test_a_failed_save_keeps_the_old_file(tmp_path, monkeypatch):
     with pytest.raises(UsageError, match="cannot write the output file: disk full"):
         Library.from_transitions([("origin", "9")]).save(tmp_path)
     assert (tmp_path / "library.toml").read_bytes() == before
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["library.toml"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [LOCK_FILE, "library.toml"]
     assert Library.load(tmp_path) == library
 
 
