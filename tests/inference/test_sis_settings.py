@@ -72,3 +72,54 @@ def test_gains_stay_within_their_bounds(trace, paper, kp_min, kp_max):
 def test_gain_jitter_is_how_far_a_kept_gain_wanders(trace, paper):
     assert np.ptp(sample(trace, q_kp=0.5).mean_kp) > 1.5 * np.ptp(paper.mean_kp)
     assert np.ptp(sample(trace, q_kp=0.0).mean_kp) < np.ptp(paper.mean_kp)
+
+
+def test_the_estimate_at_a_step_uses_only_the_trace_so_far(trace):
+    # Two traces that agree for 3 s and then head for different goals: a forward filter
+    # run with the same seed gives the same estimates for the shared steps.
+    xy, vel = trace
+    other_xy, other_vel = single_controller(goal=(2.0, 15.0), kp=0.4)
+    shared = 30
+    xy2 = np.concatenate([xy[:shared], other_xy[shared:]])
+    vel2 = np.concatenate([vel[:shared], other_vel[shared:]])
+    a, b = sample(trace), sample((xy2, vel2))
+    np.testing.assert_array_equal(a.neff[:shared], b.neff[:shared])
+    np.testing.assert_array_equal(a.mean_goal[:shared], b.mean_goal[:shared])
+    assert not np.array_equal(a.mean_goal[shared + 10:], b.mean_goal[shared + 10:])
+
+
+def test_a_broken_trace_names_what_is_broken_and_what_to_do():
+    from inspectlang.errors import InferenceError
+
+    xy, vel = single_controller(steps=10)
+    vel = vel.copy()
+    vel[4] = np.nan
+    rng = np.random.default_rng(0)
+    prior = GoalPrior.uniform((0, 0), (20, 20), len(xy), rng)
+    with pytest.raises(InferenceError) as info:
+        run_sis(xy, vel, prior, SISConfig(n_particles=10), rng)
+    assert info.value.message == "velocities hold NaN or infinite values at 1 steps (first at step 4)"
+    assert info.value.hint == "re-record the demonstration or cut the broken steps out"
+
+
+@pytest.mark.parametrize("pools, stride, message", [
+    (np.zeros((1, 0, 2)), 1, "prior pools must have shape (B, P, 2), got (1, 0, 2)"),
+    (np.zeros((2, 5)), 1, "prior pools must have shape (B, P, 2), got (2, 5)"),
+    (np.full((1, 3, 2), np.inf), 1, "prior pools contain NaN or infinite candidates"),
+    (np.zeros((1, 3, 2)), 0, "prior stride must be >= 1, got 0"),
+])
+def test_a_bad_prior_is_refused_clearly(pools, stride, message):
+    from inspectlang.errors import InferenceError
+
+    with pytest.raises(InferenceError) as info:
+        GoalPrior(pools, stride)
+    assert info.value.message == message
+    assert GoalPrior(np.zeros((1, 1, 2)), 1).pools.dtype == np.float32  # one candidate is enough
+
+
+def test_two_particles_are_enough(trace):
+    xy, vel = trace
+    rng = np.random.default_rng(0)
+    prior = GoalPrior.uniform((0, 0), (20, 20), len(xy), rng)
+    result = run_sis(xy, vel, prior, SISConfig(n_particles=2), rng)
+    assert np.all((result.neff >= 1.0 - 1e-9) & (result.neff <= 2.0 + 1e-9))
