@@ -52,7 +52,7 @@ MODULES = (
     Module("inducer", ("inspectlang/inducer/*.py",), ("tests/inducer",)),
     Module("segment", ("inspectlang/inference/segment.py",),
            ("tests/inference/test_segment.py", "tests/inference/test_segment_settings.py")),
-    Module("sis", ("inspectlang/inference/sis.py",), ("tests/inference/test_sis.py",)),
+    Module("sis", ("inspectlang/inference/sis.py",), ("tests/inference/test_sis.py", "tests/inference/test_sis_settings.py")),
     Module("physics", ("inspectlang/sim/physics.py",),
            ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py")),
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
@@ -216,12 +216,16 @@ def rerun_survivors(previous: dict, args, log) -> dict:
     module = BY_NAME[previous["module"]]
     started = time.time()
     root = args.workdir / module.name
-    archive = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", args.ref, "tests"],
-                             check=True, capture_output=True).stdout
+    archive = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", args.ref,
+                              "tests", "pyproject.toml"], check=True, capture_output=True).stdout
     shutil.rmtree(root / "tests")
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(root, filter="data")
-    (root / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)  # new tests: map them again
+    with open(root / "pyproject.toml", "a", encoding="utf-8") as f:
+        f.write(mutmut_config(module))  # the module's test subset as it is now
+    # New tests: map them to functions again. (Without the old stats mutmut keeps every
+    # recorded verdict; only the survivors named below run again.)
+    (root / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
     if previous["survivors"]:
         run_mutants(root, previous["survivors"], args, log)
     result = tally(module, root, previous["all"], previous["chosen"], started)
