@@ -120,3 +120,66 @@ def test_smoothing_hides_single_step_spikes():
     assert len(neff_peaks(neff, 1000, SegmentConfig())) == 0  # averaged over 5 steps: +40 < 50
     spikes = neff_peaks(neff, 1000, SegmentConfig(smooth_steps=1))
     assert spikes.tolist() == [50, 110, 170, 230, 290]
+
+
+def test_candidates_all_at_one_place_make_one_goal():
+    points = np.tile([[4.0, 7.0]], (6, 1))
+    k, inertia = choose_k(points, k_max=8)
+    assert k == 1 and len(inertia) == 1
+    labels, centres = cluster(points, SegmentConfig())
+    assert labels.tolist() == [0] * 6 and centres.tolist() == [[4.0, 7.0]]
+    # a few micrometres apart is still one place
+    jittered = points + 1e-6 * np.arange(12).reshape(6, 2)
+    assert choose_k(jittered, k_max=8)[0] == 1
+
+
+def test_no_candidates_is_a_clear_error():
+    from inspectlang.errors import InferenceError
+
+    with pytest.raises(InferenceError) as info:
+        cluster(np.zeros((0, 2)), SegmentConfig())
+    assert info.value.message == "no candidate goals to cluster: the N_eff trace has no peaks"
+    assert info.value.hint == "the demonstration may be too short or the robot never moved"
+
+
+def test_the_seed_fixes_the_whole_inertia_curve():
+    points = cloud(LAYOUTS["six"], seed=2)
+    a = choose_k(points, k_max=12, seed=3)[1]
+    b = choose_k(points, k_max=12, seed=3)[1]
+    assert a.tobytes() == b.tobytes()
+
+
+def test_the_baseline_clusters_every_goal_as_visiting():
+    from inspectlang.inference.segment import split_and_cluster
+
+    points = cloud(LAYOUTS["corners"], spread=0.2)
+    saliency = np.linspace(0.0, 1.0, len(points))
+    labels, centres, kinds = split_and_cluster(points, saliency, SegmentConfig(split=False))
+    assert kinds == ["visiting"] * 4 and len(centres) == 4
+    assert classify(saliency, SegmentConfig(split=False)).dtype == bool
+
+
+def test_generic_names_skip_a_place_name_already_taken():
+    places = {"visiting": {"g1": (2.5, 2.5)}}  # a rig may call a place g1 itself
+    centres = np.array([[2.6, 2.5], [10.0, 10.0], [15.0, 3.0]])
+    names = name_clusters(centres, ["visiting"] * 3, np.array([0, 1, 2]), places, SegmentConfig())
+    assert names == ["g1", "g2", "g3"]
+    names = name_clusters(centres, ["visiting"] * 3, np.array([2, 1, 0]), places, SegmentConfig())
+    assert names == ["g1", "g3", "g2"]  # generic names go in order of first visit
+
+
+def test_a_peak_can_be_the_first_step():
+    # The recording starts while one controller is clearly running; N_eff only falls.
+    neff = 50.0 + 900.0 * np.exp(-np.arange(200) / 20.0)
+    assert neff_peaks(neff, 1000, SegmentConfig()).tolist() == [0]
+
+
+def test_cluster_statistics():
+    from inspectlang.inference.segment import summarise
+
+    points = np.array([[0.0, 0.0], [2.0, 0.0], [10.0, 10.0]])
+    labels = np.array([0, 0, 1])
+    centres = np.array([[1.0, 0.0], [10.0, 10.0]])
+    spread, support, saliency = summarise(points, labels, centres, np.array([0.2, 0.4, 0.9]))
+    assert spread.tolist() == [1.0, 0.0] and support.tolist() == [2, 1]
+    assert saliency.tolist() == pytest.approx([0.3, 0.9])
