@@ -139,3 +139,15 @@ def test_the_format_diff_names_both_sides_and_marks_a_missing_newline():
     assert unified_diff("execute(1)\nexecute( 2 )", "execute(1)\nexecute(2)\n", "p.insp") == (
         "--- p.insp\t(original)\n+++ p.insp\t(formatted)\n@@ -1,2 +1,2 @@\n execute(1)\n"
         "-execute( 2 )\n\\ No newline at end of file\n+execute(2)\n")
+
+
+def test_a_dry_run_past_its_limit_says_where_and_what_to_do():
+    from inspectlang.errors import ExpansionError
+    from inspectlang.language.expand import expand
+
+    with pytest.raises(ExpansionError) as info:
+        expand(parse("repeat 1000 {\n    execute(1)\n}\n"), limit=10)
+    err = info.value
+    assert (err.line, err.column, err.label) == (2, 5, "limit")
+    assert err.message == "expansion exceeds the limit of 10 executes"
+    assert err.hint == "the program loops more than intended: lower a repeat count, or pass a larger limit"
