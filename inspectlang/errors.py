@@ -80,13 +80,15 @@ def quote_source(line: str, column: int) -> str:
     thousand diagnostics on one long line print a thousand short excerpts rather
     than the line a thousand times. Control characters become U+FFFD.
     """
-    line = escape_controls(line.rstrip("\r\n").expandtabs(1), keep="")
+    line = line.rstrip("\r\n")
     caret = max(column - 1, 0)
     start, end = 0, len(line)
     if end > SOURCE_WINDOW:
         start = min(max(caret - SOURCE_WINDOW // 2, 0), max(end - SOURCE_WINDOW, 0))
         end = start + SOURCE_WINDOW
-    shown = ("..." if start else "") + line[start:end] + ("..." if end < len(line) else "")
+    # only the window is cleaned: a tab shows as one space, so columns stay where they were
+    window = escape_controls(line[start:end].expandtabs(1), keep="")
+    shown = ("..." if start else "") + window + ("..." if end < len(line) else "")
     offset = caret - start + (3 if start else 0)
     return f"\n    {shown}\n    {' ' * offset}^"
 
