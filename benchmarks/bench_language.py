@@ -8,7 +8,13 @@ ratio (parse + pretty) / bare (and against a bare parse that, like ``parse``,
 pauses the garbage collector); and the peak memory of ``parse`` per line
 (tracemalloc), which should stay flat as programs grow.
 
+Then one long line: ``execute(1) `` repeated up to 1 MB on a single line, after a blank
+line and without one, parsed at 1/4, 1/2 and 1 MB. Seconds per MB stay level when
+parsing is linear (a blank line once made every statement search back to the line
+start: 26 s for 1 MB, 127 s for 2 MB).
+
     .venv/bin/python benchmarks/bench_language.py [--sizes 1000 10000 100000] [--repeats 3]
+        [--long-line 0.25 0.5 1] [--only-long-line]
 """
 
 from __future__ import annotations
@@ -111,12 +117,38 @@ def measure(lines: int, repeats: int, bare: Lark) -> dict:
     }
 
 
+def long_line(megabytes: float, blank: bool) -> str:
+    """``execute(1) `` repeated to about ``megabytes`` MB on one line (after a blank line)."""
+    statement = "execute(1) "
+    return ("\n\n" if blank else "") + statement * int(megabytes * 1e6 / len(statement))
+
+
+def long_line_table(sizes: list[float]) -> None:
+    print("one line | statements | parse s, after a blank line | s/MB | parse s, no blank line "
+          "| s/MB")
+    for megabytes in sizes:
+        cells = [f"{megabytes:g} MB", f"{int(megabytes * 1e6 / 11):,}"]
+        for blank in (True, False):
+            text = long_line(megabytes, blank)
+            seconds = best_time(lambda: parse(text), 1)
+            cells += [f"{seconds:.2f}", f"{seconds / (len(text) / 1e6):.2f}"]
+        print(" | ".join(cells), flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[1_000, 10_000, 100_000])
     parser.add_argument("--repeats", type=int, default=5,
                         help="runs per figure up to 20k lines (the best counts); 2 above")
+    parser.add_argument("--long-line", type=float, nargs="+", default=[0.25, 0.5, 1.0],
+                        metavar="MB", help="sizes of the one-line programs (default 0.25 0.5 1)")
+    parser.add_argument("--only-long-line", action="store_true",
+                        help="skip the table of generated programs")
     args = parser.parse_args()
+    if args.only_long_line:
+        parse("execute(1)")
+        long_line_table(args.long_line)
+        return
     bare = Lark(grammar_text(), parser="lalr")  # same grammar and lexer, builds a parse tree
     parse("execute(1)")  # build the real parser outside the timings
     print(f"python {platform.python_version()}, {platform.machine()}, "
@@ -143,6 +175,7 @@ def main() -> None:
             f"{row['memory'] / n:,.0f}",
             f"{row['bare_memory'] / n:,.0f}",
         ]), flush=True)
+    long_line_table(args.long_line)
 
 
 if __name__ == "__main__":
