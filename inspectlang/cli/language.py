@@ -82,7 +82,7 @@ def fmt_command(args) -> int:
             continue
         changed += 1
         if show_diff:
-            sys.stdout.write(_coloured_diff(result.diff, args.color))
+            sys.stdout.write(_coloured_diff(_terminal_safe(result.diff), args.color))
             if args.check:
                 print(f"{result.path}: not in canonical format", file=sys.stderr)
         elif not args.quiet:
@@ -133,6 +133,12 @@ def _format_stdin(diff_only: bool):
     if old == new:
         return None
     return FormatResult("<stdin>", True, unified_diff(old, new, "<stdin>"))
+
+
+def _terminal_safe(diff: str) -> str:
+    """On a terminal, control characters from comments (ESC, BEL) show as U+FFFD, as in
+    `show`; piped, the diff stays byte for byte what `patch` needs."""
+    return escape_controls(diff, keep="\t\n\r") if sys.stdout.isatty() else diff
 
 
 def _coloured_diff(diff: str, choice: str) -> str:

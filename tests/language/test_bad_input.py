@@ -2,6 +2,7 @@
 terminal escapes, deep call chains. Each gets a positioned error or the right answer,
 never a traceback."""
 
+import sys
 import time
 
 import pytest
@@ -178,3 +179,21 @@ def test_break_leaves_only_the_innermost_repeat_through_calls_and_ifs():
     text = ("def inner {\n    repeat 3 {\n        execute(1)\n        if timer() > 0 {\n"
             "            break\n        }\n    }\n}\nrepeat 2 {\n    inner()\n    execute(2)\n}\n")
     assert expand(parse(text)) == ["1", "2", "1", "2"]
+
+
+def test_fmt_check_diff_escapes_control_characters_on_a_terminal(tmp_path, capsys,
+                                                                  monkeypatch):
+    path = tmp_path / "p.insp"
+    path.write_bytes(b"# \x1b[2J\x07\nexecute( 1 )\n")
+    monkeypatch.setattr(sys.stdout, "isatty", lambda: True)
+    assert main(["fmt", "--check", "--color", "never", str(path)]) == 1
+    out = capsys.readouterr().out
+    assert "\x1b" not in out and "\x07" not in out
+    assert "-execute( 1 )\n+execute(1)\n" in out and "# \ufffd[2J\ufffd" in out
+
+
+def test_fmt_check_diff_piped_is_left_as_patch_needs_it(tmp_path, capsys):
+    path = tmp_path / "p.insp"
+    path.write_bytes(b"# \x1b[2J\nexecute( 1 )\n")
+    assert main(["fmt", "--check", str(path)]) == 1
+    assert "# \x1b[2J" in capsys.readouterr().out
