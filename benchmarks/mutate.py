@@ -58,7 +58,7 @@ MODULES = (
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
     Module("controllers", ("inspectlang/control/controllers.py",), ("tests/control/test_controllers.py",)),
     # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
-    Module("explain", ("inspectlang/explain.py",), ("tests/explain/test_explain.py",), max_sample=40),
+    Module("explain", ("inspectlang/explain.py",), ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py"), max_sample=40),
 )
 BY_NAME = {m.name: m for m in MODULES}
 
