@@ -54,11 +54,13 @@ MODULES = (
            ("tests/inference/test_segment.py", "tests/inference/test_segment_settings.py")),
     Module("sis", ("inspectlang/inference/sis.py",), ("tests/inference/test_sis.py", "tests/inference/test_sis_settings.py")),
     Module("physics", ("inspectlang/sim/physics.py",),
-           ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py", "tests/sim/test_driving.py")),
+           ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py",
+            "tests/sim/test_driving.py")),
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
     Module("controllers", ("inspectlang/control/controllers.py",), ("tests/control/test_controllers.py",)),
     # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
-    Module("explain", ("inspectlang/explain.py",), ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py"), max_sample=40),
+    Module("explain", ("inspectlang/explain.py",),
+           ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py"), max_sample=40),
 )
 BY_NAME = {m.name: m for m in MODULES}
 
