@@ -52,7 +52,8 @@ MODULES = (
     Module("inducer", ("inspectlang/inducer/*.py",), ("tests/inducer",)),
     Module("segment", ("inspectlang/inference/segment.py",),
            ("tests/inference/test_segment.py", "tests/inference/test_segment_settings.py")),
-    Module("sis", ("inspectlang/inference/sis.py",), ("tests/inference/test_sis.py", "tests/inference/test_sis_settings.py")),
+    Module("sis", ("inspectlang/inference/sis.py",),
+           ("tests/inference/test_sis.py", "tests/inference/test_sis_settings.py")),
     Module("physics", ("inspectlang/sim/physics.py",),
            ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py",
             "tests/sim/test_driving.py")),
@@ -218,9 +219,13 @@ def rerun_survivors(previous: dict, args, log) -> dict:
     module = BY_NAME[previous["module"]]
     started = time.time()
     root = args.workdir / module.name
+    # Only --new-tests (when given) come from --ref: other tests there may already test
+    # source changes the snapshot does not have.
+    paths = args.new_tests or ["tests"]
     archive = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", args.ref,
-                              "tests", "pyproject.toml"], check=True, capture_output=True).stdout
-    shutil.rmtree(root / "tests")
+                              *paths, "pyproject.toml"], check=True, capture_output=True).stdout
+    if not args.new_tests:
+        shutil.rmtree(root / "tests")
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(root, filter="data")
     with open(root / "pyproject.toml", "a", encoding="utf-8") as f:
@@ -288,6 +293,8 @@ def main(argv=None) -> int:
     parser.add_argument("--rerun-survivors", action="store_true",
                         help="run the survivors of the last run in --workdir again, with the tests "
                              "of --ref (the same mutants: the score stays comparable)")
+    parser.add_argument("--new-tests", nargs="*", default=[],
+                        help="with --rerun-survivors: take only these test paths from --ref")
     args = parser.parse_args(argv)
     args.workdir = args.workdir.resolve()
     if args.workdir.is_relative_to(REPO):
