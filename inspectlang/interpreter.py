@@ -3,7 +3,7 @@
 ``execute(g)`` runs the controller for (current goal -> g) until the robot is
 within g's radius; ``timer()`` is simulated seconds since the program began;
 ``repeat``, ``palindrome``, ``break``, ``if``/``else`` and procedures behave as
-in ``expand`` (SPEC §2). A run stops with a fault, never hangs: each controller
+in ``expand`` (docs/language.md). A run stops with a fault, never hangs: each controller
 has a time limit (default 3x its demonstrated duration), a robot that makes no
 progress for ``stuck_after`` seconds is stuck, contacts beyond the collision
 budget end the run, and Ctrl-C ends it cleanly. The trace (JSON Lines events
@@ -35,7 +35,14 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # mpc: behaviour models with the crop's clearance constraint; mpc-raw: the models alone;
 # proportional: the baseline, straight at each goal; proportional-clear: the baseline with the
 # clearance constraint (what the learned path adds on top of it).
-CONTROLLER_KINDS = ("mpc", "mpc-raw", "proportional", "proportional-clear")
+# mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
+# mpc-raw: the same planner following the models alone; mpc-veto: pure pursuit of the models
+# with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the models
+# alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
+# planner driving straight at the goal with the obstacle term.
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional",
+                    "proportional-clear", "proportional-mppi")
+MODEL_KINDS = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw")
 
 
 class ControllerFault(RuntimeFault):
@@ -268,14 +275,28 @@ class Runner(Walker):
         if callable(self.controller):
             made = self.controller(transition, target, self.library)
             return made, getattr(made, "kind", type(made).__name__), limit
-        if self.controller in ("mpc", "mpc-raw") and spec is not None and spec.model is not None:
-            from inspectlang.control.controllers import MPCController
-
-            made = MPCController(target, self.model(transition), avoid=self.controller == "mpc")
-            return made, made.kind, limit
         if self.controller not in CONTROLLER_KINDS:
             raise ValueError(f"unknown controller kind {self.controller!r}")
-        made = ProportionalController(target, avoid=self.controller == "proportional-clear")
+        seed = (int(self.seed), len(self.events))  # the planner's draws: per stage, reproducible
+        has_model = spec is not None and spec.model is not None
+        if self.controller in ("mpc", "mpc-raw") and has_model:
+            from inspectlang.control.controllers import MPPIController
+
+            made = MPPIController(target, self.model(transition), avoid=self.controller == "mpc",
+                                  seed=seed)
+            return made, made.kind, limit
+        if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
+            from inspectlang.control.controllers import MPCController
+
+            made = MPCController(target, self.model(transition), avoid=self.controller == "mpc-veto")
+            return made, made.kind, limit
+        if self.controller in ("mpc", "proportional-mppi"):  # no model: the planner alone
+            from inspectlang.control.controllers import MPPIController
+
+            made = MPPIController(target, None, seed=seed)
+            return made, made.kind, limit
+        made = ProportionalController(target, avoid=self.controller in ("proportional-clear",
+                                                                         "mpc-veto"))
         return made, made.kind, limit
 
     def time_limit(self, spec) -> float:
@@ -299,7 +320,9 @@ class Runner(Walker):
         while True:
             pose = tuple(float(v) for v in self.sim.pose)
             crop = self._crop(controller, pose)
-            command = controller.act(Observation(self.time, pose, tuple(self.sim.velocity), crop))
+            scene = self.sim.scene if crop is not None else None
+            command = controller.act(Observation(self.time, pose, tuple(self.sim.velocity), crop,
+                                                 scene))
             if controller.done:
                 return
             before = self.collisions

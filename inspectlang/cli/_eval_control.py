@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from inspectlang.cli.control import CONTROLLER_CHOICES
+from inspectlang.cli.control import CONTROLLER_CHOICES, CONTROLLER_HELP
 
 
 def register(experiments) -> None:
@@ -18,9 +18,7 @@ def register(experiments) -> None:
     parser.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 (default 5)")
     parser.add_argument("--controllers", nargs="+", choices=CONTROLLER_CHOICES,
                         default=["mpc", "mpc-raw", "proportional"],
-                        help="mpc: models + clearance; mpc-raw: models alone (ablation); "
-                             "proportional: the baseline; proportional-clear: the baseline + "
-                             "clearance (default: mpc mpc-raw proportional)")
+                        help=CONTROLLER_HELP + " (default: mpc mpc-raw proportional)")
     parser.add_argument("--noise", type=float, default=0.1,
                         help="relative wheel-speed noise, so that seeds differ (default 0.1)")
     parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")

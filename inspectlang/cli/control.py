@@ -5,21 +5,62 @@ from __future__ import annotations
 import sys
 
 # Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
-CONTROLLER_CHOICES = ("mpc", "mpc-raw", "proportional", "proportional-clear")
+CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional",
+                      "proportional-clear", "proportional-mppi")
+CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour models' predicted "
+                   "path, with the crop's obstacles in its cost (default); mpc-raw: the same "
+                   "planner following the models alone, no obstacle term; mpc-veto: pure pursuit "
+                   "of the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: "
+                   "pure pursuit of the models alone; proportional: the baseline, straight at "
+                   "the goal; proportional-clear: the baseline with the veto; proportional-mppi: "
+                   "the planner straight at the goal with the obstacle term")
 
 
 def register(sub) -> None:
     train = sub.add_parser(
-        "train", help="learn one behaviour model per controller of a library",
-        description="Train a behaviour model (SPEC §6) for every labelled transition a->b of the "
-                    "library from its demonstrations and segments.json; writes LIB/models/a-b.pt "
-                    "(+ .json) and points library.toml at them. Interrupted runs resume.")
+        "train", help="learn the behaviour models of a library",
+        description="Train the library's behaviour models (docs/control.md) from its "
+                    "demonstrations and segments.json. By default one robot-centred network, "
+                    "conditioned on the goal, serves every transition (LIB/models/shared.pt); "
+                    "besides the user's demonstrations it learns from simulator-generated data: "
+                    "the scripted operator on copies of the demonstrations' own layouts with "
+                    "obstacles scattered on the route (--generated, --scatter), and DAgger "
+                    "rounds in which the model drives and the scripted operator labels the "
+                    "states it reaches (--dagger-rounds). --generated 0 --dagger-rounds 0 "
+                    "trains on the demonstrations alone; the model's JSON lists the pairs from "
+                    "each source. --model transition trains the paper's one network per "
+                    "transition a->b instead (LIB/models/a-b.pt). Interrupted runs keep every "
+                    "finished model or stage.")
     train.add_argument("library", metavar="LIB", help="library folder (holding library.toml)")
-    train.add_argument("--epochs", type=int, default=40, help="most epochs per model (default 40)")
+    train.add_argument("--model", choices=("shared", "transition"), default="shared",
+                       help="shared: one robot-centred goal-conditioned network for all "
+                            "transitions (default); transition: the paper's network per transition")
+    train.add_argument("--generated", type=int, default=16, metavar="N",
+                       help="shared model: layouts generated from the demonstrations' own, with "
+                            "the scripted operator driving them (simulator data; default 16)")
+    train.add_argument("--scatter", type=int, default=6, metavar="K",
+                       help="shared model: obstacles scattered on the route of each generated "
+                            "layout (default 6)")
+    train.add_argument("--dagger-rounds", type=int, default=2, metavar="R",
+                       help="shared model: rounds of DAgger on the generated layouts (default 2)")
+    train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",
+                       help="shared model: transitions the model drives per DAgger round (default 40)")
+    train.add_argument("--dagger-epochs", type=int, default=6, metavar="N",
+                       help="shared model: epochs after each DAgger round (default 6)")
+    train.add_argument("--epochs", type=int, default=None,
+                       help="epochs of the first fit (shared, default 12) or most epochs per "
+                            "model (transition, default 40)")
     train.add_argument("--patience", type=int, default=6,
                        help="stop after this many epochs without a better validation loss (default 6)")
-    train.add_argument("--batch-size", type=int, default=64, help="default 64")
-    train.add_argument("--learning-rate", type=float, default=1e-3, help="Adam's (default 0.001)")
+    train.add_argument("--batch-size", type=int, default=None,
+                       help="default 128 (shared) or 64 (transition)")
+    train.add_argument("--learning-rate", type=float, default=None,
+                       help="Adam's (default 0.002 for shared, 0.001 for transition)")
+    train.add_argument("--prior", default="none", metavar="P",
+                       help="shared model: start from the shipped pretrained prior (default "
+                            "'shipped': stdlib/models/shared-prior.pt, pretrained by `inspectlang "
+                            "models --shared` on layouts generated from the training rigs, "
+                            "simulator data), a shared model file, or 'none' (from scratch)")
     train.add_argument("--width", type=int, default=1,
                        help="multiply the network's filters and dense units (1 = the paper's shape)")
     train.add_argument("--seed", type=int, default=0, help="default 0")
@@ -62,9 +103,7 @@ def register(sub) -> None:
     run.add_argument("--rig", required=True, metavar="R", help="shipped rig name or rig .toml")
     run.add_argument("--seed", type=int, default=0, help="simulator seed (default 0)")
     run.add_argument("--controller", choices=CONTROLLER_CHOICES, default="mpc",
-                     help="mpc: behaviour models with the crop's clearance constraint (default); "
-                          "mpc-raw: the models alone; proportional: the baseline; "
-                          "proportional-clear: the baseline with the clearance constraint")
+                     help=CONTROLLER_HELP)
     run.add_argument("--noise", type=float, default=0.0,
                      help="relative wheel-speed noise drawn from the seed (default 0)")
     run.add_argument("--trace", metavar="OUT.jsonl", help="write events (JSON Lines) and OUT.npz poses")
@@ -78,7 +117,7 @@ def register(sub) -> None:
     run.add_argument("--no-explain-fault", action="store_true",
                      help="on a fault (stuck, collisions, time limit), skip re-simulating the stage "
                           "without each nearby obstacle to say which one caused it")
-    run.add_argument("--quiet", action="store_true", help="do not print stages as they start")
+    run.add_argument("--no-stages", action="store_true", help="do not print stages as they start")
     run.set_defaults(func=_run)
 
 
@@ -88,13 +127,19 @@ def _train(args) -> int:
 
     _check_train_flags(args)
     transitions = [_transition(t) for t in args.transition] if args.transition else None
-    config = TrainConfig(epochs=args.epochs, batch_size=args.batch_size,
-                         learning_rate=args.learning_rate, patience=args.patience,
+    shared = args.model == "shared"
+    config = TrainConfig(epochs=_default(args.epochs, 12 if shared else 40),
+                         batch_size=_default(args.batch_size, 128 if shared else 64),
+                         learning_rate=_default(args.learning_rate, 2e-3 if shared else 1e-3),
+                         patience=args.patience, prior=None if args.prior == "none" else args.prior,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
                          wall_cutout=args.wall_cutout, cutout_count=args.cutout_count,
                          position_noise=args.position_noise, erase_passed=args.erase_passed,
-                         counterfactuals=args.counterfactuals)
+                         counterfactuals=args.counterfactuals, model=args.model,
+                         generated=args.generated, scatter=args.scatter,
+                         dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                         dagger_epochs=args.dagger_epochs)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
@@ -102,9 +147,31 @@ def _train(args) -> int:
         print("training interrupted: every finished model is saved and in library.toml; run the "
               "same command again to resume the unfinished one from its checkpoint", file=sys.stderr)
         return 130
+    if report.shared is not None:
+        print(shared_report_line(report.shared, len(report.transitions)))
+        return 0
     for item in report.transitions:
         print(report_line(item))
     return 0
+
+
+def _default(value, fallback):
+    return fallback if value is None else value
+
+
+def shared_report_line(shared, served: int) -> str:
+    """One line for the shared model: its pairs by source (simulator data said as such)."""
+    from inspectlang.words import plural
+
+    sources = ", ".join(f"{count} {name}" for name, count in shared.pairs.items() if count)
+    error = shared.val_error_m or {}
+    held = f", validation error {error['50']:.2f} m at 5 s" if "50" in error else ""
+    simulated = shared.pairs.get("generated", 0) + shared.pairs.get("dagger", 0)
+    prior = f", started from {shared.prior}" if shared.prior else ""
+    note = (" (generated and dagger pairs are simulator data, not your demonstrations)"
+            if simulated else " (your demonstrations only)") + prior
+    return (f"shared model: {sum(shared.pairs.values())} pairs: {sources}{note}{held}, "
+            f"{shared.seconds:.1f} s -> {shared.model}, serving {plural(served, 'transition')}")
 
 
 def report_line(item) -> str:
@@ -123,12 +190,16 @@ def _check_train_flags(args) -> None:
 
     from inspectlang.errors import UsageError
 
-    for name in ("epochs", "patience", "batch_size", "width", "cutout_count"):
-        if getattr(args, name) < 1:
+    for name in ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
+                 "dagger_epochs"):
+        if getattr(args, name) is not None and getattr(args, name) < 1:
             raise UsageError(f"--{name.replace('_', '-')} must be at least 1, not {getattr(args, name)}")
-    if args.seed < 0:
-        raise UsageError(f"--seed must be 0 or more, not {args.seed}", hint="e.g. --seed 0")
-    if not (math.isfinite(args.learning_rate) and args.learning_rate > 0):
+    for name in ("seed", "generated", "scatter", "dagger_rounds"):
+        if getattr(args, name) < 0:
+            raise UsageError(f"--{name.replace('_', '-')} must be 0 or more, not {getattr(args, name)}",
+                             hint=f"e.g. --{name.replace('_', '-')} 0")
+    if args.learning_rate is not None and not (math.isfinite(args.learning_rate)
+                                               and args.learning_rate > 0):
         raise UsageError(f"--learning-rate must be a positive number, not {args.learning_rate:g}",
                          hint="e.g. --learning-rate 0.001 (the default)")
     for name in ("obstacle_weight", "obstacle_reach"):
@@ -173,11 +244,13 @@ def _run(args) -> int:
     result = run(program, args.library, args.rig, controller=args.controller, seed=args.seed,
                  unchecked=args.unchecked, trace=args.trace, limits=limits,
                  actuation_noise=args.noise, explain_fault=not args.no_explain_fault,
-                 on_event=None if args.quiet else _print_stage)
+                 on_event=None if args.no_stages or args.quiet else _print_stage)
     _pictures(args, result)
     status = "completed" if result.completed else f"stopped ({result.fault.reason})"
-    print(f"{status}: {len(result.arrivals)} goals reached in {result.time:.1f} s simulated, "
-          f"{result.collisions} collisions")
+    from inspectlang.words import plural
+
+    print(f"{status}: {plural(len(result.arrivals), 'goal')} reached in {result.time:.1f} s "
+          f"simulated, {plural(result.collisions, 'collision')}")
     if result.fault_explanation is not None:
         print(result.fault_explanation.describe())
     if result.fault is not None:

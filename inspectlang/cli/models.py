@@ -18,6 +18,14 @@ def register(sub) -> None:
     parser.add_argument("--per-rig", type=int, default=6, help="demonstrations per layout (default 6)")
     parser.add_argument("--epochs", type=int, default=20, help="training epochs (default 20)")
     parser.add_argument("--seed", type=int, default=0, help="seed of recording and training (default 0)")
+    parser.add_argument("--shared", action="store_true",
+                        help="instead, pretrain the shared behaviour model's prior "
+                             "(stdlib/models/shared-prior.pt) on layouts generated from the "
+                             "training rigs, with DAgger (simulator data only)")
+    parser.add_argument("--layouts", type=int, default=48,
+                        help="--shared: generated layouts (default 48)")
+    parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
+    parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.set_defaults(func=handler)
 
 
@@ -38,6 +46,8 @@ def handler(args) -> int:
         raise UsageError("--per-rig and --epochs must be at least 1")
     torch.set_num_threads(1)  # reproducible numbers and a fair share of a shared machine
     out = args.out or shipped_network_path().parent
+    if args.shared:
+        return _shared_prior(args, out)
     rigs = training_rigs()
     print(f"recording {args.per_rig} demonstrations on each of {', '.join(rigs)}", file=sys.stderr)
     demos = training_corpus(rigs, per_rig=args.per_rig, seed=args.seed, progress=not args.quiet)
@@ -56,4 +66,28 @@ def handler(args) -> int:
                     title=f"saliency along a demonstration on {demo.rig.name}")
     print(f"wrote {path} ({report.pairs} pairs, {len(report.train_rmse)} epochs, "
           f"validation RMS {report.val_rmse[-1]:.2f} m, {report.seconds:.0f} s)")
+    return 0
+
+
+def _shared_prior(args, out: Path) -> int:
+    from inspectlang.control.shared import PRIOR_FILE, train_prior
+    from inspectlang.control.train import TrainConfig
+    from inspectlang.errors import UsageError
+
+    if min(args.layouts, args.dagger_episodes) < 1 or args.dagger_rounds < 0:
+        raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds 0 or more")
+    config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=6,
+                         dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                         dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
+                         learning_rate=2e-3)
+    model, report = train_prior(config, progress=not args.quiet)
+    model.training["command"] = (f"inspectlang models --shared --layouts {args.layouts} "
+                                 f"--dagger-rounds {args.dagger_rounds} --dagger-episodes "
+                                 f"{args.dagger_episodes} --seed {args.seed}")
+    path = out / PRIOR_FILE
+    model.save(path)
+    error = report.val_error_m or {}
+    print(f"wrote {path} ({sum(report.pairs.values())} simulator pairs: {report.pairs}; "
+          f"validation error at 5 s {error.get('50', float('nan')):.2f} m; DAgger "
+          f"{report.dagger}; {report.seconds:.0f} s)")
     return 0

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-MAX_SPEED = 1.0  # m/s, the robot's top speed (SPEC §4)
+MAX_SPEED = 1.0  # m/s, the robot's top speed (docs/rigs.md)
 MAX_TURN = 1.0  # rad/s
 CONTROL_DT = 0.1  # s per control step
 
@@ -29,7 +29,8 @@ class Observation:
     time: float
     pose: tuple[float, float, float]  # x, y, theta (world frame)
     velocity: tuple[float, float, float]  # vx, vy, omega (world frame)
-    crop: np.ndarray | None = None
+    crop: np.ndarray | None = None  # north-up, 0.1 m per pixel, centred on the robot
+    scene: object | None = None  # the rig as it stands (sim.Simulator.scene), to render other views
 
 
 @dataclass(frozen=True)
@@ -251,6 +252,77 @@ class Avoidance:
         return (1.0, -1.0) if cross >= 0 else (-1.0, 1.0)
 
 
+def predict_points(model, observation: Observation, goal) -> np.ndarray:
+    """The model's predicted positions (H, 2), world frame, from what the robot observes now.
+
+    A world-frame model (the paper's) reads the north-up crop and the pose; a robot-centred
+    one its own heading-up crop (rendered from the scene) and the goal in the robot's frame.
+    """
+    pose = np.asarray(observation.pose, dtype=np.float64)
+    velocity = np.asarray(observation.velocity, dtype=np.float64)
+    if model.spec.frame == "robot":
+        from inspectlang.control.ego import predict_world
+
+        if observation.scene is None:
+            raise ValueError("a robot-centred model needs observations with the scene")
+        return predict_world(model, observation.scene, pose, velocity, goal)
+    from inspectlang.control.dataset import state_features
+
+    if observation.crop is None:
+        raise ValueError("the model needs observations with a crop")
+    state = state_features(pose[None], velocity[None])
+    return pose[:2] + model.predict(observation.crop[None], state)[0]
+
+
+class MPPIController(Controller):
+    """Receding-horizon control (MPPI, ``control.mppi``) toward the model's predicted path.
+
+    Every step: the model predicts where the robot will be 1-5 s ahead (the learned
+    reference); the planner samples control sequences over the robot's dynamics and keeps
+    the weighted best, scored on tracking that reference, keeping the robot's rectangle clear
+    of the occupied pixels of the north-up crop, progress to ``b`` and smoothness. Within the
+    capture radius it drives at ``b`` itself.
+
+    ``avoid=False`` drops the collision term: the models alone (``mpc-raw``). ``model=None``
+    plans straight at ``b`` with the collision term (``proportional-mppi``, a baseline).
+    """
+
+    needs_crop = True
+
+    def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None):
+        super().__init__(target)
+        from inspectlang.control.mppi import MPPI, MPPIConfig
+
+        self.model = model
+        self.avoid = avoid
+        self.config = config or MPPIConfig()
+        self.planner = MPPI(self.config, seed)
+        self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
+
+    def command(self, observation: Observation) -> tuple[float, float]:
+        from inspectlang.control.mppi import DistanceField, reference_path
+
+        pose = np.asarray(observation.pose, dtype=np.float64)
+        goal = (self.target.x, self.target.y)
+        reference = None
+        if self.model is not None:
+            self.predicted = predict_points(self.model, observation, goal)
+            reference = reference_path(pose, self.predicted, self.model.spec.horizons,
+                                       self.config.horizon, self.config.dt)
+        field = None
+        if self.avoid:
+            if observation.crop is None:
+                raise ValueError("MPPIController(avoid=True) needs observations with a crop")
+            field = DistanceField(_occupied(observation.crop), pose, 0.1)
+        vx, vy, omega = observation.velocity
+        state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
+        v, w = self.planner.step(state, reference, goal, self.target.radius, field)
+        plan = self.planner.plan  # the point the plan reaches in 1 s stands for "the aim"
+        ahead = min(len(plan) - 1, max(0, int(round(1.0 / self.config.dt)) - 1))
+        self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
+        return v, w
+
+
 class MPCController(Controller):
     """Predict the robot's future positions from the crop every step and steer toward them.
 
@@ -282,7 +354,7 @@ class MPCController(Controller):
         self.lookahead = lookahead
         self.capture = capture
         self.avoid = avoid
-        self.kind = "mpc" if avoid else "mpc-raw"
+        self.kind = "mpc-veto" if avoid else "pursuit-raw"
         self._features = state_features
         self.avoidance = Avoidance()
 
@@ -290,9 +362,7 @@ class MPCController(Controller):
         if observation.crop is None:
             raise ValueError("MPCController needs observations with a crop")
         pose = np.asarray(observation.pose, dtype=np.float64)
-        state = self._features(pose[None], np.asarray(observation.velocity)[None])
-        offsets = self.model.predict(observation.crop[None], state)[0]
-        self.predicted = pose[:2] + offsets
+        self.predicted = predict_points(self.model, observation, (self.target.x, self.target.y))
         self.aim = self._aim(pose)
         if self.avoid:
             clearance = Clearance(observation.crop, pose, self.model.spec.crop_resolution or 0.1)

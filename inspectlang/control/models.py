@@ -1,4 +1,4 @@
-"""The behaviour CNN of SPEC §6 and its file format (state dict + JSON metadata, loaded safely)."""
+"""The behaviour CNN of docs/control.md and its file format (state dict + JSON metadata, loaded safely)."""
 
 from __future__ import annotations
 
@@ -27,6 +27,13 @@ STATE_FEATURES = ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")  # co
 DEFAULT_FEATURES = ("x", "y", "vx", "vy", "omega")
 BASE_FILTERS = 3  # the paper's three filters per convolution
 BASE_HIDDEN = 32
+# The robot-centred network's inputs besides the heading-up crop: forward speed and turn rate,
+# and where the goal lies in the robot's frame (unit direction ahead/left, distance / 10 m
+# capped at 1). Nothing says where on the deck the robot is, so a swerve cannot be learnt by
+# position: only what the crop shows can move it.
+EGO_FEATURES = ("speed", "omega", "goal_ahead", "goal_left", "goal_distance")
+FRAMES = ("world", "robot")
+SHARED = ("*", "*")  # the transition of a network shared by every transition
 
 
 @dataclass(frozen=True)
@@ -34,10 +41,16 @@ class ModelSpec:
     """Everything needed to rebuild a model and feed it: shapes, features, normalisation.
 
     Inputs are a crop (``channels`` x ``crop_size`` x ``crop_size``, float in
-    [0, 1]) and the ``state_features`` columns of a state row (``STATE_FEATURES``)
-    standardised with ``state_mean``/``state_std``. Outputs are the robot's displacement
-    (dx, dy) in the world frame at each of ``horizons``, divided by
-    ``target_scale`` metres.
+    [0, 1]) and the ``state_features`` columns of a state row standardised with
+    ``state_mean``/``state_std``. Outputs are the robot's displacement (dx, dy) at each of
+    ``horizons``, divided by ``target_scale`` metres.
+
+    ``frame="world"`` is the paper's model: a north-up crop, state rows of
+    ``STATE_FEATURES``, displacements in the world frame. ``frame="robot"`` is the
+    robot-centred one: a heading-up crop (``sim.sensors.crop(aligned=True)``), state rows of
+    ``EGO_FEATURES`` (the goal in the robot's frame), displacements ahead/left of the robot.
+    ``shared`` marks one goal-conditioned network for every transition (``transition`` is
+    then ``SHARED``).
     """
 
     transition: tuple[str, str]
@@ -50,6 +63,8 @@ class ModelSpec:
     state_std: tuple[float, ...] = (1.0,) * len(DEFAULT_FEATURES)
     target_scale: float = 1.0
     crop_resolution: float | None = None  # metres per pixel, when known
+    frame: str = "world"
+    shared: bool = False
 
     def __post_init__(self):
         for name in ("transition", "horizons", "state_features", "state_mean", "state_std"):
@@ -58,6 +73,14 @@ class ModelSpec:
     @property
     def outputs(self) -> int:
         return 2 * len(self.horizons)
+
+    @property
+    def feature_names(self) -> tuple[str, ...]:
+        """The columns of the state rows this model is fed."""
+        return EGO_FEATURES if self.frame == "robot" else STATE_FEATURES
+
+    def serves(self, transition) -> bool:
+        return self.shared or self.transition == tuple(transition)
 
     def to_json(self) -> dict:
         return asdict(self)
@@ -85,9 +108,14 @@ class ModelSpec:
         if not self.horizons or any(not isinstance(h, int) or h < 1 for h in self.horizons):
             problems.append("horizons must be positive step counts")
         n = len(self.state_features)
-        unknown = [f for f in self.state_features if f not in STATE_FEATURES]
+        if self.frame not in FRAMES:
+            problems.append(f"frame must be one of {', '.join(FRAMES)}")
+        names = self.feature_names
+        unknown = [f for f in self.state_features if f not in names]
         if unknown or not n or len(set(self.state_features)) != n:
-            problems.append(f"state_features must be distinct names from {', '.join(STATE_FEATURES)}")
+            problems.append(f"state_features must be distinct names from {', '.join(names)}")
+        if self.shared and self.frame != "robot":
+            problems.append("a shared network must be robot-centred (it reads the goal)")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")
         if any(not math.isfinite(s) or s <= 0 for s in self.state_std):
@@ -126,6 +154,37 @@ class BehaviourNet(nn.Module):
         return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
 
 
+class RobotCentredNet(nn.Module):
+    """The robot-centred network: three convolutions (8, 16, 16 filters x ``width``; kernels 5, 3,
+    3; stride 2, padded), the features joined with the state through two dense layers (128, 64),
+    a linear output.
+
+    Wider than the paper's 3 filters because one network learns every transition and every
+    obstacle encounter; no dropout, since with the data the simulator adds it only slowed
+    learning (docs/benchmarks.md).
+    """
+
+    def __init__(self, spec: ModelSpec):
+        super().__init__()
+        w = spec.width
+        widths, kernels = (8 * w, 16 * w, 16 * w), (5, 3, 3)
+        layers, channels, size = [], spec.channels, spec.crop_size
+        for filters, kernel in zip(widths, kernels):
+            layers += [nn.Conv2d(channels, filters, kernel, stride=2, padding=kernel // 2), nn.ReLU()]
+            channels, size = filters, (size + 2 * (kernel // 2) - kernel) // 2 + 1
+        self.features = nn.Sequential(*layers, nn.Flatten())
+        self.join = nn.Sequential(nn.Linear(channels * size * size + len(spec.state_features), 128),
+                                  nn.ReLU(), nn.Linear(128, 64), nn.ReLU())
+        self.head = nn.Linear(64, spec.outputs)
+
+    def forward(self, crop: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
+
+
+def network_for(spec: ModelSpec) -> nn.Module:
+    return RobotCentredNet(spec) if spec.frame == "robot" else BehaviourNet(spec)
+
+
 @dataclass
 class BehaviourModel:
     """A trained network with its spec; ``predict`` maps raw crops and states to world offsets."""
@@ -139,19 +198,21 @@ class BehaviourModel:
         # Initialise under a private generator so that global RNG state is never used.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
-            net = BehaviourNet(spec)
+            net = network_for(spec)
         return cls(spec, net)
 
     @property
     def feature_columns(self) -> list[int]:
-        return [STATE_FEATURES.index(f) for f in self.spec.state_features]
+        names = self.spec.feature_names
+        return [names.index(f) for f in self.spec.state_features]
 
     def encode_states(self, states: np.ndarray) -> torch.Tensor:
-        """(N, 7) state rows (``STATE_FEATURES``) -> the model's columns, standardised."""
+        """(N, F) state rows (``spec.feature_names``) -> the model's columns, standardised."""
         states = np.asarray(states, dtype=np.float32)
-        if states.ndim != 2 or states.shape[1] != len(STATE_FEATURES):
-            raise ModelError(f"state rows must have the {len(STATE_FEATURES)} columns "
-                             f"{', '.join(STATE_FEATURES)}, not shape {states.shape}")
+        names = self.spec.feature_names
+        if states.ndim != 2 or states.shape[1] != len(names):
+            raise ModelError(f"state rows must have the {len(names)} columns "
+                             f"{', '.join(names)}, not shape {states.shape}")
         mean = np.asarray(self.spec.state_mean, dtype=np.float32)
         std = np.asarray(self.spec.state_std, dtype=np.float32)
         return torch.from_numpy(np.ascontiguousarray((states[:, self.feature_columns] - mean) / std))
@@ -199,7 +260,7 @@ class BehaviourModel:
         where = str(path)
         meta = _read_metadata(path)
         spec = ModelSpec.from_json(meta["spec"], where)
-        if transition is not None and spec.transition != tuple(transition):
+        if transition is not None and not spec.serves(transition):
             raise ModelError(f"model is for transition {'->'.join(spec.transition)}, "
                              f"not {'->'.join(transition)}", file=where,
                              hint="the library's `model` field points at the wrong file")
@@ -212,7 +273,7 @@ class BehaviourModel:
             raise ModelError("model weights do not match their metadata checksum (corrupted or "
                              "replaced file)", file=where, hint="retrain with `inspectlang train LIB`")
         state = _load_tensors(path, where)
-        net = BehaviourNet(spec)
+        net = network_for(spec)
         try:
             net.load_state_dict(state, strict=True)
         except (RuntimeError, TypeError) as err:

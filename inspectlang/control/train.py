@@ -55,6 +55,22 @@ class TrainConfig:
     # learnt with one such obstacle removed, the target moved by the operator's own change
     # (dataset.counterfactual_pairs): which obstacles change the way, and which do not.
     counterfactuals: float = 0.0
+    # Which model: "shared" (default) is one robot-centred, goal-conditioned network for every
+    # transition (control.shared); "transition" is the paper's one network per transition.
+    model: str = "shared"
+    # The shared model's data beyond the user's demonstrations (simulator-generated, reported
+    # apart): layouts generated from the demonstrations' own, obstacles scattered on each, and
+    # DAgger rounds with the scripted operator as the expert. 0 and 0: demonstrations only.
+    generated: int = 16
+    scatter: int = 6
+    dagger_rounds: int = 2
+    dagger_episodes: int = 40
+    dagger_epochs: int = 6
+    every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
+    # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
+    # `inspectlang models --shared` on layouts generated from the training rigs: simulator
+    # data), a path to another shared model, or None to start from scratch.
+    prior: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -79,6 +95,7 @@ class TransitionReport:
 class TrainReport:
     library: Path
     transitions: tuple[TransitionReport, ...] = field(default_factory=tuple)
+    shared: object | None = None  # control.shared.SharedReport when one shared model was trained
 
 
 def model_filename(transition: tuple[str, str]) -> str:
@@ -314,6 +331,8 @@ def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
                          file=str(root / "library.toml"),
                          hint="train only transitions listed in library.toml")
     demos = {name: Demonstration.load(root / name) for name in dict.fromkeys(s.demo for s in segments)}
+    if config.model == "shared":
+        return _train_shared(root, library, segments, demos, wanted, config, force, progress)
     reports = []
     outer = tqdm(wanted, desc="training", unit="model", disable=not progress)
     for transition in outer:
@@ -349,6 +368,32 @@ def _train_one(root, segments, demos, transition, config, force, progress) -> Tr
     return TransitionReport(transition, relative, used, model.training["epochs"], val,
                             model.training["seconds"],
                             available=len(pairs) if len(pairs) > used else None)
+
+
+def _train_shared(root, library, segments, demos, wanted, config, force, progress) -> TrainReport:
+    """One shared model for every controller of the library (control.shared)."""
+    from inspectlang.control.shared import MODEL_FILE, train_shared
+
+    target = root / MODEL_FILE
+    fingerprint = _fingerprint(segments, config, root)
+    served = [t for t in library.controllers if t[0] != "origin" or t in wanted]
+    if not force and _is_current(target, fingerprint):
+        return TrainReport(root, tuple(TransitionReport(t, MODEL_FILE, 0, 0, None, 0.0,
+                                                        skipped="up to date") for t in served))
+
+    def save(model):
+        model.training["fingerprint"] = fingerprint
+        model.save(target)
+
+    model, report = train_shared(root, library, segments, demos, config, progress, save=save)
+    for transition in served:
+        if library.controllers[transition].model != MODEL_FILE:
+            library = _with_model(library, transition, MODEL_FILE, root)
+    epochs = len(model.training["train_loss"])
+    reports = tuple(TransitionReport(t, MODEL_FILE, sum(report.pairs.values()), epochs,
+                                     model.training["train_loss"][-1], report.seconds)
+                    for t in served)
+    return TrainReport(root, reports, shared=report)
 
 
 def _fingerprint(segments, config: TrainConfig, root: Path) -> str:

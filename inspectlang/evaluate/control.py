@@ -19,7 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
-CONTROLLERS = ("mpc", "mpc-raw", "proportional")
+CONTROLLERS = ("mpc", "mpc-raw", "proportional")  # the default set
+ORDER = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional", "proportional-clear",
+         "proportional-mppi")  # how tables list them
 DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)
 START_OFFSET = 0.5  # m: how far from the rig's start a jittered run may begin (inside area 1)
 
@@ -60,8 +62,8 @@ class ControlEvaluation:
         """One row per (split, controller): the figures of the table."""
         rows = []
         keys = sorted({(r.split, r.controller) for r in self.records},
-                      key=lambda k: (k[0] != "train", k[0], CONTROLLERS.index(k[1])
-                                     if k[1] in CONTROLLERS else 9))
+                      key=lambda k: (k[0] != "train", k[0], ORDER.index(k[1])
+                                     if k[1] in ORDER else 9))
         for split, controller in keys:
             rows.append(_row(split, controller,
                              [r for r in self.records if (r.split, r.controller) == (split, controller)]))

@@ -360,7 +360,8 @@ class Planner:
         while cells[-1] != source:
             cells.append(int(pred[cells[-1]]))
         cells.reverse()
-        points = np.array([self.centre(*divmod(c, self.cols)) for c in cells])
+        rows, cols = np.divmod(np.asarray(cells), self.cols)
+        points = np.column_stack([(cols + 0.5) * GRID, self.rig.height - (rows + 0.5) * GRID])
         corners = self._pull_straight(points)
         corners = np.vstack([np.asarray(start[:2], float), corners[1:-1], np.asarray(goal, float)])
         return _resample(corners)
@@ -383,18 +384,47 @@ class Planner:
         return self._index((r0 + r, c0 + c))
 
     def _pull_straight(self, points: np.ndarray) -> np.ndarray:
-        """Keep only the corners needed: a shortcut may not come closer to things than the path did."""
+        """Keep only the corners needed: a shortcut may not come closer to things than the path did.
+
+        Greedy from each kept corner: the farthest point whose line from the corner, and every
+        line before it, keeps the least clearance the path had up to there (less 0.05 m, never
+        under the planner's clearance). All candidate lines from one corner are checked in one
+        vectorised batch, each sampled every 0.05 m as ``_clear_line`` samples it.
+        """
         keep = [0]
-        clear = np.array([self.distance[self.cell(p)] for p in points])
-        i = 0
-        while i < len(points) - 1:
-            j = i + 1
-            while j + 1 < len(points) and self._clear_line(points[i], points[j + 1],
-                                                           clear[i:j + 2].min() - 0.05):
-                j += 1
+        clear = self.distance[self._cells(points)]
+        i, n = 0, len(points)
+        while i < n - 1:
+            j = i + 1  # the line to the next point is always taken
+            while j < n - 1:  # candidates in chunks: most corners are found in the first one
+                ends = np.arange(j + 1, min(n, j + 1 + _CHUNK))
+                needed = np.maximum(np.minimum(np.minimum.accumulate(clear[i + 1:ends[-1] + 1]),
+                                               clear[i])[ends - i - 1] - 0.05, self.clearance)
+                bad = np.flatnonzero(~self._clear_lines(points[i], points[ends], needed))
+                if len(bad):
+                    j = int(ends[bad[0]]) - 1
+                    break
+                j = int(ends[-1])
             keep.append(j)
             i = j
         return points[keep]
+
+    def _cells(self, xy: np.ndarray):
+        rows = np.clip(((self.rig.height - xy[..., 1]) / GRID).astype(int), 0, self.rows - 1)
+        cols = np.clip((xy[..., 0] / GRID).astype(int), 0, self.cols - 1)
+        return rows, cols
+
+    def _clear_lines(self, a, ends: np.ndarray, needed: np.ndarray) -> np.ndarray:
+        """For each end point, whether the line from ``a`` keeps ``needed`` metres everywhere."""
+        lengths = np.sqrt(((ends - a) ** 2).sum(axis=1))
+        steps = np.maximum(2, (lengths / (GRID / 2)).astype(int) + 1)
+        k = np.arange(int(steps.max()))[:, None]
+        s = k * (1.0 / (steps - 1))[None, :]
+        s = np.where(k == steps - 1, 1.0, s)  # as np.linspace: the last sample exactly at the end
+        valid = k < steps
+        pts = a + s[..., None] * (ends - a)[None]
+        along = np.where(valid, self.distance[self._cells(pts)], np.inf)
+        return along.min(axis=0) >= needed
 
     def _clear_line(self, a, b, needed: float) -> bool:
         steps = max(2, int(math.dist(a, b) / (GRID / 2)) + 1)
@@ -403,6 +433,9 @@ class Planner:
         rows = np.clip(((self.rig.height - pts[:, 1]) / GRID).astype(int), 0, self.rows - 1)
         cols = np.clip((pts[:, 0] / GRID).astype(int), 0, self.cols - 1)
         return bool(self.distance[rows, cols].min() >= max(needed, self.clearance))
+
+
+_CHUNK = 32  # candidate shortcuts checked per batch in Planner._pull_straight
 
 
 def _resample(corners: np.ndarray) -> np.ndarray:

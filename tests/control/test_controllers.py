@@ -85,13 +85,14 @@ def test_clearance_sees_obstacles_ahead_but_not_free_colours():
     assert clearance.clear((5, 5), (3, 7))  # through the area
 
 
-def test_mpc_swings_its_aim_around_an_obstacle_the_model_ignores():
+def test_the_veto_swings_its_aim_around_an_obstacle_the_model_ignores():
     east = [(0.5 * k, 0.0) for k in range(1, 6)]
     crop = _crop_with_box(slice(44, 57), slice(62, 68))  # a crate 1.2-1.8 m ahead
     raw = MPCController(GOAL, _constant_model(east), avoid=False)
     raw.act(_obs(0, 0, 0.0, crop))
-    assert raw.aim == pytest.approx((1.5, 0.0)) and raw.kind == "mpc-raw"
+    assert raw.aim == pytest.approx((1.5, 0.0)) and raw.kind == "pursuit-raw"
     safe = MPCController(GOAL, _constant_model(east))
+    assert safe.kind == "mpc-veto"
     safe.act(_obs(0, 0, 0.0, crop))
     assert safe.deflected and abs(safe.aim[1]) > 0.3
     from inspectlang.control.controllers import Clearance

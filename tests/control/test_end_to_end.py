@@ -15,7 +15,7 @@ from inspectlang.sim.operator import record_demo
 from inspectlang.sim.rig import Rig
 
 PROGRAM = "execute(1)\nexecute(2)\nexecute(3)\n"
-TINY = TrainConfig(epochs=4, max_pairs=300, learning_rate=3e-3, seed=0)
+TINY = TrainConfig(epochs=4, max_pairs=300, learning_rate=3e-3, seed=0, model="transition")
 
 
 @pytest.fixture(scope="module")
@@ -110,7 +110,7 @@ def test_one_evaluation_run_measures_the_program(trained, tmp_path):
 
 def test_cli_train_reports_each_transition_and_rejects_bad_flags(trained, capsys):
     library_dir, _ = trained
-    assert main(["train", str(library_dir), "--transition", "1-2", "--epochs", "4",
+    assert main(["train", str(library_dir), "--model", "transition", "--transition", "1-2", "--epochs", "4",
                  "--max-pairs", "300", "--learning-rate", "0.003", "--no-progress"]) == 0
     assert "1->2: up to date (models/1-2.pt)" in capsys.readouterr().out
     assert main(["train", str(library_dir), "--epochs", "0"]) == 2

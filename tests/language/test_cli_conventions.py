@@ -140,9 +140,6 @@ def test_help_texts_point_at_docs_not_at_a_spec_that_does_not_ship():
     from inspectlang.cli._reference import render
 
     offenders = {line for line in render().splitlines() if "SPEC" in line}
-    # `train` is defined in cli/control.py, which another change owns: drop this when it is fixed
-    offenders.discard("Train a behaviour model (SPEC §6) for every labelled transition a->b of "
-                      "the library from its")
     assert offenders == set()
 
 

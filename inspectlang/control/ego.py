@@ -1,0 +1,133 @@
+"""The robot-centred, goal-conditioned behaviour model shared by every transition, and its data.
+
+One network sees a heading-up crop (``sim.sensors.crop(aligned=True)``, 40 x 40 px at 0.2 m,
+so 4 m ahead and either side), reduced to one channel of what is solid (walls and obstacles
+alike: a barrel and a wall corner block the same way), and the goal in the robot's frame, and
+predicts where the robot will be 1-5 s later, ahead/left of it. An obstacle ahead looks the same in every hall, and every obstacle
+encounter of every transition teaches the same skill. The per-transition labels still choose
+the goal, so the ambiguity the paper warns of (the same crop, different ways) stays resolved.
+
+Its training data has three sources, always reported apart (``SOURCES``):
+
+* ``demonstrations``: the user's own, labelled by ``library build`` (segments.json);
+* ``generated``: the scripted operator driving the library's transitions on copies of the
+  demonstrations' own layouts with obstacles scattered on the route (``sim.scatter``),
+  labelled the same way;
+* ``dagger``: states the learned policy itself reaches when it drives those layouts (Ross et
+  al. 2011), labelled by the scripted operator asked from there (``sim.expert.Expert``).
+  This is what keeps small errors from compounding into states no demonstration showed.
+
+Only the demonstrations' layouts and layouts generated from them are ever used: never a
+held-out rig.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from inspectlang.control.models import EGO_FEATURES, HORIZONS
+
+SOURCES = ("demonstrations", "generated", "dagger")
+CROP_SIZE = 40
+CROP_RESOLUTION = 0.2  # m per pixel
+GOAL_SCALE = 10.0  # m: goal distances are read as min(d, 10 m) / 10 m
+
+
+def ego_features(pose, velocity, goal) -> np.ndarray:
+    """(N, 5) rows of ``EGO_FEATURES`` for (N, 3) poses, (N, 3) world velocities, (N, 2) goals."""
+    pose = np.atleast_2d(np.asarray(pose, dtype=np.float64))
+    velocity = np.atleast_2d(np.asarray(velocity, dtype=np.float64))
+    goal = np.broadcast_to(np.asarray(goal, dtype=np.float64), (len(pose), 2))
+    c, s = np.cos(pose[:, 2]), np.sin(pose[:, 2])
+    speed = velocity[:, 0] * c + velocity[:, 1] * s
+    gx, gy = goal[:, 0] - pose[:, 0], goal[:, 1] - pose[:, 1]
+    distance = np.maximum(np.hypot(gx, gy), 1e-6)
+    ahead, left = (c * gx + s * gy) / distance, (-s * gx + c * gy) / distance
+    near = np.minimum(distance, GOAL_SCALE) / GOAL_SCALE
+    return np.column_stack([speed, velocity[:, 2], ahead, left, near]).astype(np.float32)
+
+
+def to_robot(offsets: np.ndarray, theta) -> np.ndarray:
+    """World-frame displacements (N, H, 2) -> (ahead, left) of robots heading ``theta`` (N,)."""
+    c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
+    dx, dy = offsets[..., 0], offsets[..., 1]
+    return np.stack([c * dx + s * dy, -s * dx + c * dy], axis=-1).astype(np.float32)
+
+
+def to_world(offsets: np.ndarray, theta: float) -> np.ndarray:
+    """(H, 2) (ahead, left) displacements of a robot heading ``theta`` -> world frame."""
+    c, s = math.cos(theta), math.sin(theta)
+    return np.column_stack([c * offsets[:, 0] - s * offsets[:, 1], s * offsets[:, 0] + c * offsets[:, 1]])
+
+
+def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESOLUTION) -> np.ndarray:
+    """Heading-up occupancy crops (N, 1, size, size), uint8 0 (free) or 255 (solid)."""
+    from inspectlang.control.controllers import _occupied
+    from inspectlang.sim.sensors import crop, top_view
+
+    view = top_view(scene, resolution)
+    out = np.empty((len(poses), 1, size, size), np.uint8)
+    for i, pose in enumerate(poses):
+        image = crop(view, pose, size=size, aligned=True, draw_robot=False, resolution=resolution)
+        out[i, 0] = _occupied(image) * np.uint8(255)
+    return out
+
+
+def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
+    """A robot-centred model's predicted positions (H, 2) in the world frame."""
+    spec = model.spec
+    crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION)
+    state = ego_features(pose[None], velocity[None], np.asarray(goal)[None])
+    offsets = model.predict(crop.astype(np.float32) / 255.0, state)[0]
+    return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
+
+
+@dataclass
+class EgoPairs:
+    """Training pairs of the shared model: inputs, robot-frame targets, where each came from."""
+
+    crops: np.ndarray  # (N, 1, S, S) uint8 occupancy
+    states: np.ndarray  # (N, 5) float32, EGO_FEATURES
+    targets: np.ndarray  # (N, H, 2) float32 m, ahead/left of the robot
+    source: np.ndarray  # (N,) index into SOURCES
+    group: np.ndarray  # (N,) demonstration or layout number: validation holds out whole groups
+
+    def __len__(self) -> int:
+        return len(self.states)
+
+    @classmethod
+    def empty(cls, size: int = CROP_SIZE, horizons: int = len(HORIZONS)) -> "EgoPairs":
+        return cls(np.zeros((0, 1, size, size), np.uint8), np.zeros((0, len(EGO_FEATURES)), np.float32),
+                   np.zeros((0, horizons, 2), np.float32), np.zeros(0, np.int8), np.zeros(0, np.int32))
+
+    def extend(self, other: "EgoPairs") -> "EgoPairs":
+        return EgoPairs(*(np.concatenate([a, b]) for a, b in
+                          zip((self.crops, self.states, self.targets, self.source, self.group),
+                              (other.crops, other.states, other.targets, other.source, other.group))))
+
+    def subset(self, mask) -> "EgoPairs":
+        return EgoPairs(self.crops[mask], self.states[mask], self.targets[mask], self.source[mask],
+                        self.group[mask])
+
+    def counts(self) -> dict[str, int]:
+        return {name: int((self.source == i).sum()) for i, name in enumerate(SOURCES)}
+
+
+def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str, group: int,
+                  every: int = 1, horizons=HORIZONS, size: int = CROP_SIZE,
+                  resolution: float = CROP_RESOLUTION) -> EgoPairs:
+    """Pairs from steps [start, end) of a recorded path driving to ``goal``; horizons past the
+    end take the position at the end (once at the goal the next controller takes over)."""
+    from inspectlang.control.dataset import future_offsets
+
+    pose, velocity = np.asarray(pose), np.asarray(velocity)
+    offsets = future_offsets(pose[:, :2], start, end, tuple(horizons))[::every]
+    steps = np.arange(start, end)[::every]
+    return EgoPairs(ego_crops(scene, pose[steps], size, resolution),
+                    ego_features(pose[steps], velocity[steps], goal),
+                    to_robot(offsets, pose[steps, 2]),
+                    np.full(len(steps), SOURCES.index(source), np.int8),
+                    np.full(len(steps), group, np.int32))

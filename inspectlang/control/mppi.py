@@ -1,0 +1,267 @@
+"""A sampling-based receding-horizon controller (MPPI) over the robot's own dynamics.
+
+Every 0.1 s control step the planner samples a few hundred control sequences
+around its previous solution (warm start, shifted by one step), rolls each one
+out through the differential-drive model the simulator uses (acceleration-
+limited speed and turn rate), scores the rollouts, and averages them with
+weights ``exp(-cost / temperature)`` (Williams et al., 2017). The first control
+of the average is applied; the rest warm-starts the next step.
+
+The cost of a rollout (``CostWeights``; every weight documented there):
+
+* **tracking** of the reference path, the points the learned model predicted
+  1-5 s ahead (interpolated from the robot's position now), so the model sets
+  where the robot goes;
+* **collision**, from a distance field of the occupied pixels of a crop (walls,
+  barrels, barriers, crates; ``scipy.ndimage.distance_transform_edt`` once per
+  step) looked up at twelve points on the outline of the robot's real
+  1.0 x 0.67 m rectangle at every other step of the rollout;
+* **progress** to the goal: the distance left at the end of the horizon,
+  dominant once the goal is within the capture radius;
+* **smoothness** and **effort**: changes of the command between steps, and
+  turning.
+
+``collision=0`` gives the planner with no obstacle information (the ``mpc-raw``
+ablation: it follows the models' predictions and nothing else).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH
+
+CONTROL_DT = 0.1  # s, the control rate
+ACCELERATION = 2.0  # m/s^2: the simulator's drive limit (sim.physics.ACCELERATION)
+TURN_ACCELERATION = 4.0  # rad/s^2 (sim.physics.TURN_ACCELERATION)
+MAX_SPEED, MIN_SPEED, MAX_TURN = 1.0, -0.3, 1.0  # commands; the operator never reverses far
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the MPPI cost; each term is normalised so that 1 is 'one metre of trouble'."""
+
+    # Mean squared distance (m^2) from the rollout to the reference path over the horizon: the
+    # learned path is the main thing to follow.
+    tracking: float = 1.0
+    # Per outline point and checked step, squared shortfall (m^2) of its distance to the nearest
+    # occupied pixel under ``safe``; large, so that no tracking gain buys a scrape.
+    collision: float = 200.0
+    # Added once per checked step where an outline point is closer than ``contact``: a hit.
+    contact: float = 50.0
+    safe: float = 0.25  # m wanted between the robot's outline and anything solid
+    contact_distance: float = 0.08  # m: closer than this is a touch, given the 0.1 m pixels
+    # Distance (m) to the goal at the end of the horizon; within capture it replaces tracking.
+    progress: float = 0.3
+    # Squared change of the command between steps, (m/s)^2 and (rad/s)^2: no jitter.
+    smoothness: float = 0.5
+    # Mean squared turn rate (rad/s)^2: turn only when it helps.
+    effort: float = 0.02
+
+
+@dataclass(frozen=True)
+class MPPIConfig:
+    horizon: int = 25  # knots of ``dt`` s: 5 s, as far as the models predict
+    dt: float = 0.2  # s per knot; the command is held for two control steps between knots
+    samples: int = 128
+    temperature: float = 0.05  # in cost units; smaller follows the best rollout more greedily
+    noise: tuple[float, float] = (0.35, 0.6)  # std of the sampled (v, omega) perturbations
+    smoothing: int = 5  # steps of the moving average the noise is smoothed with
+    check_every: int = 2  # collision checked at every n-th knot of a rollout (every 0.4 s)
+    capture: float = 2.5  # goal radii within which progress replaces tracking
+    weights: CostWeights = CostWeights()
+
+
+# The robot's outline, 10 points in its own frame (x ahead, y left): the corners, the middles of
+# all four sides and the thirds of the front. Neighbours are at most 0.5 m apart, so when every
+# point is more than 0.25 m (``CostWeights.safe``) from every occupied pixel, so is the whole
+# rectangle.
+_L, _W = ROBOT_LENGTH / 2, ROBOT_WIDTH / 2
+OUTLINE = np.array([(_L, _W), (_L, -_W), (-_L, _W), (-_L, -_W), (_L, 0.0), (-_L, 0.0),
+                    (0.0, _W), (0.0, -_W), (_L, _W / 2), (_L, -_W / 2)])
+
+
+class DistanceField:
+    """Metres from each pixel of a crop to the nearest occupied one, with the crop's geometry.
+
+    ``aligned`` crops face the robot's heading (row 0 ahead); north-up crops have row 0 north.
+    The robot stands at pixel (size // 2, size // 2) either way (sim.sensors.crop).
+    """
+
+    def __init__(self, occupied: np.ndarray, pose, resolution: float, aligned: bool = False,
+                 window: int | None = 80):
+        from scipy import ndimage
+
+        occupied = np.asarray(occupied, bool)
+        if window is not None and occupied.shape[0] > window:
+            # The central window only (4 m each way at 0.1 m): what 4 s of driving can reach
+            # at the speeds the plan uses near things; beyond it reads as clear.
+            cut = (occupied.shape[0] - window) // 2
+            occupied = occupied[cut:cut + window, cut:cut + window]
+        self.size = occupied.shape[0]
+        self.resolution = float(resolution)
+        self.pose = np.asarray(pose, float)
+        self.aligned = aligned
+        if occupied.any():
+            self.field = ndimage.distance_transform_edt(~occupied).astype(np.float32) * resolution
+        else:
+            self.field = np.full(occupied.shape, np.float32(self.size * resolution))
+        # Past the crop's edge nothing is known: treat it as half a crop away, i.e. clear.
+        self.beyond = np.float32(self.size * resolution / 2)
+
+    def at(self, xy: np.ndarray) -> np.ndarray:
+        """Distance (m) at world points ``xy`` (..., 2); points off the crop read as clear."""
+        half, res = self.size // 2, self.resolution
+        if self.aligned:
+            dx, dy = xy[..., 0] - self.pose[0], xy[..., 1] - self.pose[1]
+            c, s = math.cos(self.pose[2]), math.sin(self.pose[2])
+            rows = np.rint(half - (c * dx + s * dy) / res).astype(np.intp)
+            cols = np.rint(half - (-s * dx + c * dy) / res).astype(np.intp)
+        else:
+            # North-up: the robot's pixel holds its position; offsets in whole pixels from there.
+            x0 = math.floor(self.pose[0] / res) - half
+            y0 = math.floor(self.pose[1] / res) + half
+            cols = np.floor(xy[..., 0] / res).astype(np.intp) - x0
+            rows = y0 - np.floor(xy[..., 1] / res).astype(np.intp)
+        inside = (rows >= 0) & (rows < self.size) & (cols >= 0) & (cols < self.size)
+        top = self.size - 1
+        rows, cols = np.minimum(np.maximum(rows, 0), top), np.minimum(np.maximum(cols, 0), top)
+        return np.where(inside, self.field[rows, cols], self.beyond)
+
+
+def footprint_distance(field: DistanceField, poses: np.ndarray) -> np.ndarray:
+    """Distance (m) from the robot's outline at ``poses`` (..., 3) to the nearest occupied pixel,
+    the least over the outline's points: (...)."""
+    c, s = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])
+    px = poses[..., 0:1] + c * OUTLINE[:, 0] - s * OUTLINE[:, 1]
+    py = poses[..., 1:2] + s * OUTLINE[:, 0] + c * OUTLINE[:, 1]
+    return field.at(np.stack([px, py], axis=-1)).min(axis=-1)
+
+
+def collision_cost(field: DistanceField | None, poses: np.ndarray, weights: CostWeights) -> np.ndarray:
+    """(N, T, 3) poses -> (N,) collision cost of each rollout (0 without a field)."""
+    if field is None or weights.collision == 0:
+        return np.zeros(poses.shape[0])
+    gap = footprint_distance(field, poses)
+    short = np.clip(weights.safe - gap, 0.0, None)
+    return (weights.collision * (short ** 2).sum(axis=1)
+            + weights.contact * (gap < weights.contact_distance).sum(axis=1))
+
+
+def rollout(state: np.ndarray, controls: np.ndarray, dt: float = 0.2) -> np.ndarray:
+    """Poses (N, T, 3) after each of T commands (N, T, 2) from ``state`` (x, y, theta, v, omega).
+
+    The simulator's model: the speed and turn rate move toward the command no faster than the
+    acceleration limits, then the pose integrates them.
+    """
+    n, steps = controls.shape[:2]
+    x = np.full(n, state[0])
+    y = np.full(n, state[1])
+    theta = np.full(n, state[2])
+    v = np.full(n, state[3])
+    w = np.full(n, state[4])
+    dv, dw = ACCELERATION * dt, TURN_ACCELERATION * dt
+    out = np.empty((n, steps, 3))
+    minimum, maximum = np.minimum, np.maximum  # np.clip's dispatch costs more than the work here
+    for t in range(steps):
+        v += minimum(maximum(controls[:, t, 0] - v, -dv), dv)
+        w += minimum(maximum(controls[:, t, 1] - w, -dw), dw)
+        # Heading at the middle of the step: second-order accurate on arcs.
+        mid = theta + 0.5 * w * dt
+        theta = theta + w * dt
+        x += v * np.cos(mid) * dt
+        y += v * np.sin(mid) * dt
+        out[:, t, 0], out[:, t, 1], out[:, t, 2] = x, y, theta
+    return out
+
+
+def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: float = 0.2) -> np.ndarray:
+    """The model's predicted points (H, 2) at ``horizons`` control steps (0.1 s) ahead,
+    interpolated at each of ``steps`` knots of ``dt`` s from the robot's position now:
+    (steps, 2); past the last horizon it stays at the last point."""
+    knots = np.concatenate([[0], np.asarray(horizons, float) * CONTROL_DT])
+    points = np.vstack([np.asarray(position, float)[None, :2], predicted])
+    t = np.arange(1, steps + 1, dtype=float) * dt
+    return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
+
+
+class MPPI:
+    """The planner's state between steps: the mean control sequence (warm start) and the RNG."""
+
+    def __init__(self, config: MPPIConfig = MPPIConfig(), seed: int = 0):
+        self.config = config
+        self.rng = np.random.default_rng(seed)
+        self.mean = np.zeros((config.horizon, 2))
+        self.rollouts: np.ndarray | None = None  # (N, T, 3) sampled at the last step, for pictures
+        self.plan: np.ndarray | None = None  # (T, 3) the chosen plan's rollout
+        self.costs: np.ndarray | None = None
+
+    def step(self, state, reference: np.ndarray | None, goal, goal_radius: float,
+             field: DistanceField | None) -> tuple[float, float]:
+        """One receding-horizon step from ``state`` (x, y, theta, v, omega): the command to apply.
+
+        ``reference`` (T, 2) is the path to track (None: drive at the goal), ``field`` the
+        occupied pixels' distance field (None: no collision term).
+        """
+        cfg = self.config
+        state = np.asarray(state, float)
+        candidates = self._sample()
+        poses = rollout(state, candidates, cfg.dt)
+        cost = self._cost(state, poses, candidates, reference, goal, goal_radius, field)
+        best = cost.min()
+        weights = np.exp(-(cost - best) / cfg.temperature)
+        weights /= weights.sum()
+        self.mean = np.tensordot(weights, candidates, axes=1)
+        # The weighted mean of the rollouts stands for the mean's own rollout (they differ by
+        # the curvature of the dynamics over the spread of the samples, a few cm).
+        self.plan = np.tensordot(weights, poses, axes=1)
+        self.rollouts, self.costs = poses, cost
+        command = (float(self.mean[0, 0]), float(self.mean[0, 1]))
+        self.mean = np.vstack([self.mean[1:], self.mean[-1:]])  # shift: the warm start of next step
+        return command
+
+    def _sample(self) -> np.ndarray:
+        cfg = self.config
+        n, steps = cfg.samples, cfg.horizon
+        noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2)) * np.asarray(cfg.noise)
+        if cfg.smoothing > 1:  # smooth noise explores manoeuvres, not chatter
+            kernel = np.ones(cfg.smoothing) / math.sqrt(cfg.smoothing)
+            csum = np.cumsum(noise, axis=1)
+            csum = np.concatenate([np.zeros((n, 1, 2)), csum], axis=1)
+            noise = (csum[:, cfg.smoothing:] - csum[:, :-cfg.smoothing]) * kernel[0]
+        candidates = self.mean[None] + noise
+        # A few fixed candidates the noise may miss: the warm start itself, standing still,
+        # turning in place either way, and straight ahead at full speed.
+        candidates[0] = self.mean
+        candidates[1] = 0.0
+        candidates[2, :, 0], candidates[2, :, 1] = 0.0, MAX_TURN
+        candidates[3, :, 0], candidates[3, :, 1] = 0.0, -MAX_TURN
+        candidates[4, :, 0], candidates[4, :, 1] = MAX_SPEED, 0.0
+        candidates[..., 0] = np.clip(candidates[..., 0], MIN_SPEED, MAX_SPEED)
+        candidates[..., 1] = np.clip(candidates[..., 1], -MAX_TURN, MAX_TURN)
+        return candidates
+
+    def _cost(self, state, poses, controls, reference, goal, goal_radius, field) -> np.ndarray:
+        cfg, w = self.config, self.config.weights
+        goal = np.asarray(goal, float)
+        near_goal = math.dist(state[:2], goal) <= cfg.capture * goal_radius
+        cost = np.zeros(len(poses))
+        if reference is not None and not near_goal:
+            cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)
+        progress_weight = w.progress if reference is not None and not near_goal else 1.0
+        left = np.linalg.norm(poses[:, :, :2] - goal, axis=-1)
+        # Once inside the goal's radius a rollout has arrived: the controller stops there.
+        arrived = left <= goal_radius
+        remaining = np.where(arrived.any(1), 0.0, left[:, -1])
+        cost += progress_weight * remaining
+        if near_goal or reference is None:
+            cost += 0.1 * left.mean(1)  # and get there soon
+        cost += collision_cost(field, poses[:, ::cfg.check_every], w)
+        jerk = np.diff(np.concatenate([np.tile([state[3], state[4]], (len(controls), 1, 1)),
+                                       controls], axis=1), axis=1)
+        cost += w.smoothness * (jerk ** 2).sum(-1).mean(1)
+        cost += w.effort * (controls[..., 1] ** 2).mean(1)
+        return cost

@@ -1,0 +1,396 @@
+"""Training the shared robot-centred model: the user's demonstrations, generated layouts, DAgger.
+
+``train_shared(folder, config)`` is what ``inspectlang train`` does by default:
+
+1. pairs from the library's labelled demonstrations (``control.ego.stretch_pairs``);
+2. with ``config.generated = N > 0``: N copies of the demonstrations' own layouts with
+   ``config.scatter`` obstacles scattered on the route (``sim.scatter``), the scripted operator
+   driving the library's transitions on each, labelled by arrival at the library's goals like
+   the user's demonstrations;
+3. a first fit; then ``config.dagger_rounds`` rounds of DAgger: the model drives every
+   transition on fresh generated layouts through the planner with no obstacle term (exactly
+   ``mpc-raw``), the scripted operator labels the states it reached (``sim.expert``), and the
+   model is trained further on everything gathered so far.
+
+The model is written after the first fit and after every round (atomically), so Ctrl-C keeps
+the last finished stage. Its JSON lists the pairs from each source.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm import tqdm
+
+from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
+from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
+from inspectlang.errors import ModelError
+
+MODEL_FILE = "models/shared.pt"
+VALIDATION_EVERY = 8  # every 8th demonstration and generated layout is held out for validation
+DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate control`
+
+
+@dataclass(frozen=True)
+class Goal:
+    name: str
+    x: float
+    y: float
+    radius: float
+
+
+def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], every: int) -> EgoPairs:
+    """Pairs from every labelled stretch of the user's demonstrations (to a known goal)."""
+    pairs = EgoPairs.empty()
+    names = list(dict.fromkeys(s.demo for s in segments))
+    for seg in segments:
+        goal = goals.get(seg.to)
+        if goal is None:
+            continue
+        demo = demos[seg.demo]
+        if seg.end > len(demo.pose):
+            raise ModelError(f"segment {seg.from_}->{seg.to} [{seg.start}, {seg.end}) lies beyond "
+                             f"the end of {seg.demo} ({len(demo.pose)} steps)",
+                             file=str(root / "segments.json"),
+                             hint="rebuild the library with `inspectlang library build`")
+        pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, seg.start, seg.end,
+                                           (goal.x, goal.y), "demonstrations", names.index(seg.demo),
+                                           every))
+    return pairs
+
+
+def route_of(segments_of_demo, rig, goals: dict[str, Goal]) -> list[str]:
+    """The demonstration's sequence of library goals, as the rig's own goal names (the nearest
+    area or waypoint within the goal's radius + 1 m; goals with none are left out)."""
+    names = list(rig.goal_names)
+    positions = np.array([rig.goal_position(n) for n in names])
+    route = []
+    for seg in segments_of_demo:
+        for label in ((seg.from_,) if not route else ()) + (seg.to,):
+            goal = goals.get(label)
+            if goal is None:
+                continue
+            d = np.hypot(*(positions - (goal.x, goal.y)).T)
+            if d.min() <= goal.radius + 1.0:
+                name = names[int(np.argmin(d))]
+                if not route or route[-1] != name:
+                    route.append(name)
+    return _first_cover(route)
+
+
+def _first_cover(route: list[str]) -> list[str]:
+    """The shortest start of ``route`` that drives each of its legs at least once: generated
+    layouts need every transition, not every repeat (the paper's patrol repeats itself)."""
+    legs = set(zip(route, route[1:]))
+    seen = set()
+    for k, leg in enumerate(zip(route, route[1:])):
+        seen.add(leg)
+        if seen == legs:
+            return route[:k + 2]
+    return route
+
+
+def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, every: int,
+                    progress: bool) -> tuple[EgoPairs, list[Task]]:
+    """Pairs from the scripted operator on ``count`` generated layouts, and a Task per layout.
+
+    ``sources`` are (rig, route) pairs to generate from, in turn; ``goals_of(rig)`` gives the
+    goals (name -> Goal) the recordings are labelled by (arrival in their radius), and the
+    transitions between them are what the layout's Task practises.
+    """
+    from inspectlang.control.dataset import arrival_segments
+    from inspectlang.errors import SimulationError
+    from inspectlang.sim.scatter import record_scattered
+
+    pairs, tasks = EgoPairs.empty(), []
+    sources = [(rig, route) for rig, route in sources if len(route) >= 2]
+    if not sources or count <= 0:
+        return pairs, tasks
+    for i in tqdm(range(count), desc="generated layouts", unit="layout", disable=not progress,
+                  leave=False):
+        rig, route = sources[i % len(sources)]
+        count_here = (scatter, scatter + 2, max(1, scatter // 2))[i % 3]  # sparse to dense
+        try:
+            demo = record_scattered(rig, route, count_here, seed=seed * 100_003 + i,
+                                    keep_left=bool(i % 2))
+        except SimulationError:
+            continue  # this draw left no drivable layout; the next one will do
+        goals = goals_of(rig)
+        found = []
+        for a, b, start, end in arrival_segments(demo.pose[:, :2], list(goals.values()),
+                                                 start="origin"):
+            if a == "origin":
+                continue
+            found.append((a, b))
+            goal = goals[b]
+            pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, start, end,
+                                               (goal.x, goal.y), "generated", 1000 + i, every))
+        tasks.append(Task(demo.rig, goals, tuple(dict.fromkeys(found))))
+    return pairs, tasks
+
+
+@dataclass(frozen=True)
+class Task:
+    """A layout to practise on, its goals, and the transitions to drive between them."""
+
+    layout: object  # Rig
+    goals: dict
+    transitions: tuple
+
+
+def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
+                 every: int, progress: bool) -> tuple[EgoPairs, dict]:
+    """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
+    labels every ``every``-th state it reached. Returns the pairs and how the episodes ended."""
+    from inspectlang.control.controllers import MPPIController, Observation, Target
+    from inspectlang.control.ego import ego_crops, ego_features, to_robot
+    from inspectlang.sim.expert import expert_for
+    from inspectlang.sim.physics import Simulator
+
+    pairs, outcomes = EgoPairs.empty(), {"arrived": 0, "collided": 0, "stuck": 0, "timeout": 0}
+    tasks = [t for t in tasks if t.transitions]
+    if not tasks:
+        return pairs, outcomes
+    for k in tqdm(range(episodes), desc="DAgger", unit="episode", disable=not progress, leave=False):
+        task = tasks[int(rng.integers(len(tasks)))]
+        layout = task.layout
+        a, b = task.transitions[int(rng.integers(len(task.transitions)))]
+        start, goal = task.goals[a], task.goals[b]
+        expert = expert_for(layout, (goal.x, goal.y))
+        angle, offset = rng.uniform(0, 2 * math.pi), rng.uniform(0, 0.5 * start.radius)
+        pose0 = (start.x + offset * math.cos(angle), start.y + offset * math.sin(angle),
+                 rng.uniform(-math.pi, math.pi))
+        if not expert.reachable_from(pose0[:2]):
+            continue
+        sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0, actuation_noise=DAGGER_NOISE)
+        controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
+                                    seed=int(rng.integers(2**31)))
+        poses, velocities, outcome = _drive(sim, controller, Observation)
+        outcomes[outcome] += 1
+        steps = np.arange(0, len(poses), every)
+        if not len(steps):
+            continue
+        labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in steps])
+        offsets = labels - poses[steps, None, :2]
+        pairs = pairs.extend(EgoPairs(ego_crops(layout, poses[steps]),
+                                      ego_features(poses[steps], velocities[steps], (goal.x, goal.y)),
+                                      to_robot(offsets, poses[steps, 2]),
+                                      np.full(len(steps), SOURCES.index("dagger"), np.int8),
+                                      np.full(len(steps), 2000 + k, np.int32)))
+    return pairs, outcomes
+
+
+def _drive(sim, controller, Observation, limit: float = 60.0, stuck_after: float = 8.0):
+    """Run one controller until it arrives, touches something, stalls or runs out of time."""
+    poses, velocities = [], []
+    anchor, anchor_time = sim.pose[:2], 0.0
+    while sim.time < limit:
+        pose, velocity = tuple(sim.pose), tuple(sim.velocity)
+        poses.append(pose)
+        velocities.append(velocity)
+        command = controller.act(Observation(sim.time, pose, velocity, sim.crop(100), sim.scene))
+        if controller.done:
+            return np.array(poses), np.array(velocities), "arrived"
+        sim.step(command)
+        if sim.collisions:
+            return np.array(poses), np.array(velocities), "collided"
+        if math.dist(sim.pose[:2], anchor) > 0.3:
+            anchor, anchor_time = sim.pose[:2], sim.time
+        elif sim.time - anchor_time > stuck_after:
+            return np.array(poses), np.array(velocities), "stuck"
+    return np.array(poses), np.array(velocities), "timeout"
+
+
+# --- fitting ------------------------------------------------------------------------------------
+
+
+def new_model(pairs: EgoPairs, width: int, seed: int) -> BehaviourModel:
+    """A fresh shared model whose normalisation comes from ``pairs``."""
+    std = np.maximum(pairs.states.std(0), 1e-3)
+    scale = float(np.sqrt((pairs.targets ** 2).mean())) if len(pairs) else 1.0
+    spec = ModelSpec(transition=SHARED, crop_size=CROP_SIZE, channels=1, width=width,
+                     horizons=HORIZONS, state_features=EGO_FEATURES,
+                     state_mean=tuple(map(float, pairs.states.mean(0))), state_std=tuple(map(float, std)),
+                     target_scale=max(scale, 0.1), crop_resolution=CROP_RESOLUTION, frame="robot",
+                     shared=True)
+    return BehaviourModel.new(spec, seed=seed)
+
+
+def fit(model: BehaviourModel, train: EgoPairs, epochs: int, batch_size: int, learning_rate: float,
+        rng: np.random.Generator, progress: bool, desc: str) -> list[float]:
+    """Adam on the mean squared error of the scaled targets; returns the loss per epoch."""
+    net = model.net
+    optimiser = torch.optim.Adam(net.parameters(), lr=learning_rate)
+    states = model.encode_states(train.states)
+    targets = torch.from_numpy(train.targets.reshape(len(train), -1) / model.spec.target_scale).float()
+    losses = []
+    bar = tqdm(range(epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
+    for _ in bar:
+        net.train()
+        order = rng.permutation(len(train))
+        total = 0.0
+        for first in range(0, len(order), batch_size):
+            idx = np.sort(order[first:first + batch_size])
+            crops = torch.from_numpy(train.crops[idx]).float().div_(255.0)
+            loss = ((net(crops, states[idx]) - targets[idx]) ** 2).mean()
+            optimiser.zero_grad()
+            loss.backward()
+            optimiser.step()
+            total += float(loss.detach()) * len(idx)
+        losses.append(total / max(1, len(order)))
+        bar.set_postfix(loss=f"{losses[-1]:.4f}")
+    net.eval()
+    return losses
+
+
+def validation_error(model: BehaviourModel, val: EgoPairs) -> dict[str, float] | None:
+    """Mean error (m) per horizon on held-out pairs."""
+    if not len(val):
+        return None
+    predicted = np.concatenate([model.predict(val.crops[i:i + 512].astype(np.float32) / 255.0,
+                                              val.states[i:i + 512]) for i in range(0, len(val), 512)])
+    error = np.linalg.norm(predicted - val.targets, axis=-1).mean(axis=0)
+    return {str(h): round(float(e), 4) for h, e in zip(model.spec.horizons, error)}
+
+
+def held_out(pairs: EgoPairs) -> np.ndarray:
+    return (pairs.group % VALIDATION_EVERY) == VALIDATION_EVERY - 1
+
+
+@dataclass(frozen=True)
+class SharedReport:
+    model: str
+    pairs: dict  # per source
+    seconds: float
+    val_error_m: dict | None
+    dagger: list  # per round: how the episodes ended
+    prior: str | None = None  # the model training started from (simulator data), if any
+
+
+def train_shared(root: Path, library, segments, demos, config, progress: bool = True,
+                 save=None) -> tuple[BehaviourModel, SharedReport]:
+    """Build the data and train the shared model (see the module docstring)."""
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # small batches: one thread is faster, and fair to a shared machine
+    try:
+        return _train_shared(root, library, segments, demos, config, progress, save)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _train_shared(root, library, segments, demos, config, progress, save):
+    goals = {name: Goal(name, g.x, g.y, g.radius) for name, g in library.goals.items()}
+    data = demonstration_pairs(root, segments, demos, goals, max(1, config.every))
+    if not len(data):
+        raise ModelError("no labelled demonstration step drives to a goal of the library",
+                         file=str(root / "segments.json"),
+                         hint="rebuild the library with `inspectlang library build`")
+    labelled = {g for seg in segments for g in (seg.from_, seg.to) if g in goals}
+    visiting = {name: goal for name, goal in goals.items() if name in labelled}
+    by_demo: dict[str, list] = {}
+    for seg in segments:
+        by_demo.setdefault(seg.demo, []).append(seg)
+    sources = [(demos[name].rig, route_of(segs, demos[name].rig, goals)) for name, segs in by_demo.items()]
+    prior = load_prior(config.prior) if config.prior else None
+    return fit_with_dagger(data, sources, lambda rig: visiting, config, progress, save, prior)
+
+
+def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, save=None,
+                    prior: BehaviourModel | None = None):
+    """Generated layouts, a first fit (from ``prior``'s weights when given), DAgger rounds."""
+    started = time.perf_counter()
+    rng = np.random.default_rng([config.seed, 0x5A4ED])
+    every = max(1, config.every)
+    generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
+                                       config.seed, every, progress)
+    data = data.extend(generated)
+    val_mask = held_out(data)
+    val, train = data.subset(val_mask), data.subset(~val_mask)
+    model = prior if prior is not None else new_model(train, config.width, config.seed)
+    losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
+                 progress, "shared model")
+    rounds: list[dict] = []
+    _stamp(model, data, val, losses, rounds, started, config, tasks, prior)
+    if save is not None:
+        save(model)
+    practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
+    for r in range(config.dagger_rounds):
+        extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress)
+        rounds.append(outcomes)
+        train, data = train.extend(extra), data.extend(extra)
+        losses += fit(model, train, config.dagger_epochs, config.batch_size,
+                      config.learning_rate * 0.5, rng, progress, f"DAgger round {r + 1}")
+        _stamp(model, data, val, losses, rounds, started, config, tasks, prior)
+        if save is not None:
+            save(model)
+    report = SharedReport(MODEL_FILE, data.counts(), round(time.perf_counter() - started, 3),
+                          model.training.get("val_error_m"), rounds,
+                          None if prior is None else prior.training.get("source"))
+    return model, report
+
+
+# --- the shipped prior ------------------------------------------------------------------------
+
+PRIOR_FILE = "shared-prior.pt"
+RING_ROUTE = "1 2 3 4 1 4 3 2 1"  # every transition of the shipped decks, both ways round
+
+
+def shipped_prior_path() -> Path:
+    from importlib import resources
+
+    return Path(str(resources.files("inspectlang.stdlib") / "models" / PRIOR_FILE))
+
+
+def load_prior(spec: str) -> BehaviourModel:
+    """``"shipped"`` (stdlib/models/shared-prior.pt, made by `inspectlang models --shared`) or a
+    path to a shared model to start from."""
+    path = shipped_prior_path() if spec == "shipped" else Path(spec)
+    if spec == "shipped" and not path.is_file():
+        raise ModelError("the shipped prior of the shared model is missing", file=str(path),
+                         hint="make it with `make models` (`inspectlang models --shared`), or train "
+                              "from scratch with `--prior none`")
+    model = BehaviourModel.load(path)
+    if not model.spec.shared:
+        raise ModelError("the prior is not a shared robot-centred model", file=str(path),
+                         hint="give a models/shared.pt, or `--prior none` to start from scratch")
+    model.training = {**model.training, "source": str(path) if spec != "shipped" else
+                      f"stdlib/models/{PRIOR_FILE}"}
+    return model
+
+
+def train_prior(config, progress: bool = True) -> tuple[BehaviourModel, SharedReport]:
+    """The shipped prior: the scripted operator and DAgger on layouts generated from the training
+    rigs (never a held-out one), each labelled by its own areas. Simulator data only."""
+    from inspectlang.sim.rig import Rig, training_rigs
+
+    rigs = [Rig.load(name) for name in training_rigs()]
+
+    def goals_of(rig):
+        return {name: Goal(name, a.x, a.y, a.radius) for name, a in rig.areas.items()}
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        return fit_with_dagger(EgoPairs.empty(), [(rig, RING_ROUTE.split()) for rig in rigs],
+                               goals_of, config, progress)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _stamp(model, data: EgoPairs, val: EgoPairs, losses, rounds, started, config, tasks,
+           prior=None) -> None:
+    model.training = {
+        "kind": "shared robot-centred",
+        "pairs": len(data), "pairs_by_source": data.counts(),
+        "simulator_data": bool(data.counts()["generated"] or data.counts()["dagger"] or prior),
+        "prior": None if prior is None else prior.training.get("source"),
+        "generated_layouts": [task.layout.name for task in tasks],
+        "validation_pairs": len(val), "train_loss": losses,
+        "val_error_m": validation_error(model, val),
+        "dagger_rounds": rounds, "seconds": round(time.perf_counter() - started, 3),
+        "config": config.to_json()}

@@ -1,0 +1,165 @@
+"""The receding-horizon controller on small synthetic crops: footprint cost, a plan round a box,
+determinism under a seed."""
+
+import math
+
+import numpy as np
+import pytest
+
+from inspectlang.control.mppi import (MPPI, OUTLINE, CostWeights, DistanceField, MPPIConfig,
+                                      collision_cost, footprint_distance, reference_path, rollout)
+
+RES = 0.1
+
+
+def _field(boxes, pose=(5.0, 5.0, 0.0), size=100, aligned=False):
+    """A north-up (or heading-up) crop centred on ``pose`` with the given world boxes occupied."""
+    occupied = np.zeros((size, size), bool)
+    half = size // 2
+    for (x0, y0, x1, y1) in boxes:
+        for r in range(size):
+            for c in range(size):
+                if aligned:
+                    ahead, left = (half - r) * RES, (half - c) * RES
+                    th = pose[2]
+                    x = pose[0] + math.cos(th) * ahead - math.sin(th) * left
+                    y = pose[1] + math.sin(th) * ahead + math.cos(th) * left
+                else:
+                    x = (math.floor(pose[0] / RES) + c - half + 0.5) * RES
+                    y = (math.floor(pose[1] / RES) - (r - half) + 0.5) * RES
+                if x0 <= x <= x1 and y0 <= y <= y1:
+                    occupied[r, c] = True
+    return DistanceField(occupied, pose, RES, aligned=aligned, window=None)
+
+
+def test_the_footprint_is_the_real_rectangle_not_a_disc():
+    # A box just off the robot's front-left corner (0.5, 0.335): 0.6 m from the centre, so
+    # outside a 0.55 m disc but touching the 1.0 x 0.67 m rectangle.
+    pose = (5.0, 5.0, 0.0)
+    corner = np.array([5.0 + 0.5, 5.0 + 0.335])
+    field = _field([(corner[0] + 0.02, corner[1] + 0.02, corner[0] + 0.6, corner[1] + 0.6)], pose)
+    gap = footprint_distance(field, np.array([[pose]]))[0, 0]
+    assert gap < 0.12
+    assert np.hypot(*(corner + 0.02 - pose[:2])) > 0.55  # a disc would call this clear
+    # Turned by 90 degrees the same box is far from the outline: the footprint turns with the robot.
+    turned = footprint_distance(field, np.array([[(5.0, 5.0, math.pi / 2)]]))[0, 0]
+    assert turned > gap + 0.05
+
+
+def test_collision_cost_grows_as_the_outline_nears_a_wall_and_is_zero_in_the_open():
+    field = _field([(5.0, 0.0, 10.0, 10.0)])  # a wall east of x = 5 m
+    weights = CostWeights()
+    poses = np.array([[[x, 5.0, math.pi / 2]] for x in (3.0, 4.5, 4.6, 4.7)])
+    cost = collision_cost(field, poses, weights)
+    assert cost[0] == 0.0
+    assert np.all(np.diff(cost) > 0)
+    assert cost[-1] >= weights.contact  # the outline reaches into the wall: a touch
+
+
+@pytest.mark.parametrize("aligned", [False, True])
+def test_distance_field_reads_the_same_world_point_in_either_crop_frame(aligned):
+    pose = (5.0, 5.0, 0.7)
+    field = _field([(6.0, 4.0, 7.0, 6.0)], pose, aligned=aligned)
+    inside, outside = np.array([6.5, 5.0]), np.array([5.0, 3.0])
+    assert field.at(inside) < 0.1
+    assert abs(field.at(outside) - math.dist(outside, (6.0, 4.0))) < 0.2
+
+
+def test_rollout_respects_the_acceleration_limits():
+    controls = np.tile([[1.0, 0.0]], (1, 10, 1))
+    poses = rollout(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), controls, dt=0.1)
+    # 2 m/s^2 from rest: 0.2, 0.4, ... m/s, so 0.02 + 0.04 + ... after ten steps, then full speed.
+    assert poses[0, 4, 0] == pytest.approx(0.1 * (0.2 + 0.4 + 0.6 + 0.8 + 1.0))
+    assert np.allclose(poses[0, :, 1], 0.0)
+
+
+def _drive(mppi, start, goal, field_boxes, reference=None, steps=80):
+    """Integrate the planner's commands with its own model: where the plan takes the robot."""
+    state = np.array(start, float)
+    path = [state[:2].copy()]
+    for _ in range(steps):
+        field = _field(field_boxes, tuple(state[:3]))
+        v, w = mppi.step(state, reference, goal, 0.5, field)
+        state = np.concatenate([rollout(state, np.array([[[v, w]]]), dt=0.1)[0, -1], [v, w]])
+        path.append(state[:2].copy())
+        if math.dist(state[:2], goal) < 0.5:
+            break
+    return np.array(path)
+
+
+def test_the_plan_goes_round_a_box_the_straight_line_hits():
+    box = (6.4, 4.4, 7.6, 5.6)  # squarely across the straight line from (4, 5) to (10, 5)
+    mppi = MPPI(MPPIConfig(samples=128), seed=0)
+    path = _drive(mppi, (4.0, 5.0, 0.0, 0.0, 0.0), (10.0, 5.0), [box], steps=120)
+    assert math.dist(path[-1], (10.0, 5.0)) < 0.6  # it got there ...
+    field = _field([box], (7.0, 5.0, 0.0))
+    poses = np.column_stack([path, np.zeros(len(path))])
+    heading = np.arctan2(np.diff(path[:, 1]), np.diff(path[:, 0]))
+    poses[1:, 2] = heading
+    assert footprint_distance(field, poses[None])[0].min() > 0.05  # ... without touching the box
+    assert np.abs(path[:, 1] - 5.0).max() > 0.9  # by going round it
+
+
+def test_without_the_collision_term_it_tracks_the_reference_straight_through():
+    mppi = MPPI(MPPIConfig(samples=64, weights=CostWeights(collision=0.0, contact=0.0)), seed=0)
+    predicted = np.array([[4.0 + k, 5.0] for k in range(1, 6)])
+    reference = reference_path((3.0, 5.0), predicted, (10, 20, 30, 40, 50), 25)
+    v, w = mppi.step(np.array([3.0, 5.0, 0.0, 1.0, 0.0]), reference, (10.0, 5.0), 0.5, None)
+    assert v > 0.8 and abs(w) < 0.3
+
+
+def test_the_same_seed_gives_the_same_commands():
+    field = _field([(6.4, 4.4, 7.6, 5.6)], (4.0, 5.0, 0.0))
+    runs = []
+    for _ in range(2):
+        mppi = MPPI(MPPIConfig(samples=64), seed=3)
+        runs.append([mppi.step(np.array([4.0, 5.0, 0.0, 0.5, 0.0]), None, (10.0, 5.0), 0.5, field)
+                     for _ in range(5)])
+    assert runs[0] == runs[1]
+    other = MPPI(MPPIConfig(samples=64), seed=4)
+    assert [other.step(np.array([4.0, 5.0, 0.0, 0.5, 0.0]), None, (10.0, 5.0), 0.5, field)
+            for _ in range(5)] != runs[0]
+
+
+def test_outline_points_are_close_enough_that_the_safe_margin_covers_the_rectangle():
+    # Every point of the rectangle's edge lies within `safe` of an outline point, so outline
+    # points all `safe` clear of the occupied pixels keep the whole edge clear.
+    from scipy.spatial.distance import cdist
+
+    from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH
+
+    s = np.linspace(-0.5, 0.5, 201)
+    edge = np.concatenate([np.column_stack([s * ROBOT_LENGTH, np.full_like(s, side * ROBOT_WIDTH / 2)])
+                           for side in (-1, 1)] +
+                          [np.column_stack([np.full_like(s, side * ROBOT_LENGTH / 2), s * ROBOT_WIDTH])
+                           for side in (-1, 1)])
+    assert cdist(edge, OUTLINE).min(axis=1).max() <= CostWeights().safe + 1e-9
+
+
+def _north_model():
+    """A real world-frame model whose output ignores its input: 0.5 .. 2.5 m north, always."""
+    import torch
+
+    from inspectlang.control.models import BehaviourModel, ModelSpec
+
+    model = BehaviourModel.new(ModelSpec(transition=("1", "2"), channels=3))
+    with torch.no_grad():
+        model.net.head.weight.zero_()
+        model.net.head.bias.copy_(torch.tensor(np.ravel([(0.0, 0.5 * k) for k in range(1, 6)]),
+                                               dtype=torch.float32))
+    return model
+
+
+@pytest.mark.parametrize("avoid", [True, False])
+def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
+    from inspectlang.control.controllers import MPPIController, Observation, Target
+    from inspectlang.control.shared import _drive
+    from inspectlang.sim.physics import Simulator
+    from inspectlang.sim.rig import Obstacle, Rig
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
+    sim = Simulator(rig, seed=0, start=(2.5, 4.0, math.pi / 2))
+    controller = MPPIController(Target("2", 2.5, 17.5, 1.0), _north_model(), avoid=avoid, seed=0)
+    _, _, outcome = _drive(sim, controller, Observation, limit=40.0)
+    assert controller.kind == ("mpc" if avoid else "mpc-raw")
+    assert outcome == ("arrived" if avoid else "collided")

@@ -1,0 +1,120 @@
+"""The shared robot-centred model: its features, its data sources, and the default `train` path."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from inspectlang.control.ego import ego_crops, ego_features, to_robot, to_world
+from inspectlang.control.models import BehaviourModel
+from inspectlang.control.train import TrainConfig, train_library
+from inspectlang.inference.build import build_library
+from inspectlang.library import Library
+from inspectlang.sim.operator import record_demo
+from inspectlang.sim.rig import Obstacle, Rig
+
+SMALL = dict(epochs=2, generated=1, scatter=2, dagger_rounds=1, dagger_episodes=2, dagger_epochs=1,
+             every=8, seed=0, prior=None)
+
+
+@given(st.floats(-math.pi, math.pi), st.floats(-5, 5), st.floats(-5, 5))
+@settings(max_examples=50, deadline=None)
+def test_robot_frame_and_world_frame_are_inverse(theta, dx, dy):
+    offsets = np.array([[[dx, dy]]])
+    back = to_world(to_robot(offsets, np.array([theta]))[0], theta)
+    assert np.allclose(back, offsets[0], atol=1e-5)
+
+
+def test_goal_features_say_where_the_goal_is_from_the_robot():
+    pose = np.array([[2.0, 2.0, math.pi / 2]])  # facing north
+    ahead = ego_features(pose, [[0.0, 0.5, 0.0]], [[2.0, 7.0]])[0]
+    assert ahead == pytest.approx([0.5, 0.0, 1.0, 0.0, 0.5], abs=1e-6)
+    left = ego_features(pose, [[0.0, 0.0, 0.2]], [[-30.0, 2.0]])[0]
+    assert left[2] == pytest.approx(0.0, abs=1e-6) and left[3] == pytest.approx(1.0)
+    assert left[4] == 1.0 and left[1] == pytest.approx(0.2)  # distance capped at 10 m
+
+
+def test_an_obstacle_ahead_looks_the_same_whichever_way_the_robot_faces():
+    rig = Rig.load("default")
+    north = rig.with_obstacle(Obstacle.make("b", "barrel", 2.5, 9.0))
+    east = rig.with_obstacle(Obstacle.make("b", "barrel", 10.0, 2.5))
+    a = ego_crops(north, [(2.5, 7.0, math.pi / 2)])[0, 0]
+    b = ego_crops(east, [(8.0, 2.5, 0.0)])[0, 0]
+    half = a.shape[0] // 2
+    # The barrel, 2 m ahead, is in the same place in both crops (the walls differ), to within
+    # a pixel of rounding.
+    ahead = (slice(half - 14, half - 6), slice(half - 4, half + 4))
+    centre = [np.argwhere(crop[ahead]).mean(axis=0) for crop in (a, b)]
+    assert a[ahead].sum() > 0 and np.abs(centre[0] - centre[1]).max() <= 1.0
+    assert centre[0] == pytest.approx([4, 4], abs=1.5)  # 10 px = 2 m ahead, straight on
+
+
+@pytest.fixture(scope="module")
+def library(tmp_path_factory):
+    root = tmp_path_factory.mktemp("shared")
+    demos = [record_demo("default", "1 2 3 2 1", seed=s).save(root / f"d{s}.npz") for s in range(2)]
+    build_library(demos, root / "lib", progress=False)
+    return root / "lib"
+
+
+def _copy(library, tmp_path, name):
+    import shutil
+
+    shutil.copytree(library, tmp_path / name)
+    return tmp_path / name
+
+
+def test_default_training_makes_one_shared_model_with_every_source_reported(library, tmp_path):
+    lib = _copy(library, tmp_path, "all")
+    report = train_library(lib, TrainConfig(**SMALL), progress=False)
+    assert report.shared is not None
+    counts = report.shared.pairs
+    assert counts["demonstrations"] > 0 and counts["generated"] > 0 and counts["dagger"] > 0
+    loaded = Library.load(lib)
+    served = [t for t, spec in loaded.controllers.items() if spec.model == "models/shared.pt"]
+    assert ("1", "2") in served and ("2", "3") in served
+    meta = json.loads((lib / "models" / "shared.json").read_text())
+    assert meta["training"]["simulator_data"] is True
+    assert meta["training"]["pairs_by_source"] == counts
+    assert len(meta["training"]["dagger_rounds"]) == 1
+    model = BehaviourModel.load(lib / "models" / "shared.pt", ("3", "2"))  # serves any transition
+    assert model.spec.shared and model.spec.frame == "robot"
+    again = train_library(lib, TrainConfig(**SMALL), progress=False)
+    assert again.shared is None and all(t.skipped == "up to date" for t in again.transitions)
+
+
+def test_demonstrations_only_uses_no_simulator_data(library, tmp_path):
+    lib = _copy(library, tmp_path, "demos")
+    report = train_library(lib, TrainConfig(**{**SMALL, "generated": 0, "dagger_rounds": 0}),
+                           progress=False)
+    assert report.shared.pairs["generated"] == report.shared.pairs["dagger"] == 0
+    meta = json.loads((lib / "models" / "shared.json").read_text())
+    assert meta["training"]["simulator_data"] is False
+
+
+def test_same_seed_same_weights(library, tmp_path):
+    import torch
+
+    weights = []
+    for name in ("a", "b"):
+        lib = _copy(library, tmp_path, name)
+        train_library(lib, TrainConfig(**{**SMALL, "generated": 0, "dagger_rounds": 0}), progress=False)
+        weights.append(torch.load(lib / "models" / "shared.pt", weights_only=True))
+    assert all(torch.equal(weights[0][k], weights[1][k]) for k in weights[0])
+
+
+def test_the_cli_says_which_pairs_came_from_the_simulator(library, tmp_path, capsys):
+    from inspectlang.cli import main
+
+    lib = _copy(library, tmp_path, "cli")
+    args = ["train", str(lib), "--epochs", "1", "--generated", "1", "--scatter", "2",
+            "--dagger-rounds", "1", "--dagger-episodes", "1", "--dagger-epochs", "1", "--prior", "none",
+            "-q"]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "shared model:" in out and "simulator data" in out and "models/shared.pt" in out
+    assert main(["train", str(lib), "--generated", "-1"]) == 2
+    assert "--generated must be 0 or more" in capsys.readouterr().err
