@@ -241,8 +241,7 @@ def rerun_survivors(previous: dict, args, log) -> dict:
 
 
 def write_reports(results: list[dict], args) -> None:
-    summary = {"ref": args.ref, "commit": subprocess.run(
-        ["git", "-C", str(REPO), "rev-parse", args.ref], capture_output=True, text=True).stdout.strip(),
+    summary = {"ref": args.ref, "commit": args.commit,
         "sample": args.sample, "seed": args.seed, "jobs": args.jobs,
         "modules": [{k: v for k, v in r.items() if k != "diffs"} for r in results]}
     if getattr(args, "rerun_of", None):
@@ -306,6 +305,10 @@ def main(argv=None) -> int:
         os.nice(19)
     except OSError:
         pass
+    # One commit for every module, resolved now: HEAD moves while the run goes on.
+    args.commit = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--verify", args.ref + "^{commit}"],
+                                 check=True, capture_output=True, text=True).stdout.strip()
+    args.ref = args.commit
     args.workdir.mkdir(parents=True, exist_ok=True)
     results = []
     previous = {}
