@@ -64,3 +64,19 @@ def test_a_sequence_longer_than_the_exact_search_is_folded_and_says_so():
     assert body[-1] == Repeat(60, (Execute("5"), Execute("6")))
     assert report.size == 34
     assert "size 34 (best found); the flat program has size 3290" in pretty(report.program)
+
+
+def _statements(goals) -> list[str]:
+    return [line.strip() for line in pretty(induce(goals)).splitlines() if not line.startswith("#")]
+
+
+@pytest.mark.parametrize("goals, expected", [
+    ("1 1", ["repeat 2 {", "execute(1)", "}"]),
+    ("1 1 1 1 1", ["repeat 5 {", "execute(1)", "}"]),  # not the equally small palindrome(1, 1, 1)
+    # a repeat first, though a palindrome would cover more goals at the same total size
+    ("1 1 1 2 1", ["repeat 2 {", "execute(1)", "}", "palindrome(1, 2)"]),
+])
+def test_equal_size_programs_follow_the_documented_tie_break(goals, expected):
+    # docs/inducer.md: the first statement by kind (repeat, palindrome, execute), then the
+    # longest span
+    assert _statements(goals) == expected
