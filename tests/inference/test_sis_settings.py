@@ -123,3 +123,24 @@ def test_two_particles_are_enough(trace):
     prior = GoalPrior.uniform((0, 0), (20, 20), len(xy), rng)
     result = run_sis(xy, vel, prior, SISConfig(n_particles=2), rng)
     assert np.all((result.neff >= 1.0 - 1e-9) & (result.neff <= 2.0 + 1e-9))
+
+
+def test_every_output_covers_every_step(trace, paper):
+    steps = len(trace[0])
+    assert paper.neff.shape == paper.mean_kp.shape == paper.log_evidence.shape == (steps,)
+    assert paper.map_goal.shape == paper.mean_goal.shape == (steps, 2)
+    assert np.all(np.isfinite(paper.log_evidence)) and np.all(np.isfinite(paper.map_goal))
+    # the heaviest particle ends near the goal too, if less steadily than the mean
+    assert np.hypot(*(np.median(paper.map_goal[-50:], axis=0) - GOAL)) < 0.5
+    # a trace the controller explains well is more likely than one it does not
+    xy, vel = trace
+    assert paper.log_evidence[-50:].mean() > sample((xy, -vel)).log_evidence[-50:].mean()
+
+
+def test_a_uniform_prior_draws_a_fresh_pool_every_ten_steps():
+    rng = np.random.default_rng(0)
+    prior = GoalPrior.uniform((0, 0), (20, 10), 95, rng)
+    assert prior.stride == 10 and prior.pools.shape[0] == 10 and prior.pools.shape[2] == 2
+    assert prior.pools[..., 0].min() >= 0 and prior.pools[..., 0].max() <= 20
+    assert prior.pools[..., 1].min() >= 0 and prior.pools[..., 1].max() <= 10
+    assert not np.array_equal(prior.pools[0], prior.pools[1])
