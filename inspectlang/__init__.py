@@ -8,6 +8,8 @@ The public API is imported lazily so that `inspectlang fmt` and `check` start fa
 from __future__ import annotations
 
 import importlib
+import sys
+import types
 
 __version__ = "0.1.0"
 
@@ -45,3 +47,18 @@ def __getattr__(name: str):
 
 def __dir__():
     return __all__
+
+
+class _Package(types.ModuleType):
+    """The package itself. Importing the module ``inspectlang.explain`` (which the run's
+    fault explanations do) would set ``inspectlang.explain`` to that module, and a user's
+    ``inspectlang.explain(model, ...)`` would then fail as "module not callable": an API
+    name is never replaced by a module (which stays in ``sys.modules``)."""
+
+    def __setattr__(self, name, value):
+        if name in _API and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package

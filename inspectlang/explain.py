@@ -518,9 +518,10 @@ def _require_model(model) -> None:
     if isinstance(model, Library):
         raise ExplainError("explain() takes a behaviour model, not a Library",
                            hint="load the model of one transition first: "
-                                "inspectlang.explain.load_model(library, ('1', '2'))")
+                                "from inspectlang.explain import load_model; "
+                                "explain(load_model(library, ('1', '2')), rig, pose, velocity)")
     raise ExplainError(f"explain() takes a behaviour model, not {type(model).__name__}",
-                       hint="load one with inspectlang.explain.load_model(library, (A, B)) "
+                       hint="load one with load_model(library, (A, B)) from inspectlang.explain "
                             "or BehaviourModel.load(PATH)")
 
 
