@@ -140,3 +140,23 @@ def test_the_trace_file_holds_the_events(rig, tmp_path):
                  trace=tmp_path / "run.jsonl")
     lines = [json.loads(line) for line in (tmp_path / "run.jsonl").read_text().splitlines()]
     assert lines == [json.loads(json.dumps(e)) for e in result.events]
+
+
+def test_mpc_falls_back_to_the_baseline_where_the_library_has_no_model(rig):
+    result = run(Program([Execute("2")]), ring_library(rig), rig, controller="mpc")
+    assert result.completed
+    (started,) = events(result, "controller_started")
+    assert started["kind"].startswith("proportional") and started["model"] is None
+
+
+def test_the_baseline_ignores_a_model_the_library_names(rig):
+    from inspectlang.library import ControllerSpec, Library
+
+    library = ring_library(rig)
+    controllers = dict(library.controllers)
+    controllers[("origin", "2")] = ControllerSpec("origin", "2", model="models/origin-2.pt")
+    library = Library(goals=library.goals, controllers=controllers)  # the file does not exist
+    result = run(Program([Execute("2")]), library, rig, controller="proportional")
+    assert result.completed
+    (started,) = events(result, "controller_started")
+    assert started["kind"] == "proportional" and started["model"] is None
