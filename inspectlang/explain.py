@@ -456,10 +456,51 @@ def _points_json(horizons, points) -> list[dict]:
              "y": round(float(p[1]), 3)} for h, p in zip(horizons, points)]
 
 
-def _state(pose, velocity) -> np.ndarray:
+def _state(pose, velocity, model=None, goal=None) -> np.ndarray:
+    """The model's state row: the world-frame pose and velocity, or for a robot-centred model
+    the speed, turn rate and the goal in the robot's frame (which needs ``goal``)."""
+    pose = np.asarray(pose, float)[None, :3]
+    velocity = np.asarray(velocity, float)[None, :3]
+    if _robot_frame(model):
+        from inspectlang.control.ego import ego_features
+
+        if goal is None:
+            raise ExplainError("this behaviour model is conditioned on the goal, so explaining it "
+                               "needs the goal the robot was driving to",
+                               hint="pass goal=(x, y), or explain a moment of a recording whose "
+                                    "transition the library knows")
+        return ego_features(pose, velocity, np.asarray(goal, float)[None, :2])[0]
     from inspectlang.control.dataset import state_features
 
-    return state_features(np.asarray(pose, float)[None, :3], np.asarray(velocity, float)[None, :3])[0]
+    return state_features(pose, velocity)[0]
+
+
+def _robot_frame(model) -> bool:
+    return getattr(getattr(model, "spec", None), "frame", "world") == "robot"
+
+
+def _outputs_to_world(model, pose, offsets: np.ndarray) -> np.ndarray:
+    """(H, 2) model outputs -> world positions (a robot-centred model's are ahead/left)."""
+    if _robot_frame(model):
+        from inspectlang.control.ego import to_world
+
+        offsets = to_world(np.asarray(offsets, float), float(pose[2]))
+    return np.asarray(pose[:2], float) + offsets
+
+
+def _north_up_heat(model, pose, heat: np.ndarray, frame: "CropFrame") -> np.ndarray:
+    """A robot-centred model's heat (its heading-up crop) resampled onto the north-up ``frame``,
+    so that objects, pictures and ground truth all read it in world coordinates."""
+    X, Y = frame.centres()
+    dx, dy = X - float(pose[0]), Y - float(pose[1])
+    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+    res, half = _resolution(model), heat.shape[0] // 2
+    rows = np.floor(half - (c * dx + s * dy) / res + 0.5).astype(int)
+    cols = np.floor(half - (-s * dx + c * dy) / res + 0.5).astype(int)
+    inside = (rows >= 0) & (rows < heat.shape[0]) & (cols >= 0) & (cols < heat.shape[1])
+    out = np.zeros(X.shape)
+    out[inside] = heat[rows[inside], cols[inside]]
+    return out
 
 
 def _resolution(model) -> float:
@@ -467,25 +508,48 @@ def _resolution(model) -> float:
 
 
 def render_crop(model, rig, pose) -> np.ndarray:
-    """The crop the model sees at ``pose`` on ``rig`` (as the controllers and training render it)."""
+    """The crop the model sees at ``pose`` on ``rig`` (as the controllers and training render it):
+    (H, W, 3) class colours, or (H, W, 1) occupancy in [0, 1] for a robot-centred model."""
+    if _robot_frame(model):
+        from inspectlang.control.ego import ego_crops
+
+        occupancy = ego_crops(rig, [pose], model.spec.crop_size, _resolution(model))[0]
+        return np.moveaxis(occupancy, 0, -1).astype(np.float32) / 255.0
     from inspectlang.sim.sensors import crop
 
     return crop(rig, pose, size=model.spec.crop_size, resolution=_resolution(model))
 
 
-def predict(model, rig, pose, velocity) -> np.ndarray:
+DISPLAY_SIZE = 100  # px of the north-up crop a robot-centred model's explanation is shown on
+
+
+def display_frame(model, rig, pose) -> tuple[np.ndarray, "CropFrame"]:
+    """The north-up crop and frame an explanation is read and drawn in."""
+    from inspectlang.sim.sensors import crop
+
+    if not _robot_frame(model):
+        return (render_crop(model, rig, pose),
+                CropFrame.of(rig, pose, model.spec.crop_size, _resolution(model)))
+    return (crop(rig, pose, size=DISPLAY_SIZE, resolution=DEFAULT_RESOLUTION),
+            CropFrame.of(rig, pose, DISPLAY_SIZE, DEFAULT_RESOLUTION))
+
+
+def predict(model, rig, pose, velocity, goal=None) -> np.ndarray:
     """World positions the model predicts at each horizon, (len(horizons), 2)."""
     image = render_crop(model, rig, pose)
-    offsets = model.predict(model_input(model, image[None]), _state(pose, velocity)[None])[0]
-    return np.asarray(pose[:2], float) + offsets
+    offsets = model.predict(model_input(model, image[None]), _state(pose, velocity, model, goal)[None])[0]
+    return _outputs_to_world(model, pose, offsets)
 
 
 def explain(model, rig, pose, velocity, *, time: float | None = None,
             threshold: float = DEFAULT_THRESHOLD, patch: tuple[int, int] | None = None,
             stride: tuple[int, int] | None = None, batch_size: int = DEFAULT_BATCH,
-            areas: bool = True, camera: dict | None = None) -> Explanation:
+            areas: bool = True, camera: dict | None = None, goal=None,
+            transition: tuple[str, str] | None = None) -> Explanation:
     """Explain ``model``'s prediction for a robot at ``pose`` (x, y, θ) moving at ``velocity``
-    (vx, vy, ω, world frame) on ``rig``. Deterministic: the model runs in eval mode."""
+    (vx, vy, ω, world frame) on ``rig``; ``goal`` (x, y) for a goal-conditioned model.
+    Deterministic: the model runs in eval mode. A robot-centred model is occluded in its own
+    heading-up crop; its heat is then read on the north-up crop round the robot."""
     from inspectlang.sim.sensors import onboard
 
     _require_model(model)
@@ -496,16 +560,20 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
     velocity = tuple(float(v) for v in velocity[:3])
     resolution = _resolution(model)
     image = render_crop(model, rig, pose)
-    frame = CropFrame.of(rig, pose, model.spec.crop_size, resolution)
-    state = _state(pose, velocity)
+    state = _state(pose, velocity, model, goal)
+    ego = _robot_frame(model)
+    keep = None if ego else robot_mask(CropFrame.of(rig, pose, model.spec.crop_size, resolution), pose)
     heat = occlusion_heat(model, image, state, patch=patch, stride=stride, batch_size=batch_size,
-                          keep=robot_mask(frame, pose), resolution=resolution)
+                          keep=keep, resolution=resolution, incremental=not ego)
+    shown, frame = display_frame(model, rig, pose)
+    if ego:
+        heat = dataclasses.replace(heat, heat=_north_up_heat(model, pose, heat.heat, frame))
     seen = tuple(onboard(rig, pose, **(camera or CAMERA)))
     objects = detect_objects(rig, pose, heat.heat, frame, {s.id for s in seen}, areas=areas)
     offsets = model.predict(model_input(model, image[None]), state[None])[0]
-    return Explanation(tuple(model.spec.transition), time, pose, velocity,
-                       tuple(model.spec.horizons), np.asarray(pose[:2]) + offsets, image, frame,
-                       heat, float(threshold), objects, seen, rig)
+    return Explanation(tuple(transition or model.spec.transition), time, pose, velocity,
+                       tuple(model.spec.horizons), _outputs_to_world(model, pose, offsets), shown,
+                       frame, heat, float(threshold), objects, seen, rig)
 
 
 def _require_model(model) -> None:
@@ -684,7 +752,8 @@ class Counterfactual:
 
 
 def counterfactual(model, rig, pose, velocity, edits: Sequence[Edit], *,
-                   time: float | None = None) -> Counterfactual:
+                   time: float | None = None, goal=None,
+                   transition: tuple[str, str] | None = None) -> Counterfactual:
     """What the model would predict at the same pose and velocity in the edited scene."""
     edits = tuple(edits)
     if not edits:
@@ -693,14 +762,15 @@ def counterfactual(model, rig, pose, velocity, edits: Sequence[Edit], *,
     pose = tuple(float(v) for v in pose[:3])
     velocity = tuple(float(v) for v in velocity[:3])
     edited_rig = apply_edits(rig, edits)
-    state = _state(pose, velocity)[None]
+    state = _state(pose, velocity, model, goal)[None]
     crops = np.stack([render_crop(model, rig, pose), render_crop(model, edited_rig, pose)])
     offsets = model.predict(model_input(model, crops), np.repeat(state, 2, 0))
-    origin = np.asarray(pose[:2])
-    return Counterfactual(edits, tuple(model.spec.transition), time, pose, velocity,
-                          tuple(model.spec.horizons), rig, edited_rig, origin + offsets[0],
-                          origin + offsets[1], crops[0], crops[1],
-                          CropFrame.of(rig, pose, model.spec.crop_size, _resolution(model)))
+    before, frame = display_frame(model, rig, pose)
+    after, _ = display_frame(model, edited_rig, pose)
+    return Counterfactual(edits, tuple(transition or model.spec.transition), time, pose, velocity,
+                          tuple(model.spec.horizons), rig, edited_rig,
+                          _outputs_to_world(model, pose, offsets[0]),
+                          _outputs_to_world(model, pose, offsets[1]), before, after, frame)
 
 
 # ----- moments of demonstrations and traces ---------------------------------------------------
@@ -907,6 +977,12 @@ def load_model(library, transition: tuple[str, str]):
     return BehaviourModel.load(path, transition)
 
 
+def goal_of(library, transition) -> tuple[float, float] | None:
+    """Where the transition's destination lies, from the library (None when it has no such goal)."""
+    goal = library.goals.get(transition[1]) if transition is not None else None
+    return None if goal is None else (goal.x, goal.y)
+
+
 def explain_moment(path: str | Path, at: float, library, *, transition: tuple[str, str] | None = None,
                    edits: Sequence[Edit] = (), rig=None, threshold: float = DEFAULT_THRESHOLD
                    ) -> tuple[Moment, Explanation, Counterfactual | None]:
@@ -919,10 +995,11 @@ def explain_moment(path: str | Path, at: float, library, *, transition: tuple[st
     if edits:
         apply_edits(moment.rig, edits)  # a bad edit is reported before any work is done
     model = load_model(library, tuple(transition))
+    goal = goal_of(library, transition)
     explanation = explain(model, moment.rig, moment.pose, moment.velocity, time=moment.time,
-                          threshold=threshold)
-    edited = (counterfactual(model, moment.rig, moment.pose, moment.velocity, edits, time=moment.time)
-              if edits else None)
+                          threshold=threshold, goal=goal, transition=tuple(transition))
+    edited = (counterfactual(model, moment.rig, moment.pose, moment.velocity, edits, time=moment.time,
+                             goal=goal, transition=tuple(transition)) if edits else None)
     return moment, explanation, edited
 
 
@@ -991,7 +1068,9 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
     if removable:
         target = removable[0]  # objects come hottest first
         edited = counterfactual(load_model(library, explanation.transition), moment.rig, moment.pose,
-                                moment.velocity, [Remove(target.id)], time=moment.time)
+                                moment.velocity, [Remove(target.id)], time=moment.time,
+                                goal=goal_of(library, explanation.transition),
+                                transition=explanation.transition)
         plot_counterfactual(edited, out / "counterfactual.png")
         figures.append(("counterfactual.png", f"Counterfactual: the prediction with "
                         f"{target.id} removed from the scene."))
@@ -1036,3 +1115,4 @@ def _tour_moments(trace: Path, library, rig, candidates: int) -> tuple[list[floa
     ends = [float(e["time"]) for e in events if e.get("event") in ("controller_ended", "fault")
             and float(e["time"]) > start]
     return ahead, (start + (ends[0] if ends else rel[-1])) / 2
+

@@ -385,12 +385,14 @@ def _last_moments(case: FaultCase, model, start: int, lead: float) -> list:
     fault (none without a model): what it saw as the trouble began and as it ended."""
     if model is None:
         return []
-    from inspectlang.explain import _finite_velocity, explain
+    from inspectlang.explain import _finite_velocity, explain, goal_of
 
     moments = sorted({start, case.index_at(max(case.stage.started, case.time - lead)),
                       case.index_at(case.time)})
+    transition = (case.stage.origin, case.stage.destination)
+    goal = goal_of(case.library, transition) if getattr(case, "library", None) is not None else None
     return [explain(model, case.rig, case.poses[i], _finite_velocity(case.times, case.poses, i),
-                    time=float(case.times[i])) for i in moments]
+                    time=float(case.times[i]), goal=goal, transition=transition) for i in moments]
 
 
 def candidates(case: FaultCase, start: int, explanations=(), *, near: float = NEAR,

@@ -89,6 +89,10 @@ class RunResult:
     arrivals: tuple[str, ...] = ()
     stages: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))  # index into events
     trace: Path | None = None
+    # The receding-horizon planner's chosen plan (T, K, 2) at every step (NaN for controllers
+    # without one), and every SNAPSHOT_EVERY-th step the rollouts it sampled: {step: (N, K, 2)}.
+    plans: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    rollouts: dict = field(default_factory=dict)
     fault_explanation: object = None  # faults.FaultExplanation of a driving fault, when explained
 
 
@@ -327,7 +331,9 @@ class Runner(Walker):
                 return
             before = self.collisions
             self.sim.step(command)
-            self._record.add(self.sim, self.stage_index(), controller.aim, controller.predicted)
+            self._record.add(self.sim, self.stage_index(), controller.aim, controller.predicted,
+                             getattr(controller, "plan_xy", None),
+                             getattr(controller, "rollouts_xy", None))
             self._bar.update(1)
             if self.collisions > before:
                 self.emit("collision", count=self.collisions, x=round(self.sim.pose[0], 3),
@@ -388,14 +394,18 @@ class Runner(Walker):
 
     def _model_name(self, transition, kind) -> str | None:
         spec = self.library.controllers.get(transition)
-        return spec.model if kind == "mpc" and spec is not None else None
+        return spec.model if kind in MODEL_KINDS and spec is not None else None
 
     def _result(self, fault) -> RunResult:
         times, poses, aims, predicted, stages = self._record.arrays()
         return RunResult(completed=fault is None, fault=fault, time=self.time,
                          collisions=self.collisions, path=poses, events=tuple(self.events),
                          times=times, aims=aims, predicted=predicted,
-                         arrivals=tuple(self.arrivals), stages=stages)
+                         arrivals=tuple(self.arrivals), stages=stages,
+                         plans=self._record.plan_array(), rollouts=dict(self._record.rollouts))
+
+
+SNAPSHOT_EVERY = 50  # steps between kept samples of the planner's rollouts (5 s: for pictures)
 
 
 class _Record:
@@ -403,13 +413,25 @@ class _Record:
 
     def __init__(self):
         self.times, self.poses, self.aims, self.predicted, self.stages = [], [], [], [], []
+        self.plans, self.rollouts = [], {}
 
-    def add(self, sim, stage: int, aim, predicted) -> None:
+    def add(self, sim, stage: int, aim, predicted, plan=None, rollouts=None) -> None:
         self.times.append(float(sim.time))
         self.poses.append(np.asarray(sim.pose, dtype=np.float64)[:3])
         self.aims.append((math.nan, math.nan) if aim is None else aim)
         self.predicted.append(predicted)
         self.stages.append(stage)
+        self.plans.append(plan)
+        if rollouts is not None and (len(self.times) - 1) % SNAPSHOT_EVERY == 0:
+            self.rollouts[len(self.times) - 1] = np.asarray(rollouts, np.float32)
+
+    def plan_array(self) -> np.ndarray:
+        knots = max((len(p) for p in self.plans if p is not None), default=0)
+        plans = np.full((len(self.plans), knots, 2), np.nan, np.float32)
+        for i, p in enumerate(self.plans):
+            if p is not None:
+                plans[i, :len(p)] = p
+        return plans
 
     def arrays(self):
         horizons = max((len(p) for p in self.predicted if p is not None), default=0)
@@ -455,8 +477,12 @@ def write_trace(result: RunResult, path: str | Path) -> Path:
     write_atomic(path, "".join(json.dumps(e, default=_json_default) + "\n" for e in result.events))
     with atomic_path(path.with_suffix(".npz")) as tmp:
         with open(tmp, "wb") as f:
+            steps = np.array(sorted(result.rollouts), dtype=int)
+            rollouts = (np.stack([result.rollouts[s] for s in steps]) if len(steps)
+                        else np.zeros((0, 0, 0, 2), np.float32))
             np.savez_compressed(f, t=result.times, pose=result.path, aim=result.aims,
-                                predicted=result.predicted, stage=result.stages)
+                                predicted=result.predicted, stage=result.stages, plan=result.plans,
+                                rollout_step=steps, rollouts=rollouts)
     return path
 
 

@@ -101,10 +101,30 @@ def _checking(out: Path, s) -> str:
 def _training(s) -> str:
     if not s or not s["transitions"]:
         return ""
+    if s.get("shared"):
+        return _shared_training(s)
     keys = [k for k in s["transitions"][0] if k != "transition"]
     rows = [[" → ".join(t["transition"])] + [_fmt(t[k]) for k in keys] for t in s["transitions"]]
     return (f"<h2>5. Behaviour models</h2><p>{len(rows)} models trained in {s['seconds']} s.</p>"
             + _table(["transition"] + keys, rows))
+
+
+def _shared_training(s) -> str:
+    shared, served = s["shared"], [" → ".join(t["transition"]) for t in s["transitions"]]
+    pairs = shared["pairs"]
+    prior = (f" It started from the pretrained prior <code>{html.escape(shared['prior'])}</code>, "
+             "itself trained on layouts generated from the training rigs (simulator data)."
+             if shared.get("prior") else "")
+    error = shared.get("val_error_m") or {}
+    rows = [[name, count, "yes" if name != "demonstrations" else "no"] for name, count in pairs.items()]
+    rounds = "; ".join(", ".join(f"{k} {v}" for k, v in r.items()) for r in shared.get("dagger") or [])
+    return (f"<h2>5. Behaviour model</h2><p>One robot-centred network, conditioned on the goal, "
+            f"serves all {len(served)} transitions ({html.escape(', '.join(served))}); trained in "
+            f"{s['seconds']} s.{prior} Pairs by source:</p>"
+            + _table(["source", "pairs", "simulator data"], rows)
+            + (f"<p>DAgger episodes (the model driving, the scripted operator labelling): "
+               f"{html.escape(rounds)}.</p>" if rounds else "")
+            + (f"<p>Held-out validation error at 5 s: {error['50']:.2f} m.</p>" if "50" in error else ""))
 
 
 def _running(out: Path, s) -> str:

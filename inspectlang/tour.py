@@ -31,14 +31,21 @@ class TourConfig:
     demo_rigs: tuple[str, ...] = ("default", "west_barrels", "south_barrels", "north_crates", "east_barrier")
     heldout_rig: str = "heldout_clutter"
     particles: int = 2000
-    epochs: int = 15
-    max_pairs: int | None = 800  # per transition, evenly thinned: 10 Hz pairs are highly redundant
+    # The shared behaviour model (docs/control.md): fine-tuned from the shipped prior on the
+    # demonstrations, layouts generated from theirs, and one round of DAgger.
+    epochs: int = 3
+    generated: int = 6
+    dagger_rounds: int = 1
+    dagger_episodes: int = 24
+    dagger_epochs: int = 2
+    prior: str | None = "shipped"
     seed: int = 0
 
     @classmethod
     def quick(cls) -> "TourConfig":
         return cls(route="1 2 3 4 1 4 3 2 1", demo_rigs=("default", "west_barrels"),
-                   particles=500, epochs=4, max_pairs=600)
+                   particles=500, epochs=1, generated=1, dagger_rounds=1, dagger_episodes=2,
+                   dagger_epochs=1)
 
 
 # ---- stages ------------------------------------------------------------------------------
@@ -128,12 +135,16 @@ def _train(ctx: StageContext) -> dict[str, Any]:
     if library_dir.exists():
         shutil.rmtree(library_dir)
     shutil.copytree(ctx.input("infer").folder / "library", library_dir)
-    config = replace(TrainConfig(), epochs=ctx.params["epochs"], seed=ctx.params["seed"],
-                     max_pairs=ctx.params["max_pairs"])
+    p = ctx.params
+    config = replace(TrainConfig(), epochs=p["epochs"], seed=p["seed"], generated=p["generated"],
+                     dagger_rounds=p["dagger_rounds"], dagger_episodes=p["dagger_episodes"],
+                     dagger_epochs=p["dagger_epochs"], prior=p["prior"], batch_size=128,
+                     learning_rate=2e-3)
     started = time.perf_counter()
     report = train_library(library_dir, config)
     return {"seconds": round(time.perf_counter() - started, 1),
-            "transitions": [asdict(t) for t in report.transitions]}
+            "transitions": [asdict(t) for t in report.transitions],
+            "shared": None if report.shared is None else asdict(report.shared)}
 
 
 def _run(ctx: StageContext) -> dict[str, Any]:
@@ -192,7 +203,8 @@ def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, for
         Stage("induce", "Induce the program", _induce, ("infer",)),
         Stage("check", "Check a synthesised program and a broken one", _check, ("infer",)),
         Stage("train", "Train behaviour models", _train, ("infer",),
-              params={k: params[k] for k in ("epochs", "max_pairs", "seed")}),
+              params={k: params[k] for k in ("epochs", "generated", "dagger_rounds",
+                                             "dagger_episodes", "dagger_epochs", "prior", "seed")}),
         Stage("run", "Run the synthesised program on a held-out deck", _run, ("train",),
               params={k: params[k] for k in ("heldout_rig", "seed")}),
         Stage("explain", "Explain one decision", _explain, ("train", "run"),
@@ -235,6 +247,13 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
         return (f"synthesised program {s['synthesised']['errors']} errors, "
                 f"broken variant {s['broken']['errors']} error(s)")
     if name == "train":
+        shared = s.get("shared")
+        if shared:
+            pairs = shared["pairs"]
+            return (f"one shared behaviour model for {len(s['transitions'])} transitions in "
+                    f"{s['seconds']} s: {pairs['demonstrations']} pairs from the demonstrations, "
+                    f"{pairs['generated'] + pairs['dagger']} simulator-generated"
+                    + (f", fine-tuned from {shared['prior']}" if shared.get("prior") else ""))
         return f"{len(s['transitions'])} behaviour models in {s['seconds']} s"
     if name == "run":
         return " / ".join(f"{c}: {'completed' if s[c]['completed'] else 'failed'}, "

@@ -56,7 +56,7 @@ def register(sub) -> None:
                        help="default 128 (shared) or 64 (transition)")
     train.add_argument("--learning-rate", type=float, default=None,
                        help="Adam's (default 0.002 for shared, 0.001 for transition)")
-    train.add_argument("--prior", default="none", metavar="P",
+    train.add_argument("--prior", default="shipped", metavar="P",
                        help="shared model: start from the shipped pretrained prior (default "
                             "'shipped': stdlib/models/shared-prior.pt, pretrained by `inspectlang "
                             "models --shared` on layouts generated from the training rigs, "
@@ -308,6 +308,6 @@ def _pictures(args, result) -> None:
 
     rig = Rig.load(args.rig)
     if args.plot:
-        plot_run(result, rig, args.plot)
+        plot_run(result, rig, args.plot, controller=args.controller)
     if args.gif:
         animate_run(result, rig, args.gif)

@@ -26,6 +26,9 @@ def register(sub) -> None:
                         help="--shared: generated layouts (default 48)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
+    parser.add_argument("--start-from", default=None, metavar="PT",
+                        help="--shared: continue from this shared model (more DAgger rounds on new "
+                             "layouts) instead of starting from scratch")
     parser.set_defaults(func=handler)
 
 
@@ -80,10 +83,17 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3)
-    model, report = train_prior(config, progress=not args.quiet)
-    model.training["command"] = (f"inspectlang models --shared --layouts {args.layouts} "
-                                 f"--dagger-rounds {args.dagger_rounds} --dagger-episodes "
-                                 f"{args.dagger_episodes} --seed {args.seed}")
+    start = None
+    if args.start_from:
+        from inspectlang.control.shared import load_prior
+
+        start = load_prior(args.start_from)
+    model, report = train_prior(config, progress=not args.quiet, start=start)
+    earlier = (start.training.get("command", "") + " && ") if start is not None else ""
+    model.training["command"] = earlier + (
+        f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
+        f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
+        + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)
     error = report.val_error_m or {}

@@ -298,6 +298,8 @@ class MPPIController(Controller):
         self.config = config or MPPIConfig()
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
+        self.plan_xy: np.ndarray | None = None  # (K, 2) the chosen plan at the last step
+        self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
 
     def command(self, observation: Observation) -> tuple[float, float]:
         from inspectlang.control.mppi import DistanceField, reference_path
@@ -317,6 +319,8 @@ class MPPIController(Controller):
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
         v, w = self.planner.step(state, reference, goal, self.target.radius, field)
+        self.plan_xy = self.planner.plan[:, :2]
+        self.rollouts_xy = self.planner.rollouts[:, :, :2]
         plan = self.planner.plan  # the point the plan reaches in 1 s stands for "the aim"
         ahead = min(len(plan) - 1, max(0, int(round(1.0 / self.config.dt)) - 1))
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))

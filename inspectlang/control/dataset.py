@@ -295,6 +295,9 @@ def load_segments(root: str | Path) -> list[Segment]:
                          ) from None
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise ModelError(f"{SEGMENTS_FILE} is not valid JSON ({err})", file=str(path)) from None
+    except RecursionError:  # the JSON decoder recurses once per level of nesting
+        raise ModelError(f"{SEGMENTS_FILE} is nested too deeply to read", file=str(path),
+                         hint="rebuild the library with `inspectlang library build`") from None
     if not isinstance(data, dict) or data.get("version") != 1 or not isinstance(data.get("demos"), list):
         raise ModelError(f"{SEGMENTS_FILE} is not a version-1 segment file", file=str(path),
                          hint="rebuild the library with `inspectlang library build`")
@@ -364,6 +367,12 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
     for seg in chosen:
         demo = loaded.get(seg.demo) or Demonstration.load(Path(root) / seg.demo)
         loaded[seg.demo] = demo
+        if seg.end > len(demo):
+            raise ModelError(f"segment {seg.from_}->{seg.to} of {seg.demo} ends at step {seg.end}, "
+                             f"past the end of that demonstration ({len(demo)} steps)",
+                             file=str(Path(root) / SEGMENTS_FILE),
+                             hint="segments.json no longer matches its demonstrations: rebuild "
+                                  "the library with `inspectlang library build`")
         s, t = segment_arrays(demo.pose, demo.velocity, seg.start, seg.end, horizons)
         view = render_top_view(demo.rig)
         crops.append(np.stack([_channels_first(crop(view, p, size=crop_size))

@@ -85,6 +85,16 @@ def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
     return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
 
 
+MOVING = 0.05  # m/s or rad/s: slower than this the robot is standing
+
+
+def first_motion(velocity: np.ndarray, start: int, end: int) -> int:
+    """The first step of [start, end) at which the robot moves (``end - 1`` if it never does)."""
+    window = np.asarray(velocity)[start:end]
+    moving = (np.hypot(window[:, 0], window[:, 1]) > MOVING) | (np.abs(window[:, 2]) > MOVING)
+    return start + int(np.argmax(moving)) if moving.any() else max(start, end - 1)
+
+
 @dataclass
 class EgoPairs:
     """Training pairs of the shared model: inputs, robot-frame targets, where each came from."""
@@ -120,10 +130,16 @@ def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str
                   every: int = 1, horizons=HORIZONS, size: int = CROP_SIZE,
                   resolution: float = CROP_RESOLUTION) -> EgoPairs:
     """Pairs from steps [start, end) of a recorded path driving to ``goal``; horizons past the
-    end take the position at the end (once at the goal the next controller takes over)."""
+    end take the position at the end (once at the goal the next controller takes over).
+
+    The stretch starts where the robot first moves: a stretch begins on arrival at the
+    previous goal, where the operator stood to inspect it, and that pause belongs to the
+    inspection, not to driving to the next goal (a controller that learnt it would stand still).
+    """
     from inspectlang.control.dataset import future_offsets
 
     pose, velocity = np.asarray(pose), np.asarray(velocity)
+    start = first_motion(velocity, start, end)
     offsets = future_offsets(pose[:, :2], start, end, tuple(horizons))[::every]
     steps = np.arange(start, end)[::every]
     return EgoPairs(ego_crops(scene, pose[steps], size, resolution),

@@ -363,7 +363,8 @@ def load_prior(spec: str) -> BehaviourModel:
     return model
 
 
-def train_prior(config, progress: bool = True) -> tuple[BehaviourModel, SharedReport]:
+def train_prior(config, progress: bool = True, start: BehaviourModel | None = None
+                ) -> tuple[BehaviourModel, SharedReport]:
     """The shipped prior: the scripted operator and DAgger on layouts generated from the training
     rigs (never a held-out one), each labelled by its own areas. Simulator data only."""
     from inspectlang.sim.rig import Rig, training_rigs
@@ -377,7 +378,7 @@ def train_prior(config, progress: bool = True) -> tuple[BehaviourModel, SharedRe
     torch.set_num_threads(1)
     try:
         return fit_with_dagger(EgoPairs.empty(), [(rig, RING_ROUTE.split()) for rig in rigs],
-                               goals_of, config, progress)
+                               goals_of, config, progress, prior=start)
     finally:
         torch.set_num_threads(threads)
 

@@ -70,7 +70,7 @@ class TrainConfig:
     # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
-    prior: str | None = None
+    prior: str | None = "shipped"
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))

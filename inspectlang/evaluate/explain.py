@@ -202,7 +202,7 @@ def _frames(path: Path, demo, library, step: int):
 
 
 def _frame(path, demo, index, pair, models, library, threshold, oracle=False) -> FrameRecord:
-    from inspectlang.explain import explain, load_model, obstacles_ahead
+    from inspectlang.explain import explain, goal_of, load_model, obstacles_ahead
     from inspectlang.sim.sensors import onboard
 
     if pair not in models:
@@ -210,7 +210,7 @@ def _frame(path, demo, index, pair, models, library, threshold, oracle=False) ->
     pose, velocity = demo.pose[index], demo.velocity[index]
     started = time.perf_counter()
     result = explain(models[pair], demo.rig, pose, velocity, time=float(demo.t[index]),
-                     threshold=threshold)
+                     threshold=threshold, goal=goal_of(library, pair), transition=pair)
     seconds = time.perf_counter() - started
     flagged = tuple(o.id for o in result.explained)
     finer = {s.id for s in onboard(demo.rig, pose, rays=721)}

@@ -39,30 +39,62 @@ def _save(fig, plt, path) -> Path:
 
 def draw_run(ax, result, every: int = 5, color: str = ACTUAL, label: str | None = None,
              predictions: bool = True) -> None:
-    """Actual positions (dots every ``every`` steps) and, for MPC runs, the points steered to."""
+    """Actual positions (dots every ``every`` steps) and, for MPC runs, what the model predicted
+    (yellow) and, where the controller plans (MPPI), the sampled rollouts (faint) and the chosen
+    plan at the kept snapshots."""
     xy = result.path[::every, :2]
     ax.plot(result.path[:, 0], result.path[:, 1], color=color, lw=0.6, alpha=0.5)
     ax.scatter(xy[:, 0], xy[:, 1], s=6, color=color, zorder=4, label=label or "actual position")
-    aims = result.aims[::every]
-    aims = aims[np.isfinite(aims).all(axis=1)]
-    if predictions and len(aims) and np.isfinite(result.predicted).any():
-        ax.scatter(aims[:, 0], aims[:, 1], s=6, color=PREDICTED, zorder=3,
-                   label="predicted position (MPC)")
+    if predictions:
+        _draw_plans(ax, result)
+        _draw_predictions(ax, result, every)
     if result.fault is not None and len(result.path):
         x, y = result.path[-1, :2]
         ax.scatter([x], [y], marker="x", s=80, color="black", zorder=5,
                    label=f"fault: {result.fault.reason}")
 
 
-def plot_run(result, rig, path, title: str | None = None, library=None) -> Path:
-    """The deck with the run: predicted points in yellow, actual positions in red (paper, Fig. 7)."""
+def _draw_predictions(ax, result, every: int) -> None:
+    predicted = getattr(result, "predicted", np.zeros((0, 0, 2)))
+    if predicted.size and np.isfinite(predicted).any():
+        points = predicted[::every * 2].reshape(-1, 2)
+        points = points[np.isfinite(points).all(axis=1)]
+        ax.scatter(points[:, 0], points[:, 1], s=4, color=PREDICTED, zorder=3, alpha=0.8,
+                   label="the model's predicted positions (1-5 s ahead)")
+        return
+    aims = result.aims[::every]
+    aims = aims[np.isfinite(aims).all(axis=1)]
+    if len(aims):
+        ax.scatter(aims[:, 0], aims[:, 1], s=6, color=PREDICTED, zorder=3, label="point steered to")
+
+
+def _draw_plans(ax, result) -> None:
+    rollouts = getattr(result, "rollouts", None) or {}
+    plans = getattr(result, "plans", np.zeros((0, 0, 2)))
+    for k, step in enumerate(sorted(rollouts)):
+        for sample in rollouts[step][::4]:  # a quarter of them is enough to see the spread
+            ax.plot(sample[:, 0], sample[:, 1], color="#555555", lw=0.3, alpha=0.12, zorder=2)
+        if step < len(plans) and np.isfinite(plans[step]).all():
+            ax.plot(plans[step][:, 0], plans[step][:, 1], color="#1b9e77", lw=1.2, zorder=3,
+                    label="chosen plan (MPPI)" if k == 0 else None)
+    if rollouts:
+        ax.plot([], [], color="#555555", lw=0.6, alpha=0.5, label="sampled rollouts")
+
+
+def plot_run(result, rig, path, title: str | None = None, library=None,
+             controller: str | None = None) -> Path:
+    """The deck with the run, in the paper's style (Fig. 7): the model's predicted points in
+    yellow, actual positions in red; for the planner, sampled rollouts faint and the chosen plan."""
+    from inspectlang.words import plural
+
     fig, ax, plt = _figure(rig)
     if library is not None:
         _draw_goals(ax, library)
     draw_run(ax, result)
     outcome = "completed" if result.completed else f"fault: {result.fault.reason}"
-    ax.set_title(title or f"{rig.name}: {outcome}, {result.time:.0f} s, "
-                          f"{result.collisions} collisions", fontsize=9)
+    who = f"{controller} on " if controller else ""
+    ax.set_title(title or f"{who}{rig.name}: {outcome}, {result.time:.0f} s, "
+                          f"{plural(result.collisions, 'collision')}", fontsize=9)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     return _save(fig, plt, path)
 

@@ -10,14 +10,9 @@ import json
 import pytest
 
 from inspectlang.control.dataset import SEGMENTS_FILE, build_pairs, load_segments, write_segments
-from inspectlang.errors import InspectError, ModelError
+from inspectlang.errors import ModelError
 from inspectlang.sim.operator import record_demo
 
-PENDING = pytest.mark.xfail(strict=True, raises=(RecursionError, AssertionError, InspectError),
-                            reason="needs the control/dataset.py change in the issue 18 report")
-
-
-@PENDING
 def test_segments_nested_100000_deep_are_a_model_error(tmp_path):
     (tmp_path / SEGMENTS_FILE).write_text('{"version": 1, "demos": ' + "[" * 100_000
                                           + "]" * 100_000 + "}")
@@ -27,7 +22,6 @@ def test_segments_nested_100000_deep_are_a_model_error(tmp_path):
     assert "nested too deeply" in caught.value.message
 
 
-@PENDING
 def test_a_segment_ending_past_its_demonstration_names_the_file(tmp_path):
     demo = record_demo("default", "1", seed=1)
     demo.save(tmp_path / "demos" / "d.npz")

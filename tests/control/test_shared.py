@@ -118,3 +118,17 @@ def test_the_cli_says_which_pairs_came_from_the_simulator(library, tmp_path, cap
     assert "shared model:" in out and "simulator data" in out and "models/shared.pt" in out
     assert main(["train", str(lib), "--generated", "-1"]) == 2
     assert "--generated must be 0 or more" in capsys.readouterr().err
+
+
+def test_the_inspection_pause_at_the_start_of_a_stretch_is_not_learnt():
+    from inspectlang.control.ego import stretch_pairs
+
+    steps = 60
+    pose = np.zeros((steps, 3))
+    velocity = np.zeros((steps, 3))
+    pose[20:, 0] = np.arange(steps - 20) * 0.1  # stands 2 s, then drives east at 1 m/s
+    velocity[20:, 0] = 1.0
+    pairs = stretch_pairs(Rig.load("default"), pose + [2.5, 10.0, 0.0], velocity, 0, steps,
+                          (10.0, 10.0), "demonstrations", 0)
+    assert len(pairs) == steps - 20  # the standing steps are left out
+    assert pairs.targets[0, 0, 0] == pytest.approx(1.0)  # the first pair already drives

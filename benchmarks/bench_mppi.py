@@ -1,0 +1,98 @@
+"""Speed of the control loop per controller, and the profile of one MPPI step.
+
+    .venv/bin/python benchmarks/bench_mppi.py --library tour-out/train/library [--steps 600]
+
+Prints, for each controller, control steps per second and the multiple of real time (a step
+is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
+time of one `mpc` step goes (mean ms per step of each part).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections import defaultdict
+from pathlib import Path
+
+import numpy as np
+import torch
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--library", required=True, type=Path)
+    parser.add_argument("--rig", default="heldout_crossing")
+    parser.add_argument("--steps", type=int, default=600)
+    parser.add_argument("--controllers", nargs="+",
+                        default=["mpc", "mpc-raw", "mpc-veto", "proportional-clear", "proportional"])
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    from inspectlang.interpreter import Limits, run
+    from inspectlang.stdlib import __file__ as stdlib_file
+
+    program = (Path(stdlib_file).parent / "programs" / "timer_patrol.insp").read_text()
+    limits = Limits(default_time_limit=args.steps / 10)
+    print(f"| controller | steps | wall s | steps / s | x real time | outcome |\n|---|---:|---:|---:|---:|---|")
+    for controller in args.controllers:
+        started = time.perf_counter()
+        result = run(program, args.library, args.rig, controller=controller, seed=0, limits=limits,
+                     explain_fault=False)
+        wall = time.perf_counter() - started
+        steps = len(result.times)
+        outcome = "completed" if result.completed else result.fault.reason
+        print(f"| {controller} | {steps} | {wall:.2f} | {steps / wall:.0f} | "
+              f"{steps * 0.1 / wall:.1f} | {outcome} |")
+    profile(args)
+
+
+def profile(args) -> None:
+    """Time each part of an `mpc` step on the robot driving the first transition."""
+    from inspectlang.control import mppi
+    from inspectlang.control.controllers import (MPPIController, Observation, Target, _occupied,
+                                                 predict_points)
+    from inspectlang.control.models import BehaviourModel
+    from inspectlang.library import Library
+    from inspectlang.sim.physics import Simulator
+    from inspectlang.sim.rig import Rig
+
+    library = Library.load(args.library)
+    (a, b), spec = next((t, s) for t, s in library.controllers.items() if s.model and t[0] != "origin")
+    model = BehaviourModel.load(library.model_path(a, b), (a, b))
+    goal, start = library.goals[b], library.goals[a]
+    rig = Rig.load(args.rig)
+    sim = Simulator(rig, seed=0, start=(start.x, start.y, 0.0))
+    controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, seed=0)
+    parts = defaultdict(float)
+    steps = 200
+    for _ in range(steps):
+        t0 = time.perf_counter()
+        pose, velocity = tuple(sim.pose), tuple(sim.velocity)
+        crop = sim.crop(100)
+        scene = sim.scene
+        t1 = time.perf_counter()
+        observation = Observation(sim.time, pose, velocity, crop, scene)
+        points = predict_points(model, observation, (goal.x, goal.y))
+        t2 = time.perf_counter()
+        field = mppi.DistanceField(_occupied(crop), pose, 0.1)
+        t3 = time.perf_counter()
+        reference = mppi.reference_path(np.asarray(pose), points, model.spec.horizons,
+                                        controller.config.horizon, controller.config.dt)
+        state = (pose[0], pose[1], pose[2], float(np.hypot(velocity[0], velocity[1])), velocity[2])
+        command = controller.planner.step(state, reference, (goal.x, goal.y), goal.radius, field)
+        t4 = time.perf_counter()
+        sim.step(command)
+        t5 = time.perf_counter()
+        for name, dt in (("crop + scene", t1 - t0), ("model (crop + forward)", t2 - t1),
+                         ("distance field", t3 - t2), ("MPPI sample + rollout + cost", t4 - t3),
+                         ("physics (10 substeps)", t5 - t4)):
+            parts[name] += dt
+        if controller.arrived(sim.pose):
+            break
+    total = sum(parts.values())
+    print(f"\nOne mpc step ({steps} steps of {a} -> {b} on {args.rig}): {1000 * total / steps:.2f} ms")
+    for name, seconds in parts.items():
+        print(f"  {name:32s} {1000 * seconds / steps:6.2f} ms  ({seconds / total:5.1%})")
+
+
+if __name__ == "__main__":
+    main()
