@@ -22,6 +22,7 @@ tour: $(STAMP)
 
 models: $(STAMP)
 	$(VENV)/bin/inspectlang models
+	$(VENV)/bin/inspectlang models --shared
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

@@ -31,6 +31,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH
 
@@ -135,10 +136,42 @@ class DistanceField:
 def footprint_distance(field: DistanceField, poses: np.ndarray) -> np.ndarray:
     """Distance (m) from the robot's outline at ``poses`` (..., 3) to the nearest occupied pixel,
     the least over the outline's points: (...)."""
-    c, s = np.cos(poses[..., 2:3]), np.sin(poses[..., 2:3])
-    px = poses[..., 0:1] + c * OUTLINE[:, 0] - s * OUTLINE[:, 1]
-    py = poses[..., 1:2] + s * OUTLINE[:, 0] + c * OUTLINE[:, 1]
-    return field.at(np.stack([px, py], axis=-1)).min(axis=-1)
+    flat = np.ascontiguousarray(np.reshape(poses, (-1, 3)), dtype=np.float64)
+    out = _footprint_kernel(flat, field.field, OUTLINE, field.pose, field.resolution,
+                            field.size // 2, field.aligned, float(field.beyond))
+    return out.reshape(np.shape(poses)[:-1])
+
+
+@njit(cache=True)
+def _footprint_kernel(poses, field, outline, origin, res, half, aligned, beyond):
+    """The least distance-field value over the outline points of each pose (a fused loop: the
+    numpy version allocated eight arrays of samples x knots x points per step)."""
+    size = field.shape[0]
+    out = np.empty(poses.shape[0])
+    x0 = math.floor(origin[0] / res) - half
+    y0 = math.floor(origin[1] / res) + half
+    ca, sa = math.cos(origin[2]), math.sin(origin[2])
+    for i in range(poses.shape[0]):
+        c, s = math.cos(poses[i, 2]), math.sin(poses[i, 2])
+        least = beyond
+        for k in range(outline.shape[0]):
+            px = poses[i, 0] + c * outline[k, 0] - s * outline[k, 1]
+            py = poses[i, 1] + s * outline[k, 0] + c * outline[k, 1]
+            if aligned:
+                dx, dy = px - origin[0], py - origin[1]
+                row = int(round(half - (ca * dx + sa * dy) / res))
+                col = int(round(half - (-sa * dx + ca * dy) / res))
+            else:
+                col = int(math.floor(px / res)) - x0
+                row = y0 - int(math.floor(py / res))
+            if 0 <= row < size and 0 <= col < size:
+                value = field[row, col]
+            else:
+                value = beyond
+            if value < least:
+                least = value
+        out[i] = least
+    return out
 
 
 def collision_cost(field: DistanceField | None, poses: np.ndarray, weights: CostWeights) -> np.ndarray:
@@ -157,24 +190,24 @@ def rollout(state: np.ndarray, controls: np.ndarray, dt: float = 0.2) -> np.ndar
     The simulator's model: the speed and turn rate move toward the command no faster than the
     acceleration limits, then the pose integrates them.
     """
-    n, steps = controls.shape[:2]
-    x = np.full(n, state[0])
-    y = np.full(n, state[1])
-    theta = np.full(n, state[2])
-    v = np.full(n, state[3])
-    w = np.full(n, state[4])
-    dv, dw = ACCELERATION * dt, TURN_ACCELERATION * dt
+    return _rollout_kernel(np.asarray(state, np.float64), np.ascontiguousarray(controls, np.float64),
+                           float(dt), ACCELERATION * dt, TURN_ACCELERATION * dt)
+
+
+@njit(cache=True)
+def _rollout_kernel(state, controls, dt, dv, dw):
+    n, steps = controls.shape[0], controls.shape[1]
     out = np.empty((n, steps, 3))
-    minimum, maximum = np.minimum, np.maximum  # np.clip's dispatch costs more than the work here
-    for t in range(steps):
-        v += minimum(maximum(controls[:, t, 0] - v, -dv), dv)
-        w += minimum(maximum(controls[:, t, 1] - w, -dw), dw)
-        # Heading at the middle of the step: second-order accurate on arcs.
-        mid = theta + 0.5 * w * dt
-        theta = theta + w * dt
-        x += v * np.cos(mid) * dt
-        y += v * np.sin(mid) * dt
-        out[:, t, 0], out[:, t, 1], out[:, t, 2] = x, y, theta
+    for i in range(n):
+        x, y, theta, v, w = state[0], state[1], state[2], state[3], state[4]
+        for t in range(steps):
+            v += min(max(controls[i, t, 0] - v, -dv), dv)
+            w += min(max(controls[i, t, 1] - w, -dw), dw)
+            mid = theta + 0.5 * w * dt  # heading at the middle of the step: exact enough on arcs
+            theta += w * dt
+            x += v * math.cos(mid) * dt
+            y += v * math.sin(mid) * dt
+            out[i, t, 0], out[i, t, 1], out[i, t, 2] = x, y, theta
     return out
 
 
