@@ -314,14 +314,14 @@ def _load_tensors(path: Path, where: str) -> dict:
 
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
-    except pickle.UnpicklingError as err:
-        first = str(err).strip().splitlines()[0]
-        raise ModelError(f"model file holds something other than plain tensors; refused to load "
-                         f"it ({first})", file=where,
-                         hint="only load models written by `inspectlang train`") from None
+    except pickle.UnpicklingError:
+        # torch's own message advises weights_only=False (running the file's code): never relay it
+        raise ModelError("model file holds pickled objects, not plain tensors; refused to load it "
+                         "(loading it would run code from the file)", file=where,
+                         hint="only load models written by `inspectlang train`; retrain this one "
+                              "with `inspectlang train LIB`") from None
     except Exception as err:  # torch raises assorted types for truncated or foreign files
-        raise ModelError(f"model file is not a readable tensor file ({type(err).__name__}: "
-                         f"{str(err).strip().splitlines()[0] if str(err).strip() else 'corrupted'})",
+        raise ModelError(f"model file is not a readable tensor file ({type(err).__name__})",
                          file=where, hint="retrain with `inspectlang train LIB`") from None
     if not isinstance(state, dict) or not all(isinstance(v, torch.Tensor) for v in state.values()):
         raise ModelError("model file is not a state dict of tensors", file=where,

@@ -73,8 +73,12 @@ class _Payload:
 def test_pickled_object_payload_is_refused(saved):
     _, path = saved
     _rewrite_weights(path, {"weight": _Payload()})
-    with pytest.raises(ModelError, match="refused to load"):
+    with pytest.raises(ModelError, match="refused to load") as caught:
         BehaviourModel.load(path)
+    # torch's advice to retry with weights_only=False (which would run the payload) never reaches
+    # the user
+    told = f"{caught.value.message} {caught.value.hint}"
+    assert "weights_only" not in told and "will likely succeed" not in told
 
 
 def test_corrupted_weights_fail_the_checksum(saved):
