@@ -118,7 +118,7 @@ def _shared_training(s) -> str:
     error = shared.get("val_error_m") or {}
     rows = [[name, count, "yes" if name != "demonstrations" else "no"] for name, count in pairs.items()]
     rounds = "; ".join(", ".join(f"{k} {v}" for k, v in r.items()) for r in shared.get("dagger") or [])
-    return (f"<h2>5. Behaviour model</h2><p>One robot-centred network, conditioned on the goal, "
+    return (f"<h2>5. Behaviour models</h2><p>One robot-centred network, conditioned on the goal, "
             f"serves all {len(served)} transitions ({html.escape(', '.join(served))}); trained in "
             f"{s['seconds']} s.{prior} Pairs by source:</p>"
             + _table(["source", "pairs", "simulator data"], rows)

@@ -73,6 +73,11 @@ class MPPIConfig:
     smoothing: int = 5  # steps of the moving average the noise is smoothed with
     check_every: int = 2  # collision checked at every n-th knot of a rollout (every 0.4 s)
     capture: float = 2.5  # goal radii within which progress replaces tracking
+    # A reference that ends within this many metres of the robot while the goal is beyond the
+    # capture radius says "stand still", which is never how a controller reaches its goal (the
+    # model averages turning one way and the other when the robot faces away from the goal):
+    # then progress replaces tracking too.
+    standstill: float = 0.5
     weights: CostWeights = CostWeights()
 
 
@@ -221,6 +226,16 @@ def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: fl
     return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
 
 
+def _turn_then_go(state, goal, knots: int, dt: float) -> np.ndarray:
+    """Controls (knots, 2) that turn in place to face ``goal`` and then drive straight at it."""
+    error = math.remainder(math.atan2(goal[1] - state[1], goal[0] - state[0]) - state[2], math.tau)
+    turning = np.arange(knots) * dt < abs(error) / MAX_TURN
+    controls = np.zeros((knots, 2))
+    controls[turning, 1] = math.copysign(MAX_TURN, error)
+    controls[~turning, 0] = MAX_SPEED
+    return controls
+
+
 class MPPI:
     """The planner's state between steps: the mean control sequence (warm start) and the RNG."""
 
@@ -241,7 +256,7 @@ class MPPI:
         """
         cfg = self.config
         state = np.asarray(state, float)
-        candidates = self._sample()
+        candidates = self._sample(state, goal)
         poses = rollout(state, candidates, cfg.dt)
         cost = self._cost(state, poses, candidates, reference, goal, goal_radius, field)
         best = cost.min()
@@ -256,7 +271,7 @@ class MPPI:
         self.mean = np.vstack([self.mean[1:], self.mean[-1:]])  # shift: the warm start of next step
         return command
 
-    def _sample(self) -> np.ndarray:
+    def _sample(self, state, goal) -> np.ndarray:
         cfg = self.config
         n, steps = cfg.samples, cfg.horizon
         noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2)) * np.asarray(cfg.noise)
@@ -273,6 +288,7 @@ class MPPI:
         candidates[2, :, 0], candidates[2, :, 1] = 0.0, MAX_TURN
         candidates[3, :, 0], candidates[3, :, 1] = 0.0, -MAX_TURN
         candidates[4, :, 0], candidates[4, :, 1] = MAX_SPEED, 0.0
+        candidates[5] = _turn_then_go(state, goal, cfg.horizon, cfg.dt)  # face the goal, then go
         candidates[..., 0] = np.clip(candidates[..., 0], MIN_SPEED, MAX_SPEED)
         candidates[..., 1] = np.clip(candidates[..., 1], -MAX_TURN, MAX_TURN)
         return candidates
@@ -281,6 +297,8 @@ class MPPI:
         cfg, w = self.config, self.config.weights
         goal = np.asarray(goal, float)
         near_goal = math.dist(state[:2], goal) <= cfg.capture * goal_radius
+        if reference is not None and math.dist(reference[-1], state[:2]) < cfg.standstill:
+            reference = None  # a predicted standstill away from the goal: drive to the goal
         cost = np.zeros(len(poses))
         if reference is not None and not near_goal:
             cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)

@@ -163,3 +163,14 @@ def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
     _, _, outcome = _drive(sim, controller, Observation, limit=40.0)
     assert controller.kind == ("mpc" if avoid else "mpc-raw")
     assert outcome == ("arrived" if avoid else "collided")
+
+
+def test_a_predicted_standstill_away_from_the_goal_turns_the_robot_toward_it():
+    # Facing north with the goal 10 m south, the model predicts staying put (it averages turning
+    # left and turning right): the planner does not stand there, it turns round and drives.
+    mppi = MPPI(MPPIConfig(samples=64), seed=0)
+    still = reference_path((5.0, 5.0), np.tile([5.0, 5.05], (5, 1)), (10, 20, 30, 40, 50), 25)
+    state = np.array([5.0, 5.0, math.pi / 2, 0.0, 0.0])
+    v, w = mppi.step(state, still, (5.0, -5.0), 0.5, None)
+    assert abs(w) > 0.5 and v < 0.3  # turning in place first
+    assert mppi.plan[-1, 1] < 4.0  # and the plan then heads south
