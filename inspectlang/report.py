@@ -134,7 +134,10 @@ def _running(out: Path, s) -> str:
              " ".join(s[c]["arrivals"]), s[c]["fault"] or ""] for c in ("mpc", "proportional")]
     return (f"<h2>6. The synthesised program on the held-out deck <code>{html.escape(s['rig'])}</code></h2>"
             + _table(["controller", "completed", "collisions", "seconds", "arrivals", "fault"], rows)
-            + _figure(out / "run" / "runs.png", "MPC with the learned models against the proportional baseline."))
+            + _figure(out / "run" / "runs.png", "MPC with the learned models against the proportional baseline.")
+            + _figure(out / "run" / "mpc.png", "The MPC run in the paper's style: the model's predicted "
+                      "positions in yellow, the actual path in red, and every 5 s the planner's sampled "
+                      "rollouts (faint) and its chosen plan (green)."))
 
 
 def _explaining(out: Path, s) -> str:

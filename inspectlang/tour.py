@@ -168,6 +168,11 @@ def _run(ctx: StageContext) -> dict[str, Any]:
         }
     plot_comparison(results, rig, ctx.folder / "runs.png",
                     title=f"synthesised program on held-out {rig.name}: MPC (red) vs baseline (blue)")
+    from inspectlang.plots.control import plot_run
+
+    plot_run(results["mpc"], rig, ctx.folder / "mpc.png", library=library, controller="mpc",
+             title=f"mpc on {rig.name}: the path (red), the model's predictions (yellow), "
+                   "sampled rollouts and the chosen plan every 5 s")
     return summary
 
 
