@@ -341,11 +341,12 @@ class MPCController(Controller):
     the model sees, the aim swings sideways (10° to 90°, toward the side the
     predictions bend to, keeping the side chosen last time) until the line is
     clear. The model sets the reference path; the crop only vetoes moves into
-    things. ``avoid=False`` is the model alone (the ablation).
+    things. This was ``mpc`` before the receding-horizon planner (``MPPIController``); it is
+    kept as the ``mpc-veto`` ablation, and ``avoid=False`` as ``pursuit-raw``.
     """
 
     needs_crop = True
-    kind = "mpc"
+    kind = "mpc-veto"
 
     def __init__(self, target: Target, model, steering: Steering | None = None,
                  lookahead: float = 1.2, capture: float = 2.5, avoid: bool = True):

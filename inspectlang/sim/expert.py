@@ -137,13 +137,6 @@ def _cells(planner: Planner, xy: np.ndarray):
     return rows, cols
 
 
-def _distance_driven(t: np.ndarray, v0: float) -> np.ndarray:
-    """Metres driven in ``t`` s from speed v0, accelerating to full speed at the drive limit."""
-    ramp = max(0.0, (MAX_SPEED - v0) / ACCELERATION)
-    during = v0 * np.minimum(t, ramp) + 0.5 * ACCELERATION * np.minimum(t, ramp) ** 2
-    return during + MAX_SPEED * np.clip(t - ramp, 0.0, None)
-
-
 @lru_cache(maxsize=32)
 def _planner(rig: Rig, clearance: float, preferred: float) -> Planner:
     return Planner(rig, clearance, preferred)

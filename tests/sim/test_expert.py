@@ -1,0 +1,48 @@
+"""The scripted operator as an expert asked from any state (DAgger's labels)."""
+
+import math
+
+import numpy as np
+
+from inspectlang.sim.expert import Expert
+from inspectlang.sim.operator import Planner
+from inspectlang.sim.rig import Obstacle, Rig
+
+
+def test_labels_go_round_an_obstacle_on_the_straight_line_without_touching_it():
+    rig = Rig.load("default").with_obstacle(Obstacle.make("b", "barrel", 2.5, 9.0))
+    expert = Expert(rig, rig.goal_position("2"))
+    future = expert.future((2.5, 6.0, math.pi / 2), (0.0, 0.5, 0.0), range(1, 80))
+    barrel = np.array([2.5, 9.0])
+    # The robot's half-width (0.34 m) and a margin: the operator aims 1.2 m ahead on its path,
+    # so it cuts a little inside the planner's 0.8 m, as the recorded operator does.
+    assert np.linalg.norm(future - barrel, axis=1).min() > rig.obstacle("b").radius + 0.45
+    assert future[-1, 1] > 10.0  # and it keeps going north, past the barrel
+
+
+def test_labels_follow_the_planners_own_path_and_timing_is_physical():
+    rig = Rig.load("default")
+    goal = rig.goal_position("2")
+    expert = Expert(rig, goal)
+    path = expert.path((2.5, 5.0))
+    planned = Planner(rig).path((2.5, 5.0), goal)
+    assert np.abs(path[:40] - planned[:40]).max() < 0.25  # the same way, up to grid ties
+    future = expert.future((2.5, 5.0, math.pi / 2), (0.0, 0.0, 0.0), [10, 20, 30])
+    steps = np.linalg.norm(np.diff(np.vstack([[2.5, 5.0], future]), axis=0), axis=1)
+    assert np.all(steps <= 1.0 + 1e-6)  # never faster than the robot's 1 m/s
+    assert steps[0] < steps[1]  # and it starts from rest
+
+
+def test_facing_away_the_expert_turns_before_it_drives():
+    rig = Rig.load("default")
+    expert = Expert(rig, rig.goal_position("2"))
+    future = expert.future((2.5, 5.0, -math.pi / 2), (0.0, 0.0, 0.0), [10, 20, 50])
+    assert np.linalg.norm(future[0] - (2.5, 5.0)) < 0.3  # turning in place for the first second
+    assert future[-1][1] > 5.5
+
+
+def test_the_same_question_gets_the_same_answer():
+    rig = Rig.load("heldout_crossing")
+    a = Expert(rig, rig.goal_position("2")).future((2.6, 4.0, 1.0), (0.2, 0.3, 0.1), [10, 50])
+    b = Expert(rig, rig.goal_position("2")).future((2.6, 4.0, 1.0), (0.2, 0.3, 0.1), [10, 50])
+    assert np.array_equal(a, b)
