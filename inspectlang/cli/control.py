@@ -27,8 +27,8 @@ def register(sub) -> None:
                     "obstacles scattered on the route (--generated, --scatter), and DAgger "
                     "rounds in which the model drives and the scripted operator labels the "
                     "states it reaches (--dagger-rounds). --generated 0 --dagger-rounds 0 "
-                    "trains on the demonstrations alone; the model's JSON lists the pairs from "
-                    "each source. --model transition trains the paper's one network per "
+                    "--prior none trains on the demonstrations alone; the model's JSON lists the "
+                    "pairs from each source. --model transition trains the paper's one network per "
                     "transition a->b instead (LIB/models/a-b.pt). Interrupted runs keep every "
                     "finished model or stage.")
     train.add_argument("library", metavar="LIB", help="library folder (holding library.toml)")
@@ -144,8 +144,10 @@ def _train(args) -> int:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=not args.no_progress)
     except KeyboardInterrupt:
-        print("training interrupted: every finished model is saved and in library.toml; run the "
-              "same command again to resume the unfinished one from its checkpoint", file=sys.stderr)
+        print("training interrupted: every finished model is saved and in library.toml (the shared "
+              "model as of its last finished stage); run the same command again to finish: a "
+              "per-transition model resumes from its checkpoint, the shared one trains again",
+              file=sys.stderr)
         return 130
     if report.shared is not None:
         print(shared_report_line(report.shared, len(report.transitions)))

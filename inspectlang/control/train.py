@@ -381,14 +381,23 @@ def _train_shared(root, library, segments, demos, wanted, config, force, progres
         return TrainReport(root, tuple(TransitionReport(t, MODEL_FILE, 0, 0, None, 0.0,
                                                         skipped="up to date") for t in served))
 
+    def point_library_at_it():
+        nonlocal library
+        for transition in served:
+            if library.controllers[transition].model != MODEL_FILE:
+                library = _with_model(library, transition, MODEL_FILE, root)
+
     def save(model):
-        model.training["fingerprint"] = fingerprint
+        # Stages before the last are kept and used (Ctrl-C loses at most one) but never count
+        # as up to date: a rerun trains again.
+        model.training["fingerprint"] = "partial"
         model.save(target)
+        point_library_at_it()
 
     model, report = train_shared(root, library, segments, demos, config, progress, save=save)
-    for transition in served:
-        if library.controllers[transition].model != MODEL_FILE:
-            library = _with_model(library, transition, MODEL_FILE, root)
+    model.training["fingerprint"] = fingerprint
+    model.save(target)
+    point_library_at_it()
     epochs = len(model.training["train_loss"])
     reports = tuple(TransitionReport(t, MODEL_FILE, sum(report.pairs.values()), epochs,
                                      model.training["train_loss"][-1], report.seconds)
