@@ -1,13 +1,15 @@
 """Training the shared robot-centred model: the user's demonstrations, generated layouts, DAgger.
 
-``train_shared(folder, config)`` is what ``inspectlang train`` does by default:
+``train_shared(root, library, segments, demos, config)`` is what ``inspectlang train`` does
+by default:
 
 1. pairs from the library's labelled demonstrations (``control.ego.stretch_pairs``);
-2. with ``config.generated = N > 0``: N copies of the demonstrations' own layouts with
+2. with ``config.generated = N > 0``: N copies of the demonstrations' own layouts with about
    ``config.scatter`` obstacles scattered on the route (``sim.scatter``), the scripted operator
    driving the library's transitions on each, labelled by arrival at the library's goals like
    the user's demonstrations;
-3. a first fit; then ``config.dagger_rounds`` rounds of DAgger: the model drives every
+3. a first fit, from the weights of ``config.prior`` when given (the shipped prior by default,
+   ``train_prior``: the same recipe on the training rigs alone); then ``config.dagger_rounds`` rounds of DAgger: the model drives every
    transition on fresh generated layouts through the planner with no obstacle term (exactly
    ``mpc-raw``), the scripted operator labels the states it reached (``sim.expert``), and the
    model is trained further on everything gathered so far.
