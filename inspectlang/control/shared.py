@@ -149,7 +149,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                  every: int, progress: bool) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. Returns the pairs and how the episodes ended."""
-    from inspectlang.control.controllers import MPPIController, Observation, Target
+    from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
     from inspectlang.sim.physics import Simulator
@@ -172,7 +172,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
         sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0, actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
                                     seed=int(rng.integers(2**31)))
-        poses, velocities, outcome = _drive(sim, controller, Observation)
+        poses, velocities, outcome = _drive(sim, controller)
         outcomes[outcome] += 1
         steps = np.arange(0, len(poses), every)
         if not len(steps):
@@ -187,8 +187,10 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     return pairs, outcomes
 
 
-def _drive(sim, controller, Observation, limit: float = 60.0, stuck_after: float = 8.0):
+def _drive(sim, controller, limit: float = 60.0, stuck_after: float = 8.0):
     """Run one controller until it arrives, touches something, stalls or runs out of time."""
+    from inspectlang.control.controllers import Observation
+
     poses, velocities = [], []
     anchor, anchor_time = sim.pose[:2], 0.0
     while sim.time < limit:

@@ -61,7 +61,7 @@ class Expert:
         if cells[-1] == self.target:
             points = np.vstack([points, self.goal[None]])
         if len(points) > 2:
-            points = _pull_straight(self.planner, points)
+            points = self.planner._pull_straight(points)
         return _resample(np.vstack([np.asarray(xy, float)[None, :2], points[1:]])
                          if len(points) > 1 else np.asarray(xy, float)[None, :2])
 
@@ -108,33 +108,6 @@ class Expert:
             y += v * math.sin(theta) * CONTROL_DT
             out[k] = x, y
         return out[steps]
-
-
-def _pull_straight(planner: Planner, points: np.ndarray) -> np.ndarray:
-    """``Planner._pull_straight`` (the same rule: a shortcut may not come closer to things than the
-    path did), with every candidate shortcut from a corner checked in one vectorised batch."""
-    clear = planner.distance[_cells(planner, points)]
-    keep, i, n = [0], 0, len(points)
-    while i < n - 1:
-        ends = points[i + 1:]
-        longest = float(np.sqrt(((ends - points[i]) ** 2).sum(1)).max())
-        samples = np.linspace(0.0, 1.0, int(longest / (GRID / 2)) + 2)[:, None, None]
-        lines = points[i] + samples * (ends - points[i])  # (S, n-i-1, 2)
-        along = planner.distance[_cells(planner, lines.reshape(-1, 2))].reshape(lines.shape[:2])
-        needed = np.maximum(np.minimum(np.minimum.accumulate(clear[i + 1:]), clear[i]) - 0.05,
-                            planner.clearance)
-        ok = (along.min(axis=0) >= needed)
-        bad = np.flatnonzero(~ok)
-        j = i + 1 + (int(bad[0]) - 1 if len(bad) and bad[0] > 0 else (0 if len(bad) else len(ok) - 1))
-        keep.append(j)
-        i = j
-    return points[keep]
-
-
-def _cells(planner: Planner, xy: np.ndarray):
-    rows = np.clip(((planner.rig.height - xy[:, 1]) / GRID).astype(int), 0, planner.rows - 1)
-    cols = np.clip((xy[:, 0] / GRID).astype(int), 0, planner.cols - 1)
-    return rows, cols
 
 
 @lru_cache(maxsize=32)

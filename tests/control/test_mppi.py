@@ -152,7 +152,7 @@ def _north_model():
 
 @pytest.mark.parametrize("avoid", [True, False])
 def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
-    from inspectlang.control.controllers import MPPIController, Observation, Target
+    from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.shared import _drive
     from inspectlang.sim.physics import Simulator
     from inspectlang.sim.rig import Obstacle, Rig
@@ -160,7 +160,7 @@ def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
     rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
     sim = Simulator(rig, seed=0, start=(2.5, 4.0, math.pi / 2))
     controller = MPPIController(Target("2", 2.5, 17.5, 1.0), _north_model(), avoid=avoid, seed=0)
-    _, _, outcome = _drive(sim, controller, Observation, limit=40.0)
+    _, _, outcome = _drive(sim, controller, limit=40.0)
     assert controller.kind == ("mpc" if avoid else "mpc-raw")
     assert outcome == ("arrived" if avoid else "collided")
 
