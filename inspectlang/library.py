@@ -5,12 +5,12 @@ from __future__ import annotations
 import math
 import os
 import re
-import tomllib
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any, Iterable, Iterator
 
+from inspectlang import tomlfile
 from inspectlang.errors import LibraryError
 from inspectlang.fileio import folder_lock, write_atomic
 from inspectlang.words import natural_key
@@ -88,10 +88,7 @@ class Library:
         except UnicodeDecodeError as err:
             raise LibraryError(f"not UTF-8 text (byte {err.start})", file=str(file),
                                hint="save the library as UTF-8 TOML") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as err:
-            raise _toml_syntax_error(err, file, text) from None
+        data = tomlfile.loads(text, lambda problem: _toml_syntax_error(problem, file))
         library = cls.from_dict(data, file=str(file), root=file.parent.resolve(), text=text)
         object.__setattr__(library, "loaded_from", (file.resolve(), text))
         return library
@@ -180,20 +177,12 @@ class Library:
         return data
 
     def to_toml(self) -> str:
-        import tomli_w
-
-        # Dumped piecewise so that each controller gets its own [[controllers]] table
-        # (tomli_w would write short ones as one inline array, which reads badly).
-        data = self.to_dict()
-        controllers = data.pop("controllers")
-        goals = data.pop("goals")
-        parts = ["# inspectlang controller library: goals and every controller switch seen.\n",
-                 tomli_w.dumps(data)]
-        if goals:
-            parts.append("\n" + tomli_w.dumps({"goals": goals}))
-        for entry in controllers:
-            parts.append("\n[[controllers]]\n" + tomli_w.dumps(entry))
-        return "".join(parts)
+        """The library.toml text: a comment line, then ``to_dict`` written by the shared TOML
+        writer (each goal its own ``[goals.NAME]`` table, each controller its own
+        ``[[controllers]]`` table; empty sections left out)."""
+        data = {key: value for key, value in self.to_dict().items() if value not in ({}, [])}
+        return "# inspectlang controller library: goals and every controller switch seen.\n" + \
+            tomlfile.dumps(data)
 
     def save(self, folder: str | os.PathLike) -> Path:
         """Write ``folder/library.toml`` atomically (temp file + rename); returns its path.
@@ -217,7 +206,8 @@ class Library:
         if target.read_bytes().decode("utf-8-sig", errors="replace") == base_text:
             return self  # nobody else wrote it
         theirs = Library.load(target)
-        base = Library.from_dict(tomllib.loads(base_text), root=self.root)
+        base = Library.from_dict(tomlfile.loads(base_text, lambda p: _toml_syntax_error(p, target)),
+                                 root=self.root)
         data = {
             "start": self.start if self.start != base.start else theirs.start,
             "goals": _merge(base.goals, self.goals, theirs.goals),
@@ -284,58 +274,10 @@ def _natural(name: str):
     return natural_key(name)
 
 
-def _toml_syntax_error(err: tomllib.TOMLDecodeError, file: Path, text: str) -> LibraryError:
-    line = getattr(err, "lineno", None)
-    column = getattr(err, "colno", None)
-    message = getattr(err, "msg", None) or str(err)
-    match = re.search(r"\(at line (\d+), column (\d+)\)", str(err))
-    if line is None and match:
-        line, column = int(match.group(1)), int(match.group(2))
-        message = str(err)[: match.start()].strip()
-    lines = text.splitlines()
-    source = lines[line - 1] if line and 0 < line <= len(lines) else None
-    return LibraryError(f"not valid TOML: {message}", file=str(file), line=line, column=column,
-                        source_line=source, hint="fix the TOML syntax at the marked place")
-
-
-class _Locator:
-    """Finds the line of a table or key in library.toml text, so errors can point at it."""
-
-    _HEADER = re.compile(r"^\s*(\[\[?)\s*([^\]]+?)\s*\]\]?")
-    _KEY = re.compile(r"""^\s*(?:"([^"]*)"|'([^']*)'|([A-Za-z0-9_-]+))\s*=""")
-
-    def __init__(self, text: str | None):
-        self.lines = text.splitlines() if text else []
-        self.sections: dict[tuple, int] = {}  # ("goals", "1") or ("controllers", i) -> line index
-        self.keys: dict[tuple, tuple[int, int]] = {}  # section + (key,) -> (line index, column)
-        counts: dict[str, int] = {}
-        section: tuple = ()
-        for i, line in enumerate(self.lines):
-            header = self._HEADER.match(line)
-            if header:
-                parts = tuple(p.strip().strip("\"'") for p in header.group(2).split("."))
-                if header.group(1) == "[[":
-                    counts[parts[0]] = counts.get(parts[0], -1) + 1
-                    parts = (parts[0], counts[parts[0]])
-                section = parts
-                self.sections.setdefault(section, i)
-                continue
-            key = self._KEY.match(line)
-            if key:
-                name = next(g for g in key.groups() if g is not None)
-                column = len(line) - len(line.lstrip()) + 1
-                self.keys.setdefault(section + (name,), (i, column))
-
-    def find(self, path: tuple) -> tuple[int | None, int | None, str | None]:
-        if path in self.keys:
-            index, column = self.keys[path]
-        elif path in self.sections:
-            index, column = self.sections[path], 1
-        elif path[:-1] in self.sections:
-            index, column = self.sections[path[:-1]], 1
-        else:
-            return None, None, None
-        return index + 1, column, self.lines[index]
+def _toml_syntax_error(problem: tomlfile.SyntaxProblem, file: Path) -> LibraryError:
+    return LibraryError(f"not valid TOML: {problem.message}", file=str(file), line=problem.line,
+                        column=problem.column, source_line=problem.source_line,
+                        hint="fix the TOML syntax at the marked place")
 
 
 def _describe(path: tuple) -> str:
@@ -362,7 +304,7 @@ class _Validator:
     def __init__(self, file: str | None, text: str | None, root: Path | None):
         self.file = file
         self.root = root
-        self.locator = _Locator(text)
+        self.locator = tomlfile.Locator(text)
 
     def fail(self, path: tuple, message: str, fix: str) -> LibraryError:
         line, column, source = self.locator.find(path)

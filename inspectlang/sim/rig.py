@@ -4,10 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import json
 import math
-import re
-import tomllib
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -15,6 +12,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from inspectlang import tomlfile
 from inspectlang.errors import RigError, SimulationError
 from inspectlang.sim import geometry
 from inspectlang.sim.geometry import Point, Polygon
@@ -105,6 +103,7 @@ class Obstacle:
         return self.penetration(other.footprint())
 
     def moved(self, x: float, y: float, theta: float | None = None) -> "Obstacle":
+        """A copy at (x, y), turned to ``theta`` when given (otherwise keeping its heading)."""
         return dataclasses.replace(self, x=float(x), y=float(y),
                                    theta=self.theta if theta is None else float(theta))
 
@@ -190,7 +189,7 @@ class Rig:
 
     def to_toml(self) -> str:
         """Canonical TOML text; ``Rig.from_toml(rig.to_toml()) == rig``."""
-        return _dump_toml(self.to_dict())
+        return tomlfile.dumps(self.to_dict())
 
     def validate(self, file: str | None = None) -> "Rig":
         """Raise RigError if the layout is physically inconsistent; return self."""
@@ -214,6 +213,7 @@ class Rig:
                               hint=f"known goals: {' '.join(self.goal_names)}")
 
     def obstacle(self, obstacle_id: str) -> Obstacle:
+        """The obstacle with this id; RigError naming the rig's obstacles when there is none."""
         for o in self.obstacles:
             if o.id == obstacle_id:
                 return o
@@ -231,12 +231,14 @@ class Rig:
         return next(f"{prefix}{n}" for n in range(1, len(taken) + 2) if f"{prefix}{n}" not in taken)
 
     def without_obstacle(self, obstacle_id: str) -> "Rig":
+        """A copy without the obstacle ``obstacle_id`` (RigError when the rig has none such)."""
         self.obstacle(obstacle_id)
         return dataclasses.replace(
             self, obstacles=tuple(o for o in self.obstacles if o.id != obstacle_id))
 
     def with_obstacle_moved(self, obstacle_id: str, x: float, y: float,
                             theta: float | None = None) -> "Rig":
+        """A copy with obstacle ``obstacle_id`` moved to (x, y), turned to ``theta`` if given."""
         moved = self.obstacle(obstacle_id).moved(x, y, theta)
         return dataclasses.replace(
             self, obstacles=tuple(moved if o.id == obstacle_id else o for o in self.obstacles))
@@ -297,72 +299,31 @@ class _Context:
 
     def __init__(self, file: str | None, text: str):
         self.file = file or "<rig>"
-        self.lines = text.splitlines()
+        self.locator = tomlfile.Locator(text)
 
     def error(self, message: str, key: str | None = None, hint: str | None = None,
               at: str | None = None) -> RigError:
         """A RigError naming ``key``; its line is that of ``at`` (default: the key itself)."""
         where = key if at is None else at
-        line = self.line_of(where) if where else None
+        line, _, source = self.locator.find(tomlfile.key_path(where)) if where else (None, None, None)
         if key:
             message = f"{message} (key '{key}')"
-        source = self.lines[line - 1] if line else None
         hint = hint or _DEFAULT_HINT
         return RigError(message, file=self.file, line=line, hint=hint, source_line=source,
                         column=1 if line else None, label=key)
 
     def line_of(self, key: str) -> int | None:
-        """Best-effort line of a dotted key path such as ``obstacles[2].x`` or ``areas.1``."""
-        start, table, leaf = 0, "", key
-        match = re.fullmatch(r"(\w+)\[(\d+)\](?:\.(.+))?", key)
-        if match:  # an entry of an array of tables: find its n-th [[header]]
-            headers = [i for i, line in enumerate(self.lines)
-                       if re.match(rf"^\s*\[\[\s*{match.group(1)}\s*\]\]", line)]
-            index = int(match.group(2))
-            if index >= len(headers):
-                return None
-            start, leaf = headers[index], match.group(3)
-            if leaf is None:
-                return start + 1
-        elif "." in key:
-            table, leaf = key.rsplit(".", 1)
-            header = self._find(rf'^\s*\[\s*{re.escape(table)}\s*\]', 0)
-            if header is None:
-                dotted = self._find(rf'^\s*\[\s*{re.escape(table)}\.\"?{re.escape(leaf)}\"?\s*\]', 0)
-                if dotted is not None:
-                    return dotted + 1
-                header = self._find(rf'^\s*\[\s*{re.escape(key)}\s*\]', 0)
-                return None if header is None else header + 1
-            start = header
-        found = self._find(rf'^\s*"?{re.escape(leaf)}"?\s*=', start, within_table=bool(start))
-        if found is None:
-            found = self._find(rf'^\s*\[+\s*{re.escape(leaf)}\s*\]', start)
-        return None if found is None else found + 1
-
-    def _find(self, pattern: str, start: int, within_table: bool = False) -> int | None:
-        compiled = re.compile(pattern)
-        for number in range(start, len(self.lines)):
-            line = self.lines[number]
-            if compiled.match(line):
-                return number
-            if within_table and number > start and line.lstrip().startswith("["):
-                return None
-        return None
+        """The line of a dotted key path such as ``obstacles[2].x`` or ``areas.1``."""
+        return self.locator.find(tomlfile.key_path(key))[0]
 
 
 @functools.lru_cache(maxsize=256)
 def _parse_cached(text: str, file: str | None, default_name: str) -> Rig:
     ctx = _Context(file, text)
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        match = re.search(r"line (\d+), column (\d+)", str(err))
-        line = int(match.group(1)) if match else None
-        column = int(match.group(2)) if match else None
-        raise RigError(f"invalid TOML: {err}", file=ctx.file, line=line, column=column,
-                       source_line=ctx.lines[line - 1] if line and line <= len(ctx.lines) else None,
-                       hint="fix the TOML syntax at the marked place (the shipped rigs under "
-                            "stdlib/rigs are examples)") from None
+    data = tomlfile.loads(text, lambda problem: RigError(
+        f"invalid TOML: {problem.text}", file=ctx.file, line=problem.line, column=problem.column,
+        source_line=problem.source_line, hint="fix the TOML syntax at the marked place (the "
+                                              "shipped rigs under stdlib/rigs are examples)"))
     rig = _build(data, ctx, default_name)
     try:
         _validate_layout(rig, ctx.file)
@@ -527,41 +488,6 @@ def _obstacle_dict(o: Obstacle) -> dict[str, Any]:
     else:
         data["length"], data["width"] = o.dims
     return data
-
-
-def _toml_key(key: str) -> str:
-    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)
-
-
-def _toml_value(value: Any) -> str:
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, float)):
-        return repr(float(value))
-    if isinstance(value, str):
-        return json.dumps(value)  # a JSON string is a valid TOML basic string
-    return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-
-
-def _dump_toml(data: dict[str, Any]) -> str:
-    """Compact TOML for rig data: scalars, then tables, then arrays of tables."""
-    lines = [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in data.items()
-             if not isinstance(v, dict) and not (isinstance(v, list) and v and isinstance(v[0], dict))]
-    for key, value in data.items():
-        if isinstance(value, dict):
-            nested = {k: v for k, v in value.items() if isinstance(v, dict)}
-            flat = {k: v for k, v in value.items() if not isinstance(v, dict)}
-            if flat or not nested:
-                lines += ["", f"[{_toml_key(key)}]"]
-                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in flat.items()]
-            for sub, table in nested.items():
-                lines += ["", f"[{_toml_key(key)}.{_toml_key(sub)}]"]
-                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items()]
-        elif isinstance(value, list) and value and isinstance(value[0], dict):
-            for table in value:
-                lines += ["", f"[[{_toml_key(key)}]]"]
-                lines += [f"{_toml_key(k)} = {_toml_value(v)}" for k, v in table.items()]
-    return "\n".join(lines) + "\n"
 
 
 # ----- physical consistency --------------------------------------------------------------
