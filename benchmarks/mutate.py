@@ -60,7 +60,8 @@ MODULES = (
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
     Module("controllers", ("inspectlang/control/controllers.py",), ("tests/control/test_controllers.py",)),
     # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
-    Module("explain", ("inspectlang/explain.py",),
+    Module("explain", ("inspectlang/explain/occlusion.py", "inspectlang/explain/objects.py",
+                       "inspectlang/explain/explanation.py", "inspectlang/explain/counterfactuals.py"),
            ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py"), max_sample=40),
 )
 BY_NAME = {m.name: m for m in MODULES}

@@ -385,21 +385,21 @@ def _last_moments(case: FaultCase, model, start: int, lead: float) -> list:
     fault (none without a model): what it saw as the trouble began and as it ended."""
     if model is None:
         return []
-    from inspectlang.explain import _finite_velocity, explain, goal_of
+    from inspectlang.artefacts.trace import finite_velocity
+    from inspectlang.explain import explain, goal_of
 
     moments = sorted({start, case.index_at(max(case.stage.started, case.time - lead)),
                       case.index_at(case.time)})
     transition = (case.stage.origin, case.stage.destination)
     goal = goal_of(case.library, transition) if getattr(case, "library", None) is not None else None
-    return [explain(model, case.rig, case.poses[i], _finite_velocity(case.times, case.poses, i),
+    return [explain(model, case.rig, case.poses[i], finite_velocity(case.times, case.poses, i),
                     time=float(case.times[i]), goal=goal, transition=transition) for i in moments]
 
 
 def candidates(case: FaultCase, start: int, explanations=(), *, near: float = NEAR,
                seen_range: float = SEEN_RANGE, limit: int = MAX_CANDIDATES) -> tuple[Candidate, ...]:
     """The obstacles suspected of the fault, salient first (hottest first), then nearest."""
-    from inspectlang.explain import CAMERA
-    from inspectlang.sim.sensors import onboard
+    from inspectlang.sim.sensors import CAMERA, onboard
 
     end = case.index_at(case.time)
     body = robot_outline(case.poses[start:end + 1])
@@ -457,7 +457,7 @@ def rerun(case: FaultCase, scene, start: int, models: dict | None = None,
 def _replay(case: FaultCase, scene, start: int, models: dict):
     """The interpreter's Runner on ``scene``, mid-stage: the robot at recorded step ``start``,
     moving as it was, the clock at that step's program time, the run's remaining budget."""
-    from inspectlang.explain import _finite_velocity
+    from inspectlang.artefacts.trace import finite_velocity
     from inspectlang.interpreter import Runner
     from inspectlang.sim.physics import Simulator
 
@@ -468,7 +468,7 @@ def _replay(case: FaultCase, scene, start: int, models: dict):
     replay = Runner(case.program, case.library, scene, case.controller, case.seed, limits,
                     actuation_noise=case.actuation_noise, start=pose)
     replay.sim = Simulator(scene, seed=case.seed, start=pose, actuation_noise=case.actuation_noise,
-                           velocity=_finite_velocity(case.times, case.poses, start))
+                           velocity=finite_velocity(case.times, case.poses, start))
     replay.t0 = replay.sim.time - at
     replay._models = models  # the behaviour models load once for every re-run
     replay.events = [dict(e) for e in case.history]
@@ -486,10 +486,10 @@ def _controller_name(controller) -> str:
 def recorded_explanation(trace: str | Path) -> FaultExplanation | None:
     """The explanation a run wrote into its trace's ``fault`` event (None when it wrote none);
     ExplainError when the trace is missing, unreadable or ended without a controller fault."""
-    from inspectlang.explain import _read_events
+    from inspectlang.artefacts.trace import read_events
 
     path = Path(trace)
-    events = _read_events(path)
+    events = read_events(path)
     fault = _fault_event(events, path)
     recorded = fault.get("explanation")
     return None if recorded is None else FaultExplanation.from_json(recorded, file=str(path))
@@ -498,11 +498,12 @@ def recorded_explanation(trace: str | Path) -> FaultExplanation | None:
 def explain_trace(trace: str | Path, library, *, rig=None, lead: float = LEAD) -> FaultExplanation:
     """Work the explanation out again from a trace (its .jsonl and the .npz beside it), for a
     run that did not record one; ``rig`` overrides the rig the trace names."""
-    from inspectlang.explain import _as_rig, _named_rig, _read_events, _trace_arrays
+    from inspectlang.artefacts.trace import arrays_path, read_arrays, read_events
+    from inspectlang.explain.moment import _as_rig, _named_rig
     from inspectlang.language.ast import Program
 
     path = Path(trace)
-    events = _read_events(path)
+    events = read_events(path)
     fault = _fault_event(events, path)
     started = next((e for e in events if e.get("event") == "program_started"), {})
     if rig is None:
@@ -510,9 +511,7 @@ def explain_trace(trace: str | Path, library, *, rig=None, lead: float = LEAD) -
             raise ExplainError("the trace does not name its rig", file=str(path),
                                hint="pass --rig NAME_OR_FILE")
         rig = _named_rig(started["rig"], path)
-    times, poses = _trace_arrays(path.with_suffix(".npz"))
-    if len(times) < 2 or poses.shape != (len(times), 3):
-        raise ExplainError("the trace's arrays are empty or malformed", file=str(path.with_suffix(".npz")))
+    times, poses = read_arrays(arrays_path(path))
     program = Program((), filename=started.get("program"))
     try:
         case = case_from_events(events, times, poses, fault, program=program, library=library,

@@ -14,7 +14,6 @@ says which controller is running.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,6 +66,7 @@ class Stage:
     started: float  # simulated seconds since the program began
 
     def describe(self) -> str:
+        """``a -> b (line N)``, as fault messages name the stage."""
         where = f" (line {self.line})" if self.line else ""
         return f"{self.origin} -> {self.destination}{where}"
 
@@ -204,9 +204,12 @@ class Runner(Walker):
 
     @property
     def time(self) -> float:
+        """Simulated seconds since the program began (what ``timer()`` reads)."""
         return float(self.sim.time - self.t0)
 
     def run(self, trace: str | Path | None = None) -> RunResult:
+        """Walk the whole program and return what happened; a fault ends the run, never raises.
+        With ``trace``, the events and arrays are written there whatever the outcome."""
         self.emit("program_started", program=self.program.filename, rig=self.rig.name,
                   seed=self.seed, start=self.position, controller=_controller_name(self.controller),
                   actuation_noise=self.sim.actuation_noise, limits=dataclasses.asdict(self.limits))
@@ -242,16 +245,19 @@ class Runner(Walker):
         return explain_run(self, fault)
 
     def choose(self, node: If) -> bool:
+        """Whether the ``if`` takes its first branch now (an event records it)."""
         taken = self.holds(node.cond)
         self.emit("condition", line=_line(node), value=taken)
         return taken
 
     def on_break(self, node: Break) -> None:
+        """Record the ``break`` the walk is taking."""
         self.emit("break", line=_line(node))
 
     # --- one controller ----------------------------------------------------------------------
 
     def execute(self, goal: str, node) -> None:
+        """Drive from the current goal to ``goal`` with its controller; a fault raises."""
         transition = (self.position, goal)
         self.stage = Stage(self.position, goal, _line(node), self.time)
         self._node = node
@@ -267,6 +273,8 @@ class Runner(Walker):
         self.stage = None
 
     def make_controller(self, transition):
+        """(controller, its kind, its time limit in s) for ``transition`` under this run's
+        controller choice."""
         from inspectlang.control.controllers import ProportionalController, Target
 
         goal = self.library.goals.get(transition[1])
@@ -304,11 +312,14 @@ class Runner(Walker):
         return made, made.kind, limit
 
     def time_limit(self, spec) -> float:
+        """Seconds a controller may take: the limit factor times its demonstrated duration,
+        else the default limit."""
         if spec is not None and spec.duration:
             return self.limits.limit_factor * spec.duration
         return self.limits.default_time_limit
 
     def model(self, transition):
+        """The behaviour model of ``transition``, loaded once per run."""
         if transition not in self._models:
             from inspectlang.control.models import BehaviourModel
 
@@ -317,6 +328,8 @@ class Runner(Walker):
         return self._models[transition]
 
     def drive(self, controller, limit: float) -> None:
+        """Step the simulator under ``controller`` until it is done; ControllerFault on too many
+        collisions, past ``limit`` seconds or when the robot is stuck."""
         from inspectlang.control.controllers import Observation
 
         started = self.time
@@ -365,6 +378,7 @@ class Runner(Walker):
 
     @property
     def collisions(self) -> int:
+        """Contacts so far in this run."""
         return int(self.sim.collisions)
 
     def stage_index(self) -> int:
@@ -372,6 +386,7 @@ class Runner(Walker):
         return -1 if self.stage is None else self._stage_event
 
     def fault(self, reason: str, message: str, hint: str | None = None) -> ControllerFault:
+        """The ControllerFault for ``reason``, naming the stage, time and source line."""
         stage = self.stage
         node = self._node if stage is not None else None
         pos = node.pos if node is not None else None
@@ -382,6 +397,7 @@ class Runner(Walker):
                                hint=hint)
 
     def emit(self, event: str, **data) -> None:
+        """Record one trace event (and hand it to ``on_event``)."""
         record = {"event": event, "time": round(self.time, 3), **data}
         self.events.append(record)
         if self.on_event is not None:
@@ -470,23 +486,10 @@ def _progress_bar(enabled: bool):
 
 
 def write_trace(result: RunResult, path: str | Path) -> Path:
-    """Write the events as JSON Lines at ``path`` and the per-step arrays beside it (.npz)."""
-    from inspectlang.fileio import atomic_path, write_atomic
+    """Write the events as JSON Lines at ``path`` and the per-step arrays beside it (.npz),
+    through the trace's own module (``inspectlang.artefacts.trace``)."""
+    from inspectlang.artefacts import trace
 
-    path = Path(path)
-    write_atomic(path, "".join(json.dumps(e, default=_json_default) + "\n" for e in result.events))
-    with atomic_path(path.with_suffix(".npz")) as tmp:
-        with open(tmp, "wb") as f:
-            steps = np.array(sorted(result.rollouts), dtype=int)
-            rollouts = (np.stack([result.rollouts[s] for s in steps]) if len(steps)
-                        else np.zeros((0, 0, 0, 2), np.float32))
-            np.savez_compressed(f, t=result.times, pose=result.path, aim=result.aims,
-                                predicted=result.predicted, stage=result.stages, plan=result.plans,
-                                rollout_step=steps, rollouts=rollouts)
-    return path
-
-
-def _json_default(value):
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    raise TypeError(f"cannot write {type(value).__name__} to a trace")
+    return trace.write_trace(path, result.events, t=result.times, pose=result.path, aim=result.aims,
+                             predicted=result.predicted, stage=result.stages, plan=result.plans,
+                             rollouts=result.rollouts)

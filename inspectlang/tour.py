@@ -8,6 +8,7 @@ Every figure in the report is measured in the run that wrote it.
 from __future__ import annotations
 
 import json
+import math
 import shutil
 import time
 from dataclasses import asdict, dataclass, replace
@@ -43,6 +44,7 @@ class TourConfig:
 
     @classmethod
     def quick(cls) -> "TourConfig":
+        """Tiny sizes (two demonstrations, few particles and epochs): what CI runs."""
         return cls(route="1 2 3 4 1 4 3 2 1", demo_rigs=("default", "west_barrels"),
                    particles=500, epochs=1, generated=1, dagger_rounds=1, dagger_episodes=2,
                    dagger_epochs=1)
@@ -177,10 +179,105 @@ def _run(ctx: StageContext) -> dict[str, Any]:
 
 
 def _explain(ctx: StageContext) -> dict[str, Any]:
-    from inspectlang.explain import explain_tour_frame
-
     return explain_tour_frame(ctx.input("train").folder / "library", ctx.input("run").folder,
                               ctx.params["heldout_rig"], ctx.folder)
+
+
+def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out: str | Path,
+                       candidates: int = 30) -> dict:
+    """Explain one decision of the tour's MPC run, with a counterfactual removing the most
+    salient obstacle. The moment: of up to ``candidates`` moments with an obstacle in the
+    robot's way, the one where the model attends to it most (else the middle of the first
+    learned stage). Writes the pictures to ``out``; returns the summary the report shows."""
+    from inspectlang.explain import CONTROL_DT, Remove, counterfactual, goal_of, load_model
+    from inspectlang.library import Library
+    from inspectlang.plots.explain import plot_counterfactual, plot_explanation
+    from inspectlang.sim.rig import Rig
+
+    library = Library.load(library_dir)
+    trace = Path(run_folder) / "trace_mpc.jsonl"
+    scene = rig if isinstance(rig, Rig) else Rig.load(rig)
+    times, fallback = _tour_moments(trace, library, scene, candidates)
+    if not times and fallback is None:
+        return {"text": "no learned controller ran in the tour's run, so there is nothing to explain",
+                "salient": [], "figures": [], "time": None}
+    moment, explanation = _most_telling(trace, times or [fallback], library, scene)
+    out = Path(out)
+    plot_explanation(explanation, out / "explanation.png")
+    figures = [("explanation.png", "(a) occlusion heat map, (b) objects in the crop, (c) objects "
+                "with heat ≥ 0.8, (d) on-board camera, (e) salient objects in view and the "
+                "predicted positions.")]
+    summary = {"time": round(moment.time, 1), "transition": list(explanation.transition),
+               "salient": [{"id": o.id, "cls": o.cls, "heat": round(o.heat, 3),
+                            "distance": round(o.distance, 2),
+                            "bearing": round(math.degrees(o.bearing), 1)} for o in explanation.explained]}
+    chosen = (f"the moment, of {len(times)} with an obstacle in the robot's way, where the model "
+              "attended to it most" if times else "no obstacle stood in the robot's way; the "
+              "middle of the first learned stage")
+    text = (f"At t = {moment.time:.1f} s ({chosen}), driving {explanation.transition[0]} → "
+            f"{explanation.transition[1]}, the salient objects in view were "
+            + (", ".join(f"{o.id} ({o.cls}, heat {o.heat:.2f}, {o.distance:.1f} m)"
+                         for o in explanation.explained) or "none") + ".")
+    removable = [o for o in explanation.objects if o.cls != "area" and o.seen]
+    if removable:
+        target = removable[0]  # objects come hottest first
+        edited = counterfactual(load_model(library, explanation.transition), moment.rig, moment.pose,
+                                moment.velocity, [Remove(target.id)], time=moment.time,
+                                goal=goal_of(library, explanation.transition),
+                                transition=explanation.transition)
+        plot_counterfactual(edited, out / "counterfactual.png")
+        figures.append(("counterfactual.png", f"Counterfactual: the prediction with "
+                        f"{target.id} removed from the scene."))
+        summary["counterfactual"] = edited.to_json()
+        text += (f" Without {target.id} the predicted position {edited.horizons[-1] * CONTROL_DT:g} s "
+                 f"ahead moves by {edited.divergence[-1]:.2f} m.")
+    summary.update(text=text, figures=figures)
+    return summary
+
+
+def _most_telling(trace: Path, times: list[float], library, rig):
+    """The moment whose explanation gives an obstacle ahead the most heat."""
+    from inspectlang.explain import explain_moment
+    from inspectlang.sim.sensors import obstacles_ahead
+
+    best = None
+    for at in times:
+        moment, explanation, _ = explain_moment(trace, at, library, rig=rig)
+        ahead = set(obstacles_ahead(rig, moment.pose))
+        score = max((o.heat for o in explanation.objects if o.id in ahead), default=-1.0)
+        if best is None or score > best[0]:
+            best = (score, moment, explanation)
+    return best[1], best[2]
+
+
+def _tour_moments(trace: Path, library, rig, candidates: int) -> tuple[list[float], float | None]:
+    """Times a learned controller runs with an obstacle ahead (evenly thinned to ``candidates``),
+    and the middle of the first learned stage as a fallback."""
+    import numpy as np
+
+    from inspectlang.artefacts.trace import arrays_path, read_arrays, read_events, running_controller
+    from inspectlang.sim.sensors import obstacles_ahead
+
+    events = read_events(trace)
+    t, pose = read_arrays(arrays_path(trace), validate=False)
+    rel = t - t[0]
+    learned = [(float(e["time"]), (str(e.get("from")), str(e.get("to")))) for e in events
+               if e.get("event") == "controller_started"
+               and library.model_path(str(e.get("from")), str(e.get("to"))) is not None]
+    if not learned:
+        return [], None
+    ahead = []
+    for index in range(0, len(rel), 5):
+        pair = running_controller(events, rel[index])
+        if pair and library.model_path(*pair) is not None and obstacles_ahead(rig, pose[index]):
+            ahead.append(float(rel[index]))
+    if len(ahead) > candidates:
+        ahead = [ahead[i] for i in np.linspace(0, len(ahead) - 1, candidates).round().astype(int)]
+    start = learned[0][0]
+    ends = [float(e["time"]) for e in events if e.get("event") in ("controller_ended", "fault")
+            and float(e["time"]) > start]
+    return ahead, (start + (ends[0] if ends else rel[-1])) / 2
+
 
 
 # ---- the tour ---------------------------------------------------------------------------

@@ -19,6 +19,7 @@ class _EditAction(argparse.Action):
 
 
 def register(sub) -> None:
+    """Add `inspectlang explain` to the CLI's subcommands."""
     parser = sub.add_parser(
         "explain", help="what made the robot do that? salient objects and what-if scenes",
         description="Explain the behaviour model's prediction at one moment of a demonstration "
@@ -104,16 +105,16 @@ def _explain_fault(args) -> int:
     import json
     from pathlib import Path
 
+    from inspectlang.artefacts.trace import trace_file
     from inspectlang.cli._output import output_folder
     from inspectlang.errors import ExplainError, UsageError
-    from inspectlang.explain import _trace_file
     from inspectlang.faults import explain_trace, recorded_explanation
     from inspectlang.fileio import write_atomic
 
     if args.at is not None or args.edits or args.transition:
         raise UsageError("--fault explains how the run ended, so it takes no --at, --transition, "
                          "--remove, --add or --move", hint="drop them, or drop --fault")
-    trace = _trace_file(Path(args.recording))
+    trace = trace_file(Path(args.recording))
     if trace is None:
         raise ExplainError("--fault needs an interpreter trace, not a demonstration",
                            file=args.recording,

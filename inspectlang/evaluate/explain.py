@@ -185,7 +185,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
 
 
 def _obstacles_ahead(rig, pose):
-    from inspectlang.explain import obstacles_ahead
+    from inspectlang.sim.sensors import obstacles_ahead
 
     return obstacles_ahead(rig, pose)
 
@@ -202,8 +202,8 @@ def _frames(path: Path, demo, library, step: int):
 
 
 def _frame(path, demo, index, pair, models, library, threshold, oracle=False) -> FrameRecord:
-    from inspectlang.explain import explain, goal_of, load_model, obstacles_ahead
-    from inspectlang.sim.sensors import onboard
+    from inspectlang.explain import explain, goal_of, load_model
+    from inspectlang.sim.sensors import obstacles_ahead, onboard
 
     if pair not in models:
         models[pair] = load_model(library, pair)

@@ -15,6 +15,7 @@ from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
 from inspectlang.fileio import atomic_path  # noqa: E402
 from inspectlang.plots.deck import DECK_COLOURS, draw_robot  # noqa: E402
+from inspectlang.sim.sensors import CAMERA_FOV_DEG  # noqa: E402
 
 AREA_COLOUR = DECK_COLOURS["area"]
 PREDICTION_COLOUR = "#00c8ff"
@@ -73,7 +74,7 @@ def _class_colour(cls: str) -> str:
     return AREA_COLOUR if cls == "area" else DECK_COLOURS.get(cls, "#bbbbbb")
 
 
-def _onboard_view(ax, explanation, fov_deg: float = 90.0) -> None:
+def _onboard_view(ax, explanation, fov_deg: float = CAMERA_FOV_DEG) -> None:
     """A schematic of the forward camera: each seen object at its bearing, nearer is taller."""
     half = fov_deg / 2
     ax.set_facecolor("#20242a")

@@ -1,4 +1,5 @@
-"""Sensors rendered on demand from rig + pose: class-coloured top view, robot crop, on-board camera.
+"""Sensors rendered on demand from rig + pose: class-coloured top view, robot crop, on-board camera,
+and the obstacles in the robot's way (simulator truth, what explanations are measured against).
 
 Image convention: ``image[row, col]`` with row 0 at the north edge (y = height) and column 0 at
 the west edge (x = 0); pixel (r, c) covers x in [c*res, (c+1)*res), y in
@@ -10,11 +11,12 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
 from inspectlang.errors import SimulationError
-from inspectlang.sim.geometry import wrap_angle
+from inspectlang.sim.geometry import box_polygon, wrap_angle
 from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH, Rig
 
 CLASS_COLOURS: dict[str, tuple[float, float, float]] = {
@@ -31,6 +33,14 @@ CLASS_COLOURS: dict[str, tuple[float, float, float]] = {
 MARKER_RADIUS = 0.3  # m: the white marker at the centre of each area
 ROBOT_FRONT = 0.25  # m of the robot's front painted in its own colour, so crops show heading
 _MARGIN = 160  # px of wall colour padded around the deck for crops near the edge
+# The on-board camera's field of view: the one definition (explanations, fault explanations and
+# their pictures read it here). CAMERA holds it as ``onboard``'s keyword arguments.
+CAMERA_FOV_DEG = 90.0  # degrees, centred on the robot's heading
+CAMERA_RANGE_M = 8.0  # m: objects further away are not seen
+CAMERA = MappingProxyType({"fov_deg": CAMERA_FOV_DEG, "range_m": CAMERA_RANGE_M})
+# What lies in the robot's way (``obstacles_ahead``, the explanations' ground truth).
+AHEAD_REACH = 3.0  # m ahead of the robot's centre that counts as "in its path"
+AHEAD_CLEARANCE = 0.5  # m either side of the robot's body
 
 
 @dataclass(frozen=True, eq=False)
@@ -269,8 +279,8 @@ def _first_hits(origin: np.ndarray, directions: np.ndarray, rig: Rig) -> tuple[n
     return distance, np.where(np.isfinite(distance), owners[nearest], -2)
 
 
-def onboard(rig: Rig, pose, fov_deg: float = 90.0, range_m: float = 8.0, rays: int = 181,
-            include_areas: bool = True) -> list[Seen]:
+def onboard(rig: Rig, pose, fov_deg: float = CAMERA_FOV_DEG, range_m: float = CAMERA_RANGE_M,
+            rays: int = 181, include_areas: bool = True) -> list[Seen]:
     """Objects the forward camera sees, nearest first.
 
     A fan of ``rays`` rays across the field of view stops at the first wall or obstacle edge;
@@ -306,3 +316,18 @@ def _visible_areas(rig: Rig, origin, theta, half, range_m) -> list[Seen]:
 
 def _seen(ident: str, cls: str, dx: float, dy: float, theta: float) -> Seen:
     return Seen(ident, cls, wrap_angle(math.atan2(dy, dx) - theta), math.hypot(dx, dy))
+
+
+def obstacles_ahead(rig, pose, *, reach: float = AHEAD_REACH, clearance: float = AHEAD_CLEARANCE,
+                    visible_only: bool = True) -> tuple[str, ...]:
+    """Ids of obstacles in the corridor the robot faces: up to ``reach`` m ahead, the robot's
+    width plus ``clearance`` either side; with ``visible_only``, those the camera also sees
+    (one behind a wall is not in the robot's path). Nearest first. Simulator truth."""
+    x, y, theta = (float(v) for v in pose[:3])
+    centre = (x + math.cos(theta) * reach / 2, y + math.sin(theta) * reach / 2)
+    corridor = box_polygon(*centre, theta, reach, ROBOT_WIDTH + 2 * clearance)
+    inside = [o for o in rig.obstacles if o.penetration(corridor) > 0]
+    if visible_only and inside:
+        seen = {s.id for s in onboard(rig, pose, include_areas=False, **CAMERA)}
+        inside = [o for o in inside if o.id in seen]
+    return tuple(o.id for o in sorted(inside, key=lambda o: (math.hypot(o.x - x, o.y - y), o.id)))

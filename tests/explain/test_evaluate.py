@@ -9,7 +9,8 @@ import pytest
 from inspectlang.cli import main
 from inspectlang.control.dataset import write_segments
 from inspectlang.evaluate.explain import evaluate, markdown
-from inspectlang.explain import explain_tour_frame, obstacles_ahead
+from inspectlang.sim.sensors import obstacles_ahead
+from inspectlang.tour import explain_tour_frame
 from inspectlang.sim.operator import record_demo
 from inspectlang.sim.rig import Obstacle
 from tests.explain import scene
