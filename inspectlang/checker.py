@@ -19,12 +19,15 @@ procedure entry states).
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 from contextlib import contextmanager
-from dataclasses import asdict, dataclass, field
-from typing import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
 
-from inspectlang.errors import quote_source, split_lines
+from inspectlang.errors import (
+    Diagnostic, ErrorGroup, InspectError, UsageError, capped_line, split_lines,
+)
 from inspectlang.language.ast import (
     Break, Call, Const, Def, Execute, If, Palindrome, Program, Repeat,
 )
@@ -32,35 +35,6 @@ from inspectlang.library import ORIGIN, Library, _natural
 
 ERROR = "error"
 WARNING = "warning"
-
-
-@dataclass(frozen=True)
-class Diagnostic:
-    """One finding: ``severity`` is "error" or "warning"; line/column count from 1 (None: unknown)."""
-
-    severity: str
-    line: int | None
-    column: int | None
-    message: str
-    hint: str | None = None
-
-    def format(self, file: str | None = None, source: str | Sequence[str] | None = None) -> str:
-        """``FILE:LINE:COL: severity: message``, then the source line with a caret and the hint.
-
-        ``source`` is the program's text or, when formatting many diagnostics of one
-        file, its lines split once with :func:`inspectlang.errors.split_lines`.
-        """
-        where = [file or "<program>"] + [str(v) for v in (self.line, self.column) if v is not None]
-        text = f"{':'.join(where)}: {self.severity}: {self.message}"
-        lines = split_lines(source) if isinstance(source, str) else (source or [])
-        if self.line is not None and self.column is not None and 0 < self.line <= len(lines):
-            text += quote_source(lines[self.line - 1], self.column)
-        if self.hint:
-            text += f"\n  hint: {self.hint}"
-        return text
-
-    def to_dict(self) -> dict:
-        return asdict(self)
 
 
 def check(program: Program, library: Library) -> list[Diagnostic]:
@@ -75,7 +49,7 @@ def check(program: Program, library: Library) -> list[Diagnostic]:
     with _collector_paused():
         semantic = validate(program)
         if semantic:
-            return [Diagnostic(ERROR, e.line, e.column, e.message, e.hint or None) for e in semantic]
+            return [dataclasses.replace(e.diagnostic, hint=e.hint or None) for e in semantic]
         analysis = _Analysis(program, library)
         try:
             analysis.run()
@@ -644,5 +618,144 @@ def _goal_uses(stmts) -> list[tuple[object, str]]:
     return uses
 
 
-__all__ = ["check", "Diagnostic", "possible_transitions", "classify_moves", "ERROR", "WARNING",
-           "MAIN", "CONDITIONAL", "VIOLATION"]
+# --- checking files (`inspectlang check`) ------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class FileCheck:
+    """What checking one program file found: its ``findings`` (each naming the file), or the
+    ``error`` that stopped the check of that file (unreadable, unparsable, no library)."""
+
+    file: str  # as the user named it ('<stdin>' for '-')
+    findings: tuple[Diagnostic, ...] = ()
+    source: str | None = None  # the program's text, when it was read and parsed
+    error: InspectError | None = None
+
+    @property
+    def problem(self) -> bool:
+        """True when the file could not be checked for a reason that is not a finding in it
+        (a missing file, a library that does not load): exit code 2, reported on stderr."""
+        return self.error is not None and self.error.exit_code != 1
+
+    def text(self, limit: int | None = None, how: str = "fix these first") -> list[str]:
+        """The findings as ``check`` prints them: at most ``limit`` (None or 0: all), then
+        an "N more" line saying ``how`` to see the rest."""
+        if self.problem:
+            return []
+        if self.error is not None:
+            if isinstance(self.error, ErrorGroup):
+                return [self.error.format(limit, how)]
+            return [str(self.error)]
+        lines = split_lines(self.source or "")  # once per file: each finding quotes one line
+        shown = self.findings[:limit] if limit else self.findings
+        return [d.format(self.file, lines) for d in shown] + capped_line(len(self.findings), limit, how)
+
+
+@dataclass(frozen=True)
+class CheckReport:
+    """Every program checked by :func:`check_files`, in order, and the libraries used."""
+
+    files: tuple[FileCheck, ...]
+    library: str | None = None  # the library given for every program (None: the nearest one)
+    libraries: dict = field(default_factory=dict)  # program -> the library.toml that checked it
+
+    @property
+    def findings(self) -> list[Diagnostic]:
+        """Every finding of every file, in order (a file that stopped early gives its errors)."""
+        return [d for f in self.files for d in f.findings]
+
+    @property
+    def errors(self) -> int:
+        """How many findings are errors."""
+        return sum(d.severity == ERROR for d in self.findings)
+
+    @property
+    def warnings(self) -> int:
+        """How many findings are not errors."""
+        return len(self.findings) - self.errors
+
+    @property
+    def exit_code(self) -> int:
+        """0 when clean, 1 on any error, 2 on a usage or library problem (the worst wins)."""
+        worst = max((f.error.exit_code for f in self.files if f.problem), default=0)
+        return max(worst, 1 if self.errors else 0)
+
+    def to_json(self) -> dict:
+        """The report as `inspectlang check --format json` prints it (docs/checker.md)."""
+        return {"version": 1, "library": self.library, "libraries": dict(self.libraries),
+                "files": [f.file for f in self.files], "errors": self.errors,
+                "warnings": self.warnings,
+                "diagnostics": [{"file": d.file, **d.to_dict()} for d in self.findings]}
+
+
+def check_files(names, library: str | Path | Library | None = None) -> CheckReport:
+    """Check the programs ``names`` (files, folders searched for *.insp, '-' for standard
+    input) against ``library`` (a Library, a library.toml or its folder; None: for each
+    program, the nearest library.toml in its folder or a folder above).
+
+    A file that cannot be read or parsed, or has no library, is reported in its
+    :class:`FileCheck` and the others are still checked; a ``library`` given that does
+    not load raises its LibraryError at once.
+    """
+    from inspectlang.language.files import display_name, program_paths, read_program
+
+    libraries = _Libraries(library)
+    checked = []
+    for name in program_paths(list(names)):
+        shown = display_name(name)
+        try:
+            text, program = read_program(name)
+            found = libraries.for_program(name)
+        except InspectError as err:
+            errors = err.errors if isinstance(err, ErrorGroup) else [err]
+            findings = tuple(dataclasses.replace(e.diagnostic, file=e.file or shown) for e in errors)
+            checked.append(FileCheck(shown, findings, error=err))
+            continue
+        findings = tuple(dataclasses.replace(d, file=shown) for d in check(program, found))
+        checked.append(FileCheck(shown, findings, text))
+    return CheckReport(tuple(checked), libraries.name, libraries.paths)
+
+
+class _Libraries:
+    """The library for each program: the one given for all, else the nearest library.toml."""
+
+    def __init__(self, given):
+        self.shared = None  # a broken one stops at once
+        if isinstance(given, Library):
+            self.shared = given
+            self.name = None if given.root is None else str(given.root)
+        elif given is not None:
+            self.shared = Library.load(given)
+            self.name = str(given)
+        else:
+            self.name = None
+        self.loaded: dict = {}
+        self.paths: dict[str, str | None] = {}  # program -> its library, for the JSON report
+
+    def for_program(self, name: str):
+        from inspectlang.language.files import display_name
+        from inspectlang.library import nearest_library
+
+        if self.shared is not None:
+            self.paths[display_name(name)] = self.name
+            return self.shared
+        folder = Path.cwd() if name == "-" else Path(name).resolve().parent
+        path = nearest_library(folder)
+        self.paths[display_name(name)] = str(path) if path else None
+        if path is None:
+            raise UsageError("no library.toml in this program's folder or any folder above",
+                             file=display_name(name),
+                             hint="pass --library PATH, or put a library.toml beside the programs")
+        if path not in self.loaded:
+            try:
+                self.loaded[path] = Library.load(path)
+            except InspectError as err:  # kept, so that each program it checks says so
+                self.loaded[path] = err
+        found = self.loaded[path]
+        if isinstance(found, InspectError):
+            raise found
+        return found
+
+
+__all__ = ["check", "check_files", "CheckReport", "FileCheck", "Diagnostic", "possible_transitions",
+           "classify_moves", "ERROR", "WARNING", "MAIN", "CONDITIONAL", "VIOLATION"]

@@ -1,9 +1,12 @@
-"""One error base class with a source position; a subclass per pipeline stage."""
+"""One finding type (:class:`Diagnostic`, with its one renderer) and one error base class that
+carries it, with a subclass per pipeline stage."""
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass
+from typing import Sequence
 
 
 @dataclass(frozen=True)
@@ -16,8 +19,81 @@ class SourcePos:
     end_column: int | None = None
 
 
+UNNAMED = "<program>"  # what a finding with no file is called
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """One finding, wherever it comes from (the parser, the language rules, the checker, any
+    stage's error): ``severity`` is "error", "warning" or "fault"; ``line``/``column`` count
+    from 1 (None: unknown). ``file``, the quoted ``source_line`` and the ``label`` (a short
+    code editors show, e.g. "syntax") are known for some findings only.
+
+    :meth:`format` is the one renderer: ``FILE:LINE:COL: severity: message``, then the
+    source line with a caret and the hint.
+    """
+
+    severity: str
+    line: int | None
+    column: int | None
+    message: str
+    hint: str | None = None
+    file: str | None = None
+    source_line: str | None = None
+    label: str | None = None
+
+    def where(self, file: str | None = None, unnamed: str = UNNAMED) -> str:
+        """``FILE:LINE:COL`` (the column only with a line); ``file`` overrides the finding's own,
+        ``unnamed`` stands in when neither is known."""
+        parts = [file or self.file or unnamed]
+        if self.line is not None:
+            parts.append(str(self.line))
+            if self.column is not None:
+                parts.append(str(self.column))
+        return ":".join(parts)
+
+    def format(self, file: str | None = None, source: str | Sequence[str] | None = None, *,
+               where: str | None = None) -> str:
+        """``FILE:LINE:COL: severity: message``, then the source line with a caret and the hint.
+
+        ``source`` is the program's text or, when formatting many diagnostics of one
+        file, its lines split once with :func:`split_lines`; without it the finding's own
+        ``source_line`` is quoted. ``where`` replaces the location altogether.
+        """
+        text = f"{where or self.where(file)}: {self.severity}: {self.message}"
+        quoted = self.source_line
+        if source is not None:
+            lines = split_lines(source) if isinstance(source, str) else source
+            quoted = (lines[self.line - 1] if self.line is not None and 0 < self.line <= len(lines)
+                      else None)
+        if quoted is not None and self.column is not None:
+            text += quote_source(quoted, self.column)
+        if self.hint:
+            text += f"\n  hint: {self.hint}"
+        return text
+
+    def to_dict(self) -> dict:
+        """``severity``, ``line``, ``column``, ``message`` and ``hint`` (what `check --format
+        json` lists for each finding, after its file)."""
+        return {"severity": self.severity, "line": self.line, "column": self.column,
+                "message": self.message, "hint": self.hint}
+
+
+def _carried(name: str) -> property:
+    """An InspectError attribute that reads and writes the error's Diagnostic."""
+
+    def get(self):
+        return getattr(self.diagnostic, name)
+
+    def put(self, value) -> None:
+        self.diagnostic = dataclasses.replace(self.diagnostic, **{name: value})
+
+    return property(get, put, doc=f"The finding's ``{name}``.")
+
+
 class InspectError(Exception):
-    """Base of every user-facing error.
+    """Base of every user-facing error: it carries its finding as a :class:`Diagnostic`
+    (``diagnostic``, whose severity is the class's ``kind``).
 
     ``str(err)`` is the full message a user sees: ``FILE:LINE:COL: error: ...``
     followed, when the source line is known, by that line and a caret, and by
@@ -26,6 +102,14 @@ class InspectError(Exception):
 
     kind = "error"
     exit_code = 1  # what the CLI exits with when this error reaches it
+
+    message = _carried("message")
+    file = _carried("file")
+    line = _carried("line")
+    column = _carried("column")
+    source_line = _carried("source_line")
+    hint = _carried("hint")
+    label = _carried("label")
 
     def __init__(
         self,
@@ -39,32 +123,17 @@ class InspectError(Exception):
         label: str | None = None,
     ):
         super().__init__(message)
-        self.message = message
-        self.file = file
-        self.line = line
-        self.column = column
-        self.source_line = source_line
-        self.hint = hint
-        self.label = label
+        self.diagnostic = Diagnostic(self.kind, line, column, message, hint, file, source_line, label)
 
     @property
     def location(self) -> str:
+        """``FILE:LINE:COL``; ``inspectlang`` for a command-line problem (no file to point at)."""
         if self.file is None and self.line is None:
-            return "inspectlang"  # a command-line problem: no file to point at
-        parts = [self.file or "<input>"]
-        if self.line is not None:
-            parts.append(str(self.line))
-            if self.column is not None:
-                parts.append(str(self.column))
-        return ":".join(parts)
+            return "inspectlang"
+        return self.diagnostic.where(unnamed="<input>")
 
     def __str__(self) -> str:
-        text = f"{self.location}: {self.kind}: {self.message}"
-        if self.source_line is not None and self.column is not None:
-            text += quote_source(self.source_line, self.column)
-        if self.hint:
-            text += f"\n  hint: {self.hint}"
-        return text
+        return self.diagnostic.format(where=self.location)
 
 
 SOURCE_WINDOW = 100  # characters of a source line quoted around a caret

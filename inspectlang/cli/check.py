@@ -5,12 +5,11 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from inspectlang.errors import (
-    MAX_SHOWN, ErrorGroup, InspectError, UsageError, capped_line, split_lines,
-)
+from inspectlang.errors import MAX_SHOWN
 
 
 def register(sub) -> None:
+    """Add `inspectlang check` and `inspectlang graph` to the CLI's subcommands."""
     parser = sub.add_parser(
         "check",
         help="check programs against a controller library before they run",
@@ -57,111 +56,26 @@ def _count(text: str) -> int:
     return int(text)
 
 
-def _read_program(name: str):
-    from inspectlang.cli._files import read_program_source
-    from inspectlang.language.parser import parse
-
-    data = read_program_source(name)  # a missing file or a folder is a UsageError naming it
-    name = display_name(name)
-    program = parse(data, filename=name)  # invalid UTF-8 is a ParseError at the bad byte
-    return data.decode("utf-8"), program
-
-
-def display_name(name: str) -> str:
-    return "<stdin>" if name == "-" else name
-
-
-class _Libraries:
-    """The library for each program: --library for all, else the nearest library.toml."""
-
-    def __init__(self, given: str | None):
-        from inspectlang.library import Library
-
-        self.given = given
-        self.shared = Library.load(given) if given else None  # a broken one stops at once
-        self.loaded: dict = {}
-        self.paths: dict[str, str | None] = {}  # program -> its library, for --format json
-
-    def for_program(self, name: str):
-        from inspectlang.library import Library, nearest_library
-
-        if self.shared is not None:
-            self.paths[display_name(name)] = self.given
-            return self.shared
-        folder = Path.cwd() if name == "-" else Path(name).resolve().parent
-        path = nearest_library(folder)
-        self.paths[display_name(name)] = str(path) if path else None
-        if path is None:
-            raise UsageError("no library.toml in this program's folder or any folder above",
-                             file=display_name(name),
-                             hint="pass --library PATH, or put a library.toml beside the programs")
-        if path not in self.loaded:
-            try:
-                self.loaded[path] = Library.load(path)
-            except InspectError as err:  # kept, so that each program it checks says so
-                self.loaded[path] = err
-        found = self.loaded[path]
-        if isinstance(found, InspectError):
-            raise found
-        return found
-
-
-def _error_records(err: InspectError, file: str) -> list[dict]:
-    errors = err.errors if isinstance(err, ErrorGroup) else [err]
-    return [{"file": e.file or file, "severity": "error", "line": e.line, "column": e.column,
-             "message": e.message, "hint": e.hint} for e in errors]
-
-
 def check_command(args) -> int:
-    from inspectlang.checker import ERROR, check
-    from inspectlang.cli._files import program_paths
+    """Check the programs and print the report: text (capped per file) or one JSON object."""
+    from inspectlang.checker import check_files
 
-    libraries = _Libraries(args.library)
-    records: list[dict] = []
-    texts: list[str] = []
-    paths = program_paths(args.files)
-    worst = 0  # the exit code of the worst problem that is not a finding (2: unreadable)
-    for name in paths:
-        try:
-            text, program = _read_program(name)
-            library = libraries.for_program(name)
-        except InspectError as err:
-            if err.exit_code != 1:  # unreadable, or no library: reported now, on stderr
-                print(err, file=sys.stderr)
-                worst = max(worst, err.exit_code)
-                records += _error_records(err, display_name(name))
-                continue
-            name = display_name(name)
-            found = _error_records(err, name)
-            if args.format == "text":
-                texts.append(err.format(args.max_errors, _MORE.format(name))
-                             if isinstance(err, ErrorGroup) else str(err))
-            records += found
-            continue
-        name = display_name(name)
-        diagnostics = check(program, library)
-        records += [{"file": name, **d.to_dict()} for d in diagnostics]
-        if args.format == "text":
-            lines = split_lines(text)  # once per file: each diagnostic quotes one line
-            shown = diagnostics[:args.max_errors] if args.max_errors else diagnostics
-            texts += [d.format(name, lines) for d in shown]
-            texts += capped_line(len(diagnostics), args.max_errors, _MORE.format(name))
-    errors = sum(r["severity"] == ERROR for r in records)
-    warnings = len(records) - errors
+    report = check_files(args.files, args.library)
+    for checked in report.files:
+        if checked.problem:  # unreadable, or no library: reported on stderr
+            print(checked.error, file=sys.stderr)
     if args.format == "json":
         import json
 
-        json.dump({"version": 1, "library": args.library, "libraries": libraries.paths,
-                   "files": [display_name(p) for p in paths],
-                   "errors": errors, "warnings": warnings, "diagnostics": records},
-                  sys.stdout, indent=2)
+        json.dump(report.to_json(), sys.stdout, indent=2)
         sys.stdout.write("\n")
     else:
-        for text in texts:
-            sys.stdout.write(text + "\n")  # one write: a line-buffered pipe gets whole lines
+        for checked in report.files:
+            for text in checked.text(args.max_errors, _MORE.format(checked.file)):
+                sys.stdout.write(text + "\n")  # one write: a line-buffered pipe gets whole lines
         if not args.quiet:
-            _summary(len(paths), errors, warnings)
-    return max(worst, 1 if errors else 0)
+            _summary(len(report.files), report.errors, report.warnings)
+    return report.exit_code
 
 
 def _summary(files: int, errors: int, warnings: int) -> None:
@@ -172,6 +86,7 @@ def _summary(files: int, errors: int, warnings: int) -> None:
 
 
 def graph_command(args) -> int:
+    """Draw the library's transition graph, with the program's moves when one is named."""
     from inspectlang.library import Library
     from inspectlang.plots.graph import plot_transition_graph
 
@@ -182,7 +97,9 @@ def graph_command(args) -> int:
     library = Library.load(args.library)
     program = None
     if args.program:
-        _, program = _read_program(args.program)
+        from inspectlang.language.files import read_program
+
+        _, program = read_program(args.program)
     plot_transition_graph(library, output, program=program)
     print(f"wrote {output}", file=sys.stderr)
     return 0

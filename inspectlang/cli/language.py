@@ -9,6 +9,7 @@ from inspectlang.errors import ExpansionError, InspectError, escape_controls, sp
 
 
 def register(sub) -> None:
+    """Add `fmt`, `expand`, `size` and `show` to the CLI's subcommands."""
     fmt = sub.add_parser(
         "fmt", help="rewrite .insp programs in the canonical format",
         description="Rewrite each program in the canonical format (atomically; a file that does "
@@ -65,7 +66,7 @@ def _positive_int(text: str) -> int:
 
 def fmt_command(args) -> int:
     """Format every program named or found; the worst exit code wins."""
-    from inspectlang.cli._files import program_paths
+    from inspectlang.language.files import program_paths
 
     show_diff = args.check or args.diff
     status = changed = failed = 0
@@ -96,7 +97,7 @@ def _format_one(name: str, diff_only: bool):
     """The FormatResult of one program, or None when it was already canonical."""
     from pathlib import Path
 
-    from inspectlang.cli._files import read_program_source
+    from inspectlang.language.files import read_program_source
     from inspectlang.language.formatting import format_file
 
     if name == "-":
@@ -155,6 +156,7 @@ def _coloured_diff(diff: str, choice: str) -> str:
 
 
 def expand_command(args) -> int:
+    """Print the goals the program's dry run executes, in order."""
     from inspectlang.language.expand import expand
     from inspectlang.language.formatting import load_program
 
@@ -187,6 +189,7 @@ def _located(err: InspectError, path: str) -> InspectError:
 
 
 def size_command(args) -> int:
+    """Print the program's size (what the inducer minimises)."""
     from inspectlang.language.formatting import load_program
     from inspectlang.language.size import size
 
@@ -195,6 +198,7 @@ def size_command(args) -> int:
 
 
 def show_command(args) -> int:
+    """Print the program with syntax colours."""
     from inspectlang.language.formatting import load_program, read_source
 
     load_program(args.file)  # a program that does not parse is reported, not coloured

@@ -14,7 +14,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from inspectlang.errors import ErrorGroup, InspectError
+from inspectlang.errors import Diagnostic, ErrorGroup, InspectError
 from inspectlang.language.ast import (
     Break, Call, Const, Def, Execute, If, Palindrome, Program, Repeat,
 )
@@ -129,7 +129,7 @@ def diagnose(text: str, library: Library | InspectError | None = None,
     """
     program, errors = parse_buffer(text, filename)
     lines = text.split("\n")
-    findings = [_error_finding(err, lines) for err in errors]
+    findings = [_finding(err.diagnostic, lines, {}, err.label) for err in errors]
     if isinstance(library, InspectError):
         findings.insert(0, Finding(Span(0, 0, 0, 0), WARNING,
                                    f"the library cannot be used, so only the language rules are "
@@ -138,10 +138,7 @@ def diagnose(text: str, library: Library | InspectError | None = None,
         from inspectlang.checker import check
 
         starts = _statement_spans(program)
-        for diagnostic in check(program, library):
-            span = _span_at(lines, diagnostic.line, diagnostic.column, starts)
-            message = diagnostic.message + (f"\nhint: {diagnostic.hint}" if diagnostic.hint else "")
-            findings.append(Finding(span, diagnostic.severity, message, "check"))
+        findings += [_finding(d, lines, starts, "check") for d in check(program, library)]
     return findings
 
 
@@ -150,9 +147,12 @@ def _one_line(err: InspectError) -> str:
     return text + (f" (hint: {err.hint})" if err.hint else "")
 
 
-def _error_finding(err: InspectError, lines: list[str]) -> Finding:
-    message = err.message + (f"\nhint: {err.hint}" if err.hint else "")
-    return Finding(_span_at(lines, err.line, err.column, {}), ERROR, message, err.label)
+def _finding(diagnostic: Diagnostic, lines: list[str], statements: dict[tuple[int, int], Span],
+             code: str | None) -> Finding:
+    """The editor's view of one finding: its range, severity and message (the hint below it)."""
+    message = diagnostic.message + (f"\nhint: {diagnostic.hint}" if diagnostic.hint else "")
+    return Finding(_span_at(lines, diagnostic.line, diagnostic.column, statements),
+                   diagnostic.severity, message, code)
 
 
 def _span_at(lines: list[str], line: int | None, column: int | None,

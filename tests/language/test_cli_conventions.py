@@ -53,7 +53,7 @@ def test_fmt_walks_folders_in_natural_order_and_skips_hidden_ones(tree, capsys):
     out, err = capsys.readouterr()
     assert out.count("+++ ") == 1 and "g10.insp" in out
     assert "1 program would be reformatted, 1 left unchanged" in err
-    from inspectlang.cli._files import program_paths
+    from inspectlang.language.files import program_paths
 
     assert [p.rsplit("/", 1)[1] for p in program_paths([str(tree / "routes")])] == [
         "g2.insp", "g10.insp"]

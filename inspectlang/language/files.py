@@ -1,4 +1,4 @@
-"""The files a command works on: names as given, folders searched for *.insp, '-' for stdin."""
+"""The program files a command works on: names as given, folders searched for *.insp, '-' for stdin."""
 
 from __future__ import annotations
 
@@ -49,3 +49,18 @@ def read_program_source(name: str) -> bytes:
         raise UsageError("no .insp programs in this folder", file=name,
                          hint="name .insp files, or a folder that holds some")
     return read_source(name)
+
+
+def display_name(name: str) -> str:
+    """How messages name a program: as given, or ``<stdin>`` for '-'."""
+    return "<stdin>" if name == "-" else name
+
+
+def read_program(name: str):
+    """(text, Program) of the program ``name`` ('-': standard input), parsed under its display
+    name; a missing file or a folder is a UsageError, bad text (or bad UTF-8) a ParseError."""
+    from inspectlang.language.parser import parse
+
+    data = read_program_source(name)  # a missing file or a folder is a UsageError naming it
+    program = parse(data, filename=display_name(name))  # invalid UTF-8 is a ParseError at the bad byte
+    return data.decode("utf-8"), program
