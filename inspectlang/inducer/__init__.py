@@ -19,37 +19,13 @@ import re
 from dataclasses import dataclass, replace
 
 from inspectlang.errors import InduceError
+from inspectlang.inducer._edit import Edit
 from inspectlang.inducer._exact import Alphabet
 from inspectlang.inducer._fold import EXACT_LIMIT, solve
 from inspectlang.language.ast import Call, Comments, Def, Execute, Palindrome, Program, Repeat
 
 LABEL = re.compile(r"[A-Za-z0-9_]+")
 HEADER_GOALS = 24  # goals quoted in the header comment before it abbreviates
-
-
-@dataclass(frozen=True)
-class Edit:
-    """One goal of an input sequence treated as noise.
-
-    ``position`` is a 0-based index into input sequence ``sequence``. For
-    ``"delete"`` (a spurious goal) and ``"substitute"`` it is the goal's own
-    index; for ``"insert"`` (a missed goal) the program executes ``expected``
-    just before input goal ``position`` (``len(goals)``: at the end).
-    """
-
-    kind: str  # "insert" | "delete" | "substitute"
-    position: int
-    found: str | None  # the input's goal there (None for an insert)
-    expected: str | None  # the goal the program executes instead (None for a delete)
-    sequence: int = 0
-
-    def describe(self) -> str:
-        where = f"goal {self.position + 1}"
-        if self.kind == "insert":
-            return f"{self.expected!r} missing before {where}"
-        if self.kind == "delete":
-            return f"{where} {self.found!r} spurious"
-        return f"{where} {self.found!r} read as {self.expected!r}"
 
 
 @dataclass(frozen=True)

@@ -23,6 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from inspectlang.errors import InduceError
+from inspectlang.inducer._edit import Edit
 from inspectlang.inducer._exact import Alphabet, Table, proper_divisors
 
 TOLERANT_LIMIT = 400  # goals; the hypothesis search is about n^3 K / 2 array cells
@@ -35,8 +36,6 @@ EDIT_COST = 3
 
 def tolerant_target(sequences, budget: int):
     """(edited target labels, edits, exact size of sequence 1, exact?) for the sequences."""
-    from inspectlang.inducer import Edit
-
     for number, seq in enumerate(sequences, 1):
         if len(seq) > TOLERANT_LIMIT:
             raise InduceError(
