@@ -6,7 +6,8 @@ from __future__ import annotations
 def register(experiments) -> None:
     parser = experiments.add_parser(
         "inference", help="goal inference, ours vs the Burke 2019 baseline, on recorded ground truth",
-        description="Record one scripted demonstration per rig and seed (a seeded random route), "
+        description="Record one demonstration per rig, seed and operator (a seeded random route, "
+        "optionally biased to diagonal legs, on the rig or a scattered copy of it), "
         "infer its goals with both methods in the same run, and report exact-match rate and "
         "mean edit distance against the route, visiting-goal position error, the share of "
         "inferred goals inside walls or obstacles and the time per demonstration.")
@@ -15,6 +16,15 @@ def register(experiments) -> None:
     parser.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds 0..N-1 per rig (default 10)")
     parser.add_argument("--particles", type=int, default=2000, metavar="N", help="SIS particles (default 2000)")
     parser.add_argument("--route-length", type=int, default=5, metavar="L", help="goals per route (default 5)")
+    parser.add_argument("--diagonal", type=float, default=0.0, metavar="P",
+                        help="least share of legs that join opposite corners, 0..1 (default 0: all legs random)")
+    parser.add_argument("--keep-left", action="store_true",
+                        help="the operator drives each leg between neighbouring areas through its left lane")
+    parser.add_argument("--scatter", type=int, default=0, metavar="N",
+                        help="drop N obstacles on each route: a generated layout per seed (default 0)")
+    parser.add_argument("--operator", choices=("scripted", "human", "both"), default="scripted",
+                        help="who drives: the scripted operator (default), the human-like one, or both "
+                             "(a row each)")
     parser.add_argument("--peak-goal", choices=("mean", "map"), default="mean",
                         help="goal read at each N_eff peak: posterior mean (default) or the paper's MAP particle")
     parser.add_argument("--attribution", metavar="NET", help="attribution network (default: the shipped one)")
@@ -31,19 +41,23 @@ def _evaluate(args) -> int:
 
     from inspectlang.cli._output import output_folder
     from inspectlang.errors import UsageError
-    from inspectlang.evaluate.inference import as_records, evaluate, markdown, summary
+    from inspectlang.evaluate.inference import RouteSettings, as_records, evaluate, markdown, summary
     from inspectlang.fileio import write_atomic
     from inspectlang.plots.inference import evaluation_figure
     from inspectlang.sim.rig import training_rigs
 
     if args.seeds < 1 or args.particles < 2 or args.route_length < 1:
         raise UsageError("--seeds and --route-length must be at least 1, --particles at least 2")
+    if not 0.0 <= args.diagonal <= 1.0 or args.scatter < 0:
+        raise UsageError(f"--diagonal must lie in [0, 1] and --scatter be at least 0 "
+                         f"(got {args.diagonal:g} and {args.scatter})")
     out = output_folder(args.out, "--out")  # before the long run, not after it
     torch.set_num_threads(1)
     rigs = args.rigs or training_rigs()
+    operators = ("scripted", "human") if args.operator == "both" else (args.operator,)
+    routes = RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators)
     scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
-                      route_length=args.route_length, peak_goal=args.peak_goal,
-                      progress=not args.no_progress)
+                      peak_goal=args.peak_goal, progress=not args.no_progress, routes=routes)
     table = markdown(scores)
     write_atomic(out / "inference.md", table)
     write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")

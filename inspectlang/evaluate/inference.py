@@ -33,6 +33,7 @@ class DemoScore:
     in_solid: float  # share of inferred goals (one per controller) inside walls/obstacles
     goals: int
     seconds: float
+    operator: str = "scripted"
 
 
 def expected_sequence(demo) -> tuple[str, ...]:
@@ -88,38 +89,54 @@ def score(demo, result, method: str, seconds: float, sequence=None) -> DemoScore
     solid = float(inside_solid(demo.rig, goals).mean()) if len(goals) else 0.0
     return DemoScore(demo.rig.name, int(demo.seed or 0), method, route, sequence,
                      sequence == route, edit_distance(sequence, route),
-                     float(np.mean(errors)) if errors else None, solid, len(goals), seconds)
+                     float(np.mean(errors)) if errors else None, solid, len(goals), seconds,
+                     demo.operator)
+
+
+@dataclass(frozen=True)
+class RouteSettings:
+    """Which demonstrations ``evaluate`` records: route length, diagonal share, lanes, layout.
+
+    ``diagonal`` is the least share of legs that join opposite corners (see
+    ``inference.corpus.random_route``); ``scatter`` drops that many obstacles on each route
+    (a layout per seed, ``sim.scatter``); ``operators`` names who drives (``sim.human``).
+    """
+
+    route_length: int = 5
+    diagonal: float = 0.0
+    keep_left: bool = False
+    scatter: int = 0
+    operators: tuple[str, ...] = ("scripted",)
 
 
 def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
-             peak_goal: str = "mean", progress: bool = True, on_score=None) -> list[DemoScore]:
-    """Record ``seeds`` demonstrations per rig and score both methods on each.
+             peak_goal: str = "mean", progress: bool = True, on_score=None,
+             routes: RouteSettings | None = None) -> list[DemoScore]:
+    """Record ``seeds`` demonstrations per rig (and operator) and score both methods on each.
 
-    Ctrl-C stops early and returns the scores finished so far.
+    ``routes`` sets the route length (then ``route_length`` is ignored), the diagonal share,
+    the lanes, scattered obstacles and the operators. Ctrl-C stops early and returns the
+    scores finished so far.
     """
     from dataclasses import replace
 
     from inspectlang.inference import attribution as attr
     from inspectlang.progress import bar
     from inspectlang.inference.build import InferenceConfig, infer, shipped_network_path
-    from inspectlang.inference.corpus import random_route
-    from inspectlang.sim.operator import record_demo
     from inspectlang.sim.rig import Rig
 
+    routes = routes or RouteSettings(route_length=route_length)
     net = attribution if attribution is not None and not isinstance(attribution, (str, bytes)) \
         else attr.load(attribution or shipped_network_path())
     config = InferenceConfig()
     config = replace(config, sis=replace(config.sis, n_particles=n_particles),
                      segment=replace(config.segment, peak_goal=peak_goal))
-    jobs = [(Rig.load(r) if isinstance(r, str) else r, s) for r in rigs for s in range(seeds)]
+    jobs = [(Rig.load(r) if isinstance(r, str) else r, s, op)
+            for r in rigs for op in routes.operators for s in range(seeds)]
     scores: list[DemoScore] = []
     try:
-        for rig, seed in bar(jobs, enabled=progress, desc="evaluate inference", unit="demo"):
-            rng = np.random.default_rng([seed, 7])
-            start_area = next((n for n, a in rig.areas.items()
-                               if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
-            route = random_route(rig.areas, rng, route_length, start_area)
-            demo = record_demo(rig, route, seed=seed)
+        for rig, seed, operator in bar(jobs, enabled=progress, desc="evaluate inference", unit="demo"):
+            demo = record_job(rig, seed, operator, routes)
             for method in ("ours", "baseline"):
                 started = time.perf_counter()
                 result = infer([demo], attribution=net, baseline=(method == "baseline"),
@@ -128,6 +145,7 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
                 items = [score(demo, result, method, seconds)]
                 if method == "baseline":
                     items.append(score(demo, result, "baseline-areas", seconds))
+                items = [replace(item, rig=rig.name) for item in items]  # not the scattered copy's
                 scores += items
                 for item in items:
                     if on_score is not None:
@@ -138,41 +156,69 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
     return scores
 
 
+def record_job(rig, seed: int, operator: str, routes: RouteSettings):
+    """The demonstration of one evaluation job: a seeded random route on ``rig`` (or on a
+    scattered copy of it), driven by ``operator``."""
+    from inspectlang.inference.corpus import random_route
+    from inspectlang.errors import SimulationError
+    from inspectlang.sim.human import record_with
+    from inspectlang.sim.scatter import scattered_rig
+
+    rng = np.random.default_rng([seed, 7])
+    start_area = next((n for n, a in rig.areas.items()
+                       if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
+    route = random_route(rig.areas, rng, routes.route_length, start_area, routes.diagonal)
+    failure = None
+    for attempt in range(5 if routes.scatter else 1):  # as sim.scatter.record_scattered does
+        layout = scattered_rig(rig, route, routes.scatter, seed, attempt)
+        try:
+            return record_with(operator, layout, route, seed=seed, keep_left=routes.keep_left)
+        except SimulationError as err:
+            if not routes.scatter or "did not finish the route" not in err.message:
+                raise
+            failure = err
+    raise failure
+
+
 def summary(scores: list[DemoScore]) -> list[dict]:
-    """One row per method (all rigs) with the headline figures."""
+    """One row per method and operator (all rigs) with the headline figures."""
     rows = []
-    for method in METHODS:
-        mine = [s for s in scores if s.method == method]
-        if not mine:
-            continue
-        errors = [s.position_error for s in mine if s.position_error is not None]
-        rows.append({
-            "method": method, "demos": len(mine),
-            "exact_match": float(np.mean([s.exact for s in mine])),
-            "edit_distance": float(np.mean([s.edit_distance for s in mine])),
-            "position_error": float(np.mean(errors)) if errors else None,
-            "in_solid": float(np.mean([s.in_solid for s in mine])),
-            "seconds": float(np.mean([s.seconds for s in mine])),
-        })
+    for operator in dict.fromkeys(s.operator for s in scores):
+        for method in METHODS:
+            mine = [s for s in scores if s.method == method and s.operator == operator]
+            if not mine:
+                continue
+            errors = [s.position_error for s in mine if s.position_error is not None]
+            rows.append({
+                "method": method, "operator": operator, "demos": len(mine),
+                "exact_match": float(np.mean([s.exact for s in mine])),
+                "edit_distance": float(np.mean([s.edit_distance for s in mine])),
+                "position_error": float(np.mean(errors)) if errors else None,
+                "in_solid": float(np.mean([s.in_solid for s in mine])),
+                "seconds": float(np.mean([s.seconds for s in mine])),
+            })
     return rows
 
 
 def markdown(scores: list[DemoScore]) -> str:
-    """Tables: headline per method, then per rig."""
+    """Tables: headline per method and operator, then per rig."""
     def fmt(v, digits=2):
         return "n/a" if v is None else f"{v:.{digits}f}"
 
-    lines = ["| method | demos | exact match | mean edit distance | visiting-goal error (m) | "
-             "goals in walls/obstacles | s / demo |", "|---|---|---|---|---|---|---|"]
+    lines = ["| method | operator | demos | exact match | mean edit distance | "
+             "visiting-goal error (m) | goals in walls/obstacles | s / demo |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in summary(scores):
-        lines.append(f"| {r['method']} | {r['demos']} | {r['exact_match']:.0%} | {fmt(r['edit_distance'])} "
-                     f"| {fmt(r['position_error'])} | {r['in_solid']:.1%} | {fmt(r['seconds'])} |")
-    lines += ["", "| rig | method | exact match | mean edit distance | visiting-goal error (m) | "
-              "goals in walls/obstacles |", "|---|---|---|---|---|---|"]
+        lines.append(f"| {r['method']} | {r['operator']} | {r['demos']} | {r['exact_match']:.0%} "
+                     f"| {fmt(r['edit_distance'])} | {fmt(r['position_error'])} | {r['in_solid']:.1%} "
+                     f"| {fmt(r['seconds'])} |")
+    lines += ["", "| rig | method | operator | exact match | mean edit distance | "
+              "visiting-goal error (m) | goals in walls/obstacles |", "|---|---|---|---|---|---|---|"]
     for rig in dict.fromkeys(s.rig for s in scores):
         for r in summary([s for s in scores if s.rig == rig]):
-            lines.append(f"| {rig} | {r['method']} | {r['exact_match']:.0%} | {fmt(r['edit_distance'])} "
-                         f"| {fmt(r['position_error'])} | {r['in_solid']:.1%} |")
+            lines.append(f"| {rig} | {r['method']} | {r['operator']} | {r['exact_match']:.0%} "
+                         f"| {fmt(r['edit_distance'])} | {fmt(r['position_error'])} "
+                         f"| {r['in_solid']:.1%} |")
     return "\n".join(lines) + "\n"
 
 

@@ -15,19 +15,47 @@ import dataclasses
 
 import numpy as np
 
-from inspectlang.errors import RigError, SimulationError
+from inspectlang.errors import RigError, SimulationError, UsageError
 
 MIN_AREA_GAP = 5.0  # m between moved areas: each leg is a real drive
 
 
-def random_route(areas, rng: np.random.Generator, length: int = 5, start: str | None = None) -> list[str]:
-    """``length`` areas, no two consecutive alike, not starting where the robot stands."""
+def random_route(areas, rng: np.random.Generator, length: int = 5, start: str | None = None,
+                 diagonal: float = 0.0) -> list[str]:
+    """``length`` areas, no two consecutive alike, not starting where the robot stands.
+
+    ``diagonal`` (0..1) is the least share of legs that join opposite corners: that many
+    legs, at seeded random places in the route, go to the area farthest from the one before
+    (a first leg from outside every area has no opposite and is drawn freely); the others go
+    to any other area, so the share can come out higher. Opposite legs are the hard case for
+    inference: they pass the corners in between.
+    """
+    if not 0.0 <= diagonal <= 1.0:
+        raise UsageError(f"the share of diagonal legs must lie in [0, 1], not {diagonal:g}")
     names = sorted(areas)
+    forced = set(rng.permutation(length)[:int(np.ceil(diagonal * length - 1e-9))].tolist())
     route, current = [], start
-    for _ in range(length):
-        current = str(rng.choice([a for a in names if a != current]))
+    for leg in range(length):
+        if leg in forced and current is not None:
+            current = farthest_area(areas, current)
+        else:
+            current = str(rng.choice([a for a in names if a != current]))
         route.append(current)
     return route
+
+
+def farthest_area(areas, name: str) -> str:
+    """The area farthest (straight line) from area ``name``: its opposite corner."""
+    here = areas[name]
+    return max((a for a in sorted(areas) if a != name),
+               key=lambda a: np.hypot(areas[a].x - here.x, areas[a].y - here.y))
+
+
+def diagonal_share(areas, route, start: str | None = None) -> float:
+    """The share of the route's legs that go to the area farthest from the one before."""
+    legs = list(zip([start] + list(route[:-1]), route))
+    legs = [(a, b) for a, b in legs if a is not None and a in areas and b in areas]
+    return sum(farthest_area(areas, a) == b for a, b in legs) / len(legs) if legs else 0.0
 
 
 def moved_areas(rig, rng: np.random.Generator, tries: int = 200):

@@ -17,8 +17,17 @@
   instant, normalised to [0, 1]) reaches ``visiting_threshold``; visiting and transit goals
   are then clustered separately, so a cluster's kind is that of all its goals. The
   baseline makes no split: every goal is visiting.
+* Visits: a visiting goal the robot only drove past is not a visit. Each run of consecutive
+  peaks with one visiting label counts as a visit only when, between the peaks either side
+  of the run, the robot stood still (speed under ``still_speed``, turn rate under
+  ``still_turn``) for at least ``min_dwell`` seconds within ``dwell_radius`` of the goal:
+  the operator stops to inspect an area, and turns on the spot or sweeps round a corner it
+  passes. A visiting cluster with no visit at all becomes transit (a corner passed on the
+  way). Where the recording starts, the robot is at its first goal: that run is a visit.
+  The baseline (``min_dwell = 0``) has no such test.
 * Names: the nearest rig area (visiting) or lane waypoint (transit) when the rig is known
-  and it lies within ``name_radius``; otherwise ``g1, g2, ...`` in order of first visit.
+  and it lies within ``name_radius``; otherwise ``g1, g2, ...`` in order of first visit,
+  visiting goals first.
 """
 
 from __future__ import annotations
@@ -44,6 +53,10 @@ class SegmentConfig:
     visiting_threshold: float = 0.5  # saliency (in [0, 1]) from which a goal is visiting
     name_radius: float = 3.0  # m: farther than this from any named place -> g1, g2, ...
     seed: int = 0  # K-means initialisation
+    min_dwell: float = 0.6  # s standing still at a visiting goal that makes a visit (0: off)
+    dwell_radius: float = 1.0  # m from the goal where that standing counts (an area's size)
+    still_speed: float = 0.05  # m/s: slower than this is standing
+    still_turn: float = 0.1  # rad/s: turning slower than this is standing
     peak_goal: str = "mean"  # "mean" (posterior mean at the peak) or "map" (heaviest particle)
 
 
@@ -196,7 +209,8 @@ def split_and_cluster(points: np.ndarray, saliency: np.ndarray, config: SegmentC
 def name_clusters(centres: np.ndarray, kinds: list[str], first_seen: np.ndarray,
                   places: dict[str, dict[str, tuple[float, float]]] | None,
                   config: SegmentConfig) -> list[str]:
-    """A name per cluster: the nearest area / waypoint, else g1, g2, ... by first visit.
+    """A name per cluster: the nearest area / waypoint, else g1, g2, ... by first visit
+    (visiting goals before transit ones).
 
     ``places`` maps a kind to named positions: {"visiting": areas, "transit": waypoints}.
     Two clusters that would take the same place name keep it only for the nearer one;
@@ -217,13 +231,76 @@ def name_clusters(centres: np.ndarray, kinds: list[str], first_seen: np.ndarray,
             names[i] = label
     taken = {n for n in names if n}
     counter = 0
-    for i in np.argsort(first_seen, kind="stable"):
+    # Visiting goals first, so a program over generic names reads g1, g2, ... in route order.
+    order = np.lexsort((np.asarray(first_seen), [k != "visiting" for k in kinds]))
+    for i in order:
         if names[i] is None:
             counter += 1
             while f"g{counter}" in taken:
                 counter += 1
             names[i] = f"g{counter}"
     return [str(n) for n in names]
+
+
+def standing(t: np.ndarray, pose: np.ndarray, velocity: np.ndarray, config: SegmentConfig
+             ) -> np.ndarray:
+    """Per step: whether the robot stands still (neither drives nor turns on the spot)."""
+    t = np.asarray(t, np.float64)
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    heading = np.unwrap(np.asarray(pose[:, 2], np.float64))
+    turn = np.abs(np.gradient(heading, t)) if len(t) > 1 else np.zeros(len(t))
+    return (speed < config.still_speed) & (turn < config.still_turn)
+
+
+def label_runs(labels) -> list[tuple[int, int]]:
+    """(first, last) indices of each run of equal consecutive labels."""
+    runs, start = [], 0
+    for i in range(1, len(labels) + 1):
+        if i == len(labels) or labels[i] != labels[start]:
+            runs.append((start, i - 1))
+            start = i
+    return runs
+
+
+def visited_runs(peaks: np.ndarray, labels, centres: dict[str, tuple[float, float]],
+                 t: np.ndarray, xy: np.ndarray, still: np.ndarray, config: SegmentConfig
+                 ) -> list[bool]:
+    """Per run of ``label_runs(labels)`` whose label is in ``centres`` (the visiting goals):
+    whether the robot stood at that goal for ``min_dwell`` s between the peaks either side
+    of the run. Runs of other labels answer False; with ``min_dwell`` 0 every visiting run
+    is a visit."""
+    out = []
+    dt = np.diff(t, append=t[-1] if len(t) else 0.0)
+    for first, last in label_runs(labels):
+        label = labels[first]
+        if label not in centres:
+            out.append(False)
+            continue
+        if config.min_dwell <= 0:
+            out.append(True)
+            continue
+        distance = np.hypot(xy[:, 0] - centres[label][0], xy[:, 1] - centres[label][1])
+        lo, hi = _visit_window(peaks, first, last, distance, 2.0 * config.dwell_radius)
+        near = distance[lo:hi] <= config.dwell_radius
+        starts_there = lo == 0 and distance[0] <= config.dwell_radius  # the start is a visit
+        out.append(starts_there or
+                   float(dt[lo:hi][near & still[lo:hi]].sum()) >= config.min_dwell - 1e-9)
+    return out
+
+
+def _visit_window(peaks, first: int, last: int, distance: np.ndarray, leave: float
+                  ) -> tuple[int, int]:
+    """Steps [lo, hi) where a run of peaks may have stood at its goal: from the peak before
+    the run to the peak after it, stretched on either side while the robot is still within
+    ``leave`` of the goal (N_eff peaks while it approaches, so the stop often comes after the
+    run's own peaks)."""
+    lo = int(peaks[first - 1]) + 1 if first > 0 else 0
+    hi = int(peaks[last + 1]) if last + 1 < len(peaks) else len(distance)
+    away = np.flatnonzero(distance[hi:] > leave)
+    hi = hi + int(away[0]) if away.size else len(distance)
+    away = np.flatnonzero(distance[:lo] > leave)
+    lo = int(away[-1]) + 1 if away.size else 0
+    return lo, hi
 
 
 def collapse(labels) -> list[str]:

@@ -95,12 +95,13 @@ def evaluation_figure(rows, out: str | Path) -> Path:
     """Ours vs baseline: exact-match rate, edit distance, position error, goals in walls."""
     metrics = [("exact_match", "exact match rate"), ("edit_distance", "mean edit distance"),
                ("position_error", "visiting-goal error (m)"), ("in_solid", "goals in walls/obstacles")]
-    methods = [r["method"] for r in rows]
+    labels = [r["method"] if r.get("operator", "scripted") == "scripted"
+              else f"{r['method']}\n({r['operator']})" for r in rows]
+    colours = [{"ours": "#d62728", "baseline": "#7f7f7f"}.get(r["method"], "#bdbdbd") for r in rows]
     fig, axes = plt.subplots(1, len(metrics), figsize=(3.0 * len(metrics), 3.2))
     for ax, (key, label) in zip(axes, metrics):
         values = [r[key] if r[key] is not None else np.nan for r in rows]
-        ax.bar(methods, values, color=[{"ours": "#d62728", "baseline": "#7f7f7f"}.get(m, "#bdbdbd")
-                                       for m in methods])
+        ax.bar(labels, values, color=colours)
         ax.tick_params(axis="x", labelsize=7)
         top = np.nanmax(values) if np.isfinite(values).any() else 0.0
         ax.set_ylim(0, 1.0 if key == "exact_match" else max(top * 1.15, 0.05))

@@ -217,7 +217,7 @@ class _Driver:
             final = i == len(targets) - 1
             path = self.planner.path(self.sim.pose[:2], target, goal if final else target)
             follower = _Follower(path)
-            stop = self.style.arrive_radius if final and is_area else self.style.pass_radius
+            stop = self.arrive_distance(final, is_area)
             while True:
                 x, y, _ = self.sim.pose
                 if not arrived and math.dist((x, y), goal_xy) <= radius and (final or is_area):
@@ -239,6 +239,10 @@ class _Driver:
 
     def leg_targets(self, previous: str | None, goal: str) -> list[tuple[float, float]]:
         return _leg_targets(self.rig, self.planner, self.keep_left, previous, goal)
+
+    def arrive_distance(self, final: bool, is_area: bool) -> float:
+        """How close to a target the operator drives before it counts as reached."""
+        return self.style.arrive_radius if final and is_area else self.style.pass_radius
 
     # ----- acting -------------------------------------------------------------------------
 
@@ -271,7 +275,8 @@ class _Driver:
             self.record(Action.IDLE)
 
     def record(self, action: Action, final: bool = False) -> None:
-        self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, int(action)))
+        code = int(action) if isinstance(action, (int, np.integer)) else int(Action.CONTINUOUS)
+        self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, code))
         if self.stop_after is not None and len(self.samples) > self.stop_after:
             raise _Horizon
         if not final:
