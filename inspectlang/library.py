@@ -16,6 +16,7 @@ from inspectlang.fileio import folder_lock, write_atomic
 from inspectlang.words import natural_key
 
 FILENAME = "library.toml"
+SCHEMA_VERSION = 1  # of library.toml (docs/files.md); the file itself carries no version key
 ORIGIN = "origin"  # the pseudo-goal "wherever the robot stands"; needs no declaration
 GOAL_KINDS = ("visiting", "transit")
 DEFAULT_RADIUS = 1.0

@@ -7,6 +7,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
+    """Add `infer`, `attribution train` and `library build` to the subcommands."""
     infer = sub.add_parser(
         "infer", help="find the goals and goal sequence of demonstrations (no labels needed)",
         description="Sequential importance sampling with the attribution prior (docs/method.md): "
@@ -98,15 +99,14 @@ def _infer(args):
 
 
 def infer_handler(args) -> int:
-    import json
-
-    from inspectlang.fileio import write_atomic
+    """`inspectlang infer`: print the goals found (or write goals.json), draw them with --plot."""
+    from inspectlang.artefacts.goals import write_goals
     from inspectlang.inference.build import trace_of
 
     _check_plot(args.plot)
     files, demos, result = _infer(args)
     if args.output:
-        write_atomic(args.output, json.dumps(result.to_json()) + "\n")
+        write_goals(args.output, result)
         print(f"wrote {args.output}", file=sys.stderr)
     if args.plot:
         from inspectlang.plots.inference import goals_figure
@@ -130,6 +130,7 @@ def summary(result) -> str:
 
 
 def train_handler(args) -> int:
+    """`inspectlang attribution train`: train the attribution network and save it."""
     import torch
 
     from inspectlang.errors import UsageError
@@ -155,6 +156,7 @@ def train_handler(args) -> int:
 
 
 def library_handler(args) -> int:
+    """`inspectlang library build`: infer, then write the library folder."""
     import torch
 
     from inspectlang.cli._output import output_folder

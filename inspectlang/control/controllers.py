@@ -17,9 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from inspectlang.sim.physics import CONTROL_DT
+
 MAX_SPEED = 1.0  # m/s, the robot's top speed (docs/rigs.md)
 MAX_TURN = 1.0  # rad/s
-CONTROL_DT = 0.1  # s per control step
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,7 @@ class Target:
 
 
 def wrap_angle(angle: float) -> float:
+    """``angle`` in [-pi, pi)."""
     return (angle + math.pi) % (2 * math.pi) - math.pi
 
 
@@ -64,6 +66,7 @@ class Steering:
     _last_error: float | None = None
 
     def command(self, pose, point) -> tuple[float, float]:
+        """(v, omega) that turn the robot at ``pose`` toward ``point`` and drive it there."""
         x, y, theta = pose
         dx, dy = point[0] - x, point[1] - y
         error = wrap_angle(math.atan2(dy, dx) - theta)
@@ -91,9 +94,11 @@ class Controller(ABC):
         self.predicted: np.ndarray | None = None  # (H, 2) world points predicted at the last step
 
     def arrived(self, pose) -> bool:
+        """Whether ``pose`` lies within the target's radius."""
         return math.hypot(pose[0] - self.target.x, pose[1] - self.target.y) <= self.target.radius
 
     def act(self, observation: Observation) -> tuple[float, float]:
+        """The (v, omega) command for this step; (0, 0) from arrival on."""
         if self.done or self.arrived(observation.pose):
             self.done = True
             return 0.0, 0.0
@@ -122,6 +127,7 @@ class ProportionalController(Controller):
         self.avoidance = Avoidance()
 
     def command(self, observation: Observation) -> tuple[float, float]:
+        """Steer straight at the target (or the clear aim next to it, with ``avoid``)."""
         goal = (self.target.x, self.target.y)
         self.aim = goal
         if self.avoid:
@@ -218,6 +224,7 @@ class Avoidance:
     _clear_steps: int = 0
 
     def aim(self, pose, aim, clearance: Clearance, ahead, lookahead: float) -> tuple[float, float]:
+        """The aim point swung sideways as little as the way clear of ``clearance`` needs."""
         pose = np.asarray(pose, dtype=np.float64)
         offset = np.asarray(aim) - pose[:2]
         reach = max(float(np.linalg.norm(offset)), 1e-6)
@@ -266,7 +273,7 @@ def predict_points(model, observation: Observation, goal) -> np.ndarray:
         if observation.scene is None:
             raise ValueError("a robot-centred model needs observations with the scene")
         return predict_world(model, observation.scene, pose, velocity, goal)
-    from inspectlang.control.dataset import state_features
+    from inspectlang.control.features import state_features
 
     if observation.crop is None:
         raise ValueError("the model needs observations with a crop")
@@ -302,6 +309,8 @@ class MPPIController(Controller):
         self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
 
     def command(self, observation: Observation) -> tuple[float, float]:
+        """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
+        and return the plan's first command."""
         from inspectlang.control.mppi import DistanceField, reference_path
 
         pose = np.asarray(observation.pose, dtype=np.float64)
@@ -351,7 +360,7 @@ class MPCController(Controller):
     def __init__(self, target: Target, model, steering: Steering | None = None,
                  lookahead: float = 1.2, capture: float = 2.5, avoid: bool = True):
         super().__init__(target)
-        from inspectlang.control.dataset import state_features
+        from inspectlang.control.features import state_features
 
         self.model = model
         self.crop_size = model.spec.crop_size
@@ -364,6 +373,7 @@ class MPCController(Controller):
         self.avoidance = Avoidance()
 
     def command(self, observation: Observation) -> tuple[float, float]:
+        """Pursue the model's predicted path (deflected off obstacles, with ``avoid``)."""
         if observation.crop is None:
             raise ValueError("MPCController needs observations with a crop")
         pose = np.asarray(observation.pose, dtype=np.float64)
@@ -376,6 +386,7 @@ class MPCController(Controller):
 
     @property
     def deflected(self) -> bool:
+        """Whether the last aim was swung off the predicted path to keep clear."""
         return self.avoidance.deflected
 
     def _aim(self, pose: np.ndarray) -> tuple[float, float]:

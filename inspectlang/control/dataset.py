@@ -27,34 +27,27 @@ pairs show it which obstacles change the way and which do not.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from inspectlang.artefacts import segments as segments_file
+# segments.json is owned by artefacts.segments, the state row by control.features; both stay
+# importable from here for the callers that read them through the dataset.
+from inspectlang.artefacts.segments import Segment, load_segments, write_segments  # noqa: F401
+from inspectlang.control.features import state_features
 from inspectlang.control.models import HORIZONS
 from inspectlang.errors import ModelError
+from inspectlang.library import ORIGIN
 
-SEGMENTS_FILE = "segments.json"
 PIXEL_NOISE = 0.02  # std of additive image noise (fraction of full scale)
 VELOCITY_NOISE = 0.02  # std of additive velocity noise (m/s, rad/s)
 PASSED_BEHIND = 0.5  # m: an obstacle wholly this far behind the robot (half its length) ...
 PASSED_GAP = 1.5  # m: ... that the next 5 s of path keep this far from is "passed"
 VALIDATION_SHARE = 0.15  # of the demonstrations, held out whole for validation
 CUTOUT_PATCH = 10  # px (1 m): the robot-sized square wall_cutout paints, as occlusion does
-
-
-@dataclass(frozen=True)
-class Segment:
-    """One labelled stretch of a demonstration: steps [start, end) drive from ``from_`` to ``to``."""
-
-    demo: str  # path relative to the library folder
-    from_: str
-    to: str
-    start: int
-    end: int
 
 
 @dataclass(frozen=True)
@@ -80,19 +73,11 @@ class Pairs:
         return len(self.states)
 
     def subset(self, mask: np.ndarray) -> "Pairs":
+        """The pairs where ``mask`` holds (a boolean mask or indices)."""
         return Pairs(self.transition, self.crops[mask], self.states[mask], self.targets[mask],
                      self.demo[mask], self.demos, self.durations,
                      None if self.gap is None else self.gap[mask],
                      None if self.passed is None else self.passed[mask])
-
-
-def state_features(pose: np.ndarray, velocity: np.ndarray) -> np.ndarray:
-    """(T, 3) poses and (T, 3) world-frame velocities -> (T, 7) state features."""
-    pose = np.atleast_2d(np.asarray(pose, dtype=np.float64))
-    velocity = np.atleast_2d(np.asarray(velocity, dtype=np.float64))
-    theta = pose[:, 2]
-    return np.column_stack([pose[:, 0], pose[:, 1], np.cos(theta), np.sin(theta),
-                            velocity[:, 0], velocity[:, 1], velocity[:, 2]]).astype(np.float32)
 
 
 def future_offsets(xy: np.ndarray, start: int, end: int,
@@ -279,59 +264,6 @@ def _painted(images: np.ndarray, cls: str) -> np.ndarray:
     return (np.abs(images - colour) < 0.05).all(axis=1)
 
 
-# --- segments.json -----------------------------------------------------------------
-
-
-def load_segments(root: str | Path) -> list[Segment]:
-    """Read and validate ``root/segments.json``; demo paths must stay inside ``root``."""
-    root = Path(root)
-    path = root / SEGMENTS_FILE
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ModelError(f"the library has no {SEGMENTS_FILE}: nothing labels the "
-                         "demonstrations", file=str(path),
-                         hint="build the library from demonstrations with `inspectlang library build`"
-                         ) from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ModelError(f"{SEGMENTS_FILE} is not valid JSON ({err})", file=str(path)) from None
-    except RecursionError:  # the JSON decoder recurses once per level of nesting
-        raise ModelError(f"{SEGMENTS_FILE} is nested too deeply to read", file=str(path),
-                         hint="rebuild the library with `inspectlang library build`") from None
-    if not isinstance(data, dict) or data.get("version") != 1 or not isinstance(data.get("demos"), list):
-        raise ModelError(f"{SEGMENTS_FILE} is not a version-1 segment file", file=str(path),
-                         hint="rebuild the library with `inspectlang library build`")
-    segments = []
-    for entry in data["demos"]:
-        demo = _demo_file(entry, root, path)
-        for seg in entry.get("segments", []):
-            segments.append(_segment(seg, demo, path))
-    return segments
-
-
-def _demo_file(entry, root: Path, where: Path) -> str:
-    if not isinstance(entry, dict) or not isinstance(entry.get("file"), str):
-        raise ModelError(f"a demo entry in {SEGMENTS_FILE} has no `file`", file=str(where))
-    name = entry["file"]
-    resolved = (root / name).resolve()
-    if not resolved.is_relative_to(root.resolve()):
-        raise ModelError(f"demo path {name!r} leaves the library folder", file=str(where),
-                         hint="paths in a library are relative to its folder")
-    return name
-
-
-def _segment(seg, demo: str, where: Path) -> Segment:
-    try:
-        result = Segment(demo, str(seg["from"]), str(seg["to"]), int(seg["start"]), int(seg["end"]))
-    except (TypeError, KeyError, ValueError):
-        raise ModelError(f"a segment of {demo} is malformed (needs from, to, start, end)",
-                         file=str(where)) from None
-    if not 0 <= result.start < result.end:
-        raise ModelError(f"segment {result.from_}->{result.to} of {demo} has an empty or negative "
-                         f"range [{result.start}, {result.end})", file=str(where))
-    return result
-
-
 # --- assembling a transition's pairs ----------------------------------------------------
 
 
@@ -370,7 +302,7 @@ def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str
         if seg.end > len(demo):
             raise ModelError(f"segment {seg.from_}->{seg.to} of {seg.demo} ends at step {seg.end}, "
                              f"past the end of that demonstration ({len(demo)} steps)",
-                             file=str(Path(root) / SEGMENTS_FILE),
+                             file=str(segments_file.path(root)),
                              hint="segments.json no longer matches its demonstrations: rebuild "
                                   "the library with `inspectlang library build`")
         s, t = segment_arrays(demo.pose, demo.velocity, seg.start, seg.end, horizons)
@@ -511,7 +443,7 @@ def split_validation(pairs: Pairs) -> tuple[Pairs, Pairs]:
 # --- labelling by goal arrival ------------------------------------------------------------------
 
 
-def arrival_segments(xy: np.ndarray, goals, start: str = "origin") -> list[tuple[str, str, int, int]]:
+def arrival_segments(xy: np.ndarray, goals, start: str = ORIGIN) -> list[tuple[str, str, int, int]]:
     """Label a path by arrivals at known goals: (a, b, start, end) per stretch.
 
     ``goals`` is a sequence of objects with ``name, x, y, radius`` (library
@@ -538,16 +470,3 @@ def arrival_segments(xy: np.ndarray, goals, start: str = "origin") -> list[tuple
                 segments.append((current, name, first, int(step) + 1))
             current, first = name, int(step) + 1
     return segments
-
-
-def write_segments(root: str | Path, labelled: dict[str, list[tuple[str, str, int, int]]]) -> Path:
-    """Write ``root/segments.json`` (contract version 1) from {demo path: [(a, b, start, end)]}."""
-    from inspectlang.fileio import write_atomic
-
-    data = {"version": 1, "demos": [
-        {"file": name, "segments": [{"from": a, "to": b, "start": s, "end": e}
-                                    for a, b, s, e in segments]}
-        for name, segments in labelled.items()]}
-    path = Path(root) / SEGMENTS_FILE
-    write_atomic(path, json.dumps(data, indent=1) + "\n")
-    return path

@@ -1,9 +1,9 @@
-"""The behaviour CNN of docs/control.md and its file format (state dict + JSON metadata, loaded safely)."""
+"""The behaviour CNN of docs/control.md and its weights file (a state dict, loaded safely; the JSON
+sidecar beside it is owned by ``inspectlang.artefacts.sidecar``)."""
 
 from __future__ import annotations
 
 import hashlib
-import json
 import math
 import os
 from dataclasses import asdict, dataclass, field
@@ -13,11 +13,10 @@ import numpy as np
 import torch
 from torch import nn
 
+from inspectlang.artefacts import sidecar
 from inspectlang.errors import ModelError
 from inspectlang.fileio import atomic_path
 
-FORMAT = "inspectlang-behaviour-model"
-VERSION = 1
 HORIZONS = (10, 20, 30, 40, 50)  # control steps (0.1 s) ahead, as in the paper
 STATE_FEATURES = ("x", "y", "cos_theta", "sin_theta", "vx", "vy", "omega")  # columns of a state row
 # What the network reads by default: position and velocities, not the heading. The robot's
@@ -72,6 +71,7 @@ class ModelSpec:
 
     @property
     def outputs(self) -> int:
+        """How many numbers the network outputs: (dx, dy) per horizon."""
         return 2 * len(self.horizons)
 
     @property
@@ -80,13 +80,16 @@ class ModelSpec:
         return EGO_FEATURES if self.frame == "robot" else STATE_FEATURES
 
     def serves(self, transition) -> bool:
+        """Whether this model may drive ``transition`` (a shared model drives every one)."""
         return self.shared or self.transition == tuple(transition)
 
     def to_json(self) -> dict:
+        """The spec as JSON-ready data (the sidecar's ``spec``)."""
         return asdict(self)
 
     @classmethod
     def from_json(cls, data: dict, where: str) -> "ModelSpec":
+        """The spec a sidecar's ``spec`` describes, validated; ModelError naming ``where``."""
         try:
             spec = cls(**data)
         except TypeError as err:
@@ -96,6 +99,7 @@ class ModelSpec:
         return spec
 
     def validate(self, where: str) -> None:
+        """ModelError naming ``where`` and listing every field out of range, if any is."""
         problems = []
         if len(self.transition) != 2 or not all(isinstance(g, str) for g in self.transition):
             problems.append("transition must be two goal labels")
@@ -151,6 +155,7 @@ class BehaviourNet(nn.Module):
         self.head = nn.Linear(hidden, spec.outputs)
 
     def forward(self, crop: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """(N, C, H, W) crops and (N, F) encoded states -> (N, outputs) scaled offsets."""
         return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
 
 
@@ -178,10 +183,12 @@ class RobotCentredNet(nn.Module):
         self.head = nn.Linear(64, spec.outputs)
 
     def forward(self, crop: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """(N, C, H, W) crops and (N, F) encoded states -> (N, outputs) scaled offsets."""
         return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
 
 
 def network_for(spec: ModelSpec) -> nn.Module:
+    """The network a spec describes: robot-centred or the paper's world-frame one."""
     return RobotCentredNet(spec) if spec.frame == "robot" else BehaviourNet(spec)
 
 
@@ -195,6 +202,7 @@ class BehaviourModel:
 
     @classmethod
     def new(cls, spec: ModelSpec, seed: int = 0) -> "BehaviourModel":
+        """An untrained model for ``spec``, its weights drawn from ``seed``."""
         # Initialise under a private generator so that global RNG state is never used.
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
@@ -203,6 +211,7 @@ class BehaviourModel:
 
     @property
     def feature_columns(self) -> list[int]:
+        """Which columns of a full state row (``spec.feature_names``) the network reads."""
         names = self.spec.feature_names
         return [names.index(f) for f in self.spec.state_features]
 
@@ -247,10 +256,8 @@ class BehaviourModel:
         path.parent.mkdir(parents=True, exist_ok=True)
         state = {k: v.detach().cpu().contiguous() for k, v in self.net.state_dict().items()}
         weights = _atomic_write(path, lambda f: torch.save(state, f))
-        meta = {"format": FORMAT, "version": VERSION, "weights": path.name,
-                "sha256": hashlib.sha256(weights).hexdigest(), "spec": self.spec.to_json(),
-                "training": self.training}
-        _atomic_write(metadata_path(path), lambda f: f.write(json.dumps(meta, indent=2).encode()))
+        sidecar.write_behaviour(path, sha256=hashlib.sha256(weights).hexdigest(),
+                                spec=self.spec.to_json(), training=self.training)
         return path
 
     @classmethod
@@ -258,7 +265,7 @@ class BehaviourModel:
         """Read a model safely; any missing, corrupted, unsafe or mismatched file is a ModelError."""
         path = Path(path)
         where = str(path)
-        meta = _read_metadata(path)
+        meta = sidecar.read_behaviour(path)
         spec = ModelSpec.from_json(meta["spec"], where)
         if transition is not None and not spec.serves(transition):
             raise ModelError(f"model is for transition {'->'.join(spec.transition)}, "
@@ -282,31 +289,6 @@ class BehaviourModel:
                              file=where, hint="retrain with `inspectlang train LIB`") from None
         net.eval()
         return cls(spec, net, dict(meta.get("training") or {}))
-
-
-def metadata_path(path: str | os.PathLike) -> Path:
-    return Path(path).with_suffix(".json")
-
-
-def _read_metadata(path: Path) -> dict:
-    meta_file = metadata_path(path)
-    try:
-        meta = json.loads(meta_file.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ModelError(f"model metadata {meta_file.name} is missing", file=str(path),
-                         hint="run `inspectlang train LIB` to create the model") from None
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise ModelError(f"model metadata {meta_file.name} is not valid JSON ({err})",
-                         file=str(path), hint="retrain with `inspectlang train LIB`") from None
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ModelError(f"{meta_file.name} is not an inspectlang behaviour model", file=str(path))
-    if meta.get("version") != VERSION:
-        raise ModelError(f"model format version {meta.get('version')!r} is not supported "
-                         f"(this build reads version {VERSION})", file=str(path),
-                         hint="retrain with `inspectlang train LIB`")
-    if not isinstance(meta.get("spec"), dict):
-        raise ModelError("model metadata has no `spec`", file=str(path))
-    return meta
 
 
 def _load_tensors(path: Path, where: str) -> dict:

@@ -33,9 +33,9 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from inspectlang.sim.physics import CONTROL_DT
 from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH
 
-CONTROL_DT = 0.1  # s, the control rate
 ACCELERATION = 2.0  # m/s^2: the simulator's drive limit (sim.physics.ACCELERATION)
 TURN_ACCELERATION = 4.0  # rad/s^2 (sim.physics.TURN_ACCELERATION)
 MAX_SPEED, MIN_SPEED, MAX_TURN = 1.0, -0.3, 1.0  # commands; the operator never reverses far
@@ -65,6 +65,8 @@ class CostWeights:
 
 @dataclass(frozen=True)
 class MPPIConfig:
+    """The receding-horizon planner's settings: horizon, samples, noise and cost weights."""
+
     horizon: int = 25  # knots of ``dt`` s: 5 s, as far as the models predict
     dt: float = 0.2  # s per knot; the command is held for two control steps between knots
     samples: int = 128

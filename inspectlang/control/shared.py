@@ -29,9 +29,11 @@ import numpy as np
 import torch
 from tqdm import tqdm
 
+from inspectlang.artefacts import segments as segments_file
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
 from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
+from inspectlang.library import ORIGIN
 
 MODEL_FILE = "models/shared.pt"
 VALIDATION_EVERY = 8  # every 8th demonstration and generated layout is held out for validation
@@ -40,6 +42,8 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 
 @dataclass(frozen=True)
 class Goal:
+    """A goal the shared model drives to: its name, position and radius (m)."""
+
     name: str
     x: float
     y: float
@@ -58,7 +62,7 @@ def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], eve
         if seg.end > len(demo.pose):
             raise ModelError(f"segment {seg.from_}->{seg.to} [{seg.start}, {seg.end}) lies beyond "
                              f"the end of {seg.demo} ({len(demo.pose)} steps)",
-                             file=str(root / "segments.json"),
+                             file=str(segments_file.path(root)),
                              hint="rebuild the library with `inspectlang library build`")
         pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, seg.start, seg.end,
                                            (goal.x, goal.y), "demonstrations", names.index(seg.demo),
@@ -125,8 +129,8 @@ def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, ever
         goals = goals_of(rig)
         found = []
         for a, b, start, end in arrival_segments(demo.pose[:, :2], list(goals.values()),
-                                                 start="origin"):
-            if a == "origin":
+                                                 start=ORIGIN):
+            if a == ORIGIN:
                 continue
             found.append((a, b))
             goal = goals[b]
@@ -263,11 +267,15 @@ def validation_error(model: BehaviourModel, val: EgoPairs) -> dict[str, float] |
 
 
 def held_out(pairs: EgoPairs) -> np.ndarray:
+    """(N,) bool: the pairs of every ``VALIDATION_EVERY``-th demonstration or layout."""
     return (pairs.group % VALIDATION_EVERY) == VALIDATION_EVERY - 1
 
 
 @dataclass(frozen=True)
 class SharedReport:
+    """What training the shared model did: its pairs per source, time, validation error and
+    the outcome of each DAgger round."""
+
     model: str
     pairs: dict  # per source
     seconds: float
@@ -292,7 +300,7 @@ def _train_shared(root, library, segments, demos, config, progress, save):
     data = demonstration_pairs(root, segments, demos, goals, max(1, config.every))
     if not len(data):
         raise ModelError("no labelled demonstration step drives to a goal of the library",
-                         file=str(root / "segments.json"),
+                         file=str(segments_file.path(root)),
                          hint="rebuild the library with `inspectlang library build`")
     labelled = {g for seg in segments for g in (seg.from_, seg.to) if g in goals}
     visiting = {name: goal for name, goal in goals.items() if name in labelled}
@@ -345,6 +353,7 @@ RING_ROUTE = "1 2 3 4 1 4 3 2 1"  # every transition of the shipped decks, both 
 
 
 def shipped_prior_path() -> Path:
+    """Where the shipped prior of the shared model lies (stdlib/models/shared-prior.pt)."""
     from importlib import resources
 
     return Path(str(resources.files("inspectlang.stdlib") / "models" / PRIOR_FILE))

@@ -5,18 +5,23 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any, Callable, Mapping
 
 import numpy as np
 import torch
 from tqdm import tqdm
 
-from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed, load_segments,
+from inspectlang.artefacts.segments import load_segments
+from inspectlang.artefacts.sidecar import training_fingerprint
+from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed,
                                          split_validation, transitions_in, wall_cutout)
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
-from inspectlang.errors import ModelError
+from inspectlang.errors import ModelError, UsageError
+from inspectlang.library import ORIGIN
 from inspectlang.fileio import atomic_path
 
 MODELS_DIR = "models"
@@ -74,13 +79,75 @@ class TrainConfig:
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
+        check_settings(dataclasses.asdict(self))
+        if self.model not in MODEL_KINDS:
+            raise UsageError(f"model must be one of {', '.join(map(repr, MODEL_KINDS))}, "
+                             f"not {self.model!r}")
 
     def to_json(self) -> dict:
+        """The settings as JSON-ready data (what a model's sidecar records as ``config``)."""
         return dataclasses.asdict(self)
+
+
+MODEL_KINDS = ("shared", "transition")
+AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
+                "dagger_epochs")
+AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
+PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals")
+
+
+def _as_field(name: str) -> str:
+    return name
+
+
+def _as_field_example(name: str, value: str) -> str:
+    return f"{name}={value}"
+
+
+def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_field,
+                   example: Callable[[str, str], str] = _as_field_example) -> None:
+    """UsageError for the first training setting out of range: counts below 1 (0 for the
+    seed, generated layouts, scatter and DAgger rounds), a learning rate, obstacle weight or
+    reach that is not a positive number, negative position noise, a share outside 0..1.
+
+    ``values`` maps TrainConfig field names to values (None: not given, not checked);
+    ``name(field)`` and ``example(field, value)`` spell a setting in the caller's terms (the
+    CLI's ``--batch-size``, ``--seed 0``; TrainConfig's ``batch_size``, ``seed=0``).
+    """
+    for key in AT_LEAST_ONE:
+        if values.get(key) is not None and values[key] < 1:
+            raise UsageError(f"{name(key)} must be at least 1, not {values[key]}")
+    for key in AT_LEAST_ZERO:
+        if values.get(key) is not None and values[key] < 0:
+            raise UsageError(f"{name(key)} must be 0 or more, not {values[key]}",
+                             hint=f"e.g. {example(key, '0')}")
+    rate = values.get("learning_rate")
+    if rate is not None and not (math.isfinite(rate) and rate > 0):
+        raise UsageError(f"{name('learning_rate')} must be a positive number, not {rate:g}",
+                         hint=f"e.g. {example('learning_rate', '0.001')} (the default)")
+    for key in ("obstacle_weight", "obstacle_reach"):
+        value = values.get(key)
+        if value is not None and not (math.isfinite(value) and value > 0):
+            raise UsageError(f"{name(key)} must be a positive number, not {value:g}",
+                             hint=f"e.g. {example('obstacle_weight', '8')} "
+                                  f"{example('obstacle_reach', '1.5')}")
+    noise = values.get("position_noise")
+    if noise is not None and not (math.isfinite(noise) and noise >= 0):
+        raise UsageError(f"{name('position_noise')} must be 0 or a positive number, not {noise:g}",
+                         hint=f"e.g. {example('position_noise', '0.5')}")
+    for key in PROBABILITIES:
+        if values.get(key) is not None and not 0.0 <= values[key] <= 1.0:
+            raise UsageError(f"{name(key)} is a probability from 0 to 1, not {values[key]:g}")
+    if values.get("max_pairs") is not None and values["max_pairs"] < 1:
+        raise UsageError(f"{name('max_pairs')} must be at least 1, not {values['max_pairs']}",
+                         hint="leave it out to use every pair")
 
 
 @dataclass(frozen=True)
 class TransitionReport:
+    """What training did for one transition: the model written (or why none was), its pairs,
+    epochs, best validation loss and time."""
+
     transition: tuple[str, str]
     model: str | None  # path relative to the library, None when skipped
     pairs: int  # pairs the model was trained on (after --max-pairs thinning)
@@ -93,12 +160,15 @@ class TransitionReport:
 
 @dataclass(frozen=True)
 class TrainReport:
+    """What ``train_library`` did: one report per transition, and the shared model's."""
+
     library: Path
     transitions: tuple[TransitionReport, ...] = field(default_factory=tuple)
     shared: object | None = None  # control.shared.SharedReport when one shared model was trained
 
 
 def model_filename(transition: tuple[str, str]) -> str:
+    """The file name of a per-transition model: ("1", "2") -> ``1-2.pt``."""
     return f"{transition[0]}-{transition[1]}.pt"
 
 
@@ -376,7 +446,7 @@ def _train_shared(root, library, segments, demos, wanted, config, force, progres
 
     target = root / MODEL_FILE
     fingerprint = _fingerprint(segments, config, root)
-    served = [t for t in library.controllers if t[0] != "origin" or t in wanted]
+    served = [t for t in library.controllers if t[0] != ORIGIN or t in wanted]
     if not force and _is_current(target, fingerprint):
         return TrainReport(root, tuple(TransitionReport(t, MODEL_FILE, 0, 0, None, 0.0,
                                                         skipped="up to date") for t in served))
@@ -416,11 +486,8 @@ def _fingerprint(segments, config: TrainConfig, root: Path) -> str:
 
 
 def _is_current(target: Path, fingerprint: str) -> bool:
-    try:
-        meta = json.loads(target.with_suffix(".json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
-        return False
-    return target.exists() and meta.get("training", {}).get("fingerprint") == fingerprint
+    """Whether the model at ``target`` was trained on these labels with these settings."""
+    return target.exists() and training_fingerprint(target) == fingerprint
 
 
 def _with_model(library, transition, relative: str, root: Path):

@@ -14,24 +14,23 @@ obstacles) whose change would most change where the network thinks the robot goe
 Bare floor is black (zero), so it carries no attribution.
 
 Files: ``torch.save`` of the state dict (loaded with ``weights_only=True``) plus a JSON
-sidecar ``<file>.json`` with the architecture and training metadata; mismatches between
-the two, or a corrupt file, raise ``ModelError``.
+sidecar ``<file>.json`` with the architecture and training metadata (its schema, reader and
+writer: ``inspectlang.artefacts.sidecar``); mismatches between the two, or a corrupt file,
+raise ``ModelError``.
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from inspectlang.artefacts import sidecar
 from inspectlang.errors import InferenceError, ModelError
-from inspectlang.fileio import atomic_path, write_atomic
+from inspectlang.fileio import atomic_path
 
-FORMAT = "inspectlang-attribution"
-VERSION = 1
 HORIZONS_S = (2.0, 4.0, 6.0, 8.0, 10.0)  # the paper's 5 future positions, 2 s apart
 OUTPUT_SCALE = 10.0  # metres per output unit: displacements up to ~10 m become O(1)
 SMOOTH_SIGMA = 1.5  # cells, Gaussian smoothing of the saliency map
@@ -50,17 +49,31 @@ class NetSpec:
 
     @property
     def in_channels(self) -> int:
+        """Input channels: the deck's, and the two robot blobs (position and heading)."""
         return self.deck_channels + 2
 
 
 @dataclass(frozen=True)
 class TrainConfig:
+    """Training settings of the attribution network (Adam on MSE; the names of
+    ``control.train.TrainConfig`` for the settings both have)."""
+
     epochs: int = 30
-    batch: int = 64
-    lr: float = 2e-3
+    batch_size: int = 64
+    learning_rate: float = 2e-3
     every: int = 5  # take one training pair every this many steps
     seed: int = 0
     progress: bool = True
+
+    def __post_init__(self):
+        from inspectlang.errors import UsageError
+
+        for key in ("epochs", "batch_size", "every"):
+            if getattr(self, key) < 1:
+                raise UsageError(f"{key} must be at least 1, not {getattr(self, key)}")
+        if not (math.isfinite(self.learning_rate) and self.learning_rate > 0):
+            raise UsageError(f"learning_rate must be a positive number, not {self.learning_rate:g}",
+                             hint="e.g. learning_rate=0.002 (the default)")
 
 
 @dataclass(frozen=True)
@@ -138,14 +151,14 @@ class AttributionNet:
         import torch
 
         path = Path(path)
-        sidecar = {"format": FORMAT, "version": VERSION, "spec": asdict(self.spec), **self.meta}
         with atomic_path(path) as tmp:
             torch.save(self.module.state_dict(), tmp)
-        write_atomic(sidecar_path(path), json.dumps(sidecar, indent=2) + "\n")
+        sidecar.write_attribution(path, asdict(self.spec), self.meta)
 
 
 def sidecar_path(path: Path) -> Path:
-    return path.with_name(path.name + ".json")
+    """The JSON sidecar of a network file: ``attribution.pt`` -> ``attribution.pt.json``."""
+    return sidecar.attribution_path(path)
 
 
 # What a sidecar may ask for: generous round the shipped network (48 cells, widths 8 16 16,
@@ -223,28 +236,10 @@ def load(path: str | Path) -> AttributionNet:
     import torch
 
     path = Path(path)
-    side = sidecar_path(path)
     if not path.is_file():
         raise ModelError("attribution network file not found", file=str(path),
                          hint="train one with `inspectlang attribution train DEMO... -o net.pt`")
-    if not side.is_file():
-        raise ModelError(f"metadata file {side.name} is missing beside the network", file=str(path),
-                         hint="keep the .json sidecar written with the network next to it")
-    try:
-        meta = json.loads(side.read_text(encoding="utf-8"))
-        if not isinstance(meta, dict):
-            raise ValueError(f"the sidecar holds {type(meta).__name__}, not a JSON object")
-        if meta.get("format") != FORMAT:
-            raise ValueError(f"format is {meta.get('format')!r}, expected {FORMAT!r}")
-        if meta.get("version") != VERSION:
-            raise ValueError(f"version {meta.get('version')!r} is not {VERSION}")
-        spec = spec_from_json(meta.get("spec"))
-    except RecursionError:
-        raise ModelError("bad network metadata: nested too deeply to read", file=str(side),
-                         hint="retrain the network; the sidecar was not written by inspectlang") from None
-    except (ValueError, KeyError, TypeError, UnicodeDecodeError) as err:
-        raise ModelError(f"bad network metadata: {err}", file=str(side),
-                         hint="retrain the network; the sidecar was not written by inspectlang") from None
+    meta, spec = sidecar.read_attribution(path, spec_from_json)
     try:
         state = torch.load(path, map_location="cpu", weights_only=True)
     except Exception:  # torch raises many types for corrupt or unsafe files
@@ -354,7 +349,7 @@ def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig())
     n_val = max(1, len(order) // 10) if len(order) >= 10 else 0
     val, tr = order[:n_val], order[n_val:]
     x_all, y_all = torch.from_numpy(inputs), torch.from_numpy(targets)
-    optimiser = torch.optim.Adam(module.parameters(), lr=config.lr)
+    optimiser = torch.optim.Adam(module.parameters(), lr=config.learning_rate)
     train_rmse, val_rmse = [], []
     epochs = bar(range(config.epochs), enabled=config.progress, desc="attribution", leave=False)
     try:
@@ -362,8 +357,8 @@ def train(demos, spec: NetSpec = NetSpec(), config: TrainConfig = TrainConfig())
             module.train()
             perm = tr[torch.randperm(len(tr), generator=gen).numpy()]
             total = 0.0
-            for start in range(0, len(perm), config.batch):
-                idx = perm[start:start + config.batch]
+            for start in range(0, len(perm), config.batch_size):
+                idx = perm[start:start + config.batch_size]
                 loss = torch.mean((module(x_all[idx]) - y_all[idx]) ** 2)
                 optimiser.zero_grad()
                 loss.backward()

@@ -9,7 +9,6 @@ labels the behaviour models train on. Ground truth stored in a demonstration is 
 
 from __future__ import annotations
 
-import json
 import os
 import shutil
 import time
@@ -19,7 +18,12 @@ from typing import Sequence
 
 import numpy as np
 
+from inspectlang.artefacts import goals as goals_file
+from inspectlang.artefacts import segments as segments_file
+from inspectlang.artefacts.segments import Segment
 from inspectlang.errors import DemoError, InferenceError
+from inspectlang.library import FILENAME as LIBRARY_FILE
+from inspectlang.library import ORIGIN
 from inspectlang.inference.prior import PriorConfig, Saliency, build_prior
 from inspectlang.inference.segment import (Candidate, GoalCluster, SegmentConfig, collapse,
                                            name_clusters, neff_peaks, split_and_cluster,
@@ -28,7 +32,8 @@ from inspectlang.inference.sis import SISConfig, SISResult, check_trace, run_sis
 
 MIN_STEPS = 50  # 5 s at 10 Hz: shorter traces hold no controller switch worth inferring
 DECK_MARGIN = 0.5  # m a pose may lie outside its rig's deck before the rig is called wrong
-ORIGIN = "origin"
+DEMOS_DIR = "demos"  # where a library folder keeps its demonstrations
+MODELS_DIR = "models"  # and where `train` writes its models (control.train.MODELS_DIR)
 
 
 @dataclass(frozen=True)
@@ -64,16 +69,6 @@ class Trace:
 
 
 @dataclass(frozen=True)
-class Segment:
-    """A stretch labelled with the transition it belongs to: steps [start, end)."""
-
-    from_: str
-    to: str
-    start: int
-    end: int
-
-
-@dataclass(frozen=True)
 class DemoInference:
     """Per-demonstration output."""
 
@@ -100,27 +95,8 @@ class InferenceResult:
     n_particles: int
 
     def to_json(self) -> dict:
-        """The goals.json document."""
-        return {
-            "version": 1,
-            "method": "baseline" if self.config.baseline else "ours",
-            "rig": self.rig,
-            "goals": {g.name: {"x": round(g.x, 4), "y": round(g.y, 4), "kind": g.kind,
-                               "spread": round(g.spread, 4), "support": g.support,
-                               "saliency": round(g.saliency, 4)} for g in self.goals.values()},
-            "demos": [{
-                "name": d.name,
-                "sequence": list(d.sequence),
-                "symbols": list(d.symbols),
-                "peaks": [int(p) for p in d.peaks],
-                "peak_labels": list(d.peak_labels),
-                "neff": [round(float(v), 2) for v in d.neff],
-                "segments": [{"from": s.from_, "to": s.to, "start": s.start, "end": s.end}
-                             for s in d.segments],
-            } for d in self.demos],
-            "sequence": list(self.demos[0].sequence) if len(self.demos) == 1 else
-            [list(d.sequence) for d in self.demos],
-        }
+        """The goals.json document (its schema: ``artefacts.goals``)."""
+        return goals_file.document(self)
 
 
 # ---- reading demonstrations ---------------------------------------------------------------
@@ -437,7 +413,8 @@ def sequences_from_demos(paths, **kwargs) -> list[list[str]]:
 def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
                   sources: Sequence[str | os.PathLike] | None = None, result: InferenceResult | None = None,
                   allow_partial: bool = False, **kwargs):
-    """Infer over all demos, then write ``out_dir``: library.toml, demos/, segments.json.
+    """Infer over all demos, then write ``out_dir``: library.toml, demos/, segments.json,
+    goals.json (docs/files.md).
 
     ``demos`` are Demonstration objects or paths to demonstration files (an interrupted
     recording among the files is refused unless ``allow_partial``); ``sources`` (the files
@@ -450,30 +427,64 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
     demonstration of the old library is left behind looking like part of the new one (the
     CLI asks for --force first; see ``refuse_existing_library``).
     """
-    from inspectlang.library import ControllerSpec, Goal, Library
+    from inspectlang.library import Library
 
+    demos, sources, names = _demos_and_sources(demos, sources, names, allow_partial)
+    result = result or infer(demos, names=names, **kwargs)
+    out = Path(out_dir)
+    if (out / LIBRARY_FILE).exists():
+        _remove_old_library(out)
+    files = _save_demos(out, demos, result, sources)
+    _library_of(result, demos).save(out)
+    segments_file.write_segments(out, [(f, info.segments) for f, info in zip(files, result.demos)])
+    goals_file.write_goals(out / goals_file.FILENAME, result)
+    return Library.load(out)
+
+
+def _demos_and_sources(demos, sources, names, allow_partial: bool):
+    """The demonstrations as objects, the files they came from (None: unknown) and their names."""
     if demos and isinstance(demos[0], (str, os.PathLike)):
         sources = demo_files(demos)
         demos = load_demos(sources, allow_partial=allow_partial)
     if sources is not None:
         sources = [Path(s) for s in sources]
         names = names or [s.stem for s in sources]
-    result = result or infer(demos, names=names, **kwargs)
-    out = Path(out_dir)
-    if (out / "library.toml").exists():
-        _remove_old_library(out)
-    (out / "demos").mkdir(parents=True, exist_ok=True)
+    return demos, sources, names
+
+
+def _save_demos(out: Path, demos, result: InferenceResult, sources) -> list[str]:
+    """Copy each demonstration file into ``out/demos/`` (or save the object, without one);
+    returns their paths relative to ``out``, in the order of ``result.demos``."""
+    from inspectlang.sim.demo import copy_file
+
+    (out / DEMOS_DIR).mkdir(parents=True, exist_ok=True)
     files = []
     for i, (demo, info) in enumerate(zip(demos, result.demos)):
-        target = out / "demos" / f"{_safe(info.name)}.npz"
+        target = out / DEMOS_DIR / f"{_safe(info.name)}.npz"
         if sources is not None:
-            from inspectlang.fileio import atomic_path
-
-            with atomic_path(target) as tmp:
-                shutil.copyfile(sources[i], tmp)
+            copy_file(sources[i], target)
         else:
             demo.save(target)
-        files.append(f"demos/{target.name}")
+        files.append(f"{DEMOS_DIR}/{target.name}")
+    return files
+
+
+def _library_of(result: InferenceResult, demos):
+    """The Library an inference teaches: its goals (with the rig's area radii), and a controller
+    for every transition seen (origin -> first goal included) with its mean duration in seconds."""
+    from inspectlang.library import ControllerSpec, Goal, Library
+
+    rig = _rig_of(demos)
+    goals = {n: Goal(n, round(g.x, 3), round(g.y, 3), g.kind, _radius(n, rig))
+             for n, g in result.goals.items()}
+    controllers = {key: ControllerSpec(key[0], key[1], None,
+                                       round(float(np.mean(v)), 2) if v else None)
+                   for key, v in sorted(_durations(demos, result).items())}
+    return Library(goals=goals, controllers=controllers, start=ORIGIN, rig=result.rig)
+
+
+def _durations(demos, result: InferenceResult) -> dict[tuple[str, str], list[float]]:
+    """Seconds per segment of each transition, over every demonstration."""
     durations: dict[tuple[str, str], list[float]] = {}
     for demo, info in zip(demos, result.demos):
         t = np.asarray(demo.t, np.float64)
@@ -481,30 +492,14 @@ def build_library(demos, out_dir, *, names: Sequence[str] | None = None,
             durations.setdefault((seg.from_, seg.to), []).append(float(t[seg.end] - t[seg.start]))
         if info.arrivals:  # origin -> first goal, even when the robot started inside it
             durations.setdefault((ORIGIN, info.arrivals[0][0]), [])
-    rig = result.rig
-    goals = {n: Goal(n, round(g.x, 3), round(g.y, 3), g.kind, _radius(n, _rig_of(demos)))
-             for n, g in result.goals.items()}
-    controllers = {key: ControllerSpec(key[0], key[1], None,
-                                       round(float(np.mean(v)), 2) if v else None)
-                   for key, v in sorted(durations.items())}
-    library = Library(goals=goals, controllers=controllers, start=ORIGIN, rig=rig)
-    library.save(out)
-    segments = {"version": 1, "demos": [
-        {"file": f, "segments": [{"from": s.from_, "to": s.to, "start": s.start, "end": s.end}
-                                 for s in info.segments]}
-        for f, info in zip(files, result.demos)]}
-    from inspectlang.fileio import write_atomic
-
-    write_atomic(out / "segments.json", json.dumps(segments, indent=1) + "\n")
-    write_atomic(out / "goals.json", json.dumps(result.to_json()) + "\n")
-    return Library.load(out)
+    return durations
 
 
 def refuse_existing_library(out_dir, force: bool) -> None:
     """UsageError when ``out_dir`` already holds a library and ``force`` is not set."""
     from inspectlang.errors import UsageError
 
-    existing = Path(out_dir) / "library.toml"
+    existing = Path(out_dir) / LIBRARY_FILE
     if existing.exists() and not force:
         raise UsageError("the output folder already holds a library; rebuilding would orphan its "
                          "trained models and demonstrations", file=str(existing),
@@ -515,17 +510,18 @@ def refuse_existing_library(out_dir, force: bool) -> None:
 def _remove_old_library(out: Path) -> None:
     """Delete what a previous build and training wrote into ``out`` (never through a link);
     library.toml goes too, so an interrupted rebuild cannot look like a whole library."""
-    for name in ("demos", "models"):
+    for name in (DEMOS_DIR, MODELS_DIR):
         folder = out / name
         if folder.is_symlink() or folder.is_file():
             folder.unlink()
         elif folder.is_dir():
             shutil.rmtree(folder)
-    for name in ("segments.json", "goals.json", "library.toml"):
+    for name in (segments_file.FILENAME, goals_file.FILENAME, LIBRARY_FILE):
         (out / name).unlink(missing_ok=True)
 
 
 def _rig_of(demos):
+    """The rig of the first demonstration that names one (None when none does)."""
     return next((getattr(d, "rig", None) for d in demos if getattr(d, "rig", None) is not None), None)
 
 

@@ -1,4 +1,9 @@
-"""Demonstration files: 10 Hz arrays plus JSON metadata (rig, seed, operator, ground truth) in one .npz."""
+"""Demonstration files: 10 Hz arrays plus JSON metadata (rig, seed, operator, ground truth) in one .npz.
+
+This module owns the format (``FORMAT``, ``VERSION``, the arrays ``ARRAYS`` and the metadata):
+``Demonstration.save`` writes it, ``Demonstration.load`` / ``from_bytes`` read and validate
+it, ``copy_file`` copies one; nothing else opens a demonstration file.
+"""
 
 from __future__ import annotations
 
@@ -34,12 +39,14 @@ class Truth:
     collision_events: tuple[tuple[float, str], ...] = ()  # (time, what was hit)
 
     def to_json(self) -> dict[str, Any]:
+        """The truth as the demonstration's metadata stores it."""
         return {"route": list(self.route), "arrivals": [list(a) for a in self.arrivals],
                 "collisions": self.collisions,
                 "collision_events": [list(e) for e in self.collision_events]}
 
     @classmethod
     def from_json(cls, data: Any) -> "Truth":
+        """The truth stored in a demonstration's metadata (``to_json``'s inverse)."""
         return cls(tuple(str(g) for g in data.get("route", ())),
                    tuple((str(g), float(t)) for g, t in data.get("arrivals", ())),
                    int(data.get("collisions", 0)),
@@ -77,10 +84,12 @@ class Demonstration:
 
     @property
     def duration(self) -> float:
+        """Seconds from the first sample to the last."""
         return float(self.t[-1] - self.t[0])
 
     @property
     def xy(self) -> np.ndarray:
+        """(T, 2) positions."""
         return self.pose[:, :2]
 
     @property
@@ -89,6 +98,7 @@ class Demonstration:
         return bool(self.options.get("interrupted", False))
 
     def metadata(self) -> dict[str, Any]:
+        """The JSON metadata saved beside the arrays (format tag, version, rig, seed, truth)."""
         return {"format": FORMAT, "version": VERSION, "operator": self.operator,
                 "seed": self.seed, "rig_name": self.rig.name, "rig": self.rig.to_toml(),
                 "truth": self.truth.to_json(), "options": self.options}
@@ -285,13 +295,14 @@ def partial_path(path: str | Path) -> Path:
     return path.with_name(f"{path.stem}.partial{path.suffix or '.npz'}")
 
 
-def arrival_times(demo: Demonstration) -> dict[str, list[float]]:
-    """Ground-truth arrival instants per goal (evaluation only)."""
-    found: dict[str, list[float]] = {}
-    for goal, t in demo.truth.arrivals:
-        found.setdefault(goal, []).append(t)
-    return found
+def copy_file(source: str | Path, target: str | Path) -> Path:
+    """Copy a demonstration file byte for byte to ``target``, atomically (how ``library
+    build`` keeps the recordings it was given); returns ``target``."""
+    import shutil
 
+    with atomic_path(target) as tmp:
+        shutil.copyfile(source, tmp)
+    return Path(target)
 
 
 def area_visits(rig: Rig, t: np.ndarray, xy: np.ndarray) -> tuple[tuple[str, float], ...]:

@@ -9,7 +9,8 @@ import json
 
 import pytest
 
-from inspectlang.control.dataset import SEGMENTS_FILE, build_pairs, load_segments, write_segments
+from inspectlang.artefacts.segments import FILENAME as SEGMENTS_FILE, load_segments, write_segments
+from inspectlang.control.dataset import build_pairs
 from inspectlang.errors import ModelError
 from inspectlang.sim.operator import record_demo
 

@@ -9,10 +9,12 @@ import torch
 from hypothesis import given, strategies as st
 from hypothesis.extra.numpy import arrays
 
+from inspectlang.artefacts.segments import load_segments, write_segments
 from inspectlang.control.dataset import (
-    Pairs, arrival_segments, augment, future_offsets, load_segments, obstacle_gap, segment_arrays,
-    split_validation, state_features, transitions_in, write_segments,
+    Pairs, arrival_segments, augment, future_offsets, obstacle_gap, segment_arrays, split_validation,
+    transitions_in,
 )
+from inspectlang.control.features import state_features
 from inspectlang.errors import ModelError
 
 

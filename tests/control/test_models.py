@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import torch
 
-from inspectlang.control.models import BehaviourModel, BehaviourNet, ModelSpec, metadata_path
+from inspectlang.artefacts.sidecar import behaviour_path as metadata_path
+from inspectlang.control.models import BehaviourModel, BehaviourNet, ModelSpec
 from inspectlang.errors import ModelError
 
 SPEC = ModelSpec(transition=("1", "2"))
