@@ -106,6 +106,36 @@ class Limits:
     stuck_distance: float = STUCK_DISTANCE
     collision_budget: int = COLLISION_BUDGET
 
+    def __post_init__(self):
+        self.check(dataclasses.asdict(self))
+
+    @staticmethod
+    def check(values, name=lambda key: key, example=lambda key, value: f"{key}={value}") -> None:
+        """UsageError for the first limit out of range: a limit factor that is not a positive
+        number, a negative collision budget, a time limit or stuck rule that is not positive.
+
+        ``values`` maps field names to values (None: not given, not checked); ``name(field)``
+        and ``example(field, value)`` spell a limit in the caller's terms (the CLI's
+        ``--limit-factor``; the field's own ``limit_factor``).
+        """
+        from inspectlang.errors import UsageError
+
+        factor = values.get("limit_factor")
+        if factor is not None and not (math.isfinite(factor) and factor > 0):
+            raise UsageError(f"{name('limit_factor')} must be a positive number, not {factor:g}",
+                             hint="it multiplies each controller's demonstrated duration; e.g. "
+                                  f"{example('limit_factor', '3')} (the default)")
+        budget = values.get("collision_budget")
+        if budget is not None and budget < 0:
+            raise UsageError(f"{name('collision_budget')} must be 0 or more, not {budget}",
+                             hint="0 stops at the first contact; the default is 5")
+        for key in ("default_time_limit", "stuck_after", "stuck_distance"):
+            value = values.get(key)
+            if value is not None and not value > 0:
+                raise UsageError(f"{name(key)} must be a positive number of "
+                                 f"{'metres' if key == 'stuck_distance' else 'seconds'}, "
+                                 f"not {value:g}")
+
 
 ControllerFactory = Callable[[tuple[str, str], object, object], object]
 

@@ -17,6 +17,7 @@ CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour 
 
 
 def register(sub) -> None:
+    """Add `train` and `run` to the command line's subcommands."""
     train = sub.add_parser(
         "train", help="learn the behaviour models of a library",
         description="Train the library's behaviour models (docs/control.md) from its "
@@ -187,38 +188,20 @@ def report_line(item) -> str:
 
 
 def _check_train_flags(args) -> None:
-    """Reject out-of-range numbers before any work, naming the flag and its allowed range."""
-    import math
+    """Reject out-of-range numbers before any work, naming the flag and its allowed range
+    (the ranges are TrainConfig's: ``control.train.check_settings``)."""
+    from inspectlang.control.train import check_settings
 
-    from inspectlang.errors import UsageError
+    check_settings(vars(args), name=_flag, example=_flag_example)
 
-    for name in ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
-                 "dagger_epochs"):
-        if getattr(args, name) is not None and getattr(args, name) < 1:
-            raise UsageError(f"--{name.replace('_', '-')} must be at least 1, not {getattr(args, name)}")
-    for name in ("seed", "generated", "scatter", "dagger_rounds"):
-        if getattr(args, name) < 0:
-            raise UsageError(f"--{name.replace('_', '-')} must be 0 or more, not {getattr(args, name)}",
-                             hint=f"e.g. --{name.replace('_', '-')} 0")
-    if args.learning_rate is not None and not (math.isfinite(args.learning_rate)
-                                               and args.learning_rate > 0):
-        raise UsageError(f"--learning-rate must be a positive number, not {args.learning_rate:g}",
-                         hint="e.g. --learning-rate 0.001 (the default)")
-    for name in ("obstacle_weight", "obstacle_reach"):
-        value = getattr(args, name)
-        if not (math.isfinite(value) and value > 0):
-            raise UsageError(f"--{name.replace('_', '-')} must be a positive number, not {value:g}",
-                             hint="e.g. --obstacle-weight 8 --obstacle-reach 1.5")
-    if not (math.isfinite(args.position_noise) and args.position_noise >= 0):
-        raise UsageError(f"--position-noise must be 0 or a positive number, not {args.position_noise:g}",
-                         hint="e.g. --position-noise 0.5")
-    for name in ("wall_cutout", "erase_passed", "counterfactuals"):
-        if not 0.0 <= getattr(args, name) <= 1.0:
-            raise UsageError(f"--{name.replace('_', '-')} is a probability from 0 to 1, "
-                             f"not {getattr(args, name):g}")
-    if args.max_pairs is not None and args.max_pairs < 1:
-        raise UsageError(f"--max-pairs must be at least 1, not {args.max_pairs}",
-                         hint="leave it out to use every pair")
+
+def _flag(field: str) -> str:
+    """The command-line flag of a config field: ``batch_size`` -> ``--batch-size``."""
+    return "--" + field.replace("_", "-")
+
+
+def _flag_example(field: str, value: str) -> str:
+    return f"{_flag(field)} {value}"
 
 
 def _transition(text: str) -> tuple[str, str]:
@@ -262,18 +245,15 @@ def _run(args) -> int:
 
 
 def _check_run_flags(args) -> None:
-    """Reject limits that make no sense before the run starts (a negative time limit, say)."""
+    """Reject limits that make no sense before the run starts (a negative time limit, say);
+    the limits' own ranges are ``interpreter.Limits.check``."""
     import math
 
     from inspectlang.errors import UsageError
+    from inspectlang.interpreter import Limits
 
-    if args.limit_factor is not None and not (math.isfinite(args.limit_factor) and args.limit_factor > 0):
-        raise UsageError(f"--limit-factor must be a positive number, not {args.limit_factor:g}",
-                         hint="it multiplies each controller's demonstrated duration; e.g. "
-                              "--limit-factor 3 (the default)")
-    if args.collision_budget is not None and args.collision_budget < 0:
-        raise UsageError(f"--collision-budget must be 0 or more, not {args.collision_budget}",
-                         hint="0 stops at the first contact; the default is 5")
+    Limits.check({"limit_factor": args.limit_factor, "collision_budget": args.collision_budget},
+                 name=_flag, example=_flag_example)
     if args.seed < 0:
         raise UsageError(f"--seed must be 0 or more, not {args.seed}", hint="e.g. --seed 0")
     if not (math.isfinite(args.noise) and 0 <= args.noise < 1):
