@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from inspectlang.control.dataset import state_features
+from inspectlang.control.features import state_features
 from inspectlang.control.models import BehaviourModel, ModelSpec
 from inspectlang.explain import CropFrame, explain, occlusion_heat, render_crop, robot_mask
 from inspectlang.sim.operator import record_demo
@@ -99,7 +99,8 @@ def detection_library(folder: Path, args) -> Path:
     """Demonstrations on the training rigs with obstacles, goals = the areas, trained models.
     With ``--scatter N``, each demonstration runs on its own copy of the rig with N obstacles
     dropped on the route (blocked passages, ``sim.scatter``)."""
-    from inspectlang.control.dataset import arrival_segments, write_segments
+    from inspectlang.artefacts.segments import write_segments
+    from inspectlang.control.dataset import arrival_segments
     from inspectlang.control.train import TrainConfig, train_library
     from inspectlang.library import ControllerSpec, Goal, Library
     from inspectlang.sim.rig import Rig
