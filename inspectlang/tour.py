@@ -123,9 +123,10 @@ def _check(ctx: StageContext) -> dict[str, Any]:
         found = check(prog, library)
         report[name] = {"program": text, "errors": sum(d.severity == "error" for d in found),
                         "diagnostics": [d.format(f"{name}.insp", text) for d in found]}
+    from inspectlang.checker import classify_moves
     from inspectlang.plots.graph import plot_transition_graph
 
-    plot_transition_graph(library, ctx.folder / "graph.png", program=program,
+    plot_transition_graph(library, ctx.folder / "graph.png", classify_moves(program, library),
                           title="library transitions, synthesised program overlaid")
     return report
 

@@ -95,11 +95,13 @@ def graph_command(args) -> int:
     check_picture_name(args.output, "-o", "graph")
     output = Path(args.output)
     library = Library.load(args.library)
-    program = None
+    moves = name = None
     if args.program:
+        from inspectlang.checker import classify_moves
         from inspectlang.language.files import read_program
 
         _, program = read_program(args.program)
-    plot_transition_graph(library, output, program=program)
+        moves, name = classify_moves(program, library), program.filename
+    plot_transition_graph(library, output, moves, name=name)
     print(f"wrote {output}", file=sys.stderr)
     return 0

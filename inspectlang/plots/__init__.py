@@ -13,6 +13,20 @@ def picture_format(path) -> str:
     return PICTURE_FORMATS.get(Path(path).suffix.lower(), "png")
 
 
+def save_png(fig, path, *, dpi: int) -> Path:
+    """Write ``fig`` to ``path`` (atomically, cropped to what is drawn) at ``dpi`` and close it:
+    every figure is saved here. PNG, or SVG or PDF when ``path``'s extension says so."""
+    import matplotlib.pyplot as plt
+
+    from inspectlang.fileio import atomic_path
+
+    path = Path(path)
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format=picture_format(path), dpi=dpi, bbox_inches="tight")
+    plt.close(fig)
+    return path
+
+
 def check_picture_name(path, option: str, example: str) -> None:
     """Refuse (UsageError, exit 2) a picture name whose extension is none of the formats."""
     if path is None or Path(path).suffix.lower() in PICTURE_FORMATS:

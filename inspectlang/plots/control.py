@@ -27,14 +27,14 @@ def _figure(rig, size=6.0):
     return fig, ax, plt
 
 
-def _save(fig, plt, path) -> Path:
-    from inspectlang.fileio import atomic_path
+DPI = 120  # run pictures
 
-    path = Path(path)
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return path
+
+def _save(fig, path) -> Path:
+    """Save a run picture (``save_png`` at :data:`DPI`)."""
+    from inspectlang.plots import save_png
+
+    return save_png(fig, path, dpi=DPI)
 
 
 def draw_run(ax, result, every: int = 5, color: str = ACTUAL, label: str | None = None,
@@ -96,7 +96,7 @@ def plot_run(result, rig, path, title: str | None = None, library=None,
     ax.set_title(title or f"{who}{rig.name}: {outcome}, {result.time:.0f} s, "
                           f"{plural(result.collisions, 'collision')}", fontsize=9)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
-    return _save(fig, plt, path)
+    return _save(fig, path)
 
 
 def plot_comparison(runs: dict, rig, path, title: str | None = None) -> Path:
@@ -107,7 +107,7 @@ def plot_comparison(runs: dict, rig, path, title: str | None = None) -> Path:
         draw_run(ax, result, color=colour, label=name, predictions=False)
     ax.set_title(title or rig.name, fontsize=9)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
-    return _save(fig, plt, path)
+    return _save(fig, path)
 
 
 def _draw_goals(ax, library) -> None:
@@ -172,4 +172,4 @@ def plot_evaluation(evaluation, path) -> Path:
     axes[0].set_ylim(0, 105)
     axes[0].legend(fontsize=7)
     fig.tight_layout()
-    return _save(fig, plt, path)
+    return _save(fig, path)

@@ -15,7 +15,7 @@ from matplotlib.collections import LineCollection  # noqa: E402
 from matplotlib.patches import Circle, Polygon  # noqa: E402
 
 from inspectlang.fileio import atomic_path  # noqa: E402
-from inspectlang.plots import picture_format  # noqa: E402
+from inspectlang.plots import save_png  # noqa: E402
 
 DECK_COLOURS = {
     "floor": "#f4f1ea", "wall": "#6b6b6b", "area": "#3b6fd6", "waypoint": "#444444",
@@ -92,12 +92,12 @@ def _figure(rig):
     return fig, ax
 
 
+DPI = 120  # deck pictures (rigs, demonstrations, goal-inference figures)
+
+
 def _save(fig, out: str | Path) -> Path:
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format=picture_format(out), dpi=120, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    """Save a deck picture (``save_png`` at :data:`DPI`)."""
+    return save_png(fig, out, dpi=DPI)
 
 
 def rig_picture(rig, out: str | Path) -> Path:

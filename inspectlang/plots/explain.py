@@ -13,7 +13,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Circle, Polygon, Rectangle  # noqa: E402
 
-from inspectlang.fileio import atomic_path  # noqa: E402
+from inspectlang.plots import save_png  # noqa: E402
 from inspectlang.plots.deck import DECK_COLOURS, draw_robot  # noqa: E402
 from inspectlang.sim.sensors import CAMERA_FOV_DEG  # noqa: E402
 
@@ -22,12 +22,12 @@ PREDICTION_COLOUR = "#00c8ff"
 EDITED_COLOUR = "#ff3fd0"
 
 
+DPI = 110  # explanation pictures (five panels side by side)
+
+
 def _save(fig, out: str | Path) -> Path:
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=110, bbox_inches="tight")
-    plt.close(fig)
-    return out
+    """Save an explanation picture (``save_png`` at :data:`DPI`)."""
+    return save_png(fig, out, dpi=DPI)
 
 
 def _outline(ax, rig, ident: str, *, colour: str, linewidth: float = 1.5, label: bool = True):

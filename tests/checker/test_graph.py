@@ -34,8 +34,8 @@ def test_long_dry_runs_fall_back_to_moves_outside_every_if():
 
 def test_the_picture_is_a_png_with_and_without_a_program(tmp_path):
     library = Library.from_transitions([("origin", "1"), ("1", "2"), ("2", "1")])
-    for program, name in ((None, "plain.png"), (parse(TEXT), "overlay.png")):
-        path = plot_transition_graph(library, tmp_path / name, program=program)
+    for moves, name in ((None, "plain.png"), (classify_moves(parse(TEXT), library), "overlay.png")):
+        path = plot_transition_graph(library, tmp_path / name, moves)
         assert path.read_bytes()[:4] == b"\x89PNG"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["overlay.png", "plain.png"]
 
