@@ -10,11 +10,15 @@ mistakes such as an empty palindrome, and the language rules of
 
 from __future__ import annotations
 
+import functools
 import gc
+import operator
 import re
 import threading
 from contextlib import contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 from lark import Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
@@ -422,7 +426,77 @@ def _unclosed_brace(source: _Source, comment_spans: dict[int, int]) -> int | Non
     return stack[-1] if stack else None
 
 
+class _Stop:
+    """Where the LALR parser stopped on an unexpected token, as the message cases read it."""
+
+    def __init__(self, source: _Source, token, expected: set[str], spans: dict[int, int]):
+        self.source, self.token, self.expected, self.spans = source, token, expected, spans
+        self.at_end = token.type == "$END"
+        self.offset = len(source.text) if self.at_end else token.start_pos
+        self.after = _end_of_previous_token(source, self.offset, spans)  # end of the last real token
+
+    @functools.cached_property
+    def unclosed(self) -> int | None:
+        """Offset of the innermost '{' never closed (None: every block is closed)."""
+        return _unclosed_brace(self.source, self.spans)
+
+    @property
+    def word_before(self) -> str:
+        """The word that ends where the last real token ends."""
+        return _word_before(self.source.text, self.after)
+
+    @property
+    def closing(self) -> bool:
+        """Only a ')' (or a ',' or a condition's 'and'/'or' before it) could come here."""
+        return ("RPAR" in self.expected and self.token.type != "RPAR"
+                and self.expected <= {"RPAR", "COMMA", "AND", "OR"})
+
+
+def _open_brace_hint(stop: _Stop) -> str:
+    if stop.token.type == "IF" and stop.word_before == "else":
+        return "there is no 'else if': write else { if ... { ... } }"
+    return "a block opens with '{' on the same line"
+
+
+@dataclass(frozen=True)
+class _Case:
+    """One mistake the parser's stop can be read as: when it ``applies``, the ``message``
+    (``{token}``: the unexpected token in words) with its ``hint`` and ``label``, the caret
+    at offset ``at`` (by default where the last real token ends)."""
+
+    applies: Callable[[_Stop], bool]
+    message: str
+    hint: str | Callable[[_Stop], str]
+    label: str
+    at: Callable[[_Stop], int] = operator.attrgetter("after")
+
+
+# The message cases of an unexpected token, tried in order: the first that applies is the message.
+_CASES = (
+    _Case(lambda s: s.at_end and "RBRACE" in s.expected and s.unclosed is not None,
+          "missing '}}': this block is never closed",
+          "add '}' on a line of its own where the block ends", "missing-brace",
+          at=operator.attrgetter("unclosed")),
+    _Case(lambda s: s.closing and "COMMA" in s.expected, "missing ',' or ')' before {token}",
+          "separate goals with ', ' and close the list with ')'", "missing-paren"),
+    _Case(lambda s: s.closing, "missing ')' before {token}", "close the parenthesis",
+          "missing-paren"),
+    _Case(lambda s: s.expected == {"LPAR"} and s.word_before == "else", "'else' without an if",
+          "'else' must follow the '}' of an if block", "syntax",
+          at=lambda s: s.after - len("else")),
+    _Case(lambda s: s.expected == {"LBRACE"}, "missing '{{' before {token}", _open_brace_hint,
+          "missing-open-brace"),
+    _Case(lambda s: s.expected == {"NUMBER", "NAME"} and s.token.type not in ("NUMBER", "NAME"),
+          "repeat needs a count", "write repeat N { ... } with a whole number N >= 1, or a const",
+          "bad-count"),
+    _Case(lambda s: "OP" in s.expected, "expected a comparison after timer(), found {token}",
+          "compare timer() with one of < <= > >=", "unknown-operator"),
+)
+
+
 def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError:
+    """The ParseError for where Lark stopped: the first of :data:`_CASES` that applies, else
+    "unexpected X; expected Y" with a hint for what was found."""
     spans = {c.end_pos: c.start_pos for c in comments}
     if isinstance(err, UnexpectedCharacters):
         return _character_error(err, source)
@@ -431,59 +505,22 @@ def _syntax_error(err: UnexpectedInput, source: _Source, comments) -> ParseError
         return source.error("cannot parse the program here", line, column,
                             "see docs/language.md for the statement forms", "syntax")
     token, expected = err.token, _acceptable(err)
-    at_end = token.type == "$END"
-    offset = len(source.text) if at_end else token.start_pos
-    after = _end_of_previous_token(source, offset, spans)
+    stop = _Stop(source, token, expected, spans)
     # LALR states are shared between the top level and blocks: say only what fits here
-    if _open_braces(source, offset, spans):
+    if _open_braces(source, stop.offset, spans):
         expected.discard("$END")
     else:
         expected.discard("RBRACE")
-    call = _call_with_arguments(source, after, token, expected)
+    call = _call_with_arguments(source, stop.after, token, expected)
     if call is not None:
         return call
-    if at_end and "RBRACE" in expected:
-        brace = _unclosed_brace(source, spans)
-        if brace is not None:
-            line, column = source.line_col(brace)
-            return source.error("missing '}': this block is never closed", line, column,
-                                "add '}' on a line of its own where the block ends",
-                                "missing-brace")
-    if "RPAR" in expected and token.type != "RPAR" and expected <= {"RPAR", "COMMA", "AND", "OR"}:
-        line, column = source.line_col(after)
-        if "COMMA" in expected:
-            return source.error(f"missing ',' or ')' before {_describe(token)}", line, column,
-                                "separate goals with ', ' and close the list with ')'",
-                                "missing-paren")
-        return source.error(f"missing ')' before {_describe(token)}", line, column,
-                            "close the parenthesis", "missing-paren")
-    if expected == {"LPAR"}:
-        word = _word_before(source.text, after)
-        if word == "else":
-            line, column = source.line_col(after - len(word))
-            return source.error("'else' without an if", line, column,
-                                "'else' must follow the '}' of an if block", "syntax")
-    if expected == {"LBRACE"}:
-        line, column = source.line_col(after)
-        hint = "a block opens with '{' on the same line"
-        if token.type == "IF" and _word_before(source.text, after) == "else":
-            hint = "there is no 'else if': write else { if ... { ... } }"
-        return source.error(f"missing '{{' before {_describe(token)}", line, column, hint,
-                            "missing-open-brace")
-    if expected == {"NUMBER", "NAME"} and token.type not in ("NUMBER", "NAME"):
-        line, column = source.line_col(after)
-        return source.error("repeat needs a count", line, column,
-                            "write repeat N { ... } with a whole number N >= 1, or a const",
-                            "bad-count")
-    if "OP" in expected:
-        line, column = source.line_col(after)
-        return source.error(f"expected a comparison after timer(), found {_describe(token)}",
-                            line, column, "compare timer() with one of < <= > >=",
-                            "unknown-operator")
-    if at_end:
-        line, column = source.line_col(after)
-    else:
-        line, column = token.line, token.column
+    for case in _CASES:
+        if case.applies(stop):
+            hint = case.hint(stop) if callable(case.hint) else case.hint
+            line, column = source.line_col(case.at(stop))
+            return source.error(case.message.format(token=_describe(token)), line, column, hint,
+                                case.label)
+    line, column = source.line_col(stop.after) if stop.at_end else (token.line, token.column)
     return source.error(f"unexpected {_describe(token)}; expected {_expected_words(expected)}",
                         line, column, _hint_for(token, expected), "syntax")
 
