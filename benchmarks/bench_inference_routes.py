@@ -1,8 +1,10 @@
 """Goal inference on hard routes (issue 17): routes of 5, 9 and 12 goals with at least a third
 of the legs between opposite corners, with and without keep-left lanes, on every shipped rig,
 on generated (scattered) layouts and on the held-out inference layouts in benchmarks/rigs,
-driven by the scripted operator and by the human-like one (sim/human.py). Ours and the
-Burke 2019 baseline infer from the same demonstrations.
+driven by the scripted operator and by the human-like one (sim/human.py); and the paper's
+own sequence (two cycles of 1 2 3 4 1 4 3 2 1) on every shipped rig. Ours and the Burke 2019
+baseline (with --ablate also ours without the standing test) infer from the same
+demonstrations.
 
 Run: .venv/bin/python benchmarks/bench_inference_routes.py [--seeds 2] [--quick] [--out DIR]
 
@@ -26,6 +28,7 @@ from inspectlang.sim.rig import list_rigs, training_rigs
 
 HERE = Path(__file__).parent
 DIAGONAL = 0.34  # at least a third of the legs join opposite corners
+PAPER = tuple("1 2 3 4 1 4 3 2 1 2 3 4 1 4 3 2 1".split())  # two cycles of 1 2 3 4 1 4 3 2 1
 
 
 def conditions(quick: bool):
@@ -40,6 +43,7 @@ def conditions(quick: bool):
         ("scattered layouts (--scatter 4)", training, 4, ("scripted",)),
         ("own held-out layouts", own, 0, ("scripted",)),
         ("human-like operator, shipped + own", shipped + own, 0, ("human",)),
+        ("the paper's sequence, shipped rigs", shipped, 0, ("scripted",)),
     ]
 
 
@@ -49,6 +53,10 @@ def main() -> None:
     parser.add_argument("--lengths", type=int, nargs="+", default=[5, 9, 12])
     parser.add_argument("--quick", action="store_true", help="two rigs, one seed, routes of 5")
     parser.add_argument("--out", default="/tmp/bench-inference-routes")
+    parser.add_argument("--ablate", action="store_true",
+                        help="also score ours without the standing test (ours-no-standing)")
+    parser.add_argument("--conditions", type=int, nargs="+", metavar="I",
+                        help="run only these blocks (0 shipped, 1 scattered, 2 own, 3 human, 4 paper's sequence)")
     args = parser.parse_args()
     import torch
 
@@ -60,11 +68,15 @@ def main() -> None:
           f"{seeds} seed(s) per rig, diagonal share >= {DIAGONAL}")
     records = []
     try:
-        for name, rigs, scatter, operators in conditions(args.quick):
+        methods = ("ours", "ours-no-standing", "baseline") if args.ablate else ("ours", "baseline")
+        for i, (name, rigs, scatter, operators) in enumerate(conditions(args.quick)):
+            if args.conditions and i not in args.conditions:
+                continue
             for keep_left in (False, True):
-                for length in lengths:
-                    routes = RouteSettings(length, DIAGONAL, keep_left, scatter, operators)
-                    scores = evaluate(rigs, seeds, routes=routes, progress=True)
+                for length in ([len(PAPER)] if name.startswith("the paper") else lengths):
+                    fixed = PAPER if name.startswith("the paper") else None
+                    routes = RouteSettings(length, DIAGONAL, keep_left, scatter, operators, fixed)
+                    scores = evaluate(rigs, seeds, routes=routes, progress=True, methods=methods)
                     for s in scores:
                         records.append({"condition": name, "keep_left": keep_left,
                                         "length": length, **asdict(s)})
@@ -77,7 +89,7 @@ def main() -> None:
 
 def _row(name, keep_left, length, scores) -> None:
     cells = []
-    for method in ("ours", "baseline"):
+    for method in ("ours", "ours-no-standing", "baseline"):
         mine = [s for s in scores if s.method == method]
         if mine:
             cells.append(f"{method} {np.mean([s.exact for s in mine]):.0%} of {len(mine)}")
@@ -90,13 +102,16 @@ def _row(name, keep_left, length, scores) -> None:
 
 
 def _totals(records) -> None:
-    print("\n| condition | ours exact | baseline exact | demos | ours s/demo |")
-    print("|---|---|---|---|---|")
+    print("\n| condition | demos | ours exact | no standing test | baseline exact | "
+          "baseline, areas only | ours s/demo |")
+    print("|---|---|---|---|---|---|---|")
     for name in dict.fromkeys(r["condition"] for r in records):
+        def exact(method):
+            mine = [r["exact"] for r in records if r["condition"] == name and r["method"] == method]
+            return f"{np.mean(mine):.1%}" if mine else "n/a"
         ours = [r for r in records if r["condition"] == name and r["method"] == "ours"]
-        base = [r for r in records if r["condition"] == name and r["method"] == "baseline"]
-        print(f"| {name} | {np.mean([r['exact'] for r in ours]):.1%} | "
-              f"{np.mean([r['exact'] for r in base]):.1%} | {len(ours)} | "
+        print(f"| {name} | {len(ours)} | {exact('ours')} | {exact('ours-no-standing')} | "
+              f"{exact('baseline')} | {exact('baseline-areas')} | "
               f"{np.mean([r['seconds'] for r in ours]):.2f} |")
 
 

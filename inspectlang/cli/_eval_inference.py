@@ -16,6 +16,8 @@ def register(experiments) -> None:
     parser.add_argument("--seeds", type=int, default=10, metavar="N", help="seeds 0..N-1 per rig (default 10)")
     parser.add_argument("--particles", type=int, default=2000, metavar="N", help="SIS particles (default 2000)")
     parser.add_argument("--route-length", type=int, default=5, metavar="L", help="goals per route (default 5)")
+    parser.add_argument("--route", metavar="GOALS",
+                        help='drive this route in every job instead of random ones, e.g. "1 2 3 4 1"')
     parser.add_argument("--diagonal", type=float, default=0.0, metavar="P",
                         help="least share of legs that join opposite corners, 0..1 (default 0: all legs random)")
     parser.add_argument("--keep-left", action="store_true",
@@ -27,6 +29,9 @@ def register(experiments) -> None:
                              "(a row each)")
     parser.add_argument("--peak-goal", choices=("mean", "map"), default="mean",
                         help="goal read at each N_eff peak: posterior mean (default) or the paper's MAP particle")
+    parser.add_argument("--ablate-standing", action="store_true",
+                        help="also score ours without the standing test (a visiting goal counts "
+                             "whether or not the robot stopped there)")
     parser.add_argument("--attribution", metavar="NET", help="attribution network (default: the shipped one)")
     parser.add_argument("--out", default="eval-inference", metavar="DIR",
                         help="folder for inference.md, inference.png, scores.json (default eval-inference)")
@@ -44,6 +49,7 @@ def _evaluate(args) -> int:
     from inspectlang.evaluate.inference import RouteSettings, as_records, evaluate, markdown, summary
     from inspectlang.fileio import write_atomic
     from inspectlang.plots.inference import evaluation_figure
+    from inspectlang.sim.operator import parse_route
     from inspectlang.sim.rig import training_rigs
 
     if args.seeds < 1 or args.particles < 2 or args.route_length < 1:
@@ -55,9 +61,13 @@ def _evaluate(args) -> int:
     torch.set_num_threads(1)
     rigs = args.rigs or training_rigs()
     operators = ("scripted", "human") if args.operator == "both" else (args.operator,)
-    routes = RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators)
+    fixed = tuple(parse_route(args.route)) if args.route else None
+    routes = RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators,
+                           fixed)
     scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
-                      peak_goal=args.peak_goal, progress=not args.no_progress, routes=routes)
+                      peak_goal=args.peak_goal, progress=not args.no_progress, routes=routes,
+                      methods=("ours", "ours-no-standing", "baseline") if args.ablate_standing
+                      else ("ours", "baseline"))
     table = markdown(scores)
     write_atomic(out / "inference.md", table)
     write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")

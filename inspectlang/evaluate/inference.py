@@ -12,7 +12,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-METHODS = ("ours", "baseline", "baseline-areas")
+METHODS = ("ours", "ours-no-standing", "baseline", "baseline-areas")
+# "ours-no-standing" is the ablation of the standing test (segment.visited_runs): a visiting
+# goal at a peak counts whether or not the robot stopped there. Run on request (``methods``).
 # "baseline-areas" is a diagnostic, not a method: the baseline's own goals and peaks, with its
 # sequence read through the areas' names only (what a visiting/transit split by name, which
 # Burke 2019 does not have, would give). It separates the prior's effect from the split's.
@@ -99,7 +101,8 @@ class RouteSettings:
 
     ``diagonal`` is the least share of legs that join opposite corners (see
     ``inference.corpus.random_route``); ``scatter`` drops that many obstacles on each route
-    (a layout per seed, ``sim.scatter``); ``operators`` names who drives (``sim.human``).
+    (a layout per seed, ``sim.scatter``); ``operators`` names who drives (``sim.human``);
+    ``route``, when given, is driven in every job instead of a random route.
     """
 
     route_length: int = 5
@@ -107,16 +110,19 @@ class RouteSettings:
     keep_left: bool = False
     scatter: int = 0
     operators: tuple[str, ...] = ("scripted",)
+    route: tuple[str, ...] | None = None  # one fixed route for every job instead of random ones
 
 
 def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
              peak_goal: str = "mean", progress: bool = True, on_score=None,
-             routes: RouteSettings | None = None) -> list[DemoScore]:
+             routes: RouteSettings | None = None,
+             methods: tuple[str, ...] = ("ours", "baseline")) -> list[DemoScore]:
     """Record ``seeds`` demonstrations per rig (and operator) and score both methods on each.
 
     ``routes`` sets the route length (then ``route_length`` is ignored), the diagonal share,
-    the lanes, scattered obstacles and the operators. Ctrl-C stops early and returns the
-    scores finished so far.
+    the lanes, scattered obstacles and the operators; ``methods`` may add the ablation
+    ``"ours-no-standing"`` (the baseline brings its ``baseline-areas`` diagnostic along).
+    Ctrl-C stops early and returns the scores finished so far.
     """
     from dataclasses import replace
 
@@ -131,16 +137,18 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
     config = InferenceConfig()
     config = replace(config, sis=replace(config.sis, n_particles=n_particles),
                      segment=replace(config.segment, peak_goal=peak_goal))
+    no_standing = replace(config, segment=replace(config.segment, min_dwell=0.0))
     jobs = [(Rig.load(r) if isinstance(r, str) else r, s, op)
             for r in rigs for op in routes.operators for s in range(seeds)]
     scores: list[DemoScore] = []
     try:
         for rig, seed, operator in bar(jobs, enabled=progress, desc="evaluate inference", unit="demo"):
             demo = record_job(rig, seed, operator, routes)
-            for method in ("ours", "baseline"):
+            for method in methods:
                 started = time.perf_counter()
                 result = infer([demo], attribution=net, baseline=(method == "baseline"),
-                               config=config, progress=False)
+                               config=no_standing if method == "ours-no-standing" else config,
+                               progress=False)
                 seconds = time.perf_counter() - started
                 items = [score(demo, result, method, seconds)]
                 if method == "baseline":
@@ -167,7 +175,8 @@ def record_job(rig, seed: int, operator: str, routes: RouteSettings):
     rng = np.random.default_rng([seed, 7])
     start_area = next((n for n, a in rig.areas.items()
                        if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
-    route = random_route(rig.areas, rng, routes.route_length, start_area, routes.diagonal)
+    route = list(routes.route) if routes.route else \
+        random_route(rig.areas, rng, routes.route_length, start_area, routes.diagonal)
     failure = None
     for attempt in range(5 if routes.scatter else 1):  # as sim.scatter.record_scattered does
         layout = scattered_rig(rig, route, routes.scatter, seed, attempt)

@@ -26,8 +26,8 @@ from inspectlang.library import FILENAME as LIBRARY_FILE
 from inspectlang.library import ORIGIN
 from inspectlang.inference.prior import PriorConfig, Saliency, build_prior
 from inspectlang.inference.segment import (Candidate, GoalCluster, SegmentConfig, collapse,
-                                           name_clusters, neff_peaks, split_and_cluster,
-                                           summarise)
+                                           label_runs, name_clusters, neff_peaks, split_and_cluster,
+                                           standing, summarise, visited_runs)
 from inspectlang.inference.sis import SISConfig, SISResult, check_trace, run_sis
 
 MIN_STEPS = 50  # 5 s at 10 Hz: shorter traces hold no controller switch worth inferring
@@ -49,7 +49,8 @@ class InferenceConfig:
     def as_baseline(self) -> "InferenceConfig":
         """The same constants with the baseline's prior stages and no visiting/transit split."""
         prior = replace(self.prior, path_ahead=False, use_path_distance=False)
-        return replace(self, prior=prior, segment=replace(self.segment, split=False), baseline=True)
+        segment = replace(self.segment, split=False, min_dwell=0.0)
+        return replace(self, prior=prior, segment=segment, baseline=True)
 
 
 @dataclass(frozen=True)
@@ -311,10 +312,14 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
     points = np.array([[c.x, c.y] for c in cands])
     saliency = np.array([c.saliency for c in cands])
     labels, centres, kinds = split_and_cluster(points, saliency, config.segment)
+    rig = next((r.trace.rig for r in runs if r.trace.rig is not None), None)
+    visits = _visits(runs, cands, labels, centres, kinds, rig, config.segment)
+    # A visiting cluster the robot never stood at is a corner it only drove past.
+    kinds = [k if k != "visiting" or any(c in v.values() for v in visits) else "transit"
+             for c, k in enumerate(kinds)]
     spread, support, mean_sal = summarise(points, labels, centres, saliency)
     order_key = np.array([min(c.demo * 10**9 + c.step for c, l in zip(cands, labels) if l == k)
                           for k in range(len(centres))])
-    rig = next((r.trace.rig for r in runs if r.trace.rig is not None), None)
     names = name_clusters(centres, kinds, order_key, _places(rig), config.segment)
     goals = {names[k]: GoalCluster(names[k], float(centres[k, 0]), float(centres[k, 1]), kinds[k],
                                    float(spread[k]), int(support[k]), float(mean_sal[k]))
@@ -324,8 +329,7 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
     for d, run in enumerate(runs):
         mine = [(c, labels[i]) for i, c in enumerate(cands) if c.demo == d]
         peak_labels = tuple(names[l] for _, l in mine)
-        visiting = [n for n in peak_labels if goals[n].kind == "visiting"]
-        sequence = tuple(collapse(visiting))
+        sequence = tuple(collapse(names[c] for c in visits[d].values()))
         arrivals = _arrivals(run.trace, sequence, goals, radius,
                              [(c.step, names[l]) for c, l in mine])
         # A robot that starts inside an area is at that goal from step 0: it stays the first
@@ -338,6 +342,33 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
             tuple(_segments(arrivals)), run.seconds))
     return InferenceResult(goals, tuple(demos), config, getattr(rig, "name", None),
                            config.sis.n_particles)
+
+
+def _visits(runs: list[_Run], cands, labels, centres, kinds, rig, config: SegmentConfig
+            ) -> list[dict[int, int]]:
+    """Per demonstration: {first peak index of a visited run: cluster}, in time order.
+
+    A run of consecutive peaks with one visiting cluster is a visit only where the robot
+    stood at that goal (``segment.visited_runs``): inside the area the cluster is named
+    after when the rig is known, else near the cluster's centre. Runs that merely passed
+    it are dropped.
+    """
+    visiting = [c for c, k in enumerate(kinds) if k == "visiting"]
+    named = name_clusters(centres[visiting], ["visiting"] * len(visiting), np.arange(len(visiting)),
+                          _places(rig), config)
+    places = {}
+    for c, name in zip(visiting, named):
+        area = rig.areas.get(name) if rig is not None else None
+        places[c] = (area.x, area.y, area.radius) if area is not None else \
+            (float(centres[c, 0]), float(centres[c, 1]))
+    out = []
+    for d, run in enumerate(runs):
+        mine = [int(labels[i]) for i, c in enumerate(cands) if c.demo == d]
+        trace = run.trace
+        still = standing(trace.t, trace.pose, trace.velocity, config)
+        ok = visited_runs(run.peaks, mine, places, trace.t, trace.xy, still, config)
+        out.append({first: mine[first] for (first, _), hit in zip(label_runs(mine), ok) if hit})
+    return out
 
 
 def _with_start_goal(trace: Trace, sequence, arrivals, goals, radius):

@@ -20,7 +20,8 @@
 * Visits: a visiting goal the robot only drove past is not a visit. Each run of consecutive
   peaks with one visiting label counts as a visit only when, between the peaks either side
   of the run, the robot stood still (speed under ``still_speed``, turn rate under
-  ``still_turn``) for at least ``min_dwell`` seconds within ``dwell_radius`` of the goal:
+  ``still_turn``) for at least ``min_dwell`` seconds at the goal: inside the rig's area
+  when the goal is named after one, else within ``dwell_radius`` of the cluster's centre:
   the operator stops to inspect an area, and turns on the spot or sweeps round a corner it
   passes. A visiting cluster with no visit at all becomes transit (a corner passed on the
   way). Where the recording starts, the robot is at its first goal: that run is a visit.
@@ -262,27 +263,28 @@ def label_runs(labels) -> list[tuple[int, int]]:
     return runs
 
 
-def visited_runs(peaks: np.ndarray, labels, centres: dict[str, tuple[float, float]],
-                 t: np.ndarray, xy: np.ndarray, still: np.ndarray, config: SegmentConfig
-                 ) -> list[bool]:
-    """Per run of ``label_runs(labels)`` whose label is in ``centres`` (the visiting goals):
+def visited_runs(peaks: np.ndarray, labels, places: dict, t: np.ndarray, xy: np.ndarray,
+                 still: np.ndarray, config: SegmentConfig) -> list[bool]:
+    """Per run of ``label_runs(labels)`` whose label is in ``places`` (the visiting goals):
     whether the robot stood at that goal for ``min_dwell`` s between the peaks either side
-    of the run. Runs of other labels answer False; with ``min_dwell`` 0 every visiting run
-    is a visit."""
+    of the run. ``places`` maps a label to ``(x, y)`` (standing counts within
+    ``dwell_radius``) or ``(x, y, radius)`` (an area of the rig: standing counts inside it).
+    Runs of other labels answer False; with ``min_dwell`` 0 every visiting run is a visit."""
     out = []
     dt = np.diff(t, append=t[-1] if len(t) else 0.0)
     for first, last in label_runs(labels):
-        label = labels[first]
-        if label not in centres:
+        place = places.get(labels[first])
+        if place is None:
             out.append(False)
             continue
         if config.min_dwell <= 0:
             out.append(True)
             continue
-        distance = np.hypot(xy[:, 0] - centres[label][0], xy[:, 1] - centres[label][1])
-        lo, hi = _visit_window(peaks, first, last, distance, 2.0 * config.dwell_radius)
-        near = distance[lo:hi] <= config.dwell_radius
-        starts_there = lo == 0 and distance[0] <= config.dwell_radius  # the start is a visit
+        radius = float(place[2]) if len(place) > 2 else config.dwell_radius
+        distance = np.hypot(xy[:, 0] - place[0], xy[:, 1] - place[1])
+        lo, hi = _visit_window(peaks, first, last, distance, 2.0 * radius)
+        near = distance[lo:hi] <= radius
+        starts_there = lo == 0 and distance[0] <= radius  # the start is a visit
         out.append(starts_there or
                    float(dt[lo:hi][near & still[lo:hi]].sum()) >= config.min_dwell - 1e-9)
     return out
