@@ -434,8 +434,9 @@ def _sequence_scores(sequences, routes, result) -> dict[str, Any]:
 def _break_program(program, library):
     """The synthesised program with one execute the demonstrations never showed, for the checker."""
     from inspectlang.language.ast import Execute, Program
+    from inspectlang.library import ORIGIN
 
-    goals = [g for g in library.goal_names if g != "origin"]
+    goals = [g for g in library.goal_names if g != ORIGIN]
     first = next(s for s in program.body if isinstance(s, Execute))
     unseen = [g for g in goals if g != first.goal and (first.goal, g) not in library.transitions]
     if not unseen:
