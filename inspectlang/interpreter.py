@@ -24,8 +24,8 @@ import numpy as np
 from inspectlang.errors import CheckError, RuntimeFault
 from inspectlang.language.ast import Break, If, Program
 from inspectlang.language.walk import BreakSignal, Walker
+from inspectlang.library import ORIGIN
 
-ORIGIN = "origin"
 DEFAULT_LIMIT_FACTOR = 3.0
 DEFAULT_TIME_LIMIT = 120.0  # s, for a controller with no demonstrated duration
 STUCK_AFTER = 10.0  # s without moving STUCK_DISTANCE

@@ -159,9 +159,10 @@ def expand_command(args) -> int:
     """Print the goals the program's dry run executes, in order."""
     from inspectlang.language.expand import expand
     from inspectlang.language.formatting import load_program
+    from inspectlang.library import ORIGIN
 
     program = load_program(args.file)
-    durations, start = None, "origin"
+    durations, start = None, ORIGIN
     if args.library:
         from inspectlang.library import Library
 

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from inspectlang.library import ORIGIN
+
 LIBRARY_EDGE = "#9a9a9a"
 MAIN = "#2ca02c"
 CONDITIONAL = "#f2c200"
@@ -36,14 +38,14 @@ def _load_rig(library):
 
 def _positions(library, rig) -> dict[str, tuple[float, float]]:
     positions = {name: (goal.x, goal.y) for name, goal in library.goals.items()}
-    if "origin" not in positions:
+    if ORIGIN not in positions:
         if rig is not None:
-            positions["origin"] = (float(rig.start[0]), float(rig.start[1]))
+            positions[ORIGIN] = (float(rig.start[0]), float(rig.start[1]))
         elif positions:
             xs, ys = zip(*positions.values())
-            positions["origin"] = (min(xs) - 1.5, min(ys) - 1.5)
+            positions[ORIGIN] = (min(xs) - 1.5, min(ys) - 1.5)
         else:
-            positions["origin"] = (0.0, 0.0)
+            positions[ORIGIN] = (0.0, 0.0)
     return positions
 
 
