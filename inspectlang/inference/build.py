@@ -317,6 +317,7 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
     # A visiting cluster the robot never stood at is a corner it only drove past.
     kinds = [k if k != "visiting" or any(c in v.values() for v in visits) else "transit"
              for c, k in enumerate(kinds)]
+    kinds = _start_goals(runs, centres, kinds, rig)
     spread, support, mean_sal = summarise(points, labels, centres, saliency)
     order_key = np.array([min(c.demo * 10**9 + c.step for c, l in zip(cands, labels) if l == k)
                           for k in range(len(centres))])
@@ -369,6 +370,29 @@ def _visits(runs: list[_Run], cands, labels, centres, kinds, rig, config: Segmen
         ok = visited_runs(run.peaks, mine, places, trace.t, trace.xy, still, config)
         out.append({first: mine[first] for (first, _), hit in zip(label_runs(mine), ok) if hit})
     return out
+
+
+def _start_goals(runs: list[_Run], centres, kinds, rig) -> list[str]:
+    """Kinds with the goal each demonstration starts at made visiting.
+
+    A robot that starts inside a rig area is at that goal from step 0 (the paper's programs
+    open with ``execute(1)``), whether or not the attribution network lights the area up
+    from there: the cluster nearest the area's centre, when it lies inside the area, is that
+    goal.
+    """
+    kinds = list(kinds)
+    if rig is None or not len(centres):
+        return kinds
+    for run in runs:
+        x, y = run.trace.xy[0]
+        area = next((a for a in rig.areas.values() if np.hypot(a.x - x, a.y - y) <= a.radius), None)
+        if area is None:
+            continue
+        gap = np.hypot(centres[:, 0] - area.x, centres[:, 1] - area.y)
+        inside = gap <= area.radius
+        if inside.any() and not any(kinds[c] == "visiting" for c in np.flatnonzero(inside)):
+            kinds[int(np.argmin(gap))] = "visiting"
+    return kinds
 
 
 def _with_start_goal(trace: Trace, sequence, arrivals, goals, radius):

@@ -114,11 +114,13 @@ def test_opposite_corners():
     ("default", "1 4 3 1 3", 1),  # corner 4 visited once, passed twice
     ("heldout_crossing", "1 3 4 2 1", 0),
     ("hard_keepleft_outer", "3 1 2 1 3 2 4 2 3", 1),  # the stop came after the run's peaks
+    ("hard_weave", "2 4 2 4 2 4 2 4 2 1 2 4", 0),  # a hesitation beside corner 3, outside it
+    ("hard_clutter", "3 2 4 2 4", 0),  # the start area, dim in the saliency map, still opens it
 ])
 def test_corners_driven_past_are_not_visits(shipped_net, rig, route, seed):
     from inspectlang.sim.operator import record_demo
 
-    demo = record_demo(rig, route, seed=seed)
+    demo = record_demo(rig, route, seed=seed, keep_left=rig == "hard_weave")
     result = infer([demo], attribution=shipped_net, config=SMALL, progress=False)
     expected = route.split() if route.startswith("1") else ["1"] + route.split()
     assert list(result.demos[0].sequence) == expected
