@@ -149,6 +149,8 @@ def _edit(kind: str, text: str):
 def _summary(explanation, edited) -> str:
     import math
 
+    from inspectlang.sim.clock import CONTROL_DT
+
     a, b = explanation.transition
     lines = [f"t = {explanation.time:.1f} s, controller {a} -> {b}, robot at "
              f"({explanation.pose[0]:.2f}, {explanation.pose[1]:.2f})"]
@@ -163,9 +165,11 @@ def _summary(explanation, edited) -> str:
         lines.append("salient but not seen by the camera (left out): "
                      + ", ".join(o.id for o in explanation.hidden))
     final = explanation.predicted[-1]
-    lines.append(f"predicted in {explanation.horizons[-1] * 0.1:g} s: ({final[0]:.2f}, {final[1]:.2f})")
+    seconds = explanation.horizons[-1] * CONTROL_DT
+    lines.append(f"predicted in {seconds:g} s: ({final[0]:.2f}, {final[1]:.2f})")
     if edited is not None:
-        apart = ", ".join(f"{h * 0.1:g}s {d:.2f} m" for h, d in zip(edited.horizons, edited.divergence))
+        apart = ", ".join(f"{h * CONTROL_DT:g}s {d:.2f} m"
+                          for h, d in zip(edited.horizons, edited.divergence))
         lines.append(f"counterfactual ({'; '.join(e.describe() for e in edited.edits)}): {apart}")
         if not edited.changed_pixels:
             lines.append("  (the edits lie outside the robot's view, so the model cannot see them)")

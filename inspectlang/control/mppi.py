@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from inspectlang.sim.physics import CONTROL_DT
+from inspectlang.sim.clock import CONTROL_DT
 from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH
 
 ACCELERATION = 2.0  # m/s^2: the simulator's drive limit (sim.physics.ACCELERATION)

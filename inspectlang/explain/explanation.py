@@ -20,9 +20,9 @@ from inspectlang.explain.objects import CropFrame, SceneObject, detect_objects, 
 from inspectlang.explain.occlusion import (
     DEFAULT_BATCH, DEFAULT_RESOLUTION, HeatMap, model_input, occlusion_heat,
 )
+from inspectlang.sim.clock import CONTROL_DT  # horizons are counted in control steps
 
 DEFAULT_THRESHOLD = 0.8  # the paper's binary decision on the normalised heat
-CONTROL_DT = 0.1  # s per step: horizons are counted in control steps
 
 
 @dataclass(frozen=True, eq=False)
@@ -103,7 +103,7 @@ def _state(pose, velocity, model=None, goal=None) -> np.ndarray:
                                hint="pass goal=(x, y), or explain a moment of a recording whose "
                                     "transition the library knows")
         return ego_features(pose, velocity, np.asarray(goal, float)[None, :2])[0]
-    from inspectlang.control.dataset import state_features
+    from inspectlang.control.features import state_features
 
     return state_features(pose, velocity)[0]
 

@@ -10,9 +10,9 @@ import numpy as np
 import pymunk
 
 from inspectlang.errors import SimulationError
+from inspectlang.sim.clock import CONTROL_DT
 from inspectlang.sim.rig import ROBOT_LENGTH, ROBOT_WIDTH, Rig
 
-CONTROL_DT = 0.1  # seconds per control step (10 Hz)
 MAX_SPEED = 1.0  # m/s forward
 MAX_REVERSE = 0.5  # m/s backward
 MAX_TURN = 1.0  # rad/s
