@@ -77,6 +77,9 @@ def _route_options(parser) -> None:
     parser.add_argument("--scatter", type=_whole(0), default=0, metavar="N",
                         help="blocked passages: drive a copy of the rig with N more obstacles "
                              "dropped on the route, a fresh layout for each seed (default 0)")
+    parser.add_argument("--operator", choices=("scripted", "human"), default="scripted",
+                        help="who drives: the scripted operator (default) or the human-like one "
+                             "(varying speed, arcs, short stops in halls, 1-10 s inspections)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
 
 
@@ -137,7 +140,7 @@ def _record(args) -> int:
     _require_suffix(args.output, ".npz", "-o OUT.npz")
     demo = record_scattered(args.rig, args.route, args.scatter, args.seed, keep_left=args.keep_left,
                             time_limit=args.time_limit, progress=not args.no_progress,
-                            interruptible=True)
+                            interruptible=True, operator=args.operator)
     if demo.interrupted:  # complete or absent: the requested name never holds a part
         from inspectlang.sim.demo import partial_path
 
@@ -163,7 +166,8 @@ def _batch(args) -> int:
 
         raise UsageError("--rigs names no rig", hint="e.g. --rigs default,west_barrels")
     jobs = plan_batch(rigs, args.route, args.count, args.output, seed=args.seed,
-                      keep_left=args.keep_left, time_limit=args.time_limit, scatter=args.scatter)
+                      keep_left=args.keep_left, time_limit=args.time_limit, scatter=args.scatter,
+                      operator=args.operator)
     try:
         paths = record_batch(jobs, workers=args.jobs, overwrite=args.overwrite,
                              progress=not args.no_progress)

@@ -168,25 +168,15 @@ def record_job(rig, seed: int, operator: str, routes: RouteSettings):
     """The demonstration of one evaluation job: a seeded random route on ``rig`` (or on a
     scattered copy of it), driven by ``operator``."""
     from inspectlang.inference.corpus import random_route
-    from inspectlang.errors import SimulationError
-    from inspectlang.sim.human import record_with
-    from inspectlang.sim.scatter import scattered_rig
+    from inspectlang.sim.scatter import record_scattered
 
     rng = np.random.default_rng([seed, 7])
     start_area = next((n for n, a in rig.areas.items()
                        if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
     route = list(routes.route) if routes.route else \
         random_route(rig.areas, rng, routes.route_length, start_area, routes.diagonal)
-    failure = None
-    for attempt in range(5 if routes.scatter else 1):  # as sim.scatter.record_scattered does
-        layout = scattered_rig(rig, route, routes.scatter, seed, attempt)
-        try:
-            return record_with(operator, layout, route, seed=seed, keep_left=routes.keep_left)
-        except SimulationError as err:
-            if not routes.scatter or "did not finish the route" not in err.message:
-                raise
-            failure = err
-    raise failure
+    return record_scattered(rig, route, routes.scatter, seed, operator=operator,
+                            keep_left=routes.keep_left)
 
 
 def summary(scores: list[DemoScore]) -> list[dict]:

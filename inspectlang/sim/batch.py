@@ -22,13 +22,15 @@ class Job:
     time_limit: float | None
     path: str
     scatter: int = 0  # obstacles dropped on the route, a layout per seed (sim.scatter)
+    operator: str = "scripted"  # who drives (sim.human.OPERATORS)
 
 
 def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path, *,
                seed: int = 0, keep_left: bool = False, time_limit: float | None = None,
-               scatter: int = 0) -> list[Job]:
+               scatter: int = 0, operator: str = "scripted") -> list[Job]:
     """``count`` demonstrations per rig, seeds ``seed .. seed+count-1``, named RIG-sSEED.npz
-    (RIG-scatterN-sSEED.npz when each runs on a layout with ``scatter`` obstacles added)."""
+    (RIG-scatterN-sSEED.npz when each runs on a layout with ``scatter`` obstacles added,
+    RIG-human-sSEED.npz when the human-like operator drives)."""
     from inspectlang.sim.rig import Rig
 
     if count < 1:
@@ -38,9 +40,12 @@ def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path,
         name = Rig.load(rig).name  # fail fast on unknown rigs
         if scatter:
             name = f"{name}-scatter{scatter}"
+        if operator != "scripted":
+            name = f"{name}-{operator}"
         for k in range(count):
             path = Path(out_dir) / f"{name}-s{seed + k}.npz"
-            jobs.append(Job(str(rig), route, seed + k, keep_left, time_limit, str(path), scatter))
+            jobs.append(Job(str(rig), route, seed + k, keep_left, time_limit, str(path), scatter,
+                            operator))
     return jobs
 
 
@@ -121,7 +126,7 @@ def record_job(job: Job) -> str:
 
     try:
         demo = record_scattered(job.rig, job.route, job.scatter, job.seed, keep_left=job.keep_left,
-                                time_limit=job.time_limit)
+                                time_limit=job.time_limit, operator=job.operator)
     except SimulationError as err:  # say which of many recordings failed
         if err.file is None:
             err.file = job.path

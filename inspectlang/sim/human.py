@@ -25,13 +25,13 @@ All randomness comes from ``numpy.random.default_rng(seed)``; the recording says
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
 
 from inspectlang.sim.geometry import wrap_angle
-from inspectlang.sim.operator import OperatorStyle, _Driver, _Follower, parse_route
+from inspectlang.sim.operator import OperatorStyle, _Driver, _Follower
 from inspectlang.sim.physics import CONTROL_DT, MAX_REVERSE, MAX_SPEED, MAX_TURN, Action
 from inspectlang.sim.rig import Rig
 
@@ -61,6 +61,8 @@ class HumanStyle(OperatorStyle):
 
 class _HumanDriver(_Driver):
     """The scripted driver with a person's speed, steering, lag, stops and corrections."""
+
+    operator = "human"
 
     def __init__(self, rig, goals, seed, keep_left, style: HumanStyle, start):
         super().__init__(rig, goals, seed, keep_left, style, start)
@@ -136,24 +138,15 @@ class _HumanDriver(_Driver):
 
 
 def record_human(rig: Rig | str, route: str | Sequence[str], seed: int = 0, *,
-                 keep_left: bool = False, time_limit: float | None = None,
-                 style: HumanStyle = HumanStyle()):
+                 style: HumanStyle = HumanStyle(), **options):
     """Drive ``route`` on ``rig`` like a person and return the demonstration (``operator="human"``).
 
-    Same planner, lanes, time limit and errors as ``sim.operator.record_demo``.
+    Same planner, lanes, time limit, progress, Ctrl-C and errors as
+    ``sim.operator.record_demo``, whose ``options`` it takes.
     """
-    from dataclasses import replace
+    from inspectlang.sim.operator import record_demo
 
-    rig = rig if isinstance(rig, Rig) else Rig.load(rig)
-    goals = parse_route(route)
-    for goal in goals:
-        rig.goal_position(goal)
-    limit = float(time_limit) if time_limit is not None else 120.0 * len(goals)
-    driver = _HumanDriver(rig, goals, seed, keep_left, style, None)
-    driver.run(limit, None)
-    options = {"route": " ".join(goals), "keep_left": keep_left, "time_limit": limit,
-               "style": asdict(style)}
-    return replace(driver.demonstration(options), operator="human")
+    return record_demo(rig, route, seed, style=style, driver=_HumanDriver, **options)
 
 
 def record_with(operator: str, rig, route, seed: int = 0, **options):

@@ -61,21 +61,22 @@ def parse_route(route: str | Sequence[str]) -> list[str]:
 def record_demo(rig: Rig | str, route: str | Sequence[str], seed: int = 0, *,
                 keep_left: bool = False, time_limit: float | None = None,
                 style: OperatorStyle = OperatorStyle(), start: tuple[float, float, float] | None = None,
-                progress: bool = False, interruptible: bool = False) -> Demonstration:
+                progress: bool = False, interruptible: bool = False, driver=None) -> Demonstration:
     """Drive ``route`` (areas and lane waypoints) on ``rig`` and return the demonstration.
 
     ``keep_left`` routes each leg between neighbouring areas through the lane on the
     operator's left (the other lane when that one is blocked). ``time_limit`` (s, default
     120 s per goal) bounds the run. Raises SimulationError when a goal is unknown or cannot be
     reached with the style's clearance, or the time runs out. With ``interruptible``, Ctrl-C
-    returns what was recorded so far (``options["interrupted"]`` is True).
+    returns what was recorded so far (``options["interrupted"]`` is True). ``driver`` (a
+    subclass of the scripted driver, e.g. ``sim.human``'s) drives instead of the script.
     """
     rig = rig if isinstance(rig, Rig) else Rig.load(rig)
     goals = parse_route(route)
     for goal in goals:
         rig.goal_position(goal)  # unknown names fail before any driving
     limit = float(time_limit) if time_limit is not None else 120.0 * len(goals)
-    driver = _Driver(rig, goals, seed, keep_left, style, start)
+    driver = (driver or _Driver)(rig, goals, seed, keep_left, style, start)
     bar = _progress_bar(progress, goals)
     interrupted = False
     try:
@@ -183,6 +184,8 @@ class _Horizon(Exception):
 class _Driver:
     """The operator's state through one recording."""
 
+    operator = "scripted"  # what the recording says drove it
+
     def __init__(self, rig, goals, seed, keep_left, style, start, velocity=None):
         self.rig, self.goals, self.style, self.keep_left = rig, goals, style, keep_left
         self.seed = seed
@@ -289,7 +292,7 @@ class _Driver:
         truth = Truth(tuple(self.goals), tuple(self.arrivals), self.sim.collisions,
                       tuple(self.sim.collision_events))
         return Demonstration(data[:, 0], data[:, 1:4], data[:, 4:7], data[:, 7].astype(np.int8),
-                             self.rig, self.seed, "scripted", truth, options)
+                             self.rig, self.seed, self.operator, truth, options)
 
 
 def _leg_targets(rig: Rig, planner: "Planner", keep_left: bool, previous: str | None,

@@ -201,3 +201,17 @@ def test_one_area_one_name_across_demonstrations_on_ten_seeds(shipped_net):
             for area, name in zip(truth, inferred.sequence):
                 assert naming.setdefault(area, name) == name, (seed, area, naming, name)
         assert len(set(naming.values())) == len(naming)
+
+
+def test_demo_record_and_batch_take_the_human_like_operator(tmp_path):
+    from inspectlang.cli import main
+    from inspectlang.sim.batch import plan_batch
+    from inspectlang.sim.demo import Demonstration
+
+    out = tmp_path / "h.npz"
+    assert main(["demo", "record", "--rig", "default", "--route", "2 1", "--operator", "human",
+                 "-o", str(out), "--no-progress"]) == 0
+    assert Demonstration.load(out).operator == "human"
+    jobs = plan_batch(["default"], "2 1", 2, tmp_path, operator="human", scatter=2)
+    assert [p.rsplit("/", 1)[-1] for p in (j.path for j in jobs)] == \
+        ["default-scatter2-human-s0.npz", "default-scatter2-human-s1.npz"]
