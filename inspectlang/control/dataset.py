@@ -34,9 +34,6 @@ from pathlib import Path
 import numpy as np
 
 from inspectlang.artefacts import segments as segments_file
-# segments.json is owned by artefacts.segments, the state row by control.features; both stay
-# importable from here for the callers that read them through the dataset.
-from inspectlang.artefacts.segments import Segment, load_segments, write_segments  # noqa: F401
 from inspectlang.control.features import state_features
 from inspectlang.control.models import HORIZONS
 from inspectlang.errors import ModelError
@@ -267,15 +264,15 @@ def _painted(images: np.ndarray, cls: str) -> np.ndarray:
 # --- assembling a transition's pairs ----------------------------------------------------
 
 
-def transitions_in(segments: list[Segment]) -> list[tuple[str, str]]:
+def transitions_in(segments: list[segments_file.Segment]) -> list[tuple[str, str]]:
     """The labelled transitions, in order of first appearance."""
     return list(dict.fromkeys((s.from_, s.to) for s in segments))
 
 
-def build_pairs(root: str | Path, segments: list[Segment], transition: tuple[str, str],
-                crop_size: int = 100, horizons: tuple[int, ...] = HORIZONS, demos=None,
-                passed: bool = False, counterfactuals: float = 0.0, seed: int = 0,
-                progress: bool = False) -> Pairs:
+def build_pairs(root: str | Path, segments: list[segments_file.Segment],
+                transition: tuple[str, str], crop_size: int = 100,
+                horizons: tuple[int, ...] = HORIZONS, demos=None, passed: bool = False,
+                counterfactuals: float = 0.0, seed: int = 0, progress: bool = False) -> Pairs:
     """Load every segment of ``transition`` with its demonstration and render the crops.
 
     ``demos``, when given, maps a segment's demo path to an already loaded

@@ -15,7 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
-from inspectlang.artefacts import trace
+from inspectlang.artefacts import segments, trace
 from inspectlang.errors import ExplainError
 from inspectlang.explain.counterfactuals import Counterfactual, Edit, apply_edits, counterfactual
 from inspectlang.explain.explanation import DEFAULT_THRESHOLD, Explanation, explain
@@ -104,13 +104,11 @@ def _demo_transition(path: Path, demo, index: int, library) -> tuple[str, str] |
 
 def _library_segments(path: Path, library):
     """The library's own labels for this file, when it is one of the library's demonstrations."""
-    if library.root is None or not (Path(library.root) / "segments.json").is_file():
+    if library.root is None or not segments.path(library.root).is_file():
         return None
-    from inspectlang.control.dataset import load_segments
-
     target = path.resolve()
-    segments = [s for s in load_segments(library.root) if (Path(library.root) / s.demo).resolve() == target]
-    return [(s.from_, s.to, s.start, s.end) for s in segments] or None
+    mine = [s for s in segments.load_segments(library.root) if (Path(library.root) / s.demo).resolve() == target]
+    return [(s.from_, s.to, s.start, s.end) for s in mine] or None
 
 
 def _trace_moment(events_file: Path, at: float, rig) -> Moment:

@@ -12,7 +12,8 @@ import math
 
 import numpy as np
 
-from inspectlang.control.dataset import Pairs, state_features
+from inspectlang.control.dataset import Pairs
+from inspectlang.control.features import state_features
 from inspectlang.control.models import HORIZONS
 from inspectlang.sim.rig import Area, Obstacle, Rig
 from inspectlang.sim.sensors import crop

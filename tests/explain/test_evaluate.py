@@ -6,8 +6,8 @@ import shutil
 
 import pytest
 
+from inspectlang.artefacts.segments import write_segments
 from inspectlang.cli import main
-from inspectlang.control.dataset import write_segments
 from inspectlang.evaluate.explain import evaluate, markdown
 from inspectlang.sim.sensors import obstacles_ahead
 from inspectlang.tour import explain_tour_frame
