@@ -5,19 +5,18 @@ controller: completion rate, collisions (mean per run and share of runs with
 none), simulated time of completed runs, and path deviation (mean distance
 from each position of the run to the nearest demonstrated position).
 Runs go to worker processes; results stream to a JSON Lines file, so an
-interrupted evaluation keeps every finished run.
+interrupted evaluation keeps every finished run (``evaluate.jobs``).
 """
 
 from __future__ import annotations
 
-import json
-import multiprocessing
 import os
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from inspectlang.evaluate.jobs import run_jobs
 
 CONTROLLERS = ("mpc", "mpc-raw", "proportional")  # the default set
 ORDER = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional", "proportional-clear",
@@ -118,33 +117,10 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
             for rig in rigs for program in programs for seed in range(seeds)
             for controller in controllers]
     workers = workers or min(len(jobs), os.cpu_count() or 1)
-    records: list[RunRecord] = []
-    bar = tqdm(total=len(jobs), desc="evaluate control", unit="run", disable=not progress)
-    out = open(runs_file, "w", encoding="utf-8") if runs_file is not None else None
-    interrupted = False
-    try:
-        context = multiprocessing.get_context("spawn")  # never fork a process that holds torch threads
-        with ProcessPoolExecutor(max_workers=workers, initializer=_worker_init,
-                                 mp_context=context) as pool:
-            pending = {pool.submit(run_job, job) for job in jobs}
-            try:
-                while pending:
-                    done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                    for future in done:
-                        record = future.result()
-                        records.append(record)
-                        if out is not None:
-                            out.write(json.dumps(asdict(record)) + "\n")
-                            out.flush()
-                        bar.update(1)
-            except KeyboardInterrupt:
-                interrupted = True
-                for future in pending:
-                    future.cancel()
-    finally:
-        bar.close()
-        if out is not None:
-            out.close()
+    records, interrupted = run_jobs(
+        jobs, run_job, lambda: tqdm(total=len(jobs), desc="evaluate control", unit="run",
+                                    disable=not progress),
+        records_file=runs_file, workers=workers, worker_init=_worker_init)
     order = {job: i for i, job in enumerate(jobs)}
     records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed,
                                              noise, jitter), 0))
@@ -226,7 +202,7 @@ def _cached(key, make):
 
 def demonstrated_positions(library) -> np.ndarray:
     """Every (x, y) of the library's labelled demonstrations (empty when it has none)."""
-    from inspectlang.control.dataset import load_segments
+    from inspectlang.artefacts.segments import load_segments
     from inspectlang.errors import ModelError
     from inspectlang.sim.demo import Demonstration
 

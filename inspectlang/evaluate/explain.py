@@ -8,7 +8,7 @@ corridor the robot faces that the camera sees. Figures: the share of those
 frames whose explanation flags such an obstacle (detection rate; target ≥ 90 %),
 and the share of all explained frames flagging an object the on-board camera
 cannot see (must be 0; checked against a camera with four times the rays).
-Frames stream to a JSON Lines file, so an interrupted evaluation keeps them.
+Frames stream to a JSON Lines file, so an interrupted evaluation keeps them (``evaluate.jobs``).
 
 With ``oracle``, each frame of a scripted recording is also explained by the
 operator itself: its own future with each object of the crop removed in turn
@@ -20,13 +20,13 @@ the model's under this definition.
 
 from __future__ import annotations
 
-import json
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from inspectlang.evaluate.jobs import run_jobs
 from inspectlang.words import plural
 
 
@@ -126,7 +126,7 @@ def _rate(frames, holds) -> float | None:
 
 def library_demos(library) -> list[Path]:
     """The demonstrations the library was built from (segments.json), as files."""
-    from inspectlang.control.dataset import load_segments
+    from inspectlang.artefacts.segments import load_segments
 
     if library.root is None:
         return []
@@ -164,23 +164,11 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     jobs = [(path, demo, index, pair) for path, demo in loaded
             for index, pair in _frames(path, demo, library, step)
             if not ahead_only or _obstacles_ahead(demo.rig, demo.pose[index])]
-    records, interrupted, models = [], False, {}
-    sink = open(frames_file, "w", encoding="utf-8") if frames_file is not None else None
-    bar = progress_bar(total=len(jobs), enabled=progress, desc="evaluate explain", unit="frame")
-    try:
-        for path, demo, index, pair in jobs:
-            record = _frame(path, demo, index, pair, models, library, threshold, oracle)
-            records.append(record)
-            if sink is not None:
-                sink.write(json.dumps(asdict(record)) + "\n")
-                sink.flush()
-            bar.update(1)
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        bar.close()
-        if sink is not None:
-            sink.close()
+    models: dict = {}
+    records, interrupted = run_jobs(
+        jobs, lambda job: _frame(*job, models, library, threshold, oracle),
+        lambda: progress_bar(total=len(jobs), enabled=progress, desc="evaluate explain", unit="frame"),
+        records_file=frames_file)
     return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only, oracle)
 
 
