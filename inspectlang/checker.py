@@ -130,10 +130,12 @@ class _Summary:
     brk: int
 
     def falls(self, entry: int) -> int:
+        """The goals the block falls through at when entered at ``entry`` (0 when nothing enters)."""
         return ((entry if self.pass_fall else 0) | self.fall) if entry else 0
 
     @property
     def reenters(self) -> bool:
+        """Whether the block can fall through at all, so that a repeat runs it again."""
         return self.pass_fall or bool(self.fall)
 
 
@@ -238,6 +240,7 @@ class _Analysis:
     # --- goals as bits ----------------------------------------------------------------
 
     def bit(self, name: str) -> int:
+        """The bit of goal ``name`` (given on first use)."""
         mask = self.masks.get(name)
         if mask is None:
             mask = self.masks[name] = 1 << len(self.names)
@@ -245,6 +248,7 @@ class _Analysis:
         return mask
 
     def goals_of(self, mask: int) -> list[str]:
+        """The names of the goals whose bits are set in ``mask``, in natural order."""
         names = []
         while mask:
             low = mask & -mask
@@ -253,12 +257,16 @@ class _Analysis:
         return sorted(names, key=_natural)
 
     def allowed(self, goal: str) -> int:
+        """The goals a move to ``goal`` may come from: those with a controller to it, and the goals
+        the library does not declare."""
         # From an unknown goal nothing is reported: its own error already says what is wrong.
         return self.predecessors.get(goal, 0) | self.unknown
 
     # --- driving ----------------------------------------------------------------------
 
     def run(self) -> None:
+        """Analyse the program: unknown goals, then the procedures' summaries, then the forward walk
+        from the library's start."""
         self.find_unknown_goals()
         for name in _callees_first(self.procs):
             self.proc_summary(name)  # callees first: a summary never recurses through calls
@@ -266,6 +274,8 @@ class _Analysis:
         _drive(self.block(self.program.body, start, start, None, None))
 
     def find_unknown_goals(self) -> None:
+        """Report each use of a goal the library does not declare (with the closest declared name);
+        their bits count as unknown."""
         declared = set(self.library.goal_names)
         for node, goal in _goal_uses(self.program.body):
             if goal in declared:
@@ -286,6 +296,7 @@ class _Analysis:
     # --- summaries (entry-independent effect of a block) ---------------------------------
 
     def summary(self, stmts) -> _Summary:
+        """The entry-independent effect of the block ``stmts`` (cached)."""
         cached = self.summaries.get(id(stmts))
         if cached is not None:
             return cached
@@ -304,12 +315,14 @@ class _Analysis:
         return result
 
     def stmt_summary(self, stmt) -> _Summary | None:
+        """The effect of one statement (cached); None for a const or def."""
         key = id(stmt)
         if key not in self.summaries:
             self.summaries[key] = self.compute_summary(stmt)
         return self.summaries[key]
 
     def compute_summary(self, stmt) -> _Summary | None:
+        """The effect of one statement, worked out from its kind; None for a const or def."""
         if isinstance(stmt, Execute):
             return _Summary(False, self.bit(stmt.goal), False, 0)
         if isinstance(stmt, Palindrome):
@@ -332,6 +345,8 @@ class _Analysis:
         return None  # const, def: no effect
 
     def proc_summary(self, name: str) -> _Summary:
+        """The effect of calling procedure ``name`` (cached): a break never leaves a procedure, so
+        only its fall-through counts."""
         cached = self.proc_summaries.get(name)
         if cached is None:
             body = self.summary(self.procs[name].body)
@@ -340,6 +355,7 @@ class _Analysis:
         return cached
 
     def count_of(self, stmt: Repeat) -> int:
+        """The repeat's count (a const's value when it names one)."""
         count = stmt.count
         return self.consts[count] if isinstance(count, str) else count
 
@@ -392,6 +408,8 @@ class _Analysis:
         return state, first, brk
 
     def unreachable(self, stmts, index: int) -> None:
+        """Warn that ``stmts[index]`` is never reached, naming the break (or the statement whose
+        every path breaks) before it; a const or def is left alone."""
         node = stmts[index]
         if isinstance(node, (Const, Def)):
             return
@@ -437,6 +455,8 @@ class _Analysis:
     # --- checks ------------------------------------------------------------------------------
 
     def move(self, node, state: int, first: int, goal: str, step: str, loop, proc) -> None:
+        """Check the move to ``goal`` from every goal in ``state``; a failure is merged into the
+        current log's violation for ``node``."""
         if self.collect_moves:
             self.record_moves(state, goal)
         if self.unknown & self.bit(goal):
@@ -452,6 +472,8 @@ class _Analysis:
                 mine.absorb(found)
 
     def palindrome(self, node: Palindrome, state: int, first: int, loop, proc) -> None:
+        """Check a palindrome: its first step as a move from ``state``, each step inside it against
+        the library's transitions."""
         goals = node.goals
         shown = f"palindrome({', '.join(goals)})"
         self.move(node, state, first, goals[0], f"the first step of {shown}", loop, proc)
@@ -469,6 +491,8 @@ class _Analysis:
                 self.hint([a], b)))
 
     def record_moves(self, state: int, goal: str) -> None:
+        """Note each move from a goal in ``state`` to ``goal`` and whether the library allows it;
+        outside every if, also as unconditional."""
         allowed = self.allowed(goal)
         for source in self.goals_of(state):
             self.moves[(source, goal)] = bool(allowed & self.bit(source))
@@ -476,14 +500,18 @@ class _Analysis:
                 self.unconditional_moves.add((source, goal))
 
     def moves_by_name(self) -> dict[tuple[str, str], bool]:
+        """The moves recorded (pair -> allowed), less those from undeclared goals."""
         return {pair: ok for pair, ok in self.moves.items() if pair[0] not in self.unknown_names()}
 
     def unknown_names(self) -> set[str]:
+        """The names of the goals the library does not declare."""
         return set(self.goals_of(self.unknown))
 
     # --- reporting ------------------------------------------------------------------------------
 
     def hint(self, sources, goal: str) -> str:
+        """The fix for a move from ``sources`` to ``goal``: where each source can go, and where
+        ``goal`` can be reached from."""
         parts = []
         for source in sources:
             after = sorted(self.successors.get(source, ()), key=_natural)
@@ -495,6 +523,8 @@ class _Analysis:
         return "; ".join(parts)
 
     def diagnostics(self) -> list[Diagnostic]:
+        """Every finding, sorted by position: the merged violations, a warning per procedure never
+        called, and the static findings."""
         found = [self.violation(v) for v in self.logs[0].violations.values()]
         for name, proc in self.procs.items():
             if name not in self.logs[0].calls:
@@ -507,6 +537,8 @@ class _Analysis:
         return sorted(found, key=lambda d: (d.line or 0, d.column or 0, order[d.severity], d.message))
 
     def violation(self, v: _Violation) -> Diagnostic:
+        """The error for one merged violation, with notes on the palindrome step, where the robot
+        may be, the repeat's next round and the call chains."""
         bad = self.goals_of(v.bad)
         message = f"no controller from {' or '.join(bad)} to {v.goal} was seen in the demonstrations"
         notes = []
@@ -527,6 +559,8 @@ class _Analysis:
         return Diagnostic(ERROR, line, column, message, self.hint(bad, v.goal))
 
     def call_note(self, v: _Violation) -> str:
+        """Which calls of the procedure lead to the failure: every call, or the first few chains and
+        how many more."""
         # Each chain is walked once, and a failure inside a procedure is reached only through
         # chains that enter it, so equal counts mean every chain fails.
         every = self.logs[0].calls.get(v.proc, 0)
@@ -733,6 +767,8 @@ class _Libraries:
         self.paths: dict[str, str | None] = {}  # program -> its library, for the JSON report
 
     def for_program(self, name: str):
+        """The library for program ``name``: the one given for all, else the nearest library.toml
+        above it (loaded once; a broken one raises for each program)."""
         from inspectlang.language.files import display_name
         from inspectlang.library import nearest_library
 

@@ -308,17 +308,21 @@ class _Validator:
         self.locator = tomlfile.Locator(text)
 
     def fail(self, path: tuple, message: str, fix: str) -> LibraryError:
+        """The LibraryError for the key at ``path``: the message, the fix and where it is in the
+        file."""
         line, column, source = self.locator.find(path)
         return LibraryError(f"{_describe(path)}: {message}", file=self.file or "library.toml",
                             line=line, column=column, source_line=source, hint=fix)
 
     def check_keys(self, table: dict, path: tuple, allowed: tuple[str, ...], what: str) -> None:
+        """Raise for the first key of ``table`` that is not ``allowed``."""
         for key in table:
             if key not in allowed:
                 raise self.fail(path + (key,), f"unknown key {key!r} in {what}",
                                 f"the keys of {what} are {', '.join(allowed)}; remove or rename {key!r}")
 
     def library(self, data: dict) -> Library:
+        """The Library that ``data`` describes: goals, start, rig and controllers, validated."""
         if not isinstance(data, dict):
             raise self.fail((), "a library must be a TOML table", "start from the example in docs/checker.md")
         self.check_keys(data, (), _TOP_KEYS, "a library")
@@ -338,6 +342,7 @@ class _Validator:
         return Library(goals=goals, controllers=controllers, start=start, rig=rig, root=self.root)
 
     def goals(self, table) -> dict[str, Goal]:
+        """The [goals.NAME] tables as Goals by name, validated."""
         if not isinstance(table, dict):
             raise self.fail(("goals",), f"must be a table of goals, not {_type_name(table)}",
                             "declare each goal as its own [goals.NAME] table")
@@ -368,11 +373,14 @@ class _Validator:
         return goals
 
     def finite(self, value, path: tuple, what: str) -> None:
+        """Raise unless ``value`` is a finite number."""
         if not _is_number(value) or not math.isfinite(value):
             shown = _type_name(value) if not _is_number(value) else repr(value)
             raise self.fail(path, f"must be {what}, not {shown}", f"write {path[-1]} = 2.5 (a finite number)")
 
     def controllers(self, entries, goals: dict[str, Goal]) -> dict[tuple[str, str], ControllerSpec]:
+        """The [[controllers]] tables as ControllerSpecs by (from, to): declared ends, one entry per
+        transition, a valid model path and duration."""
         if not isinstance(entries, list):
             raise self.fail(("controllers",), f"must be an array of tables, not {_type_name(entries)}",
                             "write each controller as its own [[controllers]] table")
@@ -416,6 +424,8 @@ class _Validator:
         return controllers
 
     def model(self, value, path: tuple) -> str | None:
+        """A controller's model path, checked to be relative and inside the library folder; None
+        when it has none."""
         if value is None:
             return None
         if not isinstance(value, str) or not value:

@@ -57,6 +57,7 @@ class Alphabet:
 
     @classmethod
     def of_labels(cls, labels) -> "Alphabet":
+        """An alphabet of ``labels``, ids in order of first appearance."""
         alphabet = cls([], [], [], {})
         for label in labels:
             alphabet.label(label)
@@ -81,6 +82,7 @@ class Alphabet:
         self.is_label.append(is_label)
 
     def encode(self, labels) -> np.ndarray:
+        """The ids of ``labels`` as an int64 array (a new label is added)."""
         return np.fromiter((self.label(g) for g in labels), dtype=np.int64, count=len(labels))
 
 

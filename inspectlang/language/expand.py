@@ -35,6 +35,8 @@ class _DryRun(Walker):
         self.budget = limit  # executes (and, with `decide`, idle loop rounds) still allowed
 
     def execute(self, goal: str, node) -> None:
+        """Go to ``goal`` on the library's clock (1 s for a transition without a duration) and
+        record it; past the limit, ExpansionError."""
         if self.budget <= 0:
             self.over_limit(node)
         self.budget -= 1
@@ -43,6 +45,7 @@ class _DryRun(Walker):
         self.goals.append(goal)
 
     def over_limit(self, node):
+        """Raise the ExpansionError for passing the limit, at ``node``."""
         pos = node.pos
         raise ExpansionError(
             f"expansion exceeds the limit of {self.limit:,} executes",
@@ -53,6 +56,8 @@ class _DryRun(Walker):
         )
 
     def next_round(self, loop) -> bool:
+        """Whether ``loop`` runs again; without ``decide`` a round that executed nothing ends it,
+        since every later round is the same."""
         if loop.mark is not None and len(self.goals) == loop.mark:
             # A round that executed nothing left clock and position unchanged, so
             # without `decide` every later round is the same: skip them. With a
@@ -66,6 +71,7 @@ class _DryRun(Walker):
         return super().next_round(loop)
 
     def choose(self, node: If) -> bool:
+        """``decide``'s branch for ``node`` when given, else its condition on the clock."""
         if self.decide is not None:
             return bool(self.decide(node, self.time))
         return self.holds(node.cond)

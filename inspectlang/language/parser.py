@@ -93,6 +93,7 @@ class _Builder(Transformer):
     """
 
     def reset(self, text: str, blank_lines: set[int], want_events: bool) -> None:
+        """Start a parse of ``text``: no comments, events or problems yet."""
         self.text = text
         self.blank_lines = blank_lines
         self.want_events = want_events
@@ -102,9 +103,11 @@ class _Builder(Transformer):
         self.line_firsts: dict[int, int] = {}  # line -> offset of its first token
 
     def on_comment(self, token) -> None:
+        """Lexer callback: keep a comment token for attachment."""
         self.comments.append(token)
 
     def problem(self, token, message: str, hint: str, label: str) -> None:
+        """Note an error at ``token``; the parse goes on, and every problem is raised after it."""
         self.problems.append(ParseError(message, line=token.line, column=token.column,
                                         hint=hint, label=label))
 
@@ -132,13 +135,16 @@ class _Builder(Transformer):
     # statements
 
     def start(self, children):
+        """The program's statements."""
         return children
 
     def execute(self, children):
+        """``execute(G)`` -> Execute."""
         keyword, label, rpar = children
         return self._statement(Execute(label.value, pos=_pos(keyword, rpar)), keyword)
 
     def palindrome(self, children):
+        """``palindrome(G1, ..., Gk)`` -> Palindrome (no goals is a problem)."""
         keyword, rpar = children[0], children[-1]
         goals = [token.value for token in children[1:-1]]
         if not goals:
@@ -149,6 +155,7 @@ class _Builder(Transformer):
         return self._statement(Palindrome(goals, pos=_pos(keyword, rpar)), keyword)
 
     def repeat(self, children):
+        """``repeat N { ... }`` -> Repeat (a bad count is a problem, read as 1)."""
         keyword, count_token, (body, rbrace) = children
         count = self._count(count_token)
         node = Repeat(count, body, pos=_pos(keyword, rbrace))
@@ -188,6 +195,7 @@ class _Builder(Transformer):
         return value
 
     def if_stmt(self, children):
+        """``if COND { ... } else { ... }`` -> If."""
         keyword, cond, (then, then_rbrace) = children[:3]
         orelse = None
         last = then_rbrace
@@ -201,30 +209,36 @@ class _Builder(Transformer):
         return self._statement(node, keyword)
 
     def break_stmt(self, children):
+        """``break`` -> Break."""
         (keyword,) = children
         return self._statement(Break(pos=_pos(keyword, keyword)), keyword)
 
     def const(self, children):
+        """``const NAME = NUMBER`` -> Const."""
         keyword, name, value = children
         node = Const(name.value, self._number(value), pos=_pos(keyword, value))
         return self._statement(node, keyword)
 
     def def_stmt(self, children):
+        """``def NAME { ... }`` -> Def."""
         keyword, name, (body, rbrace) = children
         node = Def(name.value, body, pos=_pos(keyword, rbrace))
         self._closer(rbrace, "close", node)
         return self._statement(node, keyword)
 
     def call(self, children):
+        """``NAME()`` -> Call."""
         name, rpar = children
         return self._statement(Call(name.value, pos=_pos(name, rpar)), name)
 
     def block(self, children):
+        """A block's statements and its closing brace."""
         return children[:-1], children[-1]
 
     # conditions
 
     def compare(self, children):
+        """``timer() OP VALUE`` -> Compare (an unknown operator is a problem)."""
         timer, op, value = children
         if op.value not in COMPARE_OPS:
             self.problem(op, f"unknown operator '{op.value}'",
@@ -234,14 +248,17 @@ class _Builder(Transformer):
                        pos=_pos(timer, value))
 
     def or_(self, children):
+        """``A or B`` -> Or."""
         left, right = children
         return Or(left, right, pos=_span(left.pos, right.pos))
 
     def and_(self, children):
+        """``A and B`` -> And."""
         left, right = children
         return And(left, right, pos=_span(left.pos, right.pos))
 
     def not_(self, children):
+        """``not A`` -> Not."""
         keyword, operand = children
         return Not(operand, pos=SourcePos(keyword.line, keyword.column,
                                           operand.pos.end_line, operand.pos.end_column))
@@ -363,16 +380,19 @@ class _Source:
         self.lines = text.split("\n")
 
     def line_col(self, offset: int) -> tuple[int, int]:
+        """The 1-based (line, column) of character ``offset``."""
         line = self.text.count("\n", 0, offset) + 1
         return line, offset - (self.text.rfind("\n", 0, offset) + 1) + 1
 
     def locate(self, err: InspectError) -> InspectError:
+        """``err`` with this text's file name and its source line filled in."""
         err.file = self.filename
         if err.line is not None and 1 <= err.line <= len(self.lines):
             err.source_line = self.lines[err.line - 1]
         return err
 
     def error(self, message: str, line: int, column: int, hint: str, label: str) -> ParseError:
+        """A ParseError, located in this text."""
         return self.locate(ParseError(message, line=line, column=column, hint=hint, label=label))
 
 
@@ -641,6 +661,8 @@ class _Parser:
         self.lock = threading.Lock()
 
     def parse(self, text: str, filename: str | None) -> Program:
+        """``text`` as a Program; a syntax error raises at once, every other problem (the builder's
+        and validate()'s) in one ErrorGroup."""
         source = _Source(text, filename)
         blank_lines = _blank_lines(text)
         with self.lock, _gc_paused():

@@ -39,6 +39,7 @@ class _Lines:
         self.want_blank = False
 
     def emit(self, line: str) -> None:
+        """Append ``line``, after a blank line when one was asked for and is allowed here."""
         if self.want_blank and not self.fresh:
             self.lines.append("")
         self.want_blank = False
@@ -46,17 +47,21 @@ class _Lines:
         self.fresh = False
 
     def blank(self) -> None:
+        """Ask for a blank line before the next line (dropped where none is allowed)."""
         self.want_blank = True
 
     def open_block(self, line: str) -> None:
+        """Emit the line that opens a block (no blank line may follow it)."""
         self.emit(line)
         self.fresh = True
 
     def close_block(self, line: str) -> None:
+        """Emit the line that closes a block (never after a blank line)."""
         self.want_blank = False  # a blank line just before `}` is dropped
         self.emit(line)
 
     def comments(self, comments, indent: str) -> None:
+        """Emit ``comments`` as ``#`` lines at ``indent``; None stands for a blank line."""
         for text in comments:
             if text is None:
                 self.blank()

@@ -77,6 +77,7 @@ class _Validator:
     # -- reporting ----------------------------------------------------------
 
     def error(self, node: Node | None, path: str, message: str, hint: str, label: str) -> None:
+        """Record a SemanticError at ``node`` (naming ``path`` when it has no position)."""
         pos = getattr(node, "pos", None)
         if pos is None:
             message = f"{message} (at {path})"
@@ -88,6 +89,8 @@ class _Validator:
     # -- the walk -----------------------------------------------------------
 
     def program(self, program: Program) -> None:
+        """Validate a whole program: its definitions, every statement, then the rules across
+        statements (const order, calls, recursion)."""
         if not isinstance(program, Program):
             raise TypeError(f"expected a Program, not {type(program).__name__}")
         self.collect_definitions(program.body)
@@ -102,6 +105,7 @@ class _Validator:
         self.check_recursion()
 
     def collect_definitions(self, body: tuple[Stmt, ...]) -> None:
+        """Record the top-level consts and defs; a name defined twice is an error."""
         for index, stmt in enumerate(body):
             if not isinstance(stmt, (Const, Def)):
                 continue
@@ -119,6 +123,7 @@ class _Validator:
                 self.scope.defs[name] = stmt
 
     def block(self, stmts, path: str, depth: int, in_repeat: bool) -> None:
+        """Validate a block's statements (a block nested more than MAX_DEPTH deep is one error)."""
         if not isinstance(stmts, tuple):
             self.error(None, path, "a block must be a list of statements", "", "type")
             return
@@ -131,6 +136,7 @@ class _Validator:
             self.stmt(stmt, f"{path}[{index}]", depth, in_repeat, top=False)
 
     def stmt(self, stmt, path: str, depth: int, in_repeat: bool, top: bool) -> None:
+        """Validate one statement by its kind."""
         match stmt:
             case Execute(goal=goal):
                 self.goal(stmt, path, goal)
@@ -176,22 +182,27 @@ class _Validator:
                            "use Execute, Palindrome, Repeat, If, Break, Const, Def or Call", "type")
 
     def nested_definition(self, stmt: Stmt, path: str, keyword: str) -> None:
+        """Report a const or def inside a block."""
         self.error(stmt, path, f"'{keyword}' inside a block",
                    f"{keyword} is allowed at the top level only; move it out of the block",
                    f"{keyword}-inside-block")
 
     def goal(self, stmt: Stmt, path: str, goal) -> None:
+        """Report a goal that is not a label."""
         if not isinstance(goal, str) or not GOAL_LABEL.fullmatch(goal):
             self.error(stmt, path, f"{goal!r} is not a goal label",
                        "goal labels are letters, digits and _, e.g. 1, 1W, dock", "label")
 
     def name(self, stmt: Stmt, path: str, name, what: str) -> None:
+        """Report a const or procedure name that is not an identifier or is a keyword."""
         if not isinstance(name, str) or not IDENTIFIER.fullmatch(name) or name in KEYWORDS:
             self.error(stmt, path, f"{name!r} is not a valid {what} name",
                        "names start with a letter or _, then letters, digits, _; "
                        "keywords are reserved", "name")
 
     def count(self, stmt: Repeat, path: str, count) -> None:
+        """Report a repeat count that is not a whole number from 1 to 10^18 (or a const holding
+        one)."""
         if isinstance(count, str):
             self.use_const(count, stmt, path, integer=True)
         elif not is_count(count):
@@ -200,6 +211,7 @@ class _Validator:
                        "bad-count")
 
     def cond(self, cond, path: str, depth: int = 0) -> None:
+        """Validate a condition: its operators, numbers and consts, nested at most MAX_DEPTH deep."""
         if depth > MAX_DEPTH:
             if not self.deep_condition_reported:  # once, not at every branch beyond the cut
                 self.error(cond, path, f"conditions are nested more than {MAX_DEPTH} deep",
@@ -228,6 +240,8 @@ class _Validator:
                            "use Compare, And, Or or Not", "type")
 
     def use_const(self, name: str, node: Node, path: str, integer: bool) -> None:
+        """Note a use of const ``name``; report it when undefined, or when ``integer`` and its value
+        is not a count."""
         const = self.scope.consts.get(name)
         if const is None:
             hint = ("define it at the top with const NAME = NUMBER"
@@ -242,6 +256,7 @@ class _Validator:
     # -- whole-program rules ---------------------------------------------------
 
     def check_const_order(self) -> None:
+        """Report each const used before its definition."""
         for name, node, path, use_index in self.scope.const_uses:
             const = self.scope.consts[name]
             if self.order[id(const)] > use_index:
@@ -250,6 +265,7 @@ class _Validator:
                            f"move const {name} above its first use", "const-after-use")
 
     def check_calls(self) -> None:
+        """Report each call of an undefined procedure."""
         for calls in self.scope.calls.values():
             for call, path in calls:
                 if call.name not in self.scope.defs:

@@ -98,6 +98,7 @@ class Walker:
         """Called when a ``break`` runs, before it unwinds."""
 
     def holds(self, cond) -> bool:
+        """Whether condition ``cond`` holds on the clock (``time``)."""
         match cond:
             case Compare(op=op, value=value):
                 threshold = self.consts[value] if isinstance(value, str) else value

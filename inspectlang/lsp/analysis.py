@@ -359,6 +359,7 @@ class _Recorder(Walker):
         self.spans: dict[tuple[int, int], list] = {}
 
     def block(self, stmts) -> None:
+        """Run ``stmts`` one at a time, noting what each executes."""
         for stmt in stmts:
             before = len(self.goals)
             try:
@@ -367,6 +368,7 @@ class _Recorder(Walker):
                 self.note(stmt, before)
 
     def note(self, stmt, before: int) -> None:
+        """Record what ``stmt`` executed since ``before`` on its first run; count its later runs."""
         if stmt.pos is None:
             return
         span = self.spans.get(_key(stmt))
@@ -376,6 +378,7 @@ class _Recorder(Walker):
             span[2] += 1
 
     def run(self, stmt) -> None:
+        """Run one statement of the dry run."""
         if isinstance(stmt, Execute):
             self.step(stmt.goal)
         elif isinstance(stmt, Palindrome):
@@ -392,6 +395,7 @@ class _Recorder(Walker):
             self.block(self.procedures[stmt.name])
 
     def loop(self, stmt: Repeat) -> None:
+        """Run a repeat; a break or a round that executed nothing ends it."""
         count = self.consts[stmt.count] if isinstance(stmt.count, str) else stmt.count
         for _ in range(int(count)):
             before = len(self.goals)
@@ -403,6 +407,7 @@ class _Recorder(Walker):
                 return  # a round that executed nothing: every later round is the same
 
     def step(self, goal: str) -> None:
+        """Execute ``goal`` on the library's clock; past DRY_RUN_LIMIT executes the dry run stops."""
         if len(self.goals) >= DRY_RUN_LIMIT:
             raise _Stop
         self.time += self.durations.get((self.position, goal), DEFAULT_DURATION)

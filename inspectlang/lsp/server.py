@@ -42,9 +42,11 @@ class InspServer(LanguageServer):
         return None if path is None else self.libraries.get(path)
 
     def lines(self, document) -> list[str]:
+        """The document's lines."""
         return document.source.split("\n")
 
     def to_client(self, document, span: analysis.Span, lines=None) -> types.Range:
+        """``span`` as an LSP Range in the client's position units."""
         lines = lines if lines is not None else self.lines(document)
         codec = self.workspace.position_codec
         start = codec.position_to_client_units(lines, ServerTextPosition(span.line, span.column))
@@ -52,6 +54,7 @@ class InspServer(LanguageServer):
         return types.Range(start=start, end=end)
 
     def from_client(self, document, position: types.Position) -> tuple[int, int]:
+        """The client's ``position`` as a 0-based (line, column) in characters."""
         lines = self.lines(document)
         at = self.workspace.position_codec.position_from_client_units(
             lines, types.Position(line=position.line, character=position.character))
