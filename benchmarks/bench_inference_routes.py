@@ -6,7 +6,8 @@ own sequence (two cycles of 1 2 3 4 1 4 3 2 1) on every shipped rig. Ours and th
 baseline (with --ablate also ours without the standing test) infer from the same
 demonstrations.
 
-Run: .venv/bin/python benchmarks/bench_inference_routes.py [--seeds 2] [--quick] [--out DIR]
+Run: .venv/bin/python benchmarks/bench_inference_routes.py [--seeds 1] [--ablate] [--conditions 0 1 ...]
+     [--quick] [--out DIR]
 
 Prints one table per condition and the misses of ours; writes DIR/routes.json (every score)
 as it goes, so Ctrl-C keeps what was finished.
@@ -38,18 +39,18 @@ def conditions(quick: bool):
     training = list(training_rigs())
     if quick:
         shipped, own, training = shipped[:2], own[:1], training[:1]
-    return [
-        ("shipped rigs", shipped, 0, ("scripted",)),
-        ("scattered layouts (--scatter 4)", training, 4, ("scripted",)),
-        ("own held-out layouts", own, 0, ("scripted",)),
-        ("human-like operator, shipped + own", shipped + own, 0, ("human",)),
-        ("the paper's sequence, shipped rigs", shipped, 0, ("scripted",)),
+    return [  # name, rigs, scattered obstacles, operators, seeds per --seeds
+        ("shipped rigs", shipped, 0, ("scripted",), 1),
+        ("scattered layouts (--scatter 4)", training, 4, ("scripted",), 1),
+        ("own held-out layouts", own, 0, ("scripted",), 4),
+        ("human-like operator, shipped + own", shipped + own, 0, ("human",), 1),
+        ("the paper's sequence, shipped rigs", shipped, 0, ("scripted",), 1),
     ]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=int, default=2)
+    parser.add_argument("--seeds", type=int, default=1, help="seeds per rig (own layouts: 4x)")
     parser.add_argument("--lengths", type=int, nargs="+", default=[5, 9, 12])
     parser.add_argument("--quick", action="store_true", help="two rigs, one seed, routes of 5")
     parser.add_argument("--out", default="/tmp/bench-inference-routes")
@@ -69,14 +70,15 @@ def main() -> None:
     records = []
     try:
         methods = ("ours", "ours-no-standing", "baseline") if args.ablate else ("ours", "baseline")
-        for i, (name, rigs, scatter, operators) in enumerate(conditions(args.quick)):
+        for i, (name, rigs, scatter, operators, times) in enumerate(conditions(args.quick)):
             if args.conditions and i not in args.conditions:
                 continue
             for keep_left in (False, True):
                 for length in ([len(PAPER)] if name.startswith("the paper") else lengths):
                     fixed = PAPER if name.startswith("the paper") else None
                     routes = RouteSettings(length, DIAGONAL, keep_left, scatter, operators, fixed)
-                    scores = evaluate(rigs, seeds, routes=routes, progress=True, methods=methods)
+                    scores = evaluate(rigs, seeds * times, routes=routes, progress=True,
+                                      methods=methods)
                     for s in scores:
                         records.append({"condition": name, "keep_left": keep_left,
                                         "length": length, **asdict(s)})

@@ -8,6 +8,7 @@ Only this module (and tests) read ``demo.truth``.
 from __future__ import annotations
 
 import time
+import zlib
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -165,12 +166,13 @@ def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, rou
 
 
 def record_job(rig, seed: int, operator: str, routes: RouteSettings):
-    """The demonstration of one evaluation job: a seeded random route on ``rig`` (or on a
-    scattered copy of it), driven by ``operator``."""
+    """The demonstration of one evaluation job: a random route on ``rig`` (or on a scattered
+    copy of it), driven by ``operator``. The route is drawn from the seed and the rig's name,
+    so each rig gets its own routes and the same seed always the same one."""
     from inspectlang.inference.corpus import random_route
     from inspectlang.sim.scatter import record_scattered
 
-    rng = np.random.default_rng([seed, 7])
+    rng = np.random.default_rng([seed, 7, zlib.crc32(rig.name.encode())])  # a route per rig too
     start_area = next((n for n, a in rig.areas.items()
                        if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
     route = list(routes.route) if routes.route else \
