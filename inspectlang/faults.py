@@ -85,6 +85,7 @@ class Candidate:
     why: tuple[str, ...]
 
     def describe(self) -> str:
+        """The candidate in words: id, class, how near it came, whether in view and its heat."""
         gap = "touching" if self.distance < TOUCHING else f"{self.distance:.1f} m away"
         parts = [gap] + (["in view"] if self.seen else [])
         if self.heat is not None:
@@ -92,6 +93,7 @@ class Candidate:
         return f"{self.id} ({self.cls}; {', '.join(parts)})"
 
     def to_json(self) -> dict:
+        """The candidate as the trace's ``fault`` event stores it."""
         return {"id": self.id, "class": self.cls, "distance": round(self.distance, 3),
                 "seen": self.seen, "heat": None if self.heat is None else round(self.heat, 4),
                 "why": list(self.why)}
@@ -108,11 +110,13 @@ class Rerun:
     fault: str | None = None
 
     def outcome(self, goal: str) -> str:
+        """How the re-run ended, in words: reaching ``goal`` or its fault, and when."""
         if self.reached:
             return f"reaches {goal} at t = {self.time:.1f} s"
         return f"{REASON_TEXT.get(self.fault, self.fault)} at t = {self.time:.1f} s"
 
     def to_json(self) -> dict:
+        """The re-run as the trace's ``fault`` event stores it."""
         return {"removed": self.removed, "reached": self.reached, "time": round(self.time, 3),
                 "fault": self.fault}
 
@@ -146,6 +150,7 @@ class FaultExplanation:
 
     @property
     def stage(self) -> str:
+        """The stage in words: ``origin -> destination`` and its program line."""
         return f"{self.origin} -> {self.destination}" + (f" (line {self.line})" if self.line else "")
 
     def headline(self) -> str:
@@ -185,6 +190,7 @@ class FaultExplanation:
         return "\n".join(lines)
 
     def to_json(self) -> dict:
+        """The explanation as the trace's ``fault`` event stores it (``from_json`` reads it back)."""
         return {"version": VERSION, "reason": self.reason, "time": round(self.time, 3),
                 "from": self.origin, "to": self.destination, "line": self.line,
                 "controller": self.controller, "rewind": round(self.rewind, 3), "model": self.model,
@@ -258,6 +264,7 @@ class FaultCase:
 
     @property
     def transition(self) -> tuple[str, str]:
+        """The stage's (origin, destination)."""
         return (self.stage.origin, self.stage.destination)
 
     def index_at(self, time: float) -> int:
@@ -265,6 +272,7 @@ class FaultCase:
         return min(int(np.searchsorted(self.times, time - 1e-6)), len(self.times) - 1)
 
     def collisions_by(self, time: float) -> int:
+        """The collision count at ``time``: the last one recorded then or before (0 before any)."""
         return max((count for at, count in self.collisions if at <= time + 1e-6), default=0)
 
 

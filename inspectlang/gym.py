@@ -80,6 +80,8 @@ class RigEnv(gymnasium.Env):
     # --- the Gymnasium API ----------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode on a fresh simulator seeded from the env's generator; returns
+        (observation, info)."""
         super().reset(seed=seed)
         start = self._start_pose()
         self.sim = Simulator(self.rig, seed=int(self.np_random.integers(2**31)), start=start,
@@ -91,6 +93,8 @@ class RigEnv(gymnasium.Env):
         return self._observation(), self._info()
 
     def step(self, action):
+        """Drive one control step under ``action``; returns (observation, reward, terminated,
+        truncated, info)."""
         if self.sim is None:
             raise SimulationError("call reset() before step()")
         self.sim.step(self._command(action))

@@ -462,6 +462,8 @@ class _Record:
         self.plans, self.rollouts = [], {}
 
     def add(self, sim, stage: int, aim, predicted, plan=None, rollouts=None) -> None:
+        """Record one step: time, pose, aim, prediction, stage and plan; the rollouts every
+        SNAPSHOT_EVERY steps."""
         self.times.append(float(sim.time))
         self.poses.append(np.asarray(sim.pose, dtype=np.float64)[:3])
         self.aims.append((math.nan, math.nan) if aim is None else aim)
@@ -472,6 +474,8 @@ class _Record:
             self.rollouts[len(self.times) - 1] = np.asarray(rollouts, np.float32)
 
     def plan_array(self) -> np.ndarray:
+        """The plans as one (steps, knots, 2) float32 array, NaN where a step has no plan or a
+        shorter one."""
         knots = max((len(p) for p in self.plans if p is not None), default=0)
         plans = np.full((len(self.plans), knots, 2), np.nan, np.float32)
         for i, p in enumerate(self.plans):
@@ -480,6 +484,8 @@ class _Record:
         return plans
 
     def arrays(self):
+        """(times, poses, aims, predicted, stages) as arrays; predicted is NaN where a step has no
+        prediction."""
         horizons = max((len(p) for p in self.predicted if p is not None), default=0)
         predicted = np.full((len(self.predicted), horizons, 2), np.nan)
         for i, p in enumerate(self.predicted):

@@ -21,6 +21,7 @@ def set_quiet(quiet: bool) -> None:
 
 
 def quiet() -> bool:
+    """Whether ``-q/--quiet`` was given."""
     return _quiet
 
 

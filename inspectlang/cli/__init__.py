@@ -70,6 +70,8 @@ def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``) and return the exit status; an
+    InspectError is printed, Ctrl-C is 130."""
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_module_for(argv))
     args = parser.parse_args(argv)

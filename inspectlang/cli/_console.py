@@ -19,6 +19,7 @@ def add_quiet(parser: argparse.ArgumentParser) -> None:
 
 
 def add_color(parser: argparse.ArgumentParser) -> None:
+    """Add the ``--color auto|always|never`` option to ``parser``."""
     parser.add_argument("--color", choices=COLOR_CHOICES, default="auto",
                         help="colour the output: auto (on a terminal, unless NO_COLOR is set or "
                         "TERM=dumb), always or never")

@@ -6,6 +6,7 @@ from inspectlang.cli.control import CONTROLLER_CHOICES, CONTROLLER_HELP
 
 
 def register(experiments) -> None:
+    """Add `inspectlang evaluate control` to the experiments."""
     parser = experiments.add_parser(
         "control", help="MPC vs the proportional baseline on training and held-out layouts",
         description="Run each program on each rig with both controllers for the same seeds, in "

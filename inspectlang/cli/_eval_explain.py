@@ -4,6 +4,7 @@ from __future__ import annotations
 
 
 def register(experiments) -> None:
+    """Add `inspectlang evaluate explain` to the experiments."""
     parser = experiments.add_parser(
         "explain", help="salient-object explanations against the simulator's truth",
         description="Explain sampled frames of demonstrations with the library's behaviour "

@@ -24,6 +24,7 @@ def _sections(parser: argparse.ArgumentParser, prefix: str):
 
 
 def render() -> str:
+    """The CLI reference as markdown: the help of every command, at a fixed width."""
     from inspectlang.cli import build_parser
 
     old = os.environ.get("COLUMNS")
@@ -47,6 +48,7 @@ def render() -> str:
 
 
 def main(argv: list[str]) -> int:
+    """Write the CLI reference to ``argv[0]`` (default docs/cli.md)."""
     target = Path(argv[0]) if argv else Path("docs/cli.md")
     from inspectlang.fileio import write_atomic
 

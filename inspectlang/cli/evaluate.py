@@ -15,6 +15,8 @@ _PREFIX = "_eval_"
 
 
 def register(sub) -> None:
+    """Add `inspectlang evaluate`, with one experiment per ``cli/_eval_*.py`` module, to the CLI's
+    subcommands."""
     parser = sub.add_parser(
         "evaluate",
         help="measure ours against the baseline on the simulator's ground truth",

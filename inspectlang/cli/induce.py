@@ -8,6 +8,7 @@ from inspectlang.errors import UsageError
 
 
 def register(sub) -> None:
+    """Add `inspectlang induce` to the CLI's subcommands."""
     parser = sub.add_parser(
         "induce",
         help="write the smallest program that executes a goal sequence",
@@ -48,6 +49,8 @@ def _edits(text: str) -> int:
 
 
 def handler(args) -> int:
+    """`inspectlang induce`: the smallest program for the goal sequences given, to stdout or
+    ``--output``."""
     from inspectlang.inducer import induce_report, read_goals_file
     from inspectlang.language.printer import pretty
 

@@ -6,6 +6,7 @@ from inspectlang.errors import UsageError
 
 
 def register(sub) -> None:
+    """Add `inspectlang lsp` to the CLI's subcommands."""
     parser = sub.add_parser(
         "lsp", help="run the .insp language server for editors (stdio)",
         description="Speak the Language Server Protocol on standard input and output: "
@@ -22,6 +23,8 @@ def register(sub) -> None:
 
 
 def lsp_command(args) -> int:
+    """`inspectlang lsp`: serve the language server on stdio (a UsageError when the [lsp] extra is
+    missing)."""
     try:
         from inspectlang.lsp.server import serve
     except ImportError as err:

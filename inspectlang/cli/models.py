@@ -6,6 +6,7 @@ from pathlib import Path
 
 
 def register(sub) -> None:
+    """Add `inspectlang models` to the CLI's subcommands."""
     parser = sub.add_parser(
         "models",
         help="train the shipped attribution network from the training layouts (make models)",
@@ -33,6 +34,8 @@ def register(sub) -> None:
 
 
 def handler(args) -> int:
+    """`inspectlang models`: train the shipped attribution network (with ``--shared``, the shared
+    model's prior) and write it with its figures."""
     import sys
 
     import numpy as np

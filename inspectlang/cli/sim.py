@@ -8,6 +8,7 @@ import sys
 
 
 def register(sub) -> None:
+    """Add `rigs`, `demo`, `render` and `teleop` to the CLI's subcommands."""
     rigs = sub.add_parser("rigs", help="list the shipped rigs",
                           description="List the shipped rigs with their split (default, train, "
                                       "heldout), obstacle count and description.")

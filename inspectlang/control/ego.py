@@ -110,19 +110,23 @@ class EgoPairs:
 
     @classmethod
     def empty(cls, size: int = CROP_SIZE, horizons: int = len(HORIZONS)) -> "EgoPairs":
+        """No pairs, with the array shapes of ``size`` crops and ``horizons`` targets."""
         return cls(np.zeros((0, 1, size, size), np.uint8), np.zeros((0, len(EGO_FEATURES)), np.float32),
                    np.zeros((0, horizons, 2), np.float32), np.zeros(0, np.int8), np.zeros(0, np.int32))
 
     def extend(self, other: "EgoPairs") -> "EgoPairs":
+        """These pairs followed by ``other``'s, as new EgoPairs."""
         return EgoPairs(*(np.concatenate([a, b]) for a, b in
                           zip((self.crops, self.states, self.targets, self.source, self.group),
                               (other.crops, other.states, other.targets, other.source, other.group))))
 
     def subset(self, mask) -> "EgoPairs":
+        """The pairs ``mask`` selects (a boolean mask or indices)."""
         return EgoPairs(self.crops[mask], self.states[mask], self.targets[mask], self.source[mask],
                         self.group[mask])
 
     def counts(self) -> dict[str, int]:
+        """How many pairs came from each source, by name."""
         return {name: int((self.source == i).sum()) for i, name in enumerate(SOURCES)}
 
 

@@ -232,6 +232,8 @@ class _TrainingState:
 
     @classmethod
     def fresh(cls, seed: int) -> "_TrainingState":
+        """The state before the first epoch, its numpy and torch generators seeded from ``seed``
+        (torch's global generator is left as it was)."""
         with torch.random.fork_rng(devices=[]):
             torch.manual_seed(seed)
             torch_rng = torch.get_rng_state()
@@ -239,6 +241,8 @@ class _TrainingState:
                    np.random.PCG64(seed).state, torch_rng, 0.0)
 
     def after_epoch(self, train_loss, val_loss, model, rng) -> "_TrainingState":
+        """The state after one more epoch: the losses appended, and the model's weights kept when
+        its validation loss is the best so far."""
         better = val_loss < self.best_loss
         best_state = ({k: v.detach().clone() for k, v in model.net.state_dict().items()}
                       if better else self.best_state)

@@ -69,6 +69,7 @@ class ControlEvaluation:
         return rows
 
     def by_rig(self) -> list[dict]:
+        """One row per (split, rig, controller), as in :meth:`summary` with a ``rig`` key."""
         keys = sorted({(r.split, r.rig, r.controller) for r in self.records})
         return [_row(split, controller, [r for r in self.records
                                          if (r.split, r.rig, r.controller) == (split, rig, controller)],

@@ -47,6 +47,7 @@ class FrameRecord:
 
     @property
     def detected(self) -> bool:
+        """Whether the explanation flags an obstacle that is ahead."""
         return bool(set(self.ahead) & set(self.flagged))
 
     @property
@@ -66,14 +67,18 @@ class ExplainEvaluation:
 
     @property
     def ahead_frames(self) -> tuple[FrameRecord, ...]:
+        """The frames with an obstacle ahead."""
         return tuple(r for r in self.records if r.ahead)
 
     @property
     def detection_rate(self) -> float | None:
+        """Share of the frames with an obstacle ahead whose explanation flags one (None: no such
+        frame)."""
         return _rate(self.ahead_frames, lambda r: r.detected)
 
     @property
     def unseen_rate(self) -> float | None:
+        """Share of the frames flagging an object the finer camera does not see (None: no frames)."""
         return _rate(self.records, lambda r: bool(r.unseen))
 
     def detection_at(self, threshold: float) -> float | None:
@@ -109,6 +114,8 @@ class ExplainEvaluation:
         return _rate([r for r in self.operator_frames if r.operator_detected], lambda r: r.detected)
 
     def by_transition(self) -> list[dict]:
+        """Per transition: its frames, those with an obstacle ahead, those detected and those
+        flagging an unseen object."""
         rows = []
         for pair in sorted({r.transition for r in self.records}):
             mine = [r for r in self.records if r.transition == pair]

@@ -159,6 +159,7 @@ class _Occluder:
             self._prepare_first_layer()
 
     def base(self):
+        """The predicted positions for the whole crop, nothing occluded."""
         return self._outputs(self._forward(self.image[None]))[0]
 
     def change(self, chunk: np.ndarray, base) -> np.ndarray:

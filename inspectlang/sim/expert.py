@@ -40,6 +40,8 @@ class Expert:
                                         return_predecessors=True)
 
     def reachable_from(self, xy) -> bool:
+        """Whether the goal can be reached from ``xy`` on the planner's grid (False when the robot
+        is boxed in)."""
         try:
             return bool(np.isfinite(self.cost[self.planner._entry(xy)]))
         except Exception:  # boxed in: no clear cell near the robot

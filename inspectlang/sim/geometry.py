@@ -54,6 +54,7 @@ def edges(poly: Polygon):
 
 
 def point_segment_distance(p: Point, a: Point, b: Point) -> float:
+    """Distance from ``p`` to the segment from ``a`` to ``b``."""
     ax, ay = a
     dx, dy = b[0] - ax, b[1] - ay
     length2 = dx * dx + dy * dy

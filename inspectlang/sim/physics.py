@@ -174,6 +174,7 @@ class Simulator:
 
     @property
     def time(self) -> float:
+        """Simulated seconds since the start (control steps x CONTROL_DT)."""
         return self.steps * CONTROL_DT
 
     @property
@@ -262,16 +263,19 @@ class Simulator:
     # ----- sensors ------------------------------------------------------------------------
 
     def render_top_view(self, resolution: float = 0.1) -> np.ndarray:
+        """The scene as it is now as a top-view image (``sensors.render_top_view``)."""
         from inspectlang.sim import sensors
 
         return sensors.render_top_view(self.scene, resolution)
 
     def crop(self, size: int = 100, **options) -> np.ndarray:
+        """The robot-centred crop of the scene as it is now (``sensors.crop``)."""
         from inspectlang.sim import sensors
 
         return sensors.crop(self.scene, self.pose, size=size, **options)
 
     def onboard(self, **options):
+        """What the on-board camera sees from the robot's pose (``sensors.onboard``)."""
         from inspectlang.sim import sensors
 
         return sensors.onboard(self.scene, self.pose, **options)

@@ -27,6 +27,7 @@ class Session:
         self.samples: list[tuple] = []
 
     def step(self, action: Action) -> None:
+        """Record the time, pose, velocity and ``action``, then drive one control step under it."""
         self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, int(action)))
         self.sim.step(action)
 
