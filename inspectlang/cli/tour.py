@@ -7,6 +7,7 @@ STAGE_NAMES = ("demos", "infer", "induce", "check", "train", "run", "explain")
 
 
 def register(sub) -> None:
+    """Add `inspectlang tour` to the CLI's subcommands."""
     parser = sub.add_parser(
         "tour",
         help="run the whole method end to end on the built-in rigs and write a report",
