@@ -92,11 +92,33 @@ def plot_run(result, rig, path, title: str | None = None, library=None,
         _draw_goals(ax, library)
     draw_run(ax, result)
     outcome = "completed" if result.completed else f"fault: {result.fault.reason}"
-    who = f"{controller} on " if controller else ""
-    ax.set_title(title or f"{who}{rig.name}: {outcome}, {result.time:.0f} s, "
-                          f"{plural(result.collisions, 'collision')}", fontsize=9)
+    who = controllers_used(result, controller) or controller
+    head = f"{who} on {rig.name}" if who else rig.name
+    tail = f"{outcome}, {result.time:.0f} s, {plural(result.collisions, 'collision')}"
+    ax.set_title(title or (f"{head}:\n{tail}" if len(head) + len(tail) > 70 else f"{head}: {tail}"),
+                 fontsize=9)
     ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
     return _save(fig, path)
+
+
+def controllers_used(result, chosen: str | None = None, most: int = 2) -> str:
+    """The controllers a run drove with, as its trace's events name them: ``chosen`` (the one
+    asked for) or else the one used most, then each other one with the moves it drove (at most
+    ``most`` named), e.g. ``"mpc (proportional-mppi for origin → 1)"``; empty when no
+    controller started."""
+    moves: dict[str, list[str]] = {}
+    for event in result.events:
+        if event.get("event") == "controller_started":
+            moves.setdefault(str(event.get("kind")), []).append(f"{event.get('from')} → {event.get('to')}")
+    if not moves:
+        return ""
+    main = chosen if chosen in moves else max(moves, key=lambda kind: len(moves[kind]))
+    others = []
+    for kind, taken in moves.items():
+        if kind != main:
+            named = ", ".join(taken[:most]) + (f" and {len(taken) - most} more" if len(taken) > most else "")
+            others.append(f"{kind} for {named}")
+    return main + (f" ({'; '.join(others)})" if others else "")
 
 
 def plot_comparison(runs: dict, rig, path, title: str | None = None) -> Path:

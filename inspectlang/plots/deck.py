@@ -123,12 +123,13 @@ def demo_picture(demo, out: str | Path, *, title: str | None = None) -> Path:
 
 
 def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
-                   progress: bool = False, dpi: int = 80) -> Path:
-    """GIF of a demonstration: the robot driving, its trail coloured by time.
+                   progress: bool = False, dpi: int = 100) -> Path:
+    """GIF of a demonstration: the robot driving, its trail coloured by time, and a title
+    (operator, rig, clock) as large as a figure title.
 
     ``speed`` is the multiple of real time (10 = one frame per second of demonstration at
-    10 fps). The deck is drawn once by matplotlib; each frame adds the new trail and the robot
-    with PIL, so long demonstrations animate in seconds.
+    10 fps). The deck is drawn once by matplotlib at ``dpi``; each frame adds the new trail,
+    the robot and the title with PIL, so long demonstrations animate in seconds.
     """
     from PIL import Image, ImageDraw
 
@@ -140,14 +141,17 @@ def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
     if frames[-1] != len(demo) - 1:
         frames.append(len(demo) - 1)
     fig, ax = _figure(demo.rig)
+    fig.set_dpi(dpi)
     draw_deck(ax, demo.rig)
-    ax.set_title(" ", fontsize=10)  # room for the caption drawn on each frame
+    ax.set_title(" ", fontsize=GIF_TITLE_PT, pad=8)  # room for the title drawn on each frame
     fig.tight_layout()
     fig.canvas.draw()
     background = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    height = background.shape[0]
+    height, width = background.shape[:2]
     box = ax.get_window_extent()
-    caption_at = (float(box.x0), float(height - box.y1 - 16))
+    caption = f"{demo.operator} demonstration on {demo.rig.name}   t = {{:6.1f}} s"
+    font = _title_font(round(GIF_TITLE_PT * dpi / 72), caption.format(demo.t[-1]), width - box.x0)
+    caption_at = (float(box.x0), float(height - box.y1 - 6))  # its left end, just above the deck
 
     def to_pixels(xy):
         disp = ax.transData.transform(np.asarray(xy, float).reshape(-1, 2))
@@ -171,8 +175,7 @@ def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
         ink.polygon(to_pixels(robot_polygon(x, y, theta)), fill=(242, 194, 0), outline=(0, 0, 0))
         ink.line(to_pixels([(x, y), (x + 0.6 * math.cos(theta), y + 0.6 * math.sin(theta))]),
                  fill=(0, 0, 0), width=2)
-        ink.text(caption_at, f"{demo.operator} demonstration on {demo.rig.name}   "
-                 f"t = {demo.t[i]:6.1f} s", fill=(0, 0, 0))
+        ink.text(caption_at, caption.format(demo.t[i]), fill=(0, 0, 0), font=font, anchor="ld")
         images.append(frame.convert("P", palette=Image.Palette.ADAPTIVE, colors=128))
         if bar is not None:
             bar.update(1)
@@ -183,6 +186,23 @@ def demo_animation(demo, out: str | Path, *, fps: int = 10, speed: float = 10.0,
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=int(round(1000 / fps)), loop=0)
     return out
+
+
+GIF_TITLE_PT = 13  # the animation's title, in points (a figure title's size)
+
+
+def _title_font(pixels: int, text: str, room: float):
+    """Matplotlib's own sans-serif font at ``pixels``, made smaller only if ``text`` would not
+    fit in ``room`` pixels (PIL's built-in bitmap font is too small to read)."""
+    from matplotlib import font_manager
+    from PIL import ImageFont
+
+    path = font_manager.findfont(font_manager.FontProperties(family=["sans-serif"]))
+    font = ImageFont.truetype(path, pixels)
+    while pixels > 10 and font.getlength(text) > room - 4:
+        pixels -= 1
+        font = ImageFont.truetype(path, pixels)
+    return font
 
 
 def _bar(progress: bool, total: int):

@@ -151,7 +151,10 @@ def _explained_text(explanation) -> str:
 
 def plot_counterfactual(cf, out: str | Path) -> Path:
     """The scene as it was and as edited, each with its predicted path, and their divergence."""
-    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8), gridspec_kw={"width_ratios": [1, 1, 0.8]})
+    # constrained layout spaces the panels by their labels, so the bar chart's axis label
+    # (wider as its tick labels get longer) never runs into the edited scene
+    fig, axes = plt.subplots(1, 3, figsize=(14, 4.8), gridspec_kw={"width_ratios": [1, 1, 0.8]},
+                             layout="constrained")
     frame = cf.frame
     axes[0].imshow(cf.original_crop, extent=frame.extent, interpolation="nearest")
     _predicted(axes[0], cf.pose, cf.original, cf.horizons, colour=PREDICTION_COLOUR, label="original")
