@@ -8,6 +8,9 @@ from pathlib import Path
 from typing import Any
 
 from inspectlang.fileio import write_atomic
+from inspectlang.words import plural
+
+NONE = "–"  # a table cell with no value
 
 STYLE = """
 body { font-family: system-ui, sans-serif; max-width: 980px; margin: 2em auto; padding: 0 1em;
@@ -38,7 +41,7 @@ def write_report(out: Path, summary: dict[str, Any]) -> Path:
     page = (f"<!doctype html><html><head><meta charset='utf-8'><title>inspectlang tour</title>"
             f"<style>{STYLE}{_pygments_css()}</style></head><body>"
             f"<h1>inspectlang tour</h1><p class='muted'>inspectlang {html.escape(summary['version'])}; "
-            f"every number below was measured in this run.</p>{body}</body></html>")
+            f"every number below was measured by the tour{_measured(summary)}.</p>{body}</body></html>")
     path = out / "report.html"
     write_atomic(path, page)
     return path
@@ -85,16 +88,21 @@ def _induction(s) -> str:
 def _checking(out: Path, s) -> str:
     if not s:
         return ""
-    parts = ["<h2>4. Checking programs against the library</h2>"]
-    for name, title in (("synthesised", "The synthesised timer program"),
-                        ("broken", "A deliberately broken variant")):
+    parts = ["<h2>4. Checking programs against the library</h2>"
+             "<p>The program checked and run from here on is <code>timer_patrol.insp</code>, the "
+             "paper's Listing 2: written by hand from the program induced from the patrol, with "
+             "a timer check added (it ships in <code>stdlib/programs</code>). The checker proves, "
+             "before anything runs, that every controller it may need was demonstrated.</p>"]
+    for name, title in (("synthesised", "Listing 2 (timer_patrol.insp)"),
+                        ("broken", "A deliberately broken variant (broken.insp)")):
         entry = s[name]
-        verdict = "accepted" if entry["errors"] == 0 else f"rejected ({entry['errors']} error(s))"
+        verdict = ("accepted" if entry["errors"] == 0
+                   else f"rejected ({plural(entry['errors'], 'error')})")
         parts.append(f"<h3>{title}: {verdict}</h3>{_program(entry['program'])}")
         if entry["diagnostics"]:
             parts.append("<pre>" + html.escape("\n".join(entry["diagnostics"])) + "</pre>")
     parts.append(_figure(out / "check" / "graph.png", "Transitions seen in the demonstrations, "
-                         "the synthesised program overlaid."))
+                         "Listing 2 overlaid."))
     return "".join(parts)
 
 
@@ -105,7 +113,7 @@ def _training(s) -> str:
         return _shared_training(s)
     keys = [k for k in s["transitions"][0] if k != "transition"]
     rows = [[" → ".join(t["transition"])] + [_fmt(t[k]) for k in keys] for t in s["transitions"]]
-    return (f"<h2>5. Behaviour models</h2><p>{len(rows)} models trained in {s['seconds']} s.</p>"
+    return (f"<h2>5. Behaviour models</h2><p>{plural(len(rows), 'model')} trained in {s['seconds']} s.</p>"
             + _table(["transition"] + keys, rows))
 
 
@@ -132,7 +140,7 @@ def _running(out: Path, s) -> str:
         return ""
     rows = [[c, "yes" if s[c]["completed"] else "no", s[c]["collisions"], s[c]["seconds"],
              " ".join(s[c]["arrivals"]), s[c]["fault"] or ""] for c in ("mpc", "proportional")]
-    return (f"<h2>6. The synthesised program on the held-out deck <code>{html.escape(s['rig'])}</code></h2>"
+    return (f"<h2>6. Listing 2 on the held-out deck <code>{html.escape(s['rig'])}</code></h2>"
             + _table(["controller", "completed", "collisions", "seconds", "arrivals", "fault"], rows)
             + _figure(out / "run" / "runs.png", "MPC with the learned models against the proportional baseline.")
             + _figure(out / "run" / "mpc.png", "The MPC run in the paper's style: the model's predicted "
@@ -152,9 +160,31 @@ def _explaining(out: Path, s) -> str:
 
 
 def _timings(summary) -> str:
-    rows = [[name, "cached" if summary["cached"][name] else "ran", seconds]
+    elsewhere = summary.get("measured_on") or {}
+    rows = [[name, _state(summary["cached"][name], seconds, elsewhere.get(name)), seconds]
             for name, seconds in summary["seconds"].items()]
-    return "<h2>Stages</h2>" + _table(["stage", "state", "seconds"], rows)
+    where = (f"<p>Measured on {html.escape(summary['machine'])}.</p>" if summary.get("machine")
+             else "")
+    return ("<h2>Stages</h2>" + where + _table(["stage", "state", "seconds"], rows)
+            + ("<p class='muted'>A cached stage was not run again: its seconds are those measured "
+               "when it ran.</p>" if any(summary["cached"].values()) else ""))
+
+
+def _state(cached: bool, seconds, machine: str | None) -> str:
+    if not cached:
+        return "ran"
+    if seconds is None:
+        return "cached (its time was not recorded)"
+    return "cached" + (f" (measured on {machine})" if machine else " (time measured when it ran)")
+
+
+def _measured(summary) -> str:
+    machine = summary.get("machine")
+    if not machine:
+        return ""
+    if summary.get("measured_on"):
+        return ", on the machines listed under Stages"
+    return f", on {html.escape(machine)}"
 
 
 # ---- pieces -------------------------------------------------------------------------------
@@ -162,7 +192,8 @@ def _timings(summary) -> str:
 
 def _table(header: list[str], rows: list[list[Any]]) -> str:
     head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
-    body = "".join("<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>"
+    body = "".join("<tr>" + "".join(f"<td>{html.escape(NONE if c is None else str(c))}</td>"
+                                    for c in row) + "</tr>"
                    for row in rows)
     return f"<table><tr>{head}</tr>{body}</table>"
 
@@ -191,4 +222,6 @@ def _pygments_css() -> str:
 
 
 def _fmt(value) -> str:
+    if value is None:
+        return NONE
     return f"{value:.4g}" if isinstance(value, float) else str(value)

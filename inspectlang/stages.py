@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
@@ -36,6 +37,10 @@ class StageResult:
     folder: Path
     cached: bool
     files: dict[str, str] = field(default_factory=dict)  # relative path -> sha256
+    # How long the stage took when it ran, and on what machine (see :func:`machine`): a
+    # cached result keeps the measurement of the run that made it (None in old manifests).
+    seconds: float | None = None
+    machine: str | None = None
 
 
 @dataclass
@@ -89,12 +94,16 @@ class Pipeline:
         folder.mkdir(parents=True, exist_ok=True)
         (folder / MANIFEST).unlink(missing_ok=True)
         context = StageContext(folder, stage.params, {n: self.results[n] for n in stage.after})
+        started = time.perf_counter()
         summary = stage.run(context)
+        seconds = round(time.perf_counter() - started, 2)
         files = {str(p.relative_to(folder)): file_digest(p) for p in sorted(folder.rglob("*"))
                  if p.is_file() and p.name != MANIFEST}
-        manifest = {"key": key, "summary": summary, "files": files}
+        manifest = {"key": key, "summary": summary, "files": files, "seconds": seconds,
+                    "machine": machine()}
         write_atomic(folder / MANIFEST, json.dumps(manifest, indent=2, default=str))
-        result = StageResult(stage.name, summary, folder, cached=False, files=files)
+        result = StageResult(stage.name, summary, folder, cached=False, files=files,
+                             seconds=seconds, machine=machine())
         self.results[stage.name] = result
         return result
 
@@ -108,4 +117,34 @@ class Pipeline:
         files = manifest.get("files", {})
         if not all((folder / rel).is_file() for rel in files):
             return None
-        return StageResult(folder.name, manifest.get("summary", {}), folder, cached=True, files=files)
+        return StageResult(folder.name, manifest.get("summary", {}), folder, cached=True, files=files,
+                           seconds=manifest.get("seconds"), machine=manifest.get("machine"))
+
+
+def machine() -> str:
+    """The machine timings come from, in one line: system, processor, CPUs this process may
+    use, and the Python version."""
+    import os
+    import platform
+
+    from inspectlang.words import plural
+
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        cpus = os.cpu_count() or 1
+    return (f"{platform.system()} {platform.release()} {platform.machine()}, {_processor()}, "
+            f"{plural(cpus, 'CPU')}, Python {platform.python_version()}")
+
+
+def _processor() -> str:
+    import platform
+
+    try:
+        with open("/proc/cpuinfo", encoding="utf-8") as info:
+            for line in info:
+                if line.startswith("model name"):
+                    return " ".join(line.split(":", 1)[1].split())
+    except OSError:
+        pass
+    return platform.processor() or "unknown processor"

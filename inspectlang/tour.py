@@ -18,9 +18,13 @@ from typing import Any
 from inspectlang import __version__
 from inspectlang.errors import InspectError, UsageError
 from inspectlang.fileio import write_atomic
-from inspectlang.stages import Pipeline, Stage, StageContext
+from inspectlang.progress import showing
+from inspectlang.stages import Pipeline, Stage, StageContext, machine
+from inspectlang.words import plural
 
 PAPER_ROUTE = "1 2 3 4 1 4 3 2 1 2 3 4 1 4 3 2 1"  # the paper's patrol, twice round
+# The paper's Listing 2: written by hand from the program induced from the patrol (a timer
+# check added), shipped in stdlib/programs. Its summary keys still say "synthesised".
 SYNTHESISED_PROGRAM = "timer_patrol.insp"
 
 
@@ -109,25 +113,25 @@ def _induce(ctx: StageContext) -> dict[str, Any]:
 def _check(ctx: StageContext) -> dict[str, Any]:
     from inspectlang.checker import check
     from inspectlang.language.parser import parse
-    from inspectlang.language.printer import pretty
     from inspectlang.library import Library
 
     library = Library.load(ctx.input("infer").folder / "library")
     source = _stdlib_program(SYNTHESISED_PROGRAM)
     program = parse(source, filename=SYNTHESISED_PROGRAM)
-    broken = _break_program(program, library)
-    broken_text = pretty(broken)
+    broken_text = _break_program(source, program, library)
+    broken = parse(broken_text, filename="broken.insp")  # so diagnostics point at its own lines
     write_atomic(ctx.folder / "broken.insp", broken_text)
     report = {}
-    for name, text, prog in (("synthesised", source, program), ("broken", broken_text, broken)):
+    for name, filename, text, prog in (("synthesised", SYNTHESISED_PROGRAM, source, program),
+                                       ("broken", "broken.insp", broken_text, broken)):
         found = check(prog, library)
         report[name] = {"program": text, "errors": sum(d.severity == "error" for d in found),
-                        "diagnostics": [d.format(f"{name}.insp", text) for d in found]}
+                        "diagnostics": [d.format(filename, text) for d in found]}
     from inspectlang.checker import classify_moves
     from inspectlang.plots.graph import plot_transition_graph
 
     plot_transition_graph(library, ctx.folder / "graph.png", classify_moves(program, library),
-                          title="library transitions, synthesised program overlaid")
+                          title=f"library transitions, Listing 2 ({SYNTHESISED_PROGRAM}) overlaid")
     return report
 
 
@@ -144,7 +148,7 @@ def _train(ctx: StageContext) -> dict[str, Any]:
                      dagger_epochs=p["dagger_epochs"], prior=p["prior"], batch_size=128,
                      learning_rate=2e-3)
     started = time.perf_counter()
-    report = train_library(library_dir, config)
+    report = train_library(library_dir, config, progress=showing())
     return {"seconds": round(time.perf_counter() - started, 1),
             "transitions": [asdict(t) for t in report.transitions],
             "shared": None if report.shared is None else asdict(report.shared)}
@@ -162,7 +166,7 @@ def _run(ctx: StageContext) -> dict[str, Any]:
     results, summary = {}, {"rig": rig.name}
     for controller in ("mpc", "proportional"):
         result = run(program, library, rig, controller=controller, seed=ctx.params["seed"],
-                     trace=ctx.folder / f"trace_{controller}.jsonl", progress=True)
+                     trace=ctx.folder / f"trace_{controller}.jsonl", progress=showing())
         results[controller] = result
         summary[controller] = {
             "completed": bool(result.completed), "seconds": round(float(result.time), 1),
@@ -170,7 +174,8 @@ def _run(ctx: StageContext) -> dict[str, Any]:
             "fault": None if result.fault is None else str(result.fault.message),
         }
     plot_comparison(results, rig, ctx.folder / "runs.png",
-                    title=f"synthesised program on held-out {rig.name}: MPC (red) vs baseline (blue)")
+                    title=f"Listing 2 ({SYNTHESISED_PROGRAM}) on held-out {rig.name}: "
+                          "MPC (red) vs the proportional baseline (blue)")
     from inspectlang.plots.control import plot_run
 
     plot_run(results["mpc"], rig, ctx.folder / "mpc.png", library=library, controller="mpc",
@@ -304,21 +309,23 @@ def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, for
         Stage("infer", "Infer goals (ours and the Burke 2019 baseline)", _infer, ("demos",),
               params={k: params[k] for k in ("particles", "seed")}),
         Stage("induce", "Induce the program", _induce, ("infer",)),
-        Stage("check", "Check a synthesised program and a broken one", _check, ("infer",)),
+        Stage("check", "Check Listing 2 and a broken variant", _check, ("infer",)),
         Stage("train", "Train behaviour models", _train, ("infer",),
               params={k: params[k] for k in ("epochs", "generated", "dagger_rounds",
                                              "dagger_episodes", "dagger_epochs", "prior", "seed")}),
-        Stage("run", "Run the synthesised program on a held-out deck", _run, ("train",),
+        Stage("run", "Run Listing 2 on a held-out deck", _run, ("train",),
               params={k: params[k] for k in ("heldout_rig", "seed")}),
         Stage("explain", "Explain one decision", _explain, ("train", "run"),
               params={k: params[k] for k in ("heldout_rig",)}),
     ]
-    timings = {}
+    timings, here = {}, machine()
     for number, stage in enumerate(stages, start=1):
-        started = time.perf_counter()
         result = pipeline.run(stage, force=force)
-        timings[stage.name] = round(time.perf_counter() - started, 2)
-        state = "cached" if result.cached else f"{timings[stage.name]:.1f} s"
+        # A cached stage keeps the time measured when it ran (None if its manifest predates that).
+        timings[stage.name] = seconds = result.seconds
+        state = "" if seconds is None else f"{seconds:.1f} s"
+        if result.cached:
+            state = "cached" + (f", measured {state}" if state else "")
         echo(f"[{number}/{len(stages) + 1}] {stage.title}: {_one_line(stage.name, result.summary)} ({state})")
         if stage.name == until:
             break
@@ -328,6 +335,10 @@ def tour(out: str | Path = "tour-out", config: TourConfig = TourConfig(), *, for
         "stages": {name: r.summary for name, r in pipeline.results.items()},
         "cached": {name: r.cached for name, r in pipeline.results.items()},
         "seconds": timings,
+        "machine": here,  # where the stages that ran were timed
+        # cached stages whose times were measured on another machine
+        "measured_on": {name: r.machine for name, r in pipeline.results.items()
+                        if r.cached and r.machine != here},
     }
     from inspectlang.report import write_report
 
@@ -347,8 +358,8 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
     if name == "induce":
         return f"program of size {s['size']} (flat: {s['flat_size']})"
     if name == "check":
-        return (f"synthesised program {s['synthesised']['errors']} errors, "
-                f"broken variant {s['broken']['errors']} error(s)")
+        return (f"Listing 2: {plural(s['synthesised']['errors'], 'error')}, "
+                f"broken variant: {plural(s['broken']['errors'], 'error')}")
     if name == "train":
         shared = s.get("shared")
         if shared:
@@ -357,13 +368,15 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
                     f"{s['seconds']} s: {pairs['demonstrations']} pairs from the demonstrations, "
                     f"{pairs['generated'] + pairs['dagger']} simulator-generated"
                     + (f", fine-tuned from {shared['prior']}" if shared.get("prior") else ""))
-        return f"{len(s['transitions'])} behaviour models in {s['seconds']} s"
+        return f"{plural(len(s['transitions']), 'behaviour model')} in {s['seconds']} s"
     if name == "run":
         return " / ".join(f"{c}: {'completed' if s[c]['completed'] else 'failed'}, "
-                          f"{s[c]['collisions']} collisions, {s[c]['seconds']} s"
+                          f"{plural(s[c]['collisions'], 'collision')}, {s[c]['seconds']} s"
                           for c in ("mpc", "proportional"))
     if name == "explain":
-        return f"{len(s.get('salient', []))} salient object(s) at t = {s.get('time')} s"
+        if s.get("time") is None:
+            return s.get("text", "nothing to explain")
+        return f"{plural(len(s.get('salient', [])), 'salient object')} at t = {s['time']} s"
     return ""
 
 
@@ -431,9 +444,12 @@ def _sequence_scores(sequences, routes, result) -> dict[str, Any]:
     }
 
 
-def _break_program(program, library):
-    """The synthesised program with one execute the demonstrations never showed, for the checker."""
-    from inspectlang.language.ast import Execute, Program
+def _break_program(source: str, program, library) -> str:
+    """Listing 2's text with one execute the demonstrations never showed, put right after its
+    first execute, for the checker to reject. Edited as text, so that every diagnostic points at
+    the broken file's own lines; its header comment says what it is (Listing 2's "Expands to"
+    line would no longer be true)."""
+    from inspectlang.language.ast import Execute
     from inspectlang.library import ORIGIN
 
     goals = [g for g in library.goal_names if g != ORIGIN]
@@ -441,6 +457,11 @@ def _break_program(program, library):
     unseen = [g for g in goals if g != first.goal and (first.goal, g) not in library.transitions]
     if not unseen:
         raise InspectError("every goal is reachable from every other: no broken variant to show")
-    index = program.body.index(first)
-    body = program.body[: index + 1] + (Execute(unseen[0]),) + program.body[index + 1:]
-    return Program(body)
+    lines = source.splitlines()
+    row = first.pos.line  # the line after the first execute (0-based index of the next line)
+    indent = lines[row - 1][: len(lines[row - 1]) - len(lines[row - 1].lstrip())]
+    lines.insert(row, f"{indent}execute({unseen[0]})  # {first.goal} -> {unseen[0]} was never demonstrated")
+    body = lines[next(i for i, line in enumerate(lines) if line.strip() and not line.startswith("#")):]
+    header = [f"# {SYNTHESISED_PROGRAM} (the paper's Listing 2) with one execute added that no",
+              "# demonstration showed: the checker must reject it before it runs.", ""]
+    return "\n".join(header + body) + "\n"

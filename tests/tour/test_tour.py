@@ -1,7 +1,10 @@
 """`inspectlang tour --quick`: every stage runs, the report has every section, the cache works."""
 
+import base64
 import json
+import re
 import shutil
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -11,7 +14,7 @@ from inspectlang.cli.tour import STAGE_NAMES as CLI_STAGE_NAMES
 from inspectlang.tour import STAGE_NAMES, TourConfig, tour
 
 SECTIONS = ("1. Demonstrations", "2. Goal inference", "3. The induced program",
-            "4. Checking programs", "5. Behaviour models", "6. The synthesised program",
+            "4. Checking programs", "5. Behaviour models", "6. Listing 2 on the held-out deck",
             "7. Explaining one decision")
 
 
@@ -20,11 +23,12 @@ def quick_tour(tmp_path_factory):
     out = tmp_path_factory.mktemp("tour")
     lines = []
     summary = tour(out, TourConfig.quick(), echo=lines.append)
-    return out, summary, lines
+    # the report as the first run wrote it (a later test reruns the tour into the same folder)
+    return out, summary, lines, (out / "report.html").read_text(encoding="utf-8")
 
 
 def test_quick_tour_runs_every_stage_and_reports_measured_tables(quick_tour):
-    out, summary, lines = quick_tour
+    out, summary, lines, _ = quick_tour
     assert set(summary["stages"]) == set(STAGE_NAMES)
     assert not any(summary["cached"].values())
     html = (out / "report.html").read_text(encoding="utf-8")
@@ -43,14 +47,24 @@ def test_quick_tour_runs_every_stage_and_reports_measured_tables(quick_tour):
 
 
 def test_second_quick_tour_reruns_nothing(quick_tour):
-    out, first, _ = quick_tour
-    again = tour(out, TourConfig.quick(), echo=lambda line: None)
+    out, first, _, _ = quick_tour
+    lines = []
+    again = tour(out, TourConfig.quick(), echo=lines.append)
     assert all(again["cached"].values())
     assert again["stages"] == json.loads(json.dumps(first["stages"], default=str))
+    # the times shown are the ones measured when the stages ran, marked cached
+    assert again["seconds"] == first["seconds"] and all(s > 0 for s in again["seconds"].values())
+    assert again["machine"] == first["machine"] and again["measured_on"] == {}
+    assert all(f"(cached, measured {first['seconds'][name]:.1f} s)" in line
+               for name, line in zip(STAGE_NAMES, lines))
+    rows = _Page.read((out / "report.html").read_text(encoding="utf-8")).tables[-1][1:]
+    assert [row[:3] for row in rows] == [
+        [name, "cached (time measured when it ran)", str(first["seconds"][name])]
+        for name in STAGE_NAMES]
 
 
 def test_changed_demonstration_reruns_the_stages_after_it(quick_tour, tmp_path):
-    out, _, _ = quick_tour
+    out, _, _, _ = quick_tour
     copy = tmp_path / "tour"
     shutil.copytree(out, copy)
     demo = copy / "demos" / "demo2_west_barrels.npz"
@@ -61,6 +75,84 @@ def test_changed_demonstration_reruns_the_stages_after_it(quick_tour, tmp_path):
     np.savez(demo, **arrays)
     again = tour(copy, TourConfig.quick(), until="check", echo=lambda line: None)
     assert again["cached"] == {"demos": True, "infer": False, "induce": False, "check": False}
+
+
+class _Page(HTMLParser):
+    """Headings, tables (rows of cell texts), images and text of a report."""
+
+    def __init__(self):
+        super().__init__()
+        self.headings, self.tables, self.images, self.text = [], [], [], []
+        self.open_tags, self._cell = [], None
+
+    @classmethod
+    def read(cls, page: str) -> "_Page":
+        parser = cls()
+        parser.feed(page)
+        parser.close()
+        return parser
+
+    def handle_starttag(self, tag, attrs):
+        if tag in ("meta", "img"):
+            if tag == "img":
+                self.images.append(dict(attrs))
+            return
+        self.open_tags.append(tag)
+        if tag == "table":
+            self.tables.append([])
+        elif tag == "tr":
+            self.tables[-1].append([])
+        elif tag in ("td", "th", "h2", "h3"):
+            self._cell = []
+
+    def handle_endtag(self, tag):
+        assert self.open_tags and self.open_tags[-1] == tag, f"</{tag}> closes {self.open_tags[-1:]}"
+        self.open_tags.pop()
+        if tag in ("td", "th"):
+            self.tables[-1][-1].append("".join(self._cell).strip())
+        elif tag in ("h2", "h3"):
+            self.headings.append((tag, "".join(self._cell).strip()))
+        if tag in ("td", "th", "h2", "h3"):
+            self._cell = None
+
+    def handle_data(self, data):
+        self.text.append(data)
+        if self._cell is not None:
+            self._cell.append(data)
+
+
+def test_report_html_structure_cells_and_embedded_images(quick_tour):
+    out, summary, _, page = quick_tour
+    report = _Page.read(page)
+    assert report.open_tags == []  # every element closed, in order
+    sections = [text for tag, text in report.headings if tag == "h2"]
+    assert [s.split(" ")[0] for s in sections] == ["1.", "2.", "3.", "4.", "5.", "6.", "7.", "Stages"]
+    assert all(any(s.startswith(want) for s in sections) for want in SECTIONS)
+    assert ("h3", "Listing 2 (timer_patrol.insp): accepted") in report.headings
+    broken = summary["stages"]["check"]["broken"]
+    assert ("h3", f"A deliberately broken variant (broken.insp): rejected "
+                  f"({broken['errors']} error{'s' if broken['errors'] != 1 else ''})") in report.headings
+    # every table cell holds a value people read: no Python None, no "(s)" plurals
+    cells = [cell for table in report.tables for row in table for cell in row]
+    assert cells and "None" not in cells and not any("(s)" in c for c in cells)
+    text = "".join(report.text)
+    assert not re.search(r"\bNone\b", text) and "(s)" not in text
+    assert "synthesised program" not in text and "Listing 2" in text
+    # every picture is embedded PNG data, and every figure the stages wrote is shown
+    pngs = sorted(p.relative_to(out) for p in out.rglob("*.png"))
+    assert len(report.images) == len(pngs) >= 6
+    for image in report.images:
+        assert image["alt"] and image["src"].startswith("data:image/png;base64,")
+        assert base64.b64decode(image["src"].split(",", 1)[1])[:8] == b"\x89PNG\r\n\x1a\n"
+    # the broken variant: no stale "Expands to" line, and every diagnostic keeps its line:col
+    assert "Expands to" not in broken["program"]
+    assert broken["diagnostics"] and all(re.match(r"broken\.insp:\d+:\d+: error: ", d)
+                                         for d in broken["diagnostics"])
+    for diagnostic in broken["diagnostics"]:
+        line = int(diagnostic.split(":")[1])
+        assert diagnostic.splitlines()[1].strip() == broken["program"].splitlines()[line - 1].strip()
+    # where the timings come from
+    assert summary["machine"] in text and "CPU" in summary["machine"]
 
 
 def test_cli_stage_names_match_the_pipeline():
