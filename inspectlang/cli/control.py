@@ -125,6 +125,7 @@ def register(sub) -> None:
 def _train(args) -> int:
     from inspectlang.control.train import TrainConfig, train_library
     from inspectlang.errors import UsageError
+    from inspectlang.progress import showing
 
     _check_train_flags(args)
     transitions = [_transition(t) for t in args.transition] if args.transition else None
@@ -143,7 +144,7 @@ def _train(args) -> int:
                          dagger_epochs=args.dagger_epochs)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
-                               progress=not args.no_progress)
+                               progress=showing(not args.no_progress))
     except KeyboardInterrupt:
         print("training interrupted: every finished model is saved and in library.toml (the shared "
               "model as of its last finished stage); run the same command again to finish: a "

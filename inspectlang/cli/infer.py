@@ -122,7 +122,9 @@ def infer_handler(args) -> int:
 def summary(result) -> str:
     """Goals and sequences, as a person reads them."""
     lines = [f"{'goal':>6}  {'x':>6}  {'y':>6}  {'kind':<8}  support"]
-    for g in sorted(result.goals.values(), key=lambda g: (g.kind != "visiting", g.name)):
+    from inspectlang.words import natural_key
+
+    for g in sorted(result.goals.values(), key=lambda g: (g.kind != "visiting", natural_key(g.name))):
         lines.append(f"{g.name:>6}  {g.x:6.2f}  {g.y:6.2f}  {g.kind:<8}  {g.support}")
     for d in result.demos:
         lines.append(f"{d.name}: {' '.join(d.sequence) or '(no visiting goal found)'}")

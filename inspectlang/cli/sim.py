@@ -6,6 +6,8 @@ import argparse
 import math
 import sys
 
+from inspectlang.progress import showing
+
 
 def register(sub) -> None:
     """Add `rigs`, `demo`, `render` and `teleop` to the CLI's subcommands."""
@@ -140,7 +142,7 @@ def _record(args) -> int:
 
     _require_suffix(args.output, ".npz", "-o OUT.npz")
     demo = record_scattered(args.rig, args.route, args.scatter, args.seed, keep_left=args.keep_left,
-                            time_limit=args.time_limit, progress=not args.no_progress,
+                            time_limit=args.time_limit, progress=showing(not args.no_progress),
                             interruptible=True, operator=args.operator)
     if demo.interrupted:  # complete or absent: the requested name never holds a part
         from inspectlang.sim.demo import partial_path
@@ -171,7 +173,7 @@ def _batch(args) -> int:
                       operator=args.operator)
     try:
         paths = record_batch(jobs, workers=args.jobs, overwrite=args.overwrite,
-                             progress=not args.no_progress)
+                             progress=showing(not args.no_progress))
     except KeyboardInterrupt:
         print(f"interrupted: finished demonstrations are in {args.output}; run the same "
               "command again to record the rest", file=sys.stderr)
@@ -198,7 +200,8 @@ def _render(args) -> int:
         if args.output:
             deck.demo_picture(demo, args.output)
         if args.gif:
-            deck.demo_animation(demo, args.gif, speed=args.speed, progress=not args.no_progress)
+            deck.demo_animation(demo, args.gif, speed=args.speed,
+                                progress=showing(not args.no_progress))
     else:
         from inspectlang.sim.rig import Rig
 
