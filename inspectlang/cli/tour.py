@@ -12,9 +12,10 @@ def register(sub) -> None:
         "tour",
         help="run the whole method end to end on the built-in rigs and write a report",
         description="Record demonstrations, infer goals, induce the program, check programs, "
-        "train behaviour models, run the paper's Listing 2 (timer_patrol.insp, written by hand from "
-        "the induced program) on a held-out deck (ours vs the baseline) and explain one decision. Stages are cached by content: a second run takes "
-        "seconds, and a changed input reruns only what depends on it.",
+        "train behaviour models, run the paper's Listing 2 (timer_patrol.insp, written by hand "
+        "from the induced program) on a held-out deck (ours vs the baseline) and explain one "
+        "decision. Stages are cached by content: a second run takes seconds, and a changed input "
+        "reruns only what depends on it.",
     )
     parser.add_argument("--out", default="tour-out", metavar="DIR",
                         help="folder for every stage's outputs, report.html and summary.json "
