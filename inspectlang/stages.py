@@ -23,6 +23,7 @@ MANIFEST = "manifest.json"
 
 
 def file_digest(path: Path) -> str:
+    """The SHA-256 hex digest of the file's contents."""
     digest = hashlib.sha256()
     with open(path, "rb") as handle:
         for chunk in iter(lambda: handle.read(1 << 20), b""):
@@ -59,6 +60,7 @@ class StageContext:
     inputs: dict[str, StageResult]
 
     def input(self, name: str) -> StageResult:
+        """The result of the earlier stage ``name``."""
         return self.inputs[name]
 
 
@@ -71,6 +73,8 @@ class Pipeline:
         self.results: dict[str, StageResult] = {}
 
     def key(self, stage: Stage) -> str:
+        """The stage's cache key: a hash of its name, the version, its params and the current files
+        of the stages it comes after."""
         material = {
             "stage": stage.name,
             "version": self.version,
@@ -85,6 +89,8 @@ class Pipeline:
                 if (result.folder / rel).is_file()}
 
     def run(self, stage: Stage, *, force: bool = False) -> StageResult:
+        """Run ``stage``, or reuse its outputs when its manifest holds the same key (unless
+        ``force``); returns its result (files, digests and the seconds it took)."""
         folder = self.out / stage.name
         key = self.key(stage)
         cached = None if force else self._load_manifest(folder, key)
