@@ -54,7 +54,7 @@ class SegmentConfig:
     visiting_threshold: float = 0.5  # saliency (in [0, 1]) from which a goal is visiting
     name_radius: float = 3.0  # m: farther than this from any named place -> g1, g2, ...
     seed: int = 0  # K-means initialisation
-    min_dwell: float = 0.6  # s standing still at a visiting goal that makes a visit (0: off)
+    min_dwell: float = 0.5  # s standing still at a visiting goal that makes a visit (0: off)
     dwell_radius: float = 1.0  # m from the goal where that standing counts (an area's size)
     still_speed: float = 0.05  # m/s: slower than this is standing
     still_turn: float = 0.1  # rad/s: turning slower than this is standing
@@ -271,7 +271,7 @@ def visited_runs(peaks: np.ndarray, labels, places: dict, t: np.ndarray, xy: np.
     ``dwell_radius``) or ``(x, y, radius)`` (an area of the rig: standing counts inside it).
     Runs of other labels answer False; with ``min_dwell`` 0 every visiting run is a visit."""
     out = []
-    dt = np.diff(t, append=t[-1] if len(t) else 0.0)
+    dt = np.diff(t, append=2 * t[-1] - t[-2]) if len(t) > 1 else np.zeros(len(t))  # per step
     for first, last in label_runs(labels):
         place = places.get(labels[first])
         if place is None:
