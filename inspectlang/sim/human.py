@@ -70,22 +70,23 @@ class _HumanDriver(_Driver):
         self.history: list[tuple[float, float, float]] = []
         self.overturn = 0.0  # rad the current turn on the spot will go past its aim
         self._turn_sign = 1.0
+        self.stop_distance = style.arrive_radius  # from the next area's centre, drawn per leg
 
     def drive_leg(self, previous, goal, limit) -> None:
+        """The scripted leg, stopping at a distance drawn per area, maybe backing up after."""
         is_area = goal in self.rig.areas
         if is_area:  # where this person stops differs from area to area
-            self.style_stop = self.rng.uniform(self.style.arrive_radius, self.style.arrive_far)
+            self.stop_distance = self.rng.uniform(self.style.arrive_radius, self.style.arrive_far)
         super().drive_leg(previous, goal, limit)
         if is_area and self.rng.random() < self.style.backup_rate:
             self.reverse(self.rng.uniform(*self.style.backup))
 
     def arrive_distance(self, final: bool, is_area: bool) -> float:
         """How close to an area's centre it stops: it varies from one visit to the next."""
-        if final and is_area:
-            return getattr(self, "style_stop", self.style.arrive_radius)
-        return self.style.pass_radius
+        return self.stop_distance if final and is_area else self.style.pass_radius
 
     def reverse(self, seconds: float) -> None:
+        """Back up slowly for ``seconds`` (a correction after stopping)."""
         end = self.sim.time + seconds
         while self.sim.time < end - 1e-9:
             self.record((-0.6 * MAX_REVERSE, 0.0))
