@@ -128,9 +128,11 @@ def evaluate_all(library: Path, program_file: Path, out: Path, args) -> None:
 
     started = time.perf_counter()
     heldout = evaluate(library, list_rigs("heldout"), [program_file], args.seeds, CONTROLLERS,
-                       workers=args.workers, runs_file=out / "runs-heldout.jsonl", noise=args.noise)
+                       workers=args.workers, runs_file=out / "runs-heldout.jsonl", noise=args.noise,
+                       resume=False)  # a benchmark times every run
     train = evaluate(library, list_rigs("train"), [program_file], args.train_seeds, CONTROLLERS,
-                     workers=args.workers, runs_file=out / "runs-train.jsonl", noise=args.noise)
+                     workers=args.workers, runs_file=out / "runs-train.jsonl", noise=args.noise,
+                     resume=False)
     both = ControlEvaluation(train.records + heldout.records, train.interrupted or heldout.interrupted)
     table = markdown(both)
     write_atomic(out / "control.md", table)

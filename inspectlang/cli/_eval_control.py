@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from inspectlang.cli.control import CONTROLLER_CHOICES, CONTROLLER_HELP
+from inspectlang.parallel import add_options
 
 
 def register(experiments) -> None:
@@ -22,7 +23,13 @@ def register(experiments) -> None:
                         help=CONTROLLER_HELP + " (default: mpc mpc-raw proportional)")
     parser.add_argument("--noise", type=float, default=0.1,
                         help="relative wheel-speed noise, so that seeds differ (default 0.1)")
-    parser.add_argument("--workers", type=int, default=None, help="processes (default: CPU count)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="processes, or Ray tasks at once (default: CPU count; with --backend "
+                             "ray, every CPU of the cluster)")
+    add_options(parser)
+    parser.add_argument("--no-resume", action="store_true",
+                        help="run every job again (default: keep the runs an interrupted "
+                             "evaluation with the same settings left in runs.jsonl)")
     parser.add_argument("--out", default="eval-control", metavar="DIR",
                         help="folder for control.md, control.png, runs.jsonl (default eval-control)")
     parser.add_argument("--fixed-start", action="store_true",
@@ -33,14 +40,17 @@ def register(experiments) -> None:
 
 
 def _evaluate(args) -> int:
+    import sys
     from pathlib import Path
 
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.control import check_programs, evaluate, markdown
     from inspectlang.fileio import write_atomic
     from inspectlang.library import Library
+    from inspectlang.parallel import check_backend
     from inspectlang.plots.control import plot_evaluation
     from inspectlang.sim.rig import list_rigs
+    from inspectlang.words import plural
 
     if args.seeds < 1:
         raise UsageError("--seeds must be at least 1")
@@ -49,6 +59,7 @@ def _evaluate(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, not {args.workers}",
                          hint="leave it out to use one process per CPU")
+    check_backend(args.backend, args.address)
     out = Path(args.out)
     _check_out_folder(out)
     Library.load(args.library)  # a bad library is reported before any process starts
@@ -65,7 +76,11 @@ def _evaluate(args) -> int:
     result = evaluate(args.library, rigs, args.programs, args.seeds, tuple(args.controllers),
                       workers=args.workers, runs_file=out / "runs.jsonl",
                       progress=not args.no_progress, noise=args.noise,
-                      jitter=not args.fixed_start)
+                      jitter=not args.fixed_start, backend=args.backend, address=args.address,
+                      resume=not args.no_resume)
+    if result.resumed:
+        print(f"kept {plural(result.resumed, 'run')} of an earlier evaluation with the same "
+              f"settings ({out / 'runs.jsonl'}); ran the rest", file=sys.stderr)
     table = markdown(result)
     write_atomic(out / "control.md", table)
     if result.records:

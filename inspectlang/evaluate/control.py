@@ -4,8 +4,9 @@ Each run is one (rig, program, controller, seed). Figures per split and
 controller: completion rate, collisions (mean per run and share of runs with
 none), simulated time of completed runs, and path deviation (mean distance
 from each position of the run to the nearest demonstrated position).
-Runs go to worker processes; results stream to a JSON Lines file, so an
-interrupted evaluation keeps every finished run (``evaluate.jobs``).
+Runs go to worker processes or Ray tasks (``inspectlang.parallel``); results stream to a
+JSON Lines file, so an interrupted evaluation keeps every finished run and the next one
+with the same settings runs only the rest (``evaluate.jobs``).
 """
 
 from __future__ import annotations
@@ -56,6 +57,7 @@ class RunRecord:
 class ControlEvaluation:
     records: tuple[RunRecord, ...]
     interrupted: bool = False
+    resumed: int = 0  # runs kept from an earlier, interrupted evaluation (not run again)
 
     def summary(self) -> list[dict]:
         """One row per (split, controller): the figures of the table."""
@@ -104,28 +106,76 @@ def _fault_counts(records) -> str:
 def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], seeds: int,
              controllers=CONTROLLERS, workers: int | None = None, runs_file: Path | None = None,
              progress: bool = True, noise: float = DEFAULT_NOISE,
-             jitter: bool = True) -> ControlEvaluation:
+             jitter: bool = True, backend: str = "local", address: str | None = None,
+             resume: bool = True) -> ControlEvaluation:
     """Run every program on every rig with every controller for seeds 0..seeds-1.
 
     The same seed gives every controller the same wheel-speed noise draws and,
     with ``jitter``, the same start pose: up to ``START_OFFSET`` m from the
-    rig's start and any heading.
+    rig's start and any heading. Runs go to ``workers`` processes (``backend="local"``)
+    or Ray tasks (``"ray"``, on the cluster at ``address``); the figures do not depend on
+    which. Each finished run is appended to ``runs_file``; with ``resume``, the runs an
+    earlier, interrupted evaluation of the same settings left there are kept and not run
+    again. At the end the file is rewritten in job order, so it is the same whatever the
+    backend and the order the runs finished in.
     """
-    from tqdm import tqdm
+    from inspectlang.evaluate.jobs import resume as previous_runs
+    from inspectlang.evaluate.jobs import write_records
+    from inspectlang.progress import bar
 
     check_programs(library, programs)
     jobs = [Job(str(library), rig, str(program), controller, seed, noise, jitter)
             for rig in rigs for program in programs for seed in range(seeds)
             for controller in controllers]
-    workers = workers or min(len(jobs), os.cpu_count() or 1)
+    key = _job_keys(rigs)
+    order = {key(job): i for i, job in enumerate(jobs)}
+    done: list = []
+    if runs_file is not None and resume:
+        done = previous_runs(runs_file, sweep_settings(library, rigs, programs, noise, jitter),
+                             RunRecord, record_key, wanted=order)
+    finished = {record_key(r) for r in done}
+    todo = [job for job in jobs if key(job) not in finished]
+    if backend == "local":
+        workers = workers or max(1, min(len(todo), os.cpu_count() or 1))
     records, interrupted = run_jobs(
-        jobs, run_job, lambda: tqdm(total=len(jobs), desc="evaluate control", unit="run",
-                                    disable=not progress),
-        records_file=runs_file, workers=workers, worker_init=_worker_init)
-    order = {job: i for i, job in enumerate(jobs)}
-    records.sort(key=lambda r: order.get(Job(str(library), r.rig, r.program, r.controller, r.seed,
-                                             noise, jitter), 0))
-    return ControlEvaluation(tuple(records), interrupted)
+        todo, run_job, lambda: bar(total=len(jobs), enabled=progress, desc="evaluate control",
+                                   unit="run"),
+        records_file=runs_file, workers=workers, worker_init=_worker_init, backend=backend,
+        address=address, done=done)
+    records.sort(key=lambda r: order.get(record_key(r), len(order)))
+    if runs_file is not None:
+        write_records(runs_file, records)
+    return ControlEvaluation(tuple(records), interrupted, len(done))
+
+
+def record_key(record: RunRecord) -> tuple:
+    """What identifies a run among a sweep's: (rig, program file name, controller, seed)."""
+    return (record.rig, record.program, record.controller, record.seed)
+
+
+def _job_keys(rigs):
+    """``key(job)``: the :func:`record_key` its record will have (rigs named as they load)."""
+    from inspectlang.sim.rig import Rig
+
+    names = {rig: Rig.load(rig).name for rig in dict.fromkeys(rigs)}
+    return lambda job: (names[job.rig], Path(job.program).name, job.controller, job.seed)
+
+
+def sweep_settings(library, rigs, programs, noise: float, jitter: bool) -> dict:
+    """Everything besides the jobs that decides a run: the library (its files and models),
+    the programs, rig files, noise and start. A resumed evaluation must match it; more seeds
+    or controllers may be added."""
+    from inspectlang.evaluate.jobs import digest
+    from inspectlang.library import Library
+
+    loaded = Library.load(library)
+    root = Path(loaded.root)
+    models = sorted({str(p) for a, b in loaded.controllers if (p := loaded.model_path(a, b))})
+    return {"library": str(root.resolve()),
+            "library_files": digest(root / "library.toml", root / "segments.json", *models),
+            "programs": {Path(p).name: digest(p) for p in programs},
+            "rig_files": {str(r): digest(r) for r in rigs if Path(r).is_file()},
+            "noise": noise, "jitter": jitter}
 
 
 def check_programs(library, programs) -> None:

@@ -1,45 +1,60 @@
 """The job loop of an evaluation: run each job, stream each record, and let Ctrl-C keep what finished.
 
 A job's record is a dataclass. Every finished record is appended to the result, written as
-one JSON line to the records file (flushed, so an interrupted evaluation keeps it) and ticks
-the progress bar. Jobs run in this process, in order, or in spawned worker processes, in
-the order they finish. Ctrl-C stops the loop: the records so far come back, marked
-interrupted.
+one JSON line to the records file (one write, flushed, so an interrupted evaluation keeps
+it) and ticks the progress bar. Jobs run through the execution seam (``inspectlang.parallel``):
+in this process, in order, or in worker processes or Ray tasks, in the order they finish.
+Ctrl-C stops the loop: the records so far come back, marked interrupted.
+
+:func:`resume` makes a sweep resumable: it reads back the records of an earlier, interrupted
+run of the same sweep (same settings) so the caller runs only the jobs still missing.
 """
 
 from __future__ import annotations
 
 import json
-from dataclasses import asdict
+from contextlib import closing
+from dataclasses import asdict, fields
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 
 def run_jobs(jobs: Sequence, run: Callable[[Any], Any], make_bar: Callable[[], Any], *,
              records_file: str | Path | None = None, workers: int | None = None,
-             worker_init: Callable[[], None] | None = None) -> tuple[list, bool]:
+             worker_init: Callable[[], None] | None = None, backend: str = "local",
+             address: str | None = None, done: Sequence = ()) -> tuple[list, bool]:
     """Run ``run(job)`` for every job; returns (records, interrupted).
 
     ``make_bar()`` makes the progress bar (after the records file is open). With ``workers``
-    the jobs go to that many spawned processes (``run`` and ``worker_init`` must be picklable)
-    and Ctrl-C cancels the jobs not yet started; without, they run here one after another.
+    (or ``backend="ray"``) the jobs go to worker processes or Ray tasks (``run`` and
+    ``worker_init`` must be picklable) and Ctrl-C stops them; without, they run here one
+    after another. ``done`` are records of an earlier run (see :func:`resume`): they lead
+    the result and the records file is appended to, not started afresh.
     """
-    records: list = []
-    sink = open(records_file, "w", encoding="utf-8") if records_file is not None else None
+    from inspectlang import parallel
+
+    records: list = list(done)
+    sink = open(records_file, "a" if done else "w", encoding="utf-8") \
+        if records_file is not None else None
     bar = make_bar()
+    if done:
+        bar.update(len(done))
 
     def finished(record) -> None:
         records.append(record)
         if sink is not None:
-            sink.write(json.dumps(asdict(record)) + "\n")
+            sink.write(json.dumps(asdict(record)) + "\n")  # one write: a whole line or none
             sink.flush()
         bar.update(1)
 
+    interrupted = False
     try:
-        if workers is None:
-            interrupted = _in_process(jobs, run, finished)
-        else:
-            interrupted = _in_pool(jobs, run, finished, workers, worker_init)
+        with closing(parallel.imap(run, jobs, backend=backend, workers=workers,
+                                   address=address, worker_init=worker_init)) as results:
+            for _, record in results:
+                finished(record)
+    except KeyboardInterrupt:
+        interrupted = True
     finally:
         bar.close()
         if sink is not None:
@@ -47,30 +62,76 @@ def run_jobs(jobs: Sequence, run: Callable[[Any], Any], make_bar: Callable[[], A
     return records, interrupted
 
 
-def _in_process(jobs, run, finished) -> bool:
-    try:
-        for job in jobs:
-            finished(run(job))
-    except KeyboardInterrupt:
-        return True
-    return False
+def settings_path(records_file: str | Path) -> Path:
+    """Where the settings of the sweep whose records are in ``records_file`` are kept."""
+    path = Path(records_file)
+    return path.with_name(f"{path.stem}.settings.json")
 
 
-def _in_pool(jobs, run, finished, workers: int, worker_init) -> bool:
-    import multiprocessing
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+def resume(records_file: str | Path, settings: dict, record_type: type,
+           key: Callable[[Any], Any], wanted: Iterable | None = None) -> list:
+    """The records of an earlier run of this sweep, to be skipped; [] to start afresh.
 
-    interrupted = False
-    context = multiprocessing.get_context("spawn")  # never fork a process that holds torch threads
-    with ProcessPoolExecutor(max_workers=workers, initializer=worker_init, mp_context=context) as pool:
-        pending = {pool.submit(run, job) for job in jobs}
-        try:
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
-                for future in done:
-                    finished(future.result())
-        except KeyboardInterrupt:
-            interrupted = True
-            for future in pending:
-                future.cancel()
-    return interrupted
+    The records file is kept when its settings file holds the same ``settings`` (everything
+    that decides a run besides the jobs themselves). Lines cut short by a kill and repeated
+    records are dropped, and so are records whose ``key(record)`` is not in ``wanted`` (when
+    given). The file is rewritten with the records kept, and the settings saved, before any
+    job runs.
+    """
+    from inspectlang.fileio import write_atomic
+
+    path = Path(records_file)
+    meta = settings_path(path)
+    text = json.dumps(settings, sort_keys=True, indent=1) + "\n"
+    records: list = []
+    if path.is_file() and meta.is_file() and meta.read_text(encoding="utf-8") == text:
+        wanted = None if wanted is None else set(wanted)
+        seen = set()
+        for line in path.read_text(encoding="utf-8").splitlines():
+            try:
+                record = from_json(record_type, json.loads(line))
+            except (ValueError, TypeError):
+                continue  # a line cut short when the process was killed
+            k = key(record)
+            if k in seen or (wanted is not None and k not in wanted):
+                continue
+            seen.add(k)
+            records.append(record)
+    write_records(path, records)  # first: a stale settings file then never vouches for new records
+    write_atomic(meta, text)
+    return records
+
+
+def write_records(path: str | Path, records: Sequence) -> None:
+    """The records file, one JSON line per record, written atomically (e.g. sorted, at the end)."""
+    from inspectlang.fileio import write_atomic
+
+    write_atomic(path, "".join(json.dumps(asdict(r)) + "\n" for r in records))
+
+
+def from_json(record_type: type, data: dict):
+    """A record from its JSON line (JSON lists back to the tuples the record holds)."""
+    names = {f.name for f in fields(record_type)}
+    if not isinstance(data, dict) or set(data) - names:
+        raise TypeError(f"not a {record_type.__name__} record")
+    return record_type(**{k: _tuples(v) for k, v in data.items()})
+
+
+def _tuples(value):
+    if isinstance(value, list):
+        return tuple(_tuples(v) for v in value)
+    return value
+
+
+def digest(*paths: str | Path) -> str:
+    """A short digest of files' contents (missing files count as empty), for sweep settings."""
+    import hashlib
+
+    h = hashlib.sha256()
+    for p in paths:
+        p = Path(p)
+        h.update(str(p.name).encode() + b"\0")
+        if p.is_file():
+            h.update(p.read_bytes())
+        h.update(b"\1")
+    return h.hexdigest()[:16]

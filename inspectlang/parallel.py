@@ -1,0 +1,244 @@
+"""One execution seam for every parallel command: map a task over inputs, results as they finish.
+
+:func:`imap` runs ``fn(item)`` for every item and yields ``(index, result)`` in the order
+the runs finish. Two backends:
+
+- ``local`` (the default; needs nothing beyond the standard library): with ``workers`` the
+  items go to that many spawned processes, otherwise they run here one after another, in
+  order.
+- ``ray``: each item is a ``ray.remote`` task. It connects to the cluster at ``address``
+  (or ``RAY_ADDRESS``), or else starts a local Ray with ``workers`` CPUs (every CPU when
+  ``workers`` is None) and shuts it down when the map ends. Ray is imported only here and
+  only then, so nothing else needs it (``pip install 'inspectlang[ray]'``). A worker that
+  dies mid-task is replaced and its task run again (``RETRIES`` times), so nothing is lost;
+  every index is yielded exactly once.
+
+``fn`` and ``worker_init`` must be picklable (module-level functions) unless the map runs
+in this process. ``worker_init`` runs once in each worker process before its first task.
+
+Ctrl-C (or any exception, or closing the iterator) stops the map at once: worker processes
+are stopped (local) or the tasks still running cancelled (ray), and whatever was yielded
+before is the caller's to keep. Use it as ``with closing(imap(...)) as results`` so that an
+exception raised in the caller's loop stops the workers too. An exception raised by ``fn``
+is raised here, as itself.
+"""
+
+from __future__ import annotations
+
+import os
+from contextlib import contextmanager
+from typing import Any, Callable, Iterator, Sequence
+
+BACKENDS = ("local", "ray")
+RETRIES = 3  # Ray re-runs a task whose worker died this many times before giving up
+
+
+def imap(fn: Callable[[Any], Any], inputs: Sequence, *, backend: str = "local",
+         workers: int | None = None, address: str | None = None,
+         worker_init: Callable[[], None] | None = None) -> Iterator[tuple[int, Any]]:
+    """Yield ``(index, fn(inputs[index]))`` for every input, as each finishes (see the module)."""
+    inputs = list(inputs)
+    check_backend(backend, address)
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers must be at least 1, not {workers}")
+    if backend == "ray":
+        return _on_ray(fn, inputs, workers, address, worker_init)
+    if workers is None:
+        return _here(fn, inputs)
+    return _in_processes(fn, inputs, workers, worker_init)
+
+
+def check_backend(backend: str, address: str | None = None) -> None:
+    """Refuse an unknown backend, an address without Ray, or Ray that is not installed."""
+    from inspectlang.errors import UsageError
+
+    if backend not in BACKENDS:
+        raise UsageError(f"unknown backend {backend!r}", hint=f"use one of {', '.join(BACKENDS)}")
+    if backend != "ray":
+        if address:
+            raise UsageError("--address names a Ray cluster", hint="add --backend ray")
+        return
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        raise UsageError("the ray backend needs Ray, which is not installed",
+                         hint="pip install 'inspectlang[ray]', or use --backend local") from None
+
+
+def add_options(parser, workers_help: str | None = None) -> None:
+    """``--backend`` and ``--address`` (and ``--workers`` when ``workers_help`` is given)."""
+    if workers_help is not None:
+        parser.add_argument("--workers", type=int, default=None, metavar="N", help=workers_help)
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where the runs go: local processes (default) or Ray tasks")
+    parser.add_argument("--address", metavar="ADDR",
+                        help="Ray cluster to connect to, e.g. auto or HOST:6379 (default: "
+                             "RAY_ADDRESS, else a local Ray with --workers CPUs); --backend ray only")
+
+
+# --- local -------------------------------------------------------------------------------
+
+
+def _here(fn, inputs) -> Iterator[tuple[int, Any]]:
+    for index, item in enumerate(inputs):
+        yield index, fn(item)
+
+
+def _in_processes(fn, inputs, workers: int, worker_init) -> Iterator[tuple[int, Any]]:
+    """A spawned process pool (never fork a process that holds torch threads). Workers
+    ignore Ctrl-C: the main process alone handles it and stops them at once."""
+    import multiprocessing
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+    if not inputs:
+        return
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(inputs)), initializer=_local_init,
+                               initargs=(worker_init,),
+                               mp_context=multiprocessing.get_context("spawn"))
+    finished = False
+    try:
+        futures = {pool.submit(fn, item): index for index, item in enumerate(inputs)}
+        pending = set(futures)
+        while pending:
+            done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=futures.get):
+                yield futures[future], future.result()  # re-raises the worker's exception
+        finished = True
+    finally:
+        if finished:
+            pool.shutdown(wait=True)
+        else:
+            with _interrupts_ignored():
+                _stop(pool)
+
+
+def _local_init(worker_init) -> None:
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if worker_init is not None:
+        worker_init()
+
+
+def _stop(pool) -> None:
+    """Cancel what has not started and stop the workers now (not after their current task)."""
+    processes = list((getattr(pool, "_processes", None) or {}).values())
+    pool.shutdown(wait=False, cancel_futures=True)
+    for process in processes:
+        if process.is_alive():
+            process.terminate()
+    for process in processes:
+        process.join()
+
+
+@contextmanager
+def _interrupts_ignored():
+    """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+# --- ray ---------------------------------------------------------------------------------
+
+_remote = None  # the ray.remote wrapper of _call, made once per driver
+_initialised: set = set()  # worker_init functions run in this (worker) process
+
+
+def _on_ray(fn, inputs, workers, address, worker_init) -> Iterator[tuple[int, Any]]:
+    """Tasks on Ray, at most ``workers`` in flight (every CPU of the cluster when None)."""
+    import ray
+
+    if not inputs:
+        return
+    started = connect(address, workers)
+    try:
+        remote = _remote_call(ray)
+        limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        fn_ref = ray.put(fn)  # once, not with every task
+        waiting = iter(enumerate(inputs))
+        running: dict = {}
+
+        def submit(count: int) -> None:
+            for index, item in _take(waiting, count):
+                running[remote.remote(fn_ref, item, worker_init)] = index
+
+        submit(limit)
+        try:
+            while running:
+                done, _ = ray.wait(list(running), num_returns=1)
+                for ref in done:
+                    index = running.pop(ref)
+                    yield index, _get(ray, ref)
+                submit(limit - len(running))
+        finally:
+            if running:
+                with _interrupts_ignored():
+                    for ref in running:
+                        ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+def connect(address: str | None = None, workers: int | None = None) -> bool:
+    """Connect to Ray unless this process already is: to ``address`` or ``RAY_ADDRESS``, else
+    a new local Ray with ``workers`` CPUs. Returns whether this call connected (then the
+    caller shuts it down)."""
+    import logging
+
+    import ray
+
+    if ray.is_initialized():
+        return False
+    address = address or os.environ.get("RAY_ADDRESS") or None
+    options = dict(logging_level=logging.WARNING, log_to_driver=True)
+    if address:
+        ray.init(address=address, **options)
+    else:
+        ray.init(num_cpus=workers or os.cpu_count() or 1, include_dashboard=False, **options)
+    return True
+
+
+def _remote_call(ray):
+    global _remote
+    if _remote is None:
+        _remote = ray.remote(num_cpus=1, max_retries=RETRIES)(_call)
+    return _remote
+
+
+def _call(fn, item, worker_init):
+    """One task in a Ray worker: the worker's init once, then the task."""
+    if worker_init is not None and worker_init not in _initialised:
+        worker_init()
+        _initialised.add(worker_init)
+    return fn(item)
+
+
+def _get(ray, ref):
+    """The task's result; the task's own exception raised as itself, not wrapped."""
+    from ray.exceptions import RayTaskError
+
+    try:
+        return ray.get(ref)
+    except RayTaskError as err:
+        cause = getattr(err, "cause", None)
+        if isinstance(cause, BaseException):
+            raise cause from None
+        raise
+
+
+def _take(iterator, count: int):
+    for _ in range(max(count, 0)):
+        try:
+            yield next(iterator)
+        except StopIteration:
+            return
