@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import os
 from contextlib import contextmanager
+from pathlib import Path
 from typing import Any, Callable, Iterator, Sequence
 
 BACKENDS = ("local", "ray")
@@ -65,15 +66,28 @@ def check_backend(backend: str, address: str | None = None) -> None:
                          hint="pip install 'inspectlang[ray]', or use --backend local") from None
 
 
-def add_options(parser, workers_help: str | None = None) -> None:
-    """``--backend`` and ``--address`` (and ``--workers`` when ``workers_help`` is given)."""
-    if workers_help is not None:
-        parser.add_argument("--workers", type=int, default=None, metavar="N", help=workers_help)
+def add_options(parser, workers_flag: str = "--workers") -> None:
+    """``--backend`` and ``--address`` on a command whose processes ``workers_flag`` counts."""
     parser.add_argument("--backend", choices=BACKENDS, default="local",
                         help="where the runs go: local processes (default) or Ray tasks")
     parser.add_argument("--address", metavar="ADDR",
-                        help="Ray cluster to connect to, e.g. auto or HOST:6379 (default: "
-                             "RAY_ADDRESS, else a local Ray with --workers CPUs); --backend ray only")
+                        help="the Ray cluster to connect to, e.g. auto or HOST:6379 (default: "
+                             f"RAY_ADDRESS, else a new local Ray with {workers_flag} CPUs); "
+                             "--backend ray only")
+
+
+def shared_path(path: str | os.PathLike) -> str:
+    """``path`` as a task elsewhere opens it: absolute (a Ray worker's working folder is not
+    the driver's; on a cluster the folder must be shared storage mounted at the same path)."""
+    return str(Path(path).resolve())
+
+
+def shared_rig(rig: str) -> str:
+    """A rig argument for a task elsewhere: a shipped name as it is, a rig file absolute."""
+    text = str(rig)
+    if Path(text).suffix == ".toml" or "/" in text or Path(text).is_file():
+        return shared_path(text)
+    return text
 
 
 # --- local -------------------------------------------------------------------------------

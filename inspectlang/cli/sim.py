@@ -6,6 +6,7 @@ import argparse
 import math
 import sys
 
+from inspectlang.parallel import add_options
 from inspectlang.progress import showing
 
 
@@ -34,7 +35,7 @@ def register(sub) -> None:
     batch = demo_sub.add_parser(
         "batch", help="record many demonstrations in parallel",
         description="Record COUNT demonstrations per rig (seeds SEED..SEED+COUNT-1) into DIR as "
-                    "RIG-sSEED.npz, one process per core. Files that already hold a valid "
+                    "RIG-sSEED.npz, one process per core (or Ray tasks, --backend ray). Files that already hold a valid "
                     "demonstration are kept, so an interrupted batch resumes.")
     _route_options(batch)
     batch.add_argument("--rigs", required=True, metavar="A,B,...", help="comma-separated rigs")
@@ -42,7 +43,9 @@ def register(sub) -> None:
                        help="demonstrations per rig (default 1)")
     batch.add_argument("--seed", type=_whole(0), default=0, help="first seed (default 0)")
     batch.add_argument("--jobs", type=_whole(1), default=None,
-                       help="processes (default: one per core)")
+                       help="processes, or Ray tasks at once (default: one per core; with "
+                            "--backend ray, every CPU of the cluster)")
+    add_options(batch, "--jobs")
     batch.add_argument("--overwrite", action="store_true", help="re-record existing files")
     batch.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder")
     batch.set_defaults(func=_batch)
@@ -161,8 +164,10 @@ def _record(args) -> int:
 
 
 def _batch(args) -> int:
+    from inspectlang.parallel import check_backend
     from inspectlang.sim.batch import plan_batch, record_batch
 
+    check_backend(args.backend, args.address)
     rigs = [r.strip() for r in args.rigs.split(",") if r.strip()]
     if not rigs:
         from inspectlang.errors import UsageError
@@ -173,7 +178,8 @@ def _batch(args) -> int:
                       operator=args.operator)
     try:
         paths = record_batch(jobs, workers=args.jobs, overwrite=args.overwrite,
-                             progress=showing(not args.no_progress))
+                             progress=showing(not args.no_progress), backend=args.backend,
+                             address=args.address)
     except KeyboardInterrupt:
         print(f"interrupted: finished demonstrations are in {args.output}; run the same "
               "command again to record the rest", file=sys.stderr)

@@ -135,6 +135,13 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
                              RunRecord, record_key, wanted=order)
     finished = {record_key(r) for r in done}
     todo = [job for job in jobs if key(job) not in finished]
+    if backend == "ray":  # workers elsewhere open the files by absolute path
+        from dataclasses import replace
+
+        from inspectlang.parallel import shared_path, shared_rig
+
+        todo = [replace(job, library=shared_path(job.library), rig=shared_rig(job.rig),
+                        program=shared_path(job.program)) for job in todo]
     if backend == "local":
         workers = workers or max(1, min(len(todo), os.cpu_count() or 1))
     records, interrupted = run_jobs(

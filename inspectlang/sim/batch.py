@@ -1,9 +1,9 @@
-"""Many scripted demonstrations at once, one process per core; finished files survive Ctrl-C."""
+"""Many scripted demonstrations at once, one process per core or Ray tasks; finished files survive Ctrl-C."""
 
 from __future__ import annotations
 
 import os
-from contextlib import contextmanager
+from contextlib import closing, contextmanager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -50,50 +50,43 @@ def plan_batch(rigs: Sequence[str], route: str, count: int, out_dir: str | Path,
 
 
 def record_batch(jobs: Sequence[Job], *, workers: int | None = None, overwrite: bool = False,
-                 progress: bool = True) -> list[Path]:
+                 progress: bool = True, backend: str = "local",
+                 address: str | None = None) -> list[Path]:
     """Record every job (skipping files that already hold a valid demonstration unless
     ``overwrite``); returns the paths, in job order. Each file is saved atomically as its
-    recording finishes, so an interrupted batch keeps what it finished and resumes from there."""
+    recording finishes, so an interrupted batch keeps what it finished and resumes from there.
+
+    The recordings go through the execution seam (``inspectlang.parallel``): ``workers``
+    spawned processes (one per core by default; one records here), or Ray tasks with
+    ``backend="ray"`` (at most ``workers`` at once; the output folder must then be shared
+    storage that every worker sees at the same path). Ctrl-C stops the workers at once and
+    removes the files they had not finished.
+    """
+    from dataclasses import replace
+
+    from inspectlang import parallel
+
     todo = [job for job in jobs if overwrite or not _valid(job.path)]
-    workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+    if backend == "ray":
+        todo = [replace(job, rig=parallel.shared_rig(job.rig), path=parallel.shared_path(job.path))
+                for job in todo]
+    else:
+        workers = max(1, min(workers or os.cpu_count() or 1, len(todo) or 1))
+        workers = None if workers == 1 else workers  # one: in this process
     bar = _bar(progress, len(jobs), len(jobs) - len(todo))
     try:
-        if workers == 1:
-            for job in todo:
-                record_job(job)
+        with closing(parallel.imap(record_job, todo, backend=backend, workers=workers,
+                                   address=address)) as recorded:
+            for _ in recorded:  # re-raises a worker's SimulationError
                 _tick(bar)
-        else:
-            _in_processes(todo, workers, bar)
+    except BaseException:
+        with _interrupts_ignored():  # the workers have stopped: nothing writes any more
+            _remove_partial_files(todo)
+        raise
     finally:
         if bar is not None:
             bar.close()
     return [Path(job.path) for job in jobs]
-
-
-def _in_processes(todo: Sequence[Job], workers: int, bar) -> None:
-    """Record ``todo`` in ``workers`` processes. Workers ignore Ctrl-C: the main process
-    alone handles it, stopping the workers at once (a second Ctrl-C cannot wedge a pool
-    half shut down) and removing the files they had not finished."""
-    import multiprocessing
-
-    pool = multiprocessing.get_context("spawn").Pool(workers, initializer=_ignore_interrupts)
-    try:
-        for _ in pool.imap_unordered(record_job, todo):  # re-raises a worker's SimulationError
-            _tick(bar)
-    except BaseException:
-        with _interrupts_ignored():
-            pool.terminate()
-            pool.join()
-            _remove_partial_files(todo)
-        raise
-    pool.close()
-    pool.join()
-
-
-def _ignore_interrupts() -> None:
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 @contextmanager

@@ -61,3 +61,16 @@ def test_evaluate_control_refuses_an_address_without_ray(tiny, tmp_path, capsys)
                  "--rigs", "default", "--seeds", "1", "--address", "auto",
                  "--out", str(tmp_path / "out"), "--no-progress"]) == 2
     assert "add --backend ray" in capsys.readouterr().err
+
+
+def test_ctrl_c_stops_the_worker_processes_at_once():
+    import os
+    import signal
+    import threading
+    import time
+
+    started = time.monotonic()
+    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
+    assert time.monotonic() - started < 30  # not after the running tasks' 60 s

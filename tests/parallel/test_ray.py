@@ -81,3 +81,16 @@ def test_a_worker_killed_mid_task_loses_and_duplicates_nothing():
     killer.join()
     assert killed, "no task worker was found to kill"
     assert sorted(indexes) == [0, 1, 2, 3]
+
+
+def test_demo_batch_records_the_same_demonstrations_on_ray(tmp_path):
+    import numpy as np
+
+    from inspectlang.sim.demo import Demonstration
+
+    args = ["demo", "batch", "--rigs", "default", "--route", "1 2", "--count", "2", "--no-progress"]
+    assert main(args + ["--jobs", "1", "-o", str(tmp_path / "local")]) == 0
+    assert main(args + ["--backend", "ray", "-o", str(tmp_path / "ray")]) == 0
+    for name in ("default-s0.npz", "default-s1.npz"):
+        here, there = (Demonstration.load(tmp_path / side / name) for side in ("local", "ray"))
+        assert np.array_equal(here.pose, there.pose) and np.array_equal(here.t, there.t)
