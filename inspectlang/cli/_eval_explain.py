@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from inspectlang.parallel import add_options
+
 
 def register(experiments) -> None:
     """Add `inspectlang evaluate explain` to the experiments."""
@@ -25,6 +27,13 @@ def register(experiments) -> None:
                         help="also explain each frame of a scripted recording by the operator "
                              "itself: its own future with each obstacle removed in turn, by the "
                              "same rule (the ground truth, and the ceiling of the detection rate)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="worker processes, or Ray tasks at once (default: explain here, one "
+                             "frame after another; with --backend ray, every CPU of the cluster)")
+    add_options(parser)
+    parser.add_argument("--no-resume", action="store_true",
+                        help="explain every frame again (default: keep the frames an interrupted "
+                             "evaluation with the same settings left in frames.jsonl)")
     parser.add_argument("--out", default="eval-explain", metavar="DIR",
                         help="folder for explain.md and frames.jsonl (default eval-explain)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -36,15 +45,20 @@ def _evaluate(args) -> int:
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.explain import evaluate, markdown
     from inspectlang.fileio import write_atomic
+    from inspectlang.parallel import check_backend
 
     if args.step < 1:
         raise UsageError("--step must be at least 1")
     if not 0.0 <= args.threshold <= 1.0:
         raise UsageError("--threshold must lie in [0, 1]")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, not {args.workers}")
+    check_backend(args.backend, args.address)
     out = output_folder(args.out, "--out")
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
                       ahead_only=args.ahead_only, oracle=args.oracle, frames_file=out / "frames.jsonl",
-                      progress=not args.no_progress)
+                      progress=not args.no_progress, workers=args.workers, backend=args.backend,
+                      address=args.address, resume=not args.no_resume)
     table = markdown(result)
     write_atomic(out / "explain.md", table)
     print(table, end="")

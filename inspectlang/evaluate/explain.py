@@ -8,7 +8,9 @@ corridor the robot faces that the camera sees. Figures: the share of those
 frames whose explanation flags such an obstacle (detection rate; target ≥ 90 %),
 and the share of all explained frames flagging an object the on-board camera
 cannot see (must be 0; checked against a camera with four times the rays).
-Frames stream to a JSON Lines file, so an interrupted evaluation keeps them (``evaluate.jobs``).
+Frames stream to a JSON Lines file, so an interrupted evaluation keeps them and the next one
+with the same settings explains only the rest (``evaluate.jobs``); they may be explained in
+worker processes or Ray tasks (``inspectlang.parallel``).
 
 With ``oracle``, each frame of a scripted recording is also explained by the
 operator itself: its own future with each object of the crop removed in turn
@@ -143,15 +145,21 @@ def library_demos(library) -> list[Path]:
 
 def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahead_only: bool = False,
              oracle: bool = False, frames_file: str | Path | None = None,
-             progress: bool = True) -> ExplainEvaluation:
+             progress: bool = True, workers: int | None = None, backend: str = "local",
+             address: str | None = None, resume: bool = False) -> ExplainEvaluation:
     """Explain every ``step``-th frame of each demonstration (default: the library's own).
 
     ``ahead_only`` explains only the frames with an obstacle ahead (the detection figure,
     at a fraction of the cost; the unseen share then covers those frames only). ``oracle``
     also asks the scripted operator what it would have done with each object removed
-    (frames of other recordings are left without that answer).
+    (frames of other recordings are left without that answer). Frames are explained here,
+    one after another, unless ``workers`` processes or ``backend="ray"`` are asked for
+    (``inspectlang.parallel``; the library must then be a folder). With ``resume``, frames
+    an interrupted evaluation of the same settings left in ``frames_file`` are kept.
     """
     from inspectlang.errors import ExplainError
+    from inspectlang.evaluate.jobs import resume as previous_frames
+    from inspectlang.evaluate.jobs import write_records
     from inspectlang.library import Library
     from inspectlang.progress import bar as progress_bar
     from inspectlang.sim.demo import Demonstration
@@ -171,12 +179,84 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     jobs = [(path, demo, index, pair) for path, demo in loaded
             for index, pair in _frames(path, demo, library, step)
             if not ahead_only or _obstacles_ahead(demo.rig, demo.pose[index])]
-    models: dict = {}
-    records, interrupted = run_jobs(
-        jobs, lambda job: _frame(*job, models, library, threshold, oracle),
-        lambda: progress_bar(total=len(jobs), enabled=progress, desc="evaluate explain", unit="frame"),
-        records_file=frames_file)
+    order = {(path.name, int(index)): i for i, (path, _, index, _) in enumerate(jobs)}
+    done: list = []
+    if frames_file is not None and resume and library.root is not None:
+        done = previous_frames(frames_file, _settings(library, paths, step, threshold, ahead_only,
+                                                      oracle), FrameRecord, frame_key, wanted=order)
+    kept = {frame_key(r) for r in done}
+    jobs = [job for job in jobs if (job[0].name, int(job[2])) not in kept]
+    make_bar = lambda: progress_bar(total=len(order), enabled=progress,  # noqa: E731
+                                    desc="evaluate explain", unit="frame")
+    if workers is None and backend == "local":
+        models: dict = {}
+        records, interrupted = run_jobs(
+            jobs, lambda job: _frame(*job, models, library, threshold, oracle), make_bar,
+            records_file=frames_file, done=done)
+    else:
+        from inspectlang.evaluate.jobs import one_thread
+        from inspectlang.parallel import shared_path
+
+        if library.root is None:
+            raise ExplainError("explaining in workers needs a library saved in a folder")
+        tasks = [FrameJob(shared_path(library.root), shared_path(path), int(index), pair,
+                          threshold, oracle) for path, _, index, pair in jobs]
+        records, interrupted = run_jobs(tasks, explain_frame, make_bar, records_file=frames_file,
+                                        workers=workers, worker_init=one_thread,
+                                        backend=backend, address=address, done=done)
+    records.sort(key=lambda r: order.get(frame_key(r), len(order)))
+    if frames_file is not None:
+        write_records(frames_file, records)
     return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only, oracle)
+
+
+def frame_key(record: FrameRecord) -> tuple[str, int]:
+    """What identifies a frame among an evaluation's: (demonstration file name, step)."""
+    return (record.demo, record.index)
+
+
+def _settings(library, paths, step, threshold, ahead_only, oracle) -> dict:
+    """Everything besides the frames that decides a record (see ``evaluate.jobs.resume``)."""
+    from inspectlang.evaluate.jobs import digest
+
+    root = Path(library.root)
+    models = sorted({str(p) for a, b in library.controllers if (p := library.model_path(a, b))})
+    return {"library": str(root.resolve()),
+            "library_files": digest(root / "library.toml", root / "segments.json", *models),
+            "demos": {p.name: digest(p) for p in paths}, "step": step, "threshold": threshold,
+            "ahead_only": ahead_only, "oracle": oracle}
+
+
+@dataclass(frozen=True)
+class FrameJob:
+    """One frame to explain in a worker: everything by path (see ``inspectlang.parallel``)."""
+
+    library: str
+    demo: str
+    index: int
+    transition: tuple[str, str]
+    threshold: float
+    oracle: bool
+
+
+_CACHE: dict = {}  # per worker process: the library, demonstrations and models it loaded
+
+
+def explain_frame(job: FrameJob) -> FrameRecord:
+    """One frame in a worker process; the library, demonstration and model load once each."""
+    from inspectlang.library import Library
+    from inspectlang.sim.demo import Demonstration
+
+    def cached(key, make):
+        if key not in _CACHE:
+            _CACHE[key] = make()
+        return _CACHE[key]
+
+    library = cached(("library", job.library), lambda: Library.load(job.library))
+    demo = cached(("demo", job.demo), lambda: Demonstration.load(job.demo))
+    models = cached(("models", job.library), dict)
+    return _frame(Path(job.demo), demo, job.index, tuple(job.transition), models, library,
+                  job.threshold, job.oracle)
 
 
 def _obstacles_ahead(rig, pose):

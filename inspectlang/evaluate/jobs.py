@@ -62,6 +62,13 @@ def run_jobs(jobs: Sequence, run: Callable[[Any], Any], make_bar: Callable[[], A
     return records, interrupted
 
 
+def one_thread() -> None:
+    """A worker's init: torch on one thread, as many workers share the cores."""
+    import torch
+
+    torch.set_num_threads(1)
+
+
 def settings_path(records_file: str | Path) -> Path:
     """Where the settings of the sweep whose records are in ``records_file`` are kept."""
     path = Path(records_file)

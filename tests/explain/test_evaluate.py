@@ -135,3 +135,17 @@ def test_a_library_without_models_is_an_error_not_zero_frames(labelled_library, 
     err = capsys.readouterr().err
     assert "the library has no behaviour models" in err and "inspectlang train" in err
     assert not (tmp_path / "ev" / "explain.md").exists()
+
+
+def test_worker_processes_explain_the_same_frames_and_a_rerun_resumes(labelled_library, tmp_path):
+    from dataclasses import replace
+
+    frames = tmp_path / "frames.jsonl"
+    here = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True)
+    there = evaluate(labelled_library, step=10, progress=False, workers=2)
+    untimed = lambda result: [replace(r, seconds=0.0) for r in result.records]  # noqa: E731
+    assert len(here.records) == 3 and untimed(here) == untimed(there)
+    frames.write_text(frames.read_text().splitlines()[0] + "\n")  # as if stopped after one frame
+    again = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True)
+    assert again.records[0] == here.records[0]  # kept, timing and all
+    assert untimed(again) == untimed(here) and len(frames.read_text().splitlines()) == 3
