@@ -34,8 +34,12 @@ SAMPLE  ?= 120
 mutate: $(STAMP)
 	nice -n 19 $(PY) benchmarks/mutate.py --modules $(MODULES) --sample $(SAMPLE)
 
+# docs/cli.md from the argparse definitions (seconds); docs/tutorial.md's outputs and pictures
+# by running its commands in a scratch folder (6-8 min on 2 cores: it trains models and runs
+# MPC). tests/docs checks that both are current.
 docs: $(STAMP)
 	$(PY) -m inspectlang.cli._reference docs/cli.md
+	$(PY) -m inspectlang.cli._tutorial docs/tutorial.md
 
 clean:
 	rm -rf $(VENV) build dist *.egg-info tour-out
