@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from inspectlang.parallel import add_options
+
 
 def register(experiments) -> None:
     parser = experiments.add_parser(
@@ -35,6 +37,10 @@ def register(experiments) -> None:
     parser.add_argument("--attribution", metavar="NET", help="attribution network (default: the shipped one)")
     parser.add_argument("--out", default="eval-inference", metavar="DIR",
                         help="folder for inference.md, inference.png, scores.json (default eval-inference)")
+    parser.add_argument("--workers", type=int, default=None, metavar="N",
+                        help="worker processes, or Ray tasks at once (default: one demonstration "
+                             "after another here; with --backend ray, every CPU of the cluster)")
+    add_options(parser)
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(func=_evaluate)
 
@@ -48,6 +54,7 @@ def _evaluate(args) -> int:
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.inference import RouteSettings, as_records, evaluate, markdown, summary
     from inspectlang.fileio import write_atomic
+    from inspectlang.parallel import check_backend
     from inspectlang.plots.inference import evaluation_figure
     from inspectlang.sim.operator import parse_route
     from inspectlang.sim.rig import training_rigs
@@ -57,6 +64,9 @@ def _evaluate(args) -> int:
     if not 0.0 <= args.diagonal <= 1.0 or args.scatter < 0:
         raise UsageError(f"--diagonal must lie in [0, 1] and --scatter be at least 0 "
                          f"(got {args.diagonal:g} and {args.scatter})")
+    if args.workers is not None and args.workers < 1:
+        raise UsageError(f"--workers must be at least 1, not {args.workers}")
+    check_backend(args.backend, args.address)
     out = output_folder(args.out, "--out")  # before the long run, not after it
     torch.set_num_threads(1)
     rigs = args.rigs or training_rigs()
@@ -67,7 +77,8 @@ def _evaluate(args) -> int:
     scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
                       peak_goal=args.peak_goal, progress=not args.no_progress, routes=routes,
                       methods=("ours", "ours-no-standing", "baseline") if args.ablate_standing
-                      else ("ours", "baseline"))
+                      else ("ours", "baseline"), workers=args.workers, backend=args.backend,
+                      address=args.address)
     table = markdown(scores)
     write_atomic(out / "inference.md", table)
     write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")

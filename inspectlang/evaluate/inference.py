@@ -117,51 +117,99 @@ class RouteSettings:
 def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
              peak_goal: str = "mean", progress: bool = True, on_score=None,
              routes: RouteSettings | None = None,
-             methods: tuple[str, ...] = ("ours", "baseline")) -> list[DemoScore]:
+             methods: tuple[str, ...] = ("ours", "baseline"), workers: int | None = None,
+             backend: str = "local", address: str | None = None) -> list[DemoScore]:
     """Record ``seeds`` demonstrations per rig (and operator) and score both methods on each.
 
     ``routes`` sets the route length (then ``route_length`` is ignored), the diagonal share,
     the lanes, scattered obstacles and the operators; ``methods`` may add the ablation
     ``"ours-no-standing"`` (the baseline brings its ``baseline-areas`` diagnostic along).
-    Ctrl-C stops early and returns the scores finished so far.
+    Each (rig, operator, seed) is one job: here, one after another, unless ``workers``
+    processes or ``backend="ray"`` are asked for (``inspectlang.parallel``); the scores come
+    back in job order whatever the backend. Ctrl-C stops early and returns the scores of
+    the jobs finished so far.
     """
-    from dataclasses import replace
+    from contextlib import closing
 
+    from inspectlang import parallel
+    from inspectlang.evaluate.jobs import one_thread
     from inspectlang.inference import attribution as attr
     from inspectlang.progress import bar
-    from inspectlang.inference.build import InferenceConfig, infer, shipped_network_path
+    from inspectlang.inference.build import shipped_network_path
     from inspectlang.sim.rig import Rig
 
     routes = routes or RouteSettings(route_length=route_length)
-    net = attribution if attribution is not None and not isinstance(attribution, (str, bytes)) \
-        else attr.load(attribution or shipped_network_path())
-    config = InferenceConfig()
-    config = replace(config, sis=replace(config.sis, n_particles=n_particles),
-                     segment=replace(config.segment, peak_goal=peak_goal))
-    no_standing = replace(config, segment=replace(config.segment, min_dwell=0.0))
-    jobs = [(Rig.load(r) if isinstance(r, str) else r, s, op)
+    here = workers is None and backend == "local"
+    if attribution is not None and not isinstance(attribution, (str, bytes)):
+        net = attribution  # the network itself (shipped with each job to a worker)
+    elif here:
+        net = attr.load(attribution or shipped_network_path())
+    else:  # each worker loads it once, by path
+        net = parallel.shared_path(attribution or shipped_network_path())
+    jobs = [InferenceJob(Rig.load(r) if isinstance(r, str) else r, s, op, routes, tuple(methods),
+                         net, n_particles, peak_goal)
             for r in rigs for op in routes.operators for s in range(seeds)]
-    scores: list[DemoScore] = []
+    finished: dict[int, list[DemoScore]] = {}
     try:
-        for rig, seed, operator in bar(jobs, enabled=progress, desc="evaluate inference", unit="demo"):
-            demo = record_job(rig, seed, operator, routes)
-            for method in methods:
-                started = time.perf_counter()
-                result = infer([demo], attribution=net, baseline=(method == "baseline"),
-                               config=no_standing if method == "ours-no-standing" else config,
-                               progress=False)
-                seconds = time.perf_counter() - started
-                items = [score(demo, result, method, seconds)]
-                if method == "baseline":
-                    items.append(score(demo, result, "baseline-areas", seconds))
-                items = [replace(item, rig=rig.name) for item in items]  # not the scattered copy's
-                scores += items
+        with closing(parallel.imap(score_job, jobs, backend=backend, workers=workers,
+                                   address=address, worker_init=one_thread)) as results:
+            for index, items in bar(results, total=len(jobs), enabled=progress,
+                                    desc="evaluate inference", unit="demo"):
+                finished[index] = items
                 for item in items:
                     if on_score is not None:
                         on_score(item)
     except KeyboardInterrupt:
-        if not scores:
+        if not finished:
             raise
+    return [item for index in sorted(finished) for item in finished[index]]
+
+
+@dataclass(frozen=True)
+class InferenceJob:
+    """One demonstration to record and score with each method (picklable, for workers)."""
+
+    rig: object  # a Rig
+    seed: int
+    operator: str
+    routes: RouteSettings
+    methods: tuple[str, ...]
+    attribution: object  # the network, or its file (loaded once per worker process)
+    n_particles: int
+    peak_goal: str
+
+
+_NETWORKS: dict = {}  # per worker process: attribution networks loaded from files
+
+
+def score_job(job: InferenceJob) -> list[DemoScore]:
+    """Record the job's demonstration and score each method on it."""
+    from dataclasses import replace
+
+    from inspectlang.inference import attribution as attr
+    from inspectlang.inference.build import InferenceConfig, infer
+
+    net = job.attribution
+    if isinstance(net, (str, bytes)):
+        if net not in _NETWORKS:
+            _NETWORKS[net] = attr.load(net)
+        net = _NETWORKS[net]
+    config = InferenceConfig()
+    config = replace(config, sis=replace(config.sis, n_particles=job.n_particles),
+                     segment=replace(config.segment, peak_goal=job.peak_goal))
+    no_standing = replace(config, segment=replace(config.segment, min_dwell=0.0))
+    demo = record_job(job.rig, job.seed, job.operator, job.routes)
+    scores: list[DemoScore] = []
+    for method in job.methods:
+        started = time.perf_counter()
+        result = infer([demo], attribution=net, baseline=(method == "baseline"),
+                       config=no_standing if method == "ours-no-standing" else config,
+                       progress=False)
+        seconds = time.perf_counter() - started
+        items = [score(demo, result, method, seconds)]
+        if method == "baseline":
+            items.append(score(demo, result, "baseline-areas", seconds))
+        scores += [replace(item, rig=job.rig.name) for item in items]  # not the scattered copy's
     return scores
 
 

@@ -94,3 +94,17 @@ def test_demo_batch_records_the_same_demonstrations_on_ray(tmp_path):
     for name in ("default-s0.npz", "default-s1.npz"):
         here, there = (Demonstration.load(tmp_path / side / name) for side in ("local", "ray"))
         assert np.array_equal(here.pose, there.pose) and np.array_equal(here.t, there.t)
+
+
+def test_evaluate_inference_scores_the_same_on_ray(tmp_path):
+    import json
+
+    outputs = {}
+    for backend in ("local", "ray"):
+        out = tmp_path / backend
+        assert main(["evaluate", "inference", "--rigs", "default", "--seeds", "1", "--particles",
+                     "100", "--route-length", "2", "--backend", backend, "--out", str(out),
+                     "--no-progress"]) == 0
+        scores = json.loads((out / "scores.json").read_text())
+        outputs[backend] = [{k: v for k, v in s.items() if k != "seconds"} for s in scores]
+    assert outputs["local"] == outputs["ray"] and len(outputs["ray"]) == 3
