@@ -90,9 +90,9 @@ def _checking(out: Path, s) -> str:
         return ""
     parts = ["<h2>4. Checking programs against the library</h2>"
              "<p>The program checked and run from here on is <code>timer_patrol.insp</code>, the "
-             "paper's Listing 2: written by hand from the program induced from the patrol, with "
-             "a timer check added (it ships in <code>stdlib/programs</code>). The checker proves, "
-             "before anything runs, that every controller it may need was demonstrated.</p>"]
+             "paper's Listing 2, written by hand from the program induced from the patrol (it "
+             "ships in <code>stdlib/programs</code>). Before anything runs, the checker tells "
+             "whether every controller a program may need was seen in the demonstrations.</p>"]
     for name, title in (("synthesised", "Listing 2 (timer_patrol.insp)"),
                         ("broken", "A deliberately broken variant (broken.insp)")):
         entry = s[name]
@@ -142,7 +142,8 @@ def _running(out: Path, s) -> str:
              " ".join(s[c]["arrivals"]), s[c]["fault"] or ""] for c in ("mpc", "proportional")]
     return (f"<h2>6. Listing 2 on the held-out deck <code>{html.escape(s['rig'])}</code></h2>"
             + _table(["controller", "completed", "collisions", "seconds", "arrivals", "fault"], rows)
-            + _figure(out / "run" / "runs.png", "MPC with the learned models against the proportional baseline.")
+            + _figure(out / "run" / "runs.png", "MPC with the learned behaviour model (red) "
+                      "against the proportional baseline (blue).")
             + _figure(out / "run" / "mpc.png", "The MPC run in the paper's style: the model's predicted "
                       "positions in yellow, the actual path in red, and every 5 s the planner's sampled "
                       "rollouts (faint) and its chosen plan (green)."))

@@ -23,8 +23,8 @@ from inspectlang.stages import Pipeline, Stage, StageContext, machine
 from inspectlang.words import plural
 
 PAPER_ROUTE = "1 2 3 4 1 4 3 2 1 2 3 4 1 4 3 2 1"  # the paper's patrol, twice round
-# The paper's Listing 2: written by hand from the program induced from the patrol (a timer
-# check added), shipped in stdlib/programs. Its summary keys still say "synthesised".
+# The paper's Listing 2, written by hand from the program induced from the patrol; shipped in
+# stdlib/programs. Its summary keys still say "synthesised".
 SYNTHESISED_PROGRAM = "timer_patrol.insp"
 
 
