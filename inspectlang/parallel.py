@@ -143,6 +143,8 @@ def _stop(pool) -> None:
             process.terminate()
     for process in processes:
         process.join()
+    pool.shutdown(wait=True)  # joins the pool's manager thread now, not at exit (where a second
+    #                           Ctrl-C would interrupt Python's own shutdown with a traceback)
 
 
 @contextmanager
