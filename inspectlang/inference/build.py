@@ -32,6 +32,7 @@ from inspectlang.inference.sis import SISConfig, SISResult, check_trace, run_sis
 
 MIN_STEPS = 50  # 5 s at 10 Hz: shorter traces hold no controller switch worth inferring
 DECK_MARGIN = 0.5  # m a pose may lie outside its rig's deck before the rig is called wrong
+AREA_REACH = 3.0  # m: a cluster this near a rig area is that area's goal for the standing test
 DEMOS_DIR = "demos"  # where a library folder keeps its demonstrations
 MODELS_DIR = "models"  # and where `train` writes its models (control.train.MODELS_DIR)
 
@@ -313,12 +314,13 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
     saliency = np.array([c.saliency for c in cands])
     labels, centres, kinds = split_and_cluster(points, saliency, config.segment)
     rig = next((r.trace.rig for r in runs if r.trace.rig is not None), None)
-    visits = _visits(runs, cands, labels, centres, kinds, rig, config.segment)
-    # A visiting cluster the robot never stood at is a corner it only drove past.
-    kinds = [k if k != "visiting" or any(c in v.values() for v in visits) else "transit"
-             for c, k in enumerate(kinds)]
-    kinds = _start_goals(runs, centres, kinds, rig)
     spread, support, mean_sal = summarise(points, labels, centres, saliency)
+    visits = _visits(runs, cands, labels, centres, kinds, mean_sal, rig, config.segment)
+    # Visiting is what the robot stood at: a salient corner it only drove past is transit,
+    # a dimmer goal it stood at (saliency from `stood_threshold`) is visiting.
+    kinds = ["visiting" if any(c in v.values() for v in visits) else "transit"
+             for c in range(len(centres))]
+    kinds = _start_goals(runs, centres, kinds, rig)
     order_key = np.array([min(c.demo * 10**9 + c.step for c, l in zip(cands, labels) if l == k)
                           for k in range(len(centres))])
     names = name_clusters(centres, kinds, order_key, _places(rig), config.segment)
@@ -345,23 +347,23 @@ def _symbolise(runs: list[_Run], config: InferenceConfig) -> InferenceResult:
                            config.sis.n_particles)
 
 
-def _visits(runs: list[_Run], cands, labels, centres, kinds, rig, config: SegmentConfig
-            ) -> list[dict[int, int]]:
+def _visits(runs: list[_Run], cands, labels, centres, kinds, mean_saliency, rig,
+            config: SegmentConfig) -> list[dict[int, int]]:
     """Per demonstration: {first peak index of a visited run: cluster}, in time order.
 
     A run of consecutive peaks with one visiting cluster is a visit only where the robot
-    stood at that goal (``segment.visited_runs``): inside the area the cluster is named
-    after when the rig is known, else near the cluster's centre. Runs that merely passed
-    it are dropped.
+    stood at that goal (``segment.visited_runs``): inside the rig area nearest the cluster
+    when there is one, else near the cluster's centre. Runs that merely passed
+    it are dropped. A transit cluster whose saliency reaches ``stood_threshold`` is tried
+    the same way (an area the attribution network sees dimly, as on a deck unlike the
+    training ones), unless its area already has a visiting cluster.
     """
     visiting = [c for c, k in enumerate(kinds) if k == "visiting"]
-    named = name_clusters(centres[visiting], ["visiting"] * len(visiting), np.arange(len(visiting)),
-                          _places(rig), config)
-    places = {}
-    for c, name in zip(visiting, named):
-        area = rig.areas.get(name) if rig is not None else None
-        places[c] = (area.x, area.y, area.radius) if area is not None else \
-            (float(centres[c, 0]), float(centres[c, 1]))
+    dim = [c for c, k in enumerate(kinds) if k != "visiting" and config.min_dwell > 0
+           and config.split and mean_saliency[c] >= config.stood_threshold]
+    places = _visit_places(centres, visiting, rig)
+    taken = {p for p in places.values() if len(p) > 2}
+    places.update({c: p for c, p in _visit_places(centres, dim, rig).items() if p not in taken})
     out = []
     for d, run in enumerate(runs):
         mine = [int(labels[i]) for i, c in enumerate(cands) if c.demo == d]
@@ -370,6 +372,19 @@ def _visits(runs: list[_Run], cands, labels, centres, kinds, rig, config: Segmen
         ok = visited_runs(run.peaks, mine, places, trace.t, trace.xy, still, config)
         out.append({first: mine[first] for (first, _), hit in zip(label_runs(mine), ok) if hit})
     return out
+
+
+def _visit_places(centres, clusters: list[int], rig) -> dict:
+    """Where standing makes a visit, per cluster: the rig area nearest its centre, when
+    within ``AREA_REACH`` (x, y, radius), else its centre (x, y)."""
+    places = {}
+    for c in clusters:
+        x, y = float(centres[c, 0]), float(centres[c, 1])
+        area = min(rig.areas.values(), key=lambda a: np.hypot(a.x - x, a.y - y), default=None) \
+            if rig is not None else None
+        near = area is not None and np.hypot(area.x - x, area.y - y) <= AREA_REACH
+        places[c] = (area.x, area.y, area.radius) if near else (x, y)
+    return places
 
 
 def _start_goals(runs: list[_Run], centres, kinds, rig) -> list[str]:

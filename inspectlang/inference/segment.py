@@ -24,7 +24,9 @@
   when the goal is named after one, else within ``dwell_radius`` of the cluster's centre:
   the operator stops to inspect an area, and turns on the spot or sweeps round a corner it
   passes. A visiting cluster with no visit at all becomes transit (a corner passed on the
-  way). Where the recording starts, the robot is at its first goal: that run is a visit.
+  way); a transit cluster with saliency from ``stood_threshold`` that the robot stood at
+  becomes visiting (an area the network sees dimly). Where the recording starts, the robot
+  is at its first goal: that run is a visit.
   The baseline (``min_dwell = 0``) has no such test.
 * Names: the nearest rig area (visiting) or lane waypoint (transit) when the rig is known
   and it lies within ``name_radius``; otherwise ``g1, g2, ...`` in order of first visit,
@@ -52,6 +54,7 @@ class SegmentConfig:
     merge_radius: float = 1.0  # m: cluster centres closer than this are one goal
     split: bool = True  # visiting/transit split (off for the Burke 2019 baseline)
     visiting_threshold: float = 0.5  # saliency (in [0, 1]) from which a goal is visiting
+    stood_threshold: float = 0.25  # ... and from which it is, where the robot stood at it
     name_radius: float = 3.0  # m: farther than this from any named place -> g1, g2, ...
     seed: int = 0  # K-means initialisation
     min_dwell: float = 0.5  # s standing still at a visiting goal that makes a visit (0: off)

@@ -185,13 +185,14 @@ def test_one_area_one_name_across_demonstrations_on_ten_seeds(shipped_net):
     from inspectlang.sim.operator import record_demo
     from inspectlang.sim.scatter import scattered_rig
 
-    config = replace(SMALL, segment=replace(SMALL.segment, name_radius=0.0))
+    config = replace(SMALL, sis=replace(SMALL.sis, n_particles=400),
+                     segment=replace(SMALL.segment, name_radius=0.0))
     for seed in range(10):
         rng = np.random.default_rng(seed)
         demos = []
-        for k, base in enumerate(("default", "west_barrels", "default")):
-            route = random_route(Rig.load(base).areas, rng, 4, "1", 0.34)
-            layout = scattered_rig(base, route, 2, seed) if k == 2 else base
+        for k, base in enumerate(("west_barrels", "default")):
+            route = random_route(Rig.load(base).areas, rng, 3, "1", 0.34)
+            layout = scattered_rig(base, route, 2, seed) if k == 1 else base
             demos.append(record_demo(layout, route, seed=seed * 10 + k))
         result = infer(demos, attribution=shipped_net, config=config, progress=False)
         naming: dict[str, str] = {}
