@@ -354,19 +354,28 @@ def _visits(runs: list[_Run], cands, labels, centres, kinds, mean_saliency, rig,
     A run of consecutive peaks with one visiting cluster is a visit only where the robot
     stood at that goal (``segment.visited_runs``): inside the rig area nearest the cluster
     when there is one, else near the cluster's centre. Runs that merely passed
-    it are dropped. A transit cluster whose saliency reaches ``stood_threshold`` is tried
-    the same way (an area the attribution network sees dimly, as on a deck unlike the
-    training ones), unless its area already has a visiting cluster.
+    it are dropped. A transit cluster near a rig area whose saliency reaches
+    ``stood_threshold`` is tried the same way (an area the attribution network sees dimly,
+    as on a deck unlike the training ones); where that area already has a visiting cluster,
+    its runs count as runs of that cluster.
     """
     visiting = [c for c, k in enumerate(kinds) if k == "visiting"]
     dim = [c for c, k in enumerate(kinds) if k != "visiting" and config.min_dwell > 0
            and config.split and mean_saliency[c] >= config.stood_threshold]
     places = _visit_places(centres, visiting, rig)
-    taken = {p for p in places.values() if len(p) > 2}
-    places.update({c: p for c, p in _visit_places(centres, dim, rig).items() if p not in taken})
+    owner = {p: c for c, p in places.items() if len(p) > 2}  # area -> its visiting cluster
+    alias = {}
+    # Only near a rig area: a dim goal out in a hall that the robot stood at is a hesitation.
+    # Near an area that has a visiting cluster, standing there is a visit to that cluster.
+    for c, p in _visit_places(centres, dim, rig).items():
+        if len(p) > 2 and p in owner:
+            alias[c] = owner[p]
+        elif len(p) > 2:
+            places[c] = p
     out = []
     for d, run in enumerate(runs):
-        mine = [int(labels[i]) for i, c in enumerate(cands) if c.demo == d]
+        mine = [alias.get(int(labels[i]), int(labels[i])) for i, c in enumerate(cands)
+                if c.demo == d]
         trace = run.trace
         still = standing(trace.t, trace.pose, trace.velocity, config)
         ok = visited_runs(run.peaks, mine, places, trace.t, trace.xy, still, config)
