@@ -6,6 +6,7 @@ from inspectlang.parallel import add_options
 
 
 def register(experiments) -> None:
+    """Add `evaluate inference` to the `evaluate` subcommands."""
     parser = experiments.add_parser(
         "inference", help="goal inference, ours vs the Burke 2019 baseline, on recorded ground truth",
         description="Record one demonstration per rig, seed and operator (a seeded random route, "

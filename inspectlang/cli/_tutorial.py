@@ -246,10 +246,12 @@ class Session:
         return output
 
     def python(self, source: str) -> str:
+        """Run a Python block of the tutorial in its folder; returns what it printed."""
         output, self.status = self._here(lambda: _python(source, "<tutorial>"))
         return output
 
     def write(self, name: str, text: str) -> None:
+        """Write a file the tutorial creates (its folders too)."""
         path = self.folder / name
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(text, encoding="utf-8")
@@ -319,6 +321,7 @@ class Outcome:
 
     @property
     def kept(self) -> list[str] | None:
+        """The printed lines the page keeps (``keep=`` trims long outputs), or None."""
         spec = self.command.keep if self.command else self.step.options.get("keep")
         return None if self.printed is None else keep(self.printed, spec)
 
@@ -384,6 +387,7 @@ def render(text: str, outcomes: list[Outcome]) -> str:
 
 
 def main(argv: list[str]) -> int:
+    """`make docs`: run the tutorial's marked blocks and write their outputs into the page."""
     import argparse
 
     from inspectlang.fileio import write_atomic

@@ -272,4 +272,5 @@ def markdown(scores: list[DemoScore]) -> str:
 
 
 def as_records(scores: list[DemoScore]) -> list[dict]:
+    """The scores as plain dicts (scores.json)."""
     return [asdict(s) for s in scores]

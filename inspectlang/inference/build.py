@@ -67,6 +67,7 @@ class Trace:
 
     @property
     def xy(self) -> np.ndarray:
+        """Positions (T, 2) in metres."""
         return self.pose[:, :2]
 
 

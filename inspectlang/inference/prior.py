@@ -54,6 +54,7 @@ class DeckGrid:
 
     @property
     def shape(self) -> tuple[int, int]:
+        """(rows, columns) of the grid: the deck at ``resolution`` m per cell, north up."""
         return (max(1, int(np.ceil(self.height / self.resolution))),
                 max(1, int(np.ceil(self.width / self.resolution))))
 

@@ -44,6 +44,7 @@ class SISConfig:
     kp_max: float = 2.0
 
     def validate(self) -> None:
+        """Raise InferenceError for settings SIS cannot run with (too few particles, negative noise)."""
         if self.n_particles < 2:
             raise InferenceError(f"n_particles must be at least 2, got {self.n_particles}")
         for name in ("q_x", "q_kp"):

@@ -202,6 +202,7 @@ class _Driver:
     # ----- the route ----------------------------------------------------------------------
 
     def run(self, limit: float, bar) -> None:
+        """Drive the whole route, then record the final sample."""
         previous = None
         for goal in self.goals:
             self.drive_leg(previous, goal, limit)
@@ -211,6 +212,7 @@ class _Driver:
         self.record(Action.IDLE, final=True)
 
     def drive_leg(self, previous: str | None, goal: str, limit: float) -> None:
+        """Drive to ``goal`` (through its lane waypoint, if any), then pause if it is an area."""
         targets = self.leg_targets(previous, goal)
         is_area = goal in self.rig.areas
         radius = self.rig.areas[goal].radius if is_area else 1.0
@@ -241,6 +243,7 @@ class _Driver:
             self.wait(self.rng.uniform(*self.style.pause))
 
     def leg_targets(self, previous: str | None, goal: str) -> list[tuple[float, float]]:
+        """The points one leg drives through: the keep-left waypoint if any, then the goal."""
         return _leg_targets(self.rig, self.planner, self.keep_left, previous, goal)
 
     def arrive_distance(self, final: bool, is_area: bool) -> float:
@@ -273,11 +276,13 @@ class _Driver:
         return Action.FORWARD
 
     def wait(self, seconds: float) -> None:
+        """Stand idle for ``seconds`` (an inspection)."""
         end = self.sim.time + seconds
         while self.sim.time < end - 1e-9:
             self.record(Action.IDLE)
 
     def record(self, action: Action, final: bool = False) -> None:
+        """Log the current sample with ``action``, then step the simulator (unless ``final``)."""
         code = int(action) if isinstance(action, (int, np.integer)) else int(Action.CONTINUOUS)
         self.samples.append((self.sim.time, *self.sim.pose, *self.sim.velocity, code))
         if self.stop_after is not None and len(self.samples) > self.stop_after:
@@ -286,6 +291,7 @@ class _Driver:
             self.sim.step(action)
 
     def demonstration(self, options) -> Demonstration:
+        """The recording so far as a Demonstration, with its ground truth and ``options``."""
         if not self.samples or self.samples[-1][0] != self.sim.time:
             self.record(Action.IDLE, final=True)
         data = np.array(self.samples, dtype=np.float64)
@@ -316,6 +322,7 @@ class _Follower:
         self.index = 0
 
     def aim(self, xy, lookahead: float) -> tuple[float, float]:
+        """The point ``lookahead`` m ahead on the path of the nearest point reached so far."""
         window = self.path[self.index:self.index + 40]
         d2 = ((window - xy) ** 2).sum(axis=1)
         self.index += int(np.argmin(d2))
@@ -336,11 +343,13 @@ class Planner:
         self.rows, self.cols = self.distance.shape
 
     def cell(self, xy) -> tuple[int, int]:
+        """The grid cell (row, column; row 0 north) holding point ``xy``, clipped to the deck."""
         row = int(np.clip((self.rig.height - xy[1]) / GRID, 0, self.rows - 1))
         col = int(np.clip(xy[0] / GRID, 0, self.cols - 1))
         return row, col
 
     def centre(self, row: int, col: int) -> tuple[float, float]:
+        """The deck point (m) at the centre of grid cell (row, col)."""
         return ((col + 0.5) * GRID, self.rig.height - (row + 0.5) * GRID)
 
     def reachable(self, xy) -> bool:
