@@ -96,6 +96,10 @@ def test_demo_batch_records_the_same_demonstrations_on_ray(tmp_path):
         assert np.array_equal(here.pose, there.pose) and np.array_equal(here.t, there.t)
 
 
+@pytest.mark.skipif(not os.environ.get("INSPECTLANG_SLOW_TESTS"),
+                    reason="about 100 s (a cold Ray worker imports torch and compiles SIS): "
+                           "set INSPECTLANG_SLOW_TESTS=1; the seam's backend independence is "
+                           "tested on evaluate control and demo batch in every run")
 def test_evaluate_inference_scores_the_same_on_ray(tmp_path):
     import json
 
