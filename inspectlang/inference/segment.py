@@ -20,12 +20,13 @@
 * Visits: a visiting goal the robot only drove past is not a visit. Each run of consecutive
   peaks with one visiting label counts as a visit only when, between the peaks either side
   of the run, the robot stood still (speed under ``still_speed``, turn rate under
-  ``still_turn``) for at least ``min_dwell`` seconds at the goal: inside the rig's area
-  when the goal is named after one, else within ``dwell_radius`` of the cluster's centre:
+  ``still_turn``) for at least ``min_dwell`` seconds at the goal: inside the rig area
+  nearest the cluster (within 3 m), else within ``dwell_radius`` of the cluster's centre:
   the operator stops to inspect an area, and turns on the spot or sweeps round a corner it
   passes. A visiting cluster with no visit at all becomes transit (a corner passed on the
-  way); a transit cluster with saliency from ``stood_threshold`` that the robot stood at
-  becomes visiting (an area the network sees dimly). Where the recording starts, the robot
+  way); a transit cluster near a rig area, with saliency from ``stood_threshold``, that
+  the robot stood at inside the area becomes visiting (an area the network sees dimly), or
+  counts for the area's visiting cluster if it has one (``inference.build._visits``). Where the recording starts, the robot
   is at its first goal: that run is a visit.
   The baseline (``min_dwell = 0``) has no such test.
 * Names: the nearest rig area (visiting) or lane waypoint (transit) when the rig is known
