@@ -355,23 +355,25 @@ def _visits(runs: list[_Run], cands, labels, centres, kinds, mean_saliency, rig,
     A run of consecutive peaks with one visiting cluster is a visit only where the robot
     stood at that goal (``segment.visited_runs``): inside the rig area nearest the cluster
     when there is one, else near the cluster's centre. Runs that merely passed
-    it are dropped. A transit cluster near a rig area whose saliency reaches
-    ``stood_threshold`` is tried the same way (an area the attribution network sees dimly,
-    as on a deck unlike the training ones); where that area already has a visiting cluster,
-    its runs count as runs of that cluster.
+    it are dropped. A transit cluster near a rig area that has a visiting cluster counts
+    its runs as runs of that cluster; near an area with none, a transit cluster whose
+    saliency reaches ``stood_threshold`` is tried the same way (an area the attribution
+    network sees dimly, as on a deck unlike the training ones).
     """
     visiting = [c for c, k in enumerate(kinds) if k == "visiting"]
-    dim = [c for c, k in enumerate(kinds) if k != "visiting" and config.min_dwell > 0
-           and config.split and mean_saliency[c] >= config.stood_threshold]
+    others = [c for c, k in enumerate(kinds) if k != "visiting" and config.min_dwell > 0
+              and config.split]
     places = _visit_places(centres, visiting, rig)
     owner = {p: c for c, p in places.items() if len(p) > 2}  # area -> its visiting cluster
     alias = {}
-    # Only near a rig area: a dim goal out in a hall that the robot stood at is a hesitation.
-    # Near an area that has a visiting cluster, standing there is a visit to that cluster.
-    for c, p in _visit_places(centres, dim, rig).items():
+    # Near an area that has a visiting cluster, standing inside the area during another
+    # cluster's run is a visit to that cluster, whatever that cluster's saliency. Near an
+    # area with none, a dim goal the robot stood at is the area's goal; out in a hall,
+    # standing at a dim goal is a hesitation.
+    for c, p in _visit_places(centres, others, rig).items():
         if len(p) > 2 and p in owner:
             alias[c] = owner[p]
-        elif len(p) > 2:
+        elif len(p) > 2 and mean_saliency[c] >= config.stood_threshold:
             places[c] = p
     out = []
     for d, run in enumerate(runs):

@@ -1,6 +1,8 @@
 """Passing an area is not visiting it: the standing test, the human-like operator, long and
 diagonal routes, one set of names across demonstrations (issue 17)."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -13,6 +15,7 @@ from inspectlang.sim.rig import Rig
 from .conftest import SMALL
 
 CONFIG = SegmentConfig()
+OWN_RIGS = Path(__file__).resolve().parents[2] / "benchmarks" / "rigs"  # held-out for inference
 
 
 def drive_past(stop_at: float, stop_for: float, offset: float, speed: float = 0.8):
@@ -116,7 +119,8 @@ def test_opposite_corners():
     ("hard_keepleft_outer", "3 1 2 1 3 2 4 2 3", 1),  # the stop came after the run's peaks
     ("hard_weave", "2 4 2 4 2 4 2 4 2 1 2 4", 0),  # a hesitation beside corner 3, outside it
     ("hard_clutter", "3 2 4 2 4", 0),  # the start area, dim in the saliency map, still opens it
-])
+    (str(OWN_RIGS / "open_deck.toml"), "3 2 4 5 1 3 1 4 2", 0),  # area 4's second visit in a
+])                                                                # dim cluster beside it
 def test_corners_driven_past_are_not_visits(shipped_net, rig, route, seed):
     from inspectlang.sim.operator import record_demo
 
