@@ -122,7 +122,7 @@ def _in_processes(fn, inputs, workers: int, worker_init) -> Iterator[tuple[int, 
         if finished:
             pool.shutdown(wait=True)
         else:
-            with _interrupts_ignored():
+            with interrupts_ignored():
                 _stop(pool)
 
 
@@ -148,7 +148,7 @@ def _stop(pool) -> None:
 
 
 @contextmanager
-def _interrupts_ignored():
+def interrupts_ignored():
     """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers)."""
     import signal
     import threading
@@ -197,7 +197,7 @@ def _on_ray(fn, inputs, workers, address, worker_init) -> Iterator[tuple[int, An
                 submit(limit - len(running))
         finally:
             if running:
-                with _interrupts_ignored():
+                with interrupts_ignored():
                     for ref in running:
                         ray.cancel(ref, force=True)
     finally:

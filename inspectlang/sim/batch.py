@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import os
-from contextlib import closing, contextmanager
+from contextlib import closing
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -80,29 +80,13 @@ def record_batch(jobs: Sequence[Job], *, workers: int | None = None, overwrite: 
             for _ in recorded:  # re-raises a worker's SimulationError
                 _tick(bar)
     except BaseException:
-        with _interrupts_ignored():  # the workers have stopped: nothing writes any more
+        with parallel.interrupts_ignored():  # the workers have stopped: nothing writes any more
             _remove_partial_files(todo)
         raise
     finally:
         if bar is not None:
             bar.close()
     return [Path(job.path) for job in jobs]
-
-
-@contextmanager
-def _interrupts_ignored():
-    """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers)."""
-    import signal
-    import threading
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
 
 
 def _remove_partial_files(jobs: Sequence[Job]) -> None:
