@@ -85,6 +85,7 @@ class Controller(ABC):
 
     needs_crop = False
     crop_size = 100
+    crop_robot = True  # whether the crop must show the robot itself (the paper's network reads it)
     kind = "controller"
 
     def __init__(self, target: Target):
@@ -305,6 +306,9 @@ class MPPIController(Controller):
         self.config = config or MPPIConfig()
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
+        # The planner reads only the crop's occupied pixels; only the paper's world-frame network
+        # reads the robot painted in, and painting it costs as much as the planner's cost terms.
+        self.crop_robot = model is not None and model.spec.frame != "robot"
         self.plan_xy: np.ndarray | None = None  # (K, 2) the chosen plan at the last step
         self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
 

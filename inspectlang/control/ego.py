@@ -81,7 +81,7 @@ def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
     spec = model.spec
     crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION)
     state = ego_features(pose[None], velocity[None], np.asarray(goal)[None])
-    offsets = model.predict(crop.astype(np.float32) / 255.0, state)[0]
+    offsets = model.predict_one(crop[0].astype(np.float32) / 255.0, state[0])
     return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
 
 

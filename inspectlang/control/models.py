@@ -3,6 +3,7 @@ sidecar beside it is owned by ``inspectlang.artefacts.sidecar``)."""
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import math
 import os
@@ -187,6 +188,43 @@ class RobotCentredNet(nn.Module):
         return self.head(self.join(torch.cat([self.features(crop), state], dim=1)))
 
 
+def _numpy_layers(net: RobotCentredNet) -> dict:
+    """numpy views of ``net``'s weights (they share the tensors' memory, so they follow training,
+    which updates the weights in place), kept on the net."""
+    cached = getattr(net, "_numpy_layers", None)
+    if cached is not None:
+        return cached
+    def view(t):
+        return t.detach().numpy()
+    convolutions = [(view(m.weight), view(m.bias), m.stride[0], m.padding[0])
+                    for m in net.features if isinstance(m, nn.Conv2d)]
+    dense = [(view(m.weight), view(m.bias)) for m in (net.join[0], net.join[2], net.head)]
+    layers = {"convolutions": convolutions, "dense": dense}
+    object.__setattr__(net, "_numpy_layers", layers)
+    return layers
+
+
+def _conv_relu(x: np.ndarray, weight: np.ndarray, bias: np.ndarray, stride: int, pad: int) -> np.ndarray:
+    """ReLU(conv2d(x)) of one (C, H, W) image with (O, C, k, k) weights, zero padding, as torch
+    computes it: the patches gathered with one precomputed index, then one matrix product."""
+    channels, height, width = x.shape
+    padded = np.zeros((channels, height + 2 * pad, width + 2 * pad), np.float32)
+    padded[:, pad:pad + height, pad:pad + width] = x
+    index, rows, cols = _patch_index(channels, height + 2 * pad, width + 2 * pad, weight.shape[-1], stride)
+    out = weight.reshape(len(weight), -1) @ padded.reshape(-1)[index] + bias[:, None]
+    return np.maximum(out, 0, out=out).reshape(len(weight), rows, cols)
+
+
+@functools.lru_cache(maxsize=16)
+def _patch_index(channels: int, height: int, width: int, k: int, stride: int):
+    """Flat indices (C*k*k, rows*cols) of every patch of a (C, height, width) image."""
+    rows, cols = (height - k) // stride + 1, (width - k) // stride + 1
+    ch, i, j = np.meshgrid(np.arange(channels), np.arange(k), np.arange(k), indexing="ij")
+    r, c = np.meshgrid(np.arange(rows) * stride, np.arange(cols) * stride, indexing="ij")
+    index = (ch.reshape(-1, 1) * height + i.reshape(-1, 1) + r.reshape(1, -1)) * width \
+        + j.reshape(-1, 1) + c.reshape(1, -1)
+    return index, rows, cols
+
 def network_for(spec: ModelSpec) -> nn.Module:
     """The network a spec describes: robot-centred or the paper's world-frame one."""
     return RobotCentredNet(spec) if spec.frame == "robot" else BehaviourNet(spec)
@@ -247,6 +285,27 @@ class BehaviourModel:
         with torch.inference_mode():
             out = self.net(self.encode_crops(crops), self.encode_states(states))
         return out.numpy().reshape(len(out), len(self.spec.horizons), 2) * self.spec.target_scale
+
+    def predict_one(self, crop: np.ndarray, state: np.ndarray) -> np.ndarray:
+        """One robot-centred prediction, (C, H, W) crop and (F,) state row -> (H, 2) metres: the
+        same network as ``predict``, evaluated in numpy. The control loop asks once per 0.1 s
+        step, where torch's per-call dispatch cost several times the network's own arithmetic."""
+        if not isinstance(self.net, RobotCentredNet):
+            return self.predict(crop[None], state[None])[0]
+        if self.net.training:
+            self.net.eval()
+        x = np.asarray(crop, dtype=np.float32)
+        if x.shape != (self.spec.channels, self.spec.crop_size, self.spec.crop_size):
+            return self.predict(crop[None], state[None])[0]  # predict explains the mismatch
+        layers = _numpy_layers(self.net)
+        for weight, bias, stride, pad in layers["convolutions"]:
+            x = _conv_relu(x, weight, bias, stride, pad)
+        h = np.concatenate([x.reshape(-1), self.encode_states(np.asarray(state)[None]).numpy()[0]])
+        (w1, b1), (w2, b2), (w3, b3) = layers["dense"]
+        h = np.maximum(w1 @ h + b1, 0)
+        h = np.maximum(w2 @ h + b2, 0)
+        out = w3 @ h + b3
+        return out.reshape(len(self.spec.horizons), 2) * self.spec.target_scale
 
     # --- files ------------------------------------------------------------------
 

@@ -101,8 +101,6 @@ class DistanceField:
 
     def __init__(self, occupied: np.ndarray, pose, resolution: float, aligned: bool = False,
                  window: int | None = 80):
-        from scipy import ndimage
-
         occupied = np.asarray(occupied, bool)
         if window is not None and occupied.shape[0] > window:
             # The central window only (4 m each way at 0.1 m): what 4 s of driving can reach
@@ -114,7 +112,7 @@ class DistanceField:
         self.pose = np.asarray(pose, float)
         self.aligned = aligned
         if occupied.any():
-            self.field = ndimage.distance_transform_edt(~occupied).astype(np.float32) * resolution
+            self.field = _edt_metres(occupied, float(resolution))
         else:
             self.field = np.full(occupied.shape, np.float32(self.size * resolution))
         # Past the crop's edge nothing is known: treat it as half a crop away, i.e. clear.
@@ -140,6 +138,68 @@ class DistanceField:
         return np.where(inside, self.field[rows, cols], self.beyond)
 
 
+@njit(cache=True)
+def _edt_metres(occupied, resolution):
+    """Metres from every pixel to the nearest occupied one (float32), from ``_squared_edt``."""
+    grid = _squared_edt(occupied)
+    out = np.empty(grid.shape, np.float32)
+    for r in range(grid.shape[0]):
+        for c in range(grid.shape[1]):
+            out[r, c] = math.sqrt(grid[r, c]) * resolution
+    return out
+
+
+@njit(cache=True)
+def _squared_edt(occupied):
+    """Squared Euclidean distance (pixels^2) from every pixel to the nearest occupied one: the
+    exact two-pass transform of Felzenszwalb and Huttenlocher (2012), columns then rows. Same
+    values as ``scipy.ndimage.distance_transform_edt(~occupied) ** 2``, without its per-call
+    overhead, which dominated on 80 x 80 crops."""
+    rows, cols = occupied.shape
+    big = 1e20  # 'no occupied pixel in this column yet'; any real distance is far below it
+    grid = np.empty((rows, cols), np.float64)
+    for r in range(rows):
+        for c in range(cols):
+            grid[r, c] = 0.0 if occupied[r, c] else big
+    n = max(rows, cols)
+    f, d = np.empty(n), np.empty(n)
+    v, z = np.empty(n, np.int64), np.empty(n + 1)
+    for c in range(cols):
+        for r in range(rows):
+            f[r] = grid[r, c]
+        _edt_1d(f, rows, d, v, z)
+        for r in range(rows):
+            grid[r, c] = d[r]
+    for r in range(rows):
+        for c in range(cols):
+            f[c] = grid[r, c]
+        _edt_1d(f, cols, d, v, z)
+        for c in range(cols):
+            grid[r, c] = d[c]
+    return grid
+
+
+@njit(cache=True)
+def _edt_1d(f, n, d, v, z):
+    """The lower envelope of the parabolas (q - p)^2 + f[p] over q in [0, n): into ``d``."""
+    k = 0
+    v[0] = 0
+    z[0], z[1] = -np.inf, np.inf
+    for q in range(1, n):
+        s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+        while s <= z[k]:  # the new parabola hides the last one of the envelope: drop it
+            k -= 1
+            s = ((f[q] + q * q) - (f[v[k]] + v[k] * v[k])) / (2.0 * (q - v[k]))
+        k += 1
+        v[k] = q
+        z[k], z[k + 1] = s, np.inf
+    k = 0
+    for q in range(n):
+        while z[k + 1] < q:
+            k += 1
+        d[q] = (q - v[k]) ** 2 + f[v[k]]
+
+
 def footprint_distance(field: DistanceField, poses: np.ndarray) -> np.ndarray:
     """Distance (m) from the robot's outline at ``poses`` (..., 3) to the nearest occupied pixel,
     the least over the outline's points: (...)."""
@@ -153,32 +213,45 @@ def footprint_distance(field: DistanceField, poses: np.ndarray) -> np.ndarray:
 def _footprint_kernel(poses, field, outline, origin, res, half, aligned, beyond):
     """The least distance-field value over the outline points of each pose (a fused loop: the
     numpy version allocated eight arrays of samples x knots x points per step)."""
-    size = field.shape[0]
+    frame = _field_frame(origin, res, half)
     out = np.empty(poses.shape[0])
-    x0 = math.floor(origin[0] / res) - half
-    y0 = math.floor(origin[1] / res) + half
-    ca, sa = math.cos(origin[2]), math.sin(origin[2])
     for i in range(poses.shape[0]):
-        c, s = math.cos(poses[i, 2]), math.sin(poses[i, 2])
-        least = beyond
-        for k in range(outline.shape[0]):
-            px = poses[i, 0] + c * outline[k, 0] - s * outline[k, 1]
-            py = poses[i, 1] + s * outline[k, 0] + c * outline[k, 1]
-            if aligned:
-                dx, dy = px - origin[0], py - origin[1]
-                row = int(round(half - (ca * dx + sa * dy) / res))
-                col = int(round(half - (-sa * dx + ca * dy) / res))
-            else:
-                col = int(math.floor(px / res)) - x0
-                row = y0 - int(math.floor(py / res))
-            if 0 <= row < size and 0 <= col < size:
-                value = field[row, col]
-            else:
-                value = beyond
+        out[i] = _outline_gap(poses[i, 0], poses[i, 1], poses[i, 2], field, outline, frame, res,
+                              half, aligned, beyond)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _field_frame(origin, res, half):
+    """What every lookup in a field needs: its north-west pixel offsets, the crop's heading."""
+    return np.array([math.floor(origin[0] / res) - half, math.floor(origin[1] / res) + half,
+                     math.cos(origin[2]), math.sin(origin[2]), origin[0], origin[1]])
+
+
+@njit(cache=True, inline="always")
+def _outline_gap(x, y, theta, field, outline, frame, res, half, aligned, beyond):
+    """The least distance-field value (m) over the robot's outline at pose (x, y, theta)."""
+    size = field.shape[0]
+    x0, y0, ca, sa, ox, oy = frame[0], frame[1], frame[2], frame[3], frame[4], frame[5]
+    c, s = math.cos(theta), math.sin(theta)
+    least = beyond
+    for k in range(outline.shape[0]):
+        px = x + c * outline[k, 0] - s * outline[k, 1]
+        py = y + s * outline[k, 0] + c * outline[k, 1]
+        if aligned:
+            dx, dy = px - ox, py - oy
+            row = int(round(half - (ca * dx + sa * dy) / res))
+            col = int(round(half - (-sa * dx + ca * dy) / res))
+        else:
+            col = int(math.floor(px / res) - x0)
+            row = int(y0 - math.floor(py / res))
+        if 0 <= row < size and 0 <= col < size:
+            value = field[row, col]
             if value < least:
                 least = value
-        out[i] = least
-    return out
+        elif beyond < least:
+            least = beyond
+    return least
 
 
 def collision_cost(field: DistanceField | None, poses: np.ndarray, weights: CostWeights) -> np.ndarray:
@@ -238,6 +311,44 @@ def _turn_then_go(state, goal, knots: int, dt: float) -> np.ndarray:
     return controls
 
 
+@njit(cache=True)
+def _candidates_kernel(mean, noise, smoothing, std, fixed, limits):
+    """``mean`` plus the moving sum of ``smoothing`` normal draws / sqrt(smoothing), scaled by
+    ``std`` per control; rows 0..len(fixed)-1 replaced by ``fixed``; clipped to the limits."""
+    n, steps = noise.shape[0], mean.shape[0]
+    scale = 1.0 / math.sqrt(smoothing)
+    out = np.empty((n, steps, 2))
+    for i in range(n):
+        for j in range(2):
+            window = 0.0
+            for t in range(smoothing - 1):
+                window += noise[i, t, j]
+            for t in range(steps):
+                window += noise[i, t + smoothing - 1, j]
+                if i < fixed.shape[0]:
+                    value = fixed[i, t, j]
+                else:
+                    value = mean[t, j] + window * scale * std[j]
+                if j == 0:
+                    value = min(max(value, limits[0]), limits[1])
+                else:
+                    value = min(max(value, -limits[2]), limits[2])
+                out[i, t, j] = value
+                window -= noise[i, t, j]
+    return out
+
+
+class _NoField:
+    """What the cost kernel reads when there is no collision term (its weight is then zero)."""
+
+    field = np.zeros((1, 1), np.float32)
+    pose = np.zeros(3)
+    resolution, size, aligned, beyond = 1.0, 1, False, 1.0
+
+
+_NO_FIELD = _NoField()
+
+
 class MPPI:
     """The planner's state between steps: the mean control sequence (warm start) and the RNG."""
 
@@ -264,57 +375,91 @@ class MPPI:
         best = cost.min()
         weights = np.exp(-(cost - best) / cfg.temperature)
         weights /= weights.sum()
-        self.mean = np.tensordot(weights, candidates, axes=1)
+        self.mean = (weights @ candidates.reshape(len(weights), -1)).reshape(candidates.shape[1:])
         # The weighted mean of the rollouts stands for the mean's own rollout (they differ by
         # the curvature of the dynamics over the spread of the samples, a few cm).
-        self.plan = np.tensordot(weights, poses, axes=1)
+        self.plan = (weights @ poses.reshape(len(weights), -1)).reshape(poses.shape[1:])
         self.rollouts, self.costs = poses, cost
         command = (float(self.mean[0, 0]), float(self.mean[0, 1]))
         self.mean = np.vstack([self.mean[1:], self.mean[-1:]])  # shift: the warm start of next step
         return command
 
     def _sample(self, state, goal) -> np.ndarray:
+        """(N, T, 2) control sequences: the warm start plus smoothed noise (smooth noise explores
+        manoeuvres, not chatter), and a few fixed candidates the noise may miss: the warm start
+        itself, standing still, turning in place either way, straight ahead at full speed, and
+        facing the goal then driving at it."""
         cfg = self.config
         n, steps = cfg.samples, cfg.horizon
-        noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2)) * np.asarray(cfg.noise)
-        if cfg.smoothing > 1:  # smooth noise explores manoeuvres, not chatter
-            kernel = np.ones(cfg.smoothing) / math.sqrt(cfg.smoothing)
-            csum = np.cumsum(noise, axis=1)
-            csum = np.concatenate([np.zeros((n, 1, 2)), csum], axis=1)
-            noise = (csum[:, cfg.smoothing:] - csum[:, :-cfg.smoothing]) * kernel[0]
-        candidates = self.mean[None] + noise
-        # A few fixed candidates the noise may miss: the warm start itself, standing still,
-        # turning in place either way, and straight ahead at full speed.
-        candidates[0] = self.mean
-        candidates[1] = 0.0
-        candidates[2, :, 0], candidates[2, :, 1] = 0.0, MAX_TURN
-        candidates[3, :, 0], candidates[3, :, 1] = 0.0, -MAX_TURN
-        candidates[4, :, 0], candidates[4, :, 1] = MAX_SPEED, 0.0
-        candidates[5] = _turn_then_go(state, goal, cfg.horizon, cfg.dt)  # face the goal, then go
-        candidates[..., 0] = np.clip(candidates[..., 0], MIN_SPEED, MAX_SPEED)
-        candidates[..., 1] = np.clip(candidates[..., 1], -MAX_TURN, MAX_TURN)
-        return candidates
+        noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2))
+        fixed = np.zeros((6, steps, 2))
+        fixed[0] = self.mean
+        fixed[2, :, 1], fixed[3, :, 1] = MAX_TURN, -MAX_TURN
+        fixed[4, :, 0] = MAX_SPEED
+        fixed[5] = _turn_then_go(state, goal, steps, cfg.dt)
+        return _candidates_kernel(self.mean, noise, max(1, cfg.smoothing), np.asarray(cfg.noise, float),
+                                  fixed, np.array([MIN_SPEED, MAX_SPEED, MAX_TURN]))
 
     def _cost(self, state, poses, controls, reference, goal, goal_radius, field) -> np.ndarray:
+        """(N,) cost of each rollout (the terms of ``CostWeights``, in one fused kernel)."""
         cfg, w = self.config, self.config.weights
         goal = np.asarray(goal, float)
         near_goal = math.dist(state[:2], goal) <= cfg.capture * goal_radius
         if reference is not None and math.dist(reference[-1], state[:2]) < cfg.standstill:
             reference = None  # a predicted standstill away from the goal: drive to the goal
-        cost = np.zeros(len(poses))
-        if reference is not None and not near_goal:
-            cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)
-        progress_weight = w.progress if reference is not None and not near_goal else 1.0
-        left = np.linalg.norm(poses[:, :, :2] - goal, axis=-1)
-        # Once inside the goal's radius a rollout has arrived: the controller stops there.
-        arrived = left <= goal_radius
-        remaining = np.where(arrived.any(1), 0.0, left[:, -1])
-        cost += progress_weight * remaining
-        if near_goal or reference is None:
-            cost += 0.1 * left.mean(1)  # and get there soon
-        cost += collision_cost(field, poses[:, ::cfg.check_every], w)
-        jerk = np.diff(np.concatenate([np.tile([state[3], state[4]], (len(controls), 1, 1)),
-                                       controls], axis=1), axis=1)
-        cost += w.smoothness * (jerk ** 2).sum(-1).mean(1)
-        cost += w.effort * (controls[..., 1] ** 2).mean(1)
-        return cost
+        tracking = reference is not None and not near_goal
+        terms = np.array([w.tracking if tracking else 0.0,
+                          w.progress if tracking else 1.0,  # progress: the goal's pull
+                          0.0 if tracking else 0.1,  # "and get there soon", near the goal
+                          w.smoothness, w.effort, goal_radius, state[3], state[4]])
+        path = np.ascontiguousarray(reference if tracking else np.zeros((poses.shape[1], 2)), float)
+        checked = field is not None and w.collision != 0
+        collision = np.array([w.collision if checked else 0.0, w.contact, w.safe, w.contact_distance,
+                              cfg.check_every])
+        field = field if checked else _NO_FIELD
+        return _cost_kernel(poses, controls, path, goal, terms, field.field, OUTLINE, field.pose,
+                            field.resolution, field.size // 2, field.aligned, float(field.beyond),
+                            collision)
+
+
+@njit(cache=True)
+def _cost_kernel(poses, controls, reference, goal, terms, field, outline, origin, res, half,
+                 aligned, beyond, collision):
+    """Every term of ``MPPI._cost`` for every rollout, in one pass (``collision_cost`` too, at
+    every ``check_every``-th knot from the first)."""
+    tracking, progress, soon, smoothness, effort, radius, v0, w0 = (
+        terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7])
+    scrape, contact, safe, touch, every = (collision[0], collision[1], collision[2], collision[3],
+                                           int(collision[4]))
+    n, steps = poses.shape[0], poses.shape[1]
+    frame = _field_frame(origin, res, half)
+    out = np.empty(n)
+    for i in range(n):
+        hits = 0.0
+        if scrape != 0.0:
+            for t in range(0, steps, every):
+                gap = _outline_gap(poses[i, t, 0], poses[i, t, 1], poses[i, t, 2], field, outline,
+                                   frame, res, half, aligned, beyond)
+                if gap < safe:
+                    hits += scrape * (safe - gap) ** 2
+                if gap < touch:
+                    hits += contact
+        track = left_sum = jerk = turn = 0.0
+        arrived = False
+        left = 0.0
+        pv, pw = v0, w0
+        for t in range(steps):
+            x, y = poses[i, t, 0], poses[i, t, 1]
+            if tracking != 0.0:
+                track += (x - reference[t, 0]) ** 2 + (y - reference[t, 1]) ** 2
+            left = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
+            left_sum += left
+            arrived = arrived or left <= radius  # once inside the radius the controller stops
+            cv, cw = controls[i, t, 0], controls[i, t, 1]
+            jerk += (cv - pv) ** 2 + (cw - pw) ** 2
+            turn += cw * cw
+            pv, pw = cv, cw
+        remaining = 0.0 if arrived else left
+        out[i] = (tracking * track / steps + progress * remaining + soon * left_sum / steps
+                  + hits + smoothness * jerk / steps + effort * turn / steps)
+    return out

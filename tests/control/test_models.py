@@ -144,3 +144,29 @@ def test_crop_of_the_wrong_size_is_a_model_error():
     model = BehaviourModel.new(SPEC)
     with pytest.raises(ModelError, match="expects"):
         model.predict(np.zeros((1, 64, 64)), np.zeros((1, 7)))
+
+
+def test_the_control_loops_single_prediction_is_the_batched_one_and_follows_training():
+    """``predict_one`` (numpy, what the control loop calls) is the same network as ``predict``
+    (torch), also after the weights change in training."""
+    from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE
+    from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
+
+    spec = ModelSpec(transition=SHARED, crop_size=CROP_SIZE, channels=1, horizons=HORIZONS,
+                     state_features=EGO_FEATURES, state_mean=(0.1,) * 5, state_std=(0.5,) * 5,
+                     target_scale=2.0, crop_resolution=CROP_RESOLUTION, frame="robot", shared=True)
+    model = BehaviourModel.new(spec, seed=4)
+    rng = np.random.default_rng(0)
+    crops = (rng.random((6, 1, CROP_SIZE, CROP_SIZE)) < 0.2).astype(np.float32)
+    states = rng.normal(size=(6, 5)).astype(np.float32)
+    for crop, state in zip(crops, states):
+        assert np.allclose(model.predict_one(crop, state), model.predict(crop[None], state[None])[0],
+                           atol=1e-5)
+    before = model.predict_one(crops[0], states[0])
+    optimiser = torch.optim.SGD(model.net.parameters(), lr=0.5)
+    loss = model.net(torch.from_numpy(crops), model.encode_states(states)).pow(2).mean()
+    loss.backward()
+    optimiser.step()
+    after = model.predict_one(crops[0], states[0])
+    assert not np.allclose(before, after)
+    assert np.allclose(after, model.predict(crops[:1], states[:1])[0], atol=1e-5)

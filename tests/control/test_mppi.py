@@ -5,6 +5,9 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from hypothesis.extra.numpy import arrays
 
 from inspectlang.control.mppi import (MPPI, OUTLINE, CostWeights, DistanceField, MPPIConfig,
                                       collision_cost, footprint_distance, reference_path, rollout)
@@ -174,3 +177,79 @@ def test_a_predicted_standstill_away_from_the_goal_turns_the_robot_toward_it():
     v, w = mppi.step(state, still, (5.0, -5.0), 0.5, None)
     assert abs(w) > 0.5 and v < 0.3  # turning in place first
     assert mppi.plan[-1, 1] < 4.0  # and the plan then heads south
+
+
+# --- the fused kernels compute what the documented terms say ----------------------------------
+
+
+@settings(max_examples=150, deadline=None)
+@given(arrays(bool, st.tuples(st.integers(1, 24), st.integers(1, 24))))
+def test_distance_field_is_the_exact_euclidean_distance_to_the_nearest_occupied_pixel(occupied):
+    from scipy import ndimage
+
+    if not occupied.any():
+        occupied[0, 0] = True
+    field = DistanceField(occupied, (5.0, 5.0, 0.0), RES, window=None)
+    expected = ndimage.distance_transform_edt(~occupied) * RES
+    assert np.allclose(field.field, expected, atol=1e-5)
+
+
+def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, config):
+    """MPPI's cost written term by term from CostWeights' documentation, in plain numpy."""
+    w = config.weights
+    near = math.dist(state[:2], goal) <= config.capture * radius
+    if reference is not None and math.dist(reference[-1], state[:2]) < config.standstill:
+        reference = None
+    tracking = reference is not None and not near
+    cost = np.zeros(len(poses))
+    if tracking:
+        cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)
+    left = np.linalg.norm(poses[..., :2] - np.asarray(goal), axis=-1)
+    remaining = np.where((left <= radius).any(1), 0.0, left[:, -1])
+    cost += (w.progress if tracking else 1.0) * remaining
+    if not tracking:
+        cost += 0.1 * left.mean(1)
+    if field is not None:
+        cost += collision_cost(field, poses[:, ::config.check_every], w)
+    previous = np.concatenate([np.tile([state[3], state[4]], (len(controls), 1, 1)), controls], 1)
+    cost += w.smoothness * (np.diff(previous, axis=1) ** 2).sum(-1).mean(1)
+    cost += w.effort * (controls[..., 1] ** 2).mean(1)
+    return cost
+
+
+@pytest.mark.parametrize("with_reference, with_field, near", [
+    (True, True, False), (True, False, False), (False, True, False), (True, True, True)])
+def test_the_planners_cost_is_the_sum_of_its_documented_terms(with_reference, with_field, near):
+    config = MPPIConfig()
+    planner = MPPI(config, seed=3)
+    state = np.array([5.0, 5.0, 0.3, 0.4, 0.1])
+    goal = (6.0, 5.5) if near else (12.0, 8.0)
+    controls = planner._sample(state, goal)
+    poses = rollout(state, controls, config.dt)
+    reference = reference_path(state[:2], np.array([[5.8, 5.2], [6.5, 5.6], [7.2, 6.0],
+                                                     [8.0, 6.3], [8.8, 6.6]]),
+                               (10, 20, 30, 40, 50), config.horizon, config.dt)
+    field = _field([(6.0, 3.0, 6.4, 5.4)]) if with_field else None
+    got = planner._cost(state, poses, controls, reference if with_reference else None, goal, 1.0, field)
+    want = _cost_by_the_docs(state, poses, controls, reference if with_reference else None, goal,
+                             1.0, field, config)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
+    if with_field:
+        assert want.max() > 50  # some rollouts do hit the box: the collision term is exercised
+
+
+def test_sampled_controls_keep_the_limits_and_the_fixed_candidates():
+    from inspectlang.control.mppi import MAX_SPEED, MAX_TURN, MIN_SPEED
+
+    planner = MPPI(MPPIConfig(noise=(3.0, 3.0)), seed=1)
+    planner.mean[:] = (0.8, 0.2)
+    controls = planner._sample(np.array([0.0, 0.0, 0.0, 0.0, 0.0]), (5.0, 5.0))
+    assert controls[..., 0].min() >= MIN_SPEED and controls[..., 0].max() <= MAX_SPEED
+    assert np.abs(controls[..., 1]).max() <= MAX_TURN
+    assert np.allclose(controls[0], (0.8, 0.2)) and np.allclose(controls[1], 0.0)
+    assert np.allclose(controls[2], (0.0, MAX_TURN)) and np.allclose(controls[3], (0.0, -MAX_TURN))
+    assert np.allclose(controls[4], (MAX_SPEED, 0.0))
+    noisy = controls[6:]
+    # Smoothed noise: neighbouring knots are strongly correlated, far ones are not.
+    d1 = np.diff(noisy[..., 1], axis=1).std()
+    assert d1 < noisy[..., 1].std()
