@@ -97,8 +97,13 @@ def plot_run(result, rig, path, title: str | None = None, library=None,
     tail = f"{outcome}, {result.time:.0f} s, {plural(result.collisions, 'collision')}"
     ax.set_title(title or (f"{head}:\n{tail}" if len(head) + len(tail) > 70 else f"{head}: {tail}"),
                  fontsize=9)
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    _legend_below(ax)
     return _save(fig, path)
+
+
+def _legend_below(ax) -> None:
+    """The legend under the deck, where it hides no area or path (inside, it covered area 3)."""
+    ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.09), ncol=2, fontsize=7, frameon=False)
 
 
 def controllers_used(result, chosen: str | None = None, most: int = 2) -> str:
@@ -128,7 +133,7 @@ def plot_comparison(runs: dict, rig, path, title: str | None = None) -> Path:
     for (name, result), colour in zip(runs.items(), colours):
         draw_run(ax, result, color=colour, label=name, predictions=False)
     ax.set_title(title or rig.name, fontsize=9)
-    ax.legend(loc="upper right", fontsize=7, framealpha=0.8)
+    _legend_below(ax)
     return _save(fig, path)
 
 
