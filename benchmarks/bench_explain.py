@@ -3,7 +3,7 @@
 Targets (issue 8): <= 100 ms per explained frame on this CPU (the 19 x 19 placements of a
 robot-sized patch over the 100 x 100 crop); in the evaluation, an obstacle within 3 m
 ahead flagged salient on >= 90 % of frames, and no frame flagging an object the camera
-cannot see. Timing uses the behaviour CNN of SPEC §6 (weights do not change its cost),
+cannot see. Timing uses the paper's behaviour CNN (docs/control.md) (weights do not change its cost),
 on real frames of a scripted demonstration on a training rig; the per-patch baseline and
 the batched variants run in the same process on the same frames.
 

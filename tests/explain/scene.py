@@ -65,7 +65,7 @@ def training_pairs(n: int = 240, seed: int = 0) -> Pairs:
 
 
 def train_model(pairs: Pairs, steps: int = 120, learning_rate: float = 3e-3, seed: int = 0):
-    """Adam on the behaviour CNN of SPEC §6 for ``steps`` batches of 32 (a few seconds).
+    """Adam on the paper's behaviour CNN (docs/control.md) for ``steps`` batches of 32 (a few seconds).
 
     Dropout stays off (eval mode) so that so few steps suffice; the network is the
     product's, unchanged.

@@ -35,7 +35,7 @@ def test_plain_second_difference_would_answer_two_where_the_elbow_does_not():
     points = cloud(LAYOUTS["six"], seed=1)
     k, inertia = choose_k(points, k_max=12)
     second_difference = np.diff(inertia, 2)
-    assert int(np.argmax(second_difference)) + 2 == 2  # the failure SPEC section 5 warns of
+    assert int(np.argmax(second_difference)) + 2 == 2  # the failure docs/method.md warns of
     assert k == 6
 
 

@@ -1,4 +1,4 @@
-"""The size metric of SPEC §2 on every construct."""
+"""The program size metric (docs/language.md) on every construct."""
 
 import pytest
 
