@@ -18,9 +18,12 @@ def register(experiments) -> None:
                         help="rig names or files (default: every shipped train and held-out rig)")
     parser.add_argument("--programs", nargs="+", required=True, metavar="FILE", help=".insp programs")
     parser.add_argument("--seeds", type=int, default=5, metavar="N", help="seeds 0..N-1 (default 5)")
-    parser.add_argument("--controllers", nargs="+", choices=CONTROLLER_CHOICES,
+    parser.add_argument("--controllers", nargs="+", choices=CONTROLLER_CHOICES + ("operator",),
                         default=["mpc", "mpc-raw", "proportional"],
-                        help=CONTROLLER_HELP + " (default: mpc mpc-raw proportional)")
+                        help=CONTROLLER_HELP + "; operator: the scripted operator itself driving the "
+                             "goals of the program's dry run on the same layout, without its "
+                             "inspection stops (the reference for time and path; not a controller) "
+                             "(default: mpc mpc-raw proportional)")
     parser.add_argument("--noise", type=float, default=0.1,
                         help="relative wheel-speed noise, so that seeds differ (default 0.1)")
     parser.add_argument("--workers", type=int, default=None,

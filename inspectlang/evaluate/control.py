@@ -21,7 +21,8 @@ from inspectlang.evaluate.jobs import run_jobs
 
 CONTROLLERS = ("mpc", "mpc-raw", "proportional")  # the default set
 ORDER = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional", "proportional-clear",
-         "proportional-mppi")  # how tables list them
+         "proportional-mppi", "operator")  # how tables list them
+OPERATOR = "operator"  # the scripted operator driving the dry run's goals: the reference row
 DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)
 START_OFFSET = 0.5  # m: how far from the rig's start a jittered run may begin (inside area 1)
 
@@ -230,6 +231,8 @@ def run_job(job: Job) -> RunRecord:
     program = _cached(("program", job.program),
                       lambda: parse(Path(job.program).read_bytes(), filename=job.program))
     demos_xy = _cached(("demos", job.library), lambda: demonstrated_positions(library))
+    if job.controller == OPERATOR:
+        return operator_record(job, library, rig, program, demos_xy)
     result = run(program, library, rig, controller=job.controller, seed=job.seed,
                  actuation_noise=job.noise, start=start_pose(rig, job.seed) if job.jitter else None,
                  explain_fault=False)  # figures only: re-simulating each fault would slow it down
@@ -240,6 +243,40 @@ def run_job(job: Job) -> RunRecord:
                      time=round(result.time, 2), collisions=result.collisions,
                      deviation=round(path_deviation(result.path[:, :2], demos_xy), 4),
                      arrivals=len(result.arrivals), expected=expected)
+
+
+def operator_record(job: Job, library, rig, program, demos_xy) -> RunRecord:
+    """The scripted operator driving the goals of ``program``'s dry run on ``rig`` from the same
+    start, with no inspection stop (a program run does not stop either): the time and path the
+    controllers are measured against. Each library goal is driven to as the rig's nearest area
+    or lane waypoint; the operator stops within 0.3 m of an area's centre, where a controller
+    is done on entering its radius, so its time is, if anything, a little long."""
+    from inspectlang.errors import SimulationError
+    from inspectlang.language.expand import expand
+    from inspectlang.sim.operator import OperatorStyle, record_demo
+
+    goals = expand(program, library.durations(), start=library.start)
+    route = [_rig_goal(rig, library.goals[g]) for g in [library.start, *goals] if g in library.goals]
+    route = [g for k, g in enumerate(route) if k == 0 or g != route[k - 1]]
+    base = dict(rig=rig.name, split=rig.split, program=Path(job.program).name,
+                controller=OPERATOR, seed=job.seed, expected=len(goals))
+    try:
+        demo = record_demo(rig, route, seed=job.seed, style=OperatorStyle(pause=(0.0, 0.0)),
+                           start=start_pose(rig, job.seed) if job.jitter else None)
+    except SimulationError:
+        return RunRecord(**base, completed=False, fault="unreachable", time=0.0, collisions=0,
+                         deviation=float("nan"), arrivals=0)
+    return RunRecord(**base, completed=True, fault=None, time=round(float(demo.t[-1]), 2),
+                     collisions=demo.truth.collisions,
+                     deviation=round(path_deviation(demo.pose[:, :2], demos_xy), 4),
+                     arrivals=len(goals))
+
+
+def _rig_goal(rig, goal) -> str:
+    """The rig's area or lane waypoint nearest a library goal."""
+    names = list(rig.goal_names)
+    positions = np.array([rig.goal_position(n) for n in names])
+    return names[int(np.argmin(np.hypot(*(positions - (goal.x, goal.y)).T)))]
 
 
 def start_pose(rig, seed: int) -> tuple[float, float, float]:

@@ -42,3 +42,32 @@ def test_path_deviation_is_mean_distance_to_the_nearest_demonstrated_point():
     demonstrated = np.array([[0.0, 0.0], [10.0, 0.0]])
     assert path_deviation(np.array([[0.0, 1.0], [10.0, 3.0]]), demonstrated) == 2.0
     assert np.isnan(path_deviation(np.zeros((2, 2)), np.zeros((0, 2))))
+
+
+def test_the_operator_row_drives_the_dry_runs_goals_on_the_same_layout(tmp_path):
+    """``--controllers operator``: the scripted operator drives the goals the program's dry run
+    reaches, without inspection stops, and its time is the one the controllers are held to."""
+    from inspectlang.evaluate.control import evaluate
+
+    library = tmp_path / "lib"
+    library.mkdir()
+    (library / "library.toml").write_text(
+        'start = "origin"\nrig = "default"\n\n[goals.1]\nx = 2.5\ny = 2.6\nkind = "visiting"\n\n'
+        '[goals.2]\nx = 2.5\ny = 17.5\nkind = "visiting"\n\n[[controllers]]\nfrom = "origin"\n'
+        'to = "1"\n\n[[controllers]]\nfrom = "1"\nto = "2"\nduration = 19.2\n\n[[controllers]]\n'
+        'from = "2"\nto = "1"\nduration = 19.2\n')
+    program = tmp_path / "p.insp"
+    program.write_text("execute(1)\nrepeat 2 {\n    execute(2)\n    execute(1)\n}\n")
+    result = evaluate(library, ["default"], [program], 1, ("operator", "proportional"), workers=1,
+                      progress=False, jitter=False)
+    operator = next(r for r in result.records if r.controller == "operator")
+    assert operator.completed and operator.collisions == 0
+    assert operator.arrivals == operator.expected == 5
+    # Exactly the scripted operator's own drive of those goals from the rig's start, no stops.
+    from inspectlang.sim.operator import OperatorStyle, record_demo
+
+    drive = record_demo("default", ["1", "2", "1", "2", "1"], seed=0,
+                        style=OperatorStyle(pause=(0.0, 0.0)))
+    assert operator.time == round(float(drive.t[-1]), 2)
+    assert np.hypot(*np.diff(drive.pose[:, :2], axis=0).T).sum() > 55  # it drove the 4 legs
+    assert [row["controller"] for row in result.summary()] == ["proportional", "operator"]
