@@ -16,6 +16,12 @@ the runs finish. Two backends:
 ``fn`` and ``worker_init`` must be picklable (module-level functions) unless the map runs
 in this process. ``worker_init`` runs once in each worker process before its first task.
 
+``chunk`` puts several consecutive inputs in one task (a worker runs ``fn`` on each in turn),
+for inputs so short that the cost of a task would dominate (about 1 ms a task locally, 5 ms
+on Ray). Results are still yielded one per input, with its index, and do not depend on the
+chunk size. ``chunk="auto"`` picks one from the inputs and the workers (:func:`auto_chunk`).
+A task whose worker dies runs again whole.
+
 Ctrl-C (or any exception, or closing the iterator) stops the map at once: worker processes
 are stopped (local) or the tasks still running cancelled (ray), and whatever was yielded
 before is the caller's to keep. Use it as ``with closing(imap(...)) as results`` so that an
@@ -32,21 +38,42 @@ from typing import Any, Callable, Iterator, Sequence
 
 BACKENDS = ("local", "ray")
 RETRIES = 3  # Ray re-runs a task whose worker died this many times before giving up
+AUTO_CHUNK_MOST = 16  # chunk="auto": at most this many inputs in one task
+AUTO_TASKS_PER_WORKER = 4  # chunk="auto": at least this many tasks per worker, for balance
 
 
 def imap(fn: Callable[[Any], Any], inputs: Sequence, *, backend: str = "local",
          workers: int | None = None, address: str | None = None,
-         worker_init: Callable[[], None] | None = None) -> Iterator[tuple[int, Any]]:
+         worker_init: Callable[[], None] | None = None,
+         chunk: int | str = 1) -> Iterator[tuple[int, Any]]:
     """Yield ``(index, fn(inputs[index]))`` for every input, as each finishes (see the module)."""
     inputs = list(inputs)
     check_backend(backend, address)
     if workers is not None and workers < 1:
         raise ValueError(f"workers must be at least 1, not {workers}")
+    if chunk != "auto" and (not isinstance(chunk, int) or chunk < 1):
+        raise ValueError(f"chunk must be at least 1 or 'auto', not {chunk!r}")
     if backend == "ray":
-        return _on_ray(fn, inputs, workers, address, worker_init)
+        return _on_ray(fn, inputs, workers, address, worker_init, chunk)
     if workers is None:
         return _here(fn, inputs)
-    return _in_processes(fn, inputs, workers, worker_init)
+    return _in_processes(fn, inputs, workers, worker_init, chunk)
+
+
+def auto_chunk(count: int, slots: int, most: int = AUTO_CHUNK_MOST) -> int:
+    """Inputs per task for ``count`` inputs on ``slots`` workers: as many as leave each worker
+    ``AUTO_TASKS_PER_WORKER`` tasks or more (so they finish together), at most ``most``."""
+    return max(1, min(most, count // (AUTO_TASKS_PER_WORKER * max(slots, 1))))
+
+
+def chunks(inputs: Sequence, size: int) -> list[tuple[int, list]]:
+    """``(index of the first, items)`` of each run of ``size`` consecutive inputs."""
+    return [(first, list(inputs[first:first + size])) for first in range(0, len(inputs), size)]
+
+
+def run_chunk(fn: Callable[[Any], Any], items: Sequence) -> list:
+    """One task: ``fn`` on each item of a chunk, in order."""
+    return [fn(item) for item in items]
 
 
 def check_backend(backend: str, address: str | None = None) -> None:
@@ -76,6 +103,32 @@ def add_options(parser, workers_flag: str = "--workers") -> None:
                              "--backend ray only")
 
 
+def add_chunk_option(parser, what: str, default: str = "1") -> None:
+    """``--chunk N``: how many of the command's jobs (``what``) one task runs in turn."""
+    parser.add_argument("--chunk", default=default, metavar="N",
+                        help=f"{what} per task in worker processes or Ray tasks, for jobs so short "
+                             f"that the cost of a task (about 1 ms locally, 5 ms on Ray) would "
+                             f"dominate; 'auto': enough tasks for every worker, at most "
+                             f"{AUTO_CHUNK_MOST} a task (default {default}; the results are the "
+                             "same whatever it is)")
+
+
+def parse_chunk(text: str) -> int | str:
+    """The ``--chunk`` value: a whole number from 1, or ``auto``; else a UsageError."""
+    from inspectlang.errors import UsageError
+
+    if str(text) == "auto":
+        return "auto"
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 1:
+        raise UsageError(f"--chunk must be a whole number from 1, or auto, not {text!r}",
+                         hint="e.g. --chunk 8, or --chunk auto")
+    return value
+
+
 def shared_path(path: str | os.PathLike) -> str:
     """``path`` as a task elsewhere opens it: absolute (a Ray worker's working folder is not
     the driver's; on a cluster the folder must be shared storage mounted at the same path)."""
@@ -98,25 +151,30 @@ def _here(fn, inputs) -> Iterator[tuple[int, Any]]:
         yield index, fn(item)
 
 
-def _in_processes(fn, inputs, workers: int, worker_init) -> Iterator[tuple[int, Any]]:
-    """A spawned process pool (never fork a process that holds torch threads). Workers
-    ignore Ctrl-C: the main process alone handles it and stops them at once."""
+def _in_processes(fn, inputs, workers: int, worker_init, chunk) -> Iterator[tuple[int, Any]]:
+    """A spawned process pool (never fork a process that holds torch threads), one task per
+    chunk of inputs. Workers ignore Ctrl-C: the main process alone handles it and stops them
+    at once."""
     import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     if not inputs:
         return
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(inputs)), initializer=_local_init,
+    size = auto_chunk(len(inputs), workers) if chunk == "auto" else chunk
+    tasks = chunks(inputs, size)
+    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_local_init,
                                initargs=(worker_init,),
                                mp_context=multiprocessing.get_context("spawn"))
     finished = False
     try:
-        futures = {pool.submit(fn, item): index for index, item in enumerate(inputs)}
+        futures = {pool.submit(run_chunk, fn, items): first for first, items in tasks}
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
             for future in sorted(done, key=futures.get):
-                yield futures[future], future.result()  # re-raises the worker's exception
+                results = future.result()  # re-raises the worker's exception
+                for offset, result in enumerate(results):
+                    yield futures[future] + offset, result
         finished = True
     finally:
         if finished:
@@ -169,8 +227,9 @@ _remote = None  # the ray.remote wrapper of _call, made once per driver
 _initialised: set = set()  # worker_init functions run in this (worker) process
 
 
-def _on_ray(fn, inputs, workers, address, worker_init) -> Iterator[tuple[int, Any]]:
-    """Tasks on Ray, at most ``workers`` in flight (every CPU of the cluster when None)."""
+def _on_ray(fn, inputs, workers, address, worker_init, chunk) -> Iterator[tuple[int, Any]]:
+    """Tasks on Ray, one per chunk of inputs, at most ``workers`` in flight (every CPU of the
+    cluster when None)."""
     import ray
 
     if not inputs:
@@ -179,21 +238,23 @@ def _on_ray(fn, inputs, workers, address, worker_init) -> Iterator[tuple[int, An
     try:
         remote = _remote_call(ray)
         limit = workers or max(1, int(ray.cluster_resources().get("CPU", 1)))
+        size = auto_chunk(len(inputs), limit) if chunk == "auto" else chunk
         fn_ref = ray.put(fn)  # once, not with every task
-        waiting = iter(enumerate(inputs))
+        waiting = iter(chunks(inputs, size))
         running: dict = {}
 
         def submit(count: int) -> None:
-            for index, item in _take(waiting, count):
-                running[remote.remote(fn_ref, item, worker_init)] = index
+            for first, items in _take(waiting, count):
+                running[remote.remote(fn_ref, items, worker_init)] = first
 
         submit(limit)
         try:
             while running:
                 done, _ = ray.wait(list(running), num_returns=1)
                 for ref in done:
-                    index = running.pop(ref)
-                    yield index, _get(ray, ref)
+                    first = running.pop(ref)
+                    for offset, result in enumerate(_get(ray, ref)):
+                        yield first + offset, result
                 submit(limit - len(running))
         finally:
             if running:
@@ -231,12 +292,12 @@ def _remote_call(ray):
     return _remote
 
 
-def _call(fn, item, worker_init):
-    """One task in a Ray worker: the worker's init once, then the task."""
+def _call(fn, items, worker_init):
+    """One task in a Ray worker: the worker's init once, then ``fn`` on each item of the chunk."""
     if worker_init is not None and worker_init not in _initialised:
         worker_init()
         _initialised.add(worker_init)
-    return fn(item)
+    return run_chunk(fn, items)
 
 
 def _get(ray, ref):

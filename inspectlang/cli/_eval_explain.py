@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from inspectlang.parallel import add_options
+from inspectlang.parallel import add_chunk_option, add_options
 
 
 def register(experiments) -> None:
@@ -31,6 +31,7 @@ def register(experiments) -> None:
                         help="worker processes, or Ray tasks at once (default: explain here, one "
                              "frame after another; with --backend ray, every CPU of the cluster)")
     add_options(parser)
+    add_chunk_option(parser, "frames", default="auto")
     parser.add_argument("--no-resume", action="store_true",
                         help="explain every frame again (default: keep the frames an interrupted "
                              "evaluation with the same settings left in frames.jsonl)")
@@ -45,7 +46,7 @@ def _evaluate(args) -> int:
     from inspectlang.errors import UsageError
     from inspectlang.evaluate.explain import evaluate, markdown
     from inspectlang.fileio import write_atomic
-    from inspectlang.parallel import check_backend
+    from inspectlang.parallel import check_backend, parse_chunk
 
     if args.step < 1:
         raise UsageError("--step must be at least 1")
@@ -54,11 +55,12 @@ def _evaluate(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, not {args.workers}")
     check_backend(args.backend, args.address)
+    chunk = parse_chunk(args.chunk)
     out = output_folder(args.out, "--out")
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
                       ahead_only=args.ahead_only, oracle=args.oracle, frames_file=out / "frames.jsonl",
                       progress=not args.no_progress, workers=args.workers, backend=args.backend,
-                      address=args.address, resume=not args.no_resume)
+                      address=args.address, resume=not args.no_resume, chunk=chunk)
     table = markdown(result)
     write_atomic(out / "explain.md", table)
     print(table, end="")

@@ -37,28 +37,43 @@ def register(experiments) -> None:
                              "whether or not the robot stopped there)")
     parser.add_argument("--attribution", metavar="NET", help="attribution network (default: the shipped one)")
     parser.add_argument("--out", default="eval-inference", metavar="DIR",
-                        help="folder for inference.md, inference.png, scores.json (default eval-inference)")
+                        help="folder for inference.md, inference.png, scores.json and the "
+                             "finished jobs as they come, scores.jsonl (default eval-inference)")
     parser.add_argument("--workers", type=int, default=None, metavar="N",
                         help="worker processes, or Ray tasks at once (default: one demonstration "
                              "after another here; with --backend ray, every CPU of the cluster)")
     add_options(parser)
+    parser.add_argument("--no-resume", action="store_true",
+                        help="run every demonstration again (default: keep the ones an "
+                             "interrupted evaluation with the same settings left in scores.jsonl)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.set_defaults(func=_evaluate)
 
 
 def _evaluate(args) -> int:
-    import json
-
     import torch
 
     from inspectlang.cli._output import output_folder
-    from inspectlang.errors import UsageError
-    from inspectlang.evaluate.inference import RouteSettings, as_records, evaluate, markdown, summary
-    from inspectlang.fileio import write_atomic
+    from inspectlang.evaluate.inference import sweep
     from inspectlang.parallel import check_backend
-    from inspectlang.plots.inference import evaluation_figure
-    from inspectlang.sim.operator import parse_route
-    from inspectlang.sim.rig import training_rigs
+
+    _check_flags(args)
+    check_backend(args.backend, args.address)
+    out = output_folder(args.out, "--out")  # before the long run, not after it
+    torch.set_num_threads(1)
+    result = sweep(_rigs(args), args.seeds, attribution=args.attribution,
+                   n_particles=args.particles, peak_goal=args.peak_goal,
+                   progress=not args.no_progress, routes=_routes(args),
+                   methods=("ours", "ours-no-standing", "baseline") if args.ablate_standing
+                   else ("ours", "baseline"), workers=args.workers, backend=args.backend,
+                   address=args.address, scores_file=out / "scores.jsonl",
+                   resume=not args.no_resume)
+    return _report(result, out)
+
+
+def _check_flags(args) -> None:
+    """Numbers out of range are a usage error before any work."""
+    from inspectlang.errors import UsageError
 
     if args.seeds < 1 or args.particles < 2 or args.route_length < 1:
         raise UsageError("--seeds and --route-length must be at least 1, --particles at least 2")
@@ -67,23 +82,50 @@ def _evaluate(args) -> int:
                          f"(got {args.diagonal:g} and {args.scatter})")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, not {args.workers}")
-    check_backend(args.backend, args.address)
-    out = output_folder(args.out, "--out")  # before the long run, not after it
-    torch.set_num_threads(1)
-    rigs = args.rigs or training_rigs()
+
+
+def _rigs(args) -> list[str]:
+    from inspectlang.sim.rig import training_rigs
+
+    return args.rigs or training_rigs()
+
+
+def _routes(args):
+    """The route settings the flags ask for."""
+    from inspectlang.evaluate.inference import RouteSettings
+    from inspectlang.sim.operator import parse_route
+
     operators = ("scripted", "human") if args.operator == "both" else (args.operator,)
     fixed = tuple(parse_route(args.route)) if args.route else None
-    routes = RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators,
-                           fixed)
-    scores = evaluate(rigs, args.seeds, attribution=args.attribution, n_particles=args.particles,
-                      peak_goal=args.peak_goal, progress=not args.no_progress, routes=routes,
-                      methods=("ours", "ours-no-standing", "baseline") if args.ablate_standing
-                      else ("ours", "baseline"), workers=args.workers, backend=args.backend,
-                      address=args.address)
+    return RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators,
+                         fixed)
+
+
+def _report(result, out) -> int:
+    """Write inference.md, scores.json and inference.png from every score; 130 if interrupted."""
+    import json
+    import sys
+
+    from inspectlang.evaluate.inference import as_records, markdown, summary
+    from inspectlang.fileio import write_atomic
+    from inspectlang.plots.inference import evaluation_figure
+    from inspectlang.words import plural
+
+    jsonl = out / "scores.jsonl"
+    if result.resumed:
+        print(f"kept {plural(result.resumed, 'demonstration')} of an earlier evaluation with the "
+              f"same settings ({jsonl}); ran the rest", file=sys.stderr)
+    if result.interrupted:
+        print(f"interrupted: {result.resumed + result.ran} of {result.jobs} demonstrations are "
+              f"done and kept in {jsonl}; run the same command again to run the rest",
+              file=sys.stderr)
+    if not result.scores:
+        return 130
+    scores = list(result.scores)
     table = markdown(scores)
     write_atomic(out / "inference.md", table)
     write_atomic(out / "scores.json", json.dumps(as_records(scores), indent=1) + "\n")
     evaluation_figure(summary(scores), out / "inference.png")
     print(table)
     print(f"wrote {out / 'inference.md'}, {out / 'inference.png'}, {out / 'scores.json'}")
-    return 0
+    return 130 if result.interrupted else 0

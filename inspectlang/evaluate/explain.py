@@ -146,7 +146,8 @@ def library_demos(library) -> list[Path]:
 def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahead_only: bool = False,
              oracle: bool = False, frames_file: str | Path | None = None,
              progress: bool = True, workers: int | None = None, backend: str = "local",
-             address: str | None = None, resume: bool = False) -> ExplainEvaluation:
+             address: str | None = None, resume: bool = False,
+             chunk: int | str = "auto") -> ExplainEvaluation:
     """Explain every ``step``-th frame of each demonstration (default: the library's own).
 
     ``ahead_only`` explains only the frames with an obstacle ahead (the detection figure,
@@ -154,8 +155,10 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     also asks the scripted operator what it would have done with each object removed
     (frames of other recordings are left without that answer). Frames are explained here,
     one after another, unless ``workers`` processes or ``backend="ray"`` are asked for
-    (``inspectlang.parallel``; the library must then be a folder). With ``resume``, frames
-    an interrupted evaluation of the same settings left in ``frames_file`` are kept.
+    (``inspectlang.parallel``; the library must then be a folder), ``chunk`` frames a task
+    (a frame takes tens of milliseconds: "auto" puts up to 16 in one; the records do not
+    depend on it). With ``resume``, frames an interrupted evaluation of the same settings
+    left in ``frames_file`` are kept.
     """
     from inspectlang.errors import ExplainError
     from inspectlang.evaluate.jobs import resume as previous_frames
@@ -181,9 +184,10 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
             if not ahead_only or _obstacles_ahead(demo.rig, demo.pose[index])]
     order = {(path.name, int(index)): i for i, (path, _, index, _) in enumerate(jobs)}
     done: list = []
-    if frames_file is not None and resume and library.root is not None:
+    if frames_file is not None and library.root is not None:  # without resume: saves the settings
         done = previous_frames(frames_file, _settings(library, paths, step, threshold, ahead_only,
-                                                      oracle), FrameRecord, frame_key, wanted=order)
+                                                      oracle), FrameRecord, frame_key, wanted=order,
+                               keep=resume)
     kept = {frame_key(r) for r in done}
     jobs = [job for job in jobs if (job[0].name, int(job[2])) not in kept]
     make_bar = lambda: progress_bar(total=len(order), enabled=progress,  # noqa: E731
@@ -203,7 +207,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
                           threshold, oracle) for path, _, index, pair in jobs]
         records, interrupted = run_jobs(tasks, explain_frame, make_bar, records_file=frames_file,
                                         workers=workers, worker_init=one_thread,
-                                        backend=backend, address=address, done=done)
+                                        backend=backend, address=address, done=done,
+                                        chunk=chunk)
     records.sort(key=lambda r: order.get(frame_key(r), len(order)))
     if frames_file is not None:
         write_records(frames_file, records)

@@ -2,7 +2,10 @@
 
 For every rig and seed, the scripted operator records a demonstration of a seeded random
 route; both methods infer from the same demonstration with the same attribution network.
-Only this module (and tests) read ``demo.truth``.
+Only this module (and tests) read ``demo.truth``. Jobs may run in worker processes or Ray
+tasks (``inspectlang.parallel``); their scores stream to a JSON Lines file, so an
+interrupted evaluation keeps every finished job and the next one with the same settings
+runs only the rest (``evaluate.jobs``).
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import time
 import zlib
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -114,55 +118,151 @@ class RouteSettings:
     route: tuple[str, ...] | None = None  # one fixed route for every job instead of random ones
 
 
-def evaluate(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
-             peak_goal: str = "mean", progress: bool = True, on_score=None,
-             routes: RouteSettings | None = None,
-             methods: tuple[str, ...] = ("ours", "baseline"), workers: int | None = None,
-             backend: str = "local", address: str | None = None) -> list[DemoScore]:
+@dataclass(frozen=True)
+class JobScores:
+    """One job's record, a line of ``scores.jsonl``: its demonstration scored by every method."""
+
+    rig: str
+    operator: str
+    seed: int
+    scores: tuple[DemoScore, ...]
+
+    @classmethod
+    def from_json(cls, data) -> "JobScores":
+        """The record of a JSON line; TypeError or ValueError when the line is not one."""
+        from inspectlang.evaluate.jobs import flat_record
+
+        if not isinstance(data, dict) or set(data) != {"rig", "operator", "seed", "scores"} \
+                or not isinstance(data["scores"], list):
+            raise TypeError("not a JobScores record")
+        return cls(str(data["rig"]), str(data["operator"]), int(data["seed"]),
+                   tuple(flat_record(DemoScore, item) for item in data["scores"]))
+
+
+@dataclass(frozen=True)
+class InferenceEvaluation:
+    """What :func:`sweep` did: every score in job order, and how many jobs were kept or run."""
+
+    scores: tuple[DemoScore, ...]
+    interrupted: bool = False
+    resumed: int = 0  # jobs kept from an earlier, interrupted evaluation (not run again)
+    ran: int = 0  # jobs run now
+    jobs: int = 0  # jobs in the sweep
+
+
+def evaluate(rigs, seeds: int, **options) -> list[DemoScore]:
+    """The scores of :func:`sweep` (same options), in job order. Ctrl-C stops early and
+    returns the scores of the jobs finished so far (none finished: KeyboardInterrupt)."""
+    result = sweep(rigs, seeds, **options)
+    if result.interrupted and not result.scores:
+        raise KeyboardInterrupt
+    return list(result.scores)
+
+
+def sweep(rigs, seeds: int, *, attribution=None, n_particles: int = 2000, route_length: int = 5,
+          peak_goal: str = "mean", progress: bool = True, on_score=None,
+          routes: RouteSettings | None = None, methods: tuple[str, ...] = ("ours", "baseline"),
+          workers: int | None = None, backend: str = "local", address: str | None = None,
+          scores_file: str | Path | None = None, resume: bool = True) -> InferenceEvaluation:
     """Record ``seeds`` demonstrations per rig (and operator) and score both methods on each.
 
     ``routes`` sets the route length (then ``route_length`` is ignored), the diagonal share,
     the lanes, scattered obstacles and the operators; ``methods`` may add the ablation
     ``"ours-no-standing"`` (the baseline brings its ``baseline-areas`` diagnostic along).
     Each (rig, operator, seed) is one job: here, one after another, unless ``workers``
-    processes or ``backend="ray"`` are asked for (``inspectlang.parallel``); the scores come
-    back in job order whatever the backend. Ctrl-C stops early and returns the scores of
-    the jobs finished so far.
+    processes or ``backend="ray"`` are asked for (``inspectlang.parallel``). Each finished
+    job is appended to ``scores_file`` as one line (a :class:`JobScores`); with ``resume``,
+    the jobs an earlier, interrupted evaluation of the same settings (:func:`sweep_settings`)
+    left there are kept and not run again. The scores come back in job order, and the file
+    is rewritten in that order, whatever the backend. ``on_score`` is called with each new
+    score as its job finishes. Ctrl-C stops early and keeps what finished.
     """
-    from contextlib import closing
-
-    from inspectlang import parallel
-    from inspectlang.evaluate.jobs import one_thread
-    from inspectlang.inference import attribution as attr
+    from inspectlang.evaluate.jobs import one_thread, run_jobs, write_records
+    from inspectlang.evaluate.jobs import resume as previous_jobs
     from inspectlang.progress import bar
-    from inspectlang.inference.build import shipped_network_path
     from inspectlang.sim.rig import Rig
 
     routes = routes or RouteSettings(route_length=route_length)
-    here = workers is None and backend == "local"
-    if attribution is not None and not isinstance(attribution, (str, bytes)):
-        net = attribution  # the network itself (shipped with each job to a worker)
-    elif here:
-        net = attr.load(attribution or shipped_network_path())
-    else:  # each worker loads it once, by path
-        net = parallel.shared_path(attribution or shipped_network_path())
-    jobs = [InferenceJob(Rig.load(r) if isinstance(r, str) else r, s, op, routes, tuple(methods),
-                         net, n_particles, peak_goal)
-            for r in rigs for op in routes.operators for s in range(seeds)]
-    finished: dict[int, list[DemoScore]] = {}
-    try:
-        with closing(parallel.imap(score_job, jobs, backend=backend, workers=workers,
-                                   address=address, worker_init=one_thread)) as results:
-            for index, items in bar(results, total=len(jobs), enabled=progress,
-                                    desc="evaluate inference", unit="demo"):
-                finished[index] = items
-                for item in items:
-                    if on_score is not None:
-                        on_score(item)
-    except KeyboardInterrupt:
-        if not finished:
-            raise
-    return [item for index in sorted(finished) for item in finished[index]]
+    net, net_digest = _network(attribution, here=workers is None and backend == "local")
+    rigs = [Rig.load(r) if isinstance(r, (str, Path)) else r for r in rigs]
+    jobs = [InferenceJob(rig, s, op, routes, tuple(methods), net, n_particles, peak_goal)
+            for rig in rigs for op in routes.operators for s in range(seeds)]
+    order = {job_key(job): i for i, job in enumerate(jobs)}
+    done: list = []
+    if scores_file is not None:
+        settings = sweep_settings(rigs, routes, methods, net_digest, n_particles, peak_goal)
+        done = previous_jobs(scores_file, settings, JobScores, record_key, wanted=order,
+                             keep=resume)
+    kept = {record_key(r) for r in done}
+    todo = [job for job in jobs if job_key(job) not in kept]
+    records, interrupted = run_jobs(
+        todo, run_job, lambda: bar(total=len(jobs), enabled=progress, desc="evaluate inference",
+                                   unit="demo"),
+        records_file=scores_file, workers=workers, worker_init=one_thread, backend=backend,
+        address=address, done=done,
+        on_record=None if on_score is None else lambda r: [on_score(s) for s in r.scores])
+    records.sort(key=lambda r: order.get(record_key(r), len(order)))
+    if scores_file is not None:
+        write_records(scores_file, records)
+    return InferenceEvaluation(tuple(s for r in records for s in r.scores), interrupted,
+                               len(done), len(records) - len(done), len(jobs))
+
+
+def _network(attribution, here: bool) -> tuple[object, str]:
+    """(the network for the jobs, its digest): loaded here, or its file's absolute path for
+    workers to load once each; an AttributionNet passed in goes with each job as it is."""
+    from inspectlang import parallel
+    from inspectlang.inference import attribution as attr
+    from inspectlang.inference.build import shipped_network_path
+
+    if attribution is not None and not isinstance(attribution, (str, bytes, Path)):
+        return attribution, network_digest(attribution)
+    path = attribution or shipped_network_path()
+    digest = network_digest(path)
+    return (attr.load(path) if here else parallel.shared_path(path)), digest
+
+
+def network_digest(net) -> str:
+    """A short digest of an attribution network: of its file and sidecar, or of its weights
+    and spec when it is an object (for the sweep's settings)."""
+    import hashlib
+    import json
+
+    h = hashlib.sha256()
+    if isinstance(net, (str, bytes, Path)):
+        path = Path(net.decode() if isinstance(net, bytes) else net)
+        for part in (path, path.with_suffix(".json")):
+            h.update(part.read_bytes() if part.is_file() else b"")
+            h.update(b"\0")
+    else:
+        for name, tensor in net.module.state_dict().items():
+            h.update(name.encode() + b"\0" + tensor.detach().cpu().numpy().tobytes())
+        h.update(json.dumps(asdict(net.spec), sort_keys=True, default=str).encode())
+    return h.hexdigest()[:16]
+
+
+def sweep_settings(rigs, routes: RouteSettings, methods, network: str, n_particles: int,
+                   peak_goal: str) -> dict:
+    """Everything besides the jobs that decides a job's scores: each rig's layout, the route
+    settings, the methods, the attribution network's digest, the particles and the peak goal.
+    A resumed evaluation must match it; more seeds or operators may be added."""
+    import hashlib
+
+    return {"rigs": {rig.name: hashlib.sha256(rig.to_toml().encode()).hexdigest()[:16]
+                     for rig in rigs},
+            "routes": {k: v for k, v in asdict(routes).items() if k != "operators"},
+            "methods": list(methods), "attribution": network, "particles": n_particles,
+            "peak_goal": peak_goal}
+
+
+def job_key(job: "InferenceJob") -> tuple[str, str, int]:
+    """The :func:`record_key` the job's record will have."""
+    return (job.rig.name, job.operator, job.seed)
+
+
+def record_key(record: JobScores) -> tuple[str, str, int]:
+    """What identifies a job among a sweep's: (rig name, operator, seed)."""
+    return (record.rig, record.operator, record.seed)
 
 
 @dataclass(frozen=True)
@@ -180,6 +280,11 @@ class InferenceJob:
 
 
 _NETWORKS: dict = {}  # per worker process: attribution networks loaded from files
+
+
+def run_job(job: InferenceJob) -> JobScores:
+    """One job's record: its demonstration scored by every method (:func:`score_job`)."""
+    return JobScores(job.rig.name, job.operator, job.seed, tuple(score_job(job)))
 
 
 def score_job(job: InferenceJob) -> list[DemoScore]:

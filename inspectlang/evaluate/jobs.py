@@ -22,14 +22,17 @@ from typing import Any, Callable, Iterable, Sequence
 def run_jobs(jobs: Sequence, run: Callable[[Any], Any], make_bar: Callable[[], Any], *,
              records_file: str | Path | None = None, workers: int | None = None,
              worker_init: Callable[[], None] | None = None, backend: str = "local",
-             address: str | None = None, done: Sequence = ()) -> tuple[list, bool]:
+             address: str | None = None, done: Sequence = (),
+             chunk: int | str = 1,
+             on_record: Callable[[Any], None] | None = None) -> tuple[list, bool]:
     """Run ``run(job)`` for every job; returns (records, interrupted).
 
     ``make_bar()`` makes the progress bar (after the records file is open). With ``workers``
     (or ``backend="ray"``) the jobs go to worker processes or Ray tasks (``run`` and
-    ``worker_init`` must be picklable) and Ctrl-C stops them; without, they run here one
-    after another. ``done`` are records of an earlier run (see :func:`resume`): they lead
-    the result and the records file is appended to, not started afresh.
+    ``worker_init`` must be picklable), ``chunk`` jobs a task, and Ctrl-C stops them;
+    without, they run here one after another. ``done`` are records of an earlier run (see
+    :func:`resume`): they lead the result and the records file is appended to, not started
+    afresh. ``on_record(record)`` is called for each new record as it arrives.
     """
     from inspectlang import parallel
 
@@ -46,11 +49,14 @@ def run_jobs(jobs: Sequence, run: Callable[[Any], Any], make_bar: Callable[[], A
             sink.write(json.dumps(asdict(record)) + "\n")  # one write: a whole line or none
             sink.flush()
         bar.update(1)
+        if on_record is not None:
+            on_record(record)
 
     interrupted = False
     try:
         with closing(parallel.imap(run, jobs, backend=backend, workers=workers,
-                                   address=address, worker_init=worker_init)) as results:
+                                   address=address, worker_init=worker_init,
+                                   chunk=chunk)) as results:
             for _, record in results:
                 finished(record)
     except KeyboardInterrupt:
@@ -76,14 +82,14 @@ def settings_path(records_file: str | Path) -> Path:
 
 
 def resume(records_file: str | Path, settings: dict, record_type: type,
-           key: Callable[[Any], Any], wanted: Iterable | None = None) -> list:
+           key: Callable[[Any], Any], wanted: Iterable | None = None, keep: bool = True) -> list:
     """The records of an earlier run of this sweep, to be skipped; [] to start afresh.
 
     The records file is kept when its settings file holds the same ``settings`` (everything
-    that decides a run besides the jobs themselves). Lines cut short by a kill and repeated
-    records are dropped, and so are records whose ``key(record)`` is not in ``wanted`` (when
-    given). The file is rewritten with the records kept, and the settings saved, before any
-    job runs.
+    that decides a run besides the jobs themselves) and ``keep`` (False: start afresh
+    whatever the file holds). Lines cut short by a kill and repeated records are dropped, and
+    so are records whose ``key(record)`` is not in ``wanted`` (when given). The file is
+    rewritten with the records kept, and the settings saved, before any job runs.
     """
     from inspectlang.fileio import write_atomic
 
@@ -91,7 +97,7 @@ def resume(records_file: str | Path, settings: dict, record_type: type,
     meta = settings_path(path)
     text = json.dumps(settings, sort_keys=True, indent=1) + "\n"
     records: list = []
-    if path.is_file() and meta.is_file() and meta.read_text(encoding="utf-8") == text:
+    if keep and path.is_file() and meta.is_file() and meta.read_text(encoding="utf-8") == text:
         wanted = None if wanted is None else set(wanted)
         seen = set()
         for line in path.read_text(encoding="utf-8").splitlines():
@@ -117,7 +123,16 @@ def write_records(path: str | Path, records: Sequence) -> None:
 
 
 def from_json(record_type: type, data: dict):
-    """A record from its JSON line (JSON lists back to the tuples the record holds)."""
+    """A record from its JSON line (JSON lists back to the tuples the record holds). A record
+    type with a ``from_json(data)`` class method (one that holds other records) reads itself."""
+    reader = getattr(record_type, "from_json", None)
+    if reader is not None:
+        return reader(data)
+    return flat_record(record_type, data)
+
+
+def flat_record(record_type: type, data: dict):
+    """A record of plain fields from its JSON data; TypeError when it is not one."""
     names = {f.name for f in fields(record_type)}
     if not isinstance(data, dict) or set(data) - names:
         raise TypeError(f"not a {record_type.__name__} record")

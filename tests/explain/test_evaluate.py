@@ -142,7 +142,7 @@ def test_worker_processes_explain_the_same_frames_and_a_rerun_resumes(labelled_l
 
     frames = tmp_path / "frames.jsonl"
     here = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True)
-    there = evaluate(labelled_library, step=10, progress=False, workers=2)
+    there = evaluate(labelled_library, step=10, progress=False, workers=2, chunk=3)  # one task
     untimed = lambda result: [replace(r, seconds=0.0) for r in result.records]  # noqa: E731
     assert len(here.records) == 3 and untimed(here) == untimed(there)
     frames.write_text(frames.read_text().splitlines()[0] + "\n")  # as if stopped after one frame

@@ -25,6 +25,43 @@ def test_process_pool_yields_every_index_once():
     assert results == {n: math.factorial(n) for n in range(6)}
 
 
+def pid_of(n):
+    """(n squared, the process that computed it): which task ran which input."""
+    import os
+
+    return n * n, os.getpid()
+
+
+def test_chunks_give_the_same_results_with_several_inputs_a_task():
+    one = dict(parallel.imap(pid_of, range(7), workers=2, chunk=1))
+    three = dict(parallel.imap(pid_of, range(7), workers=2, chunk=3))
+    assert sorted(three) == list(range(7))  # every index once, results per input
+    assert {i: r[0] for i, r in one.items()} == {i: r[0] for i, r in three.items()}
+    assert all(three[i][1] == three[first][1] for first in (0, 3) for i in range(first, first + 3))
+    assert [i for i, _ in parallel.imap(abs, [-1, -2, -3], chunk=3)] == [0, 1, 2]  # here, in order
+    assert dict(parallel.imap(abs, range(-9, 0), workers=2, chunk="auto")) == {
+        i: abs(n) for i, n in enumerate(range(-9, 0))}
+
+
+def test_chunk_sizes_and_bad_values():
+    assert parallel.chunks("abcdefg", 3) == [(0, ["a", "b", "c"]), (3, ["d", "e", "f"]), (6, ["g"])]
+    assert parallel.auto_chunk(1000, 2) == 16 and parallel.auto_chunk(40, 2) == 5
+    assert parallel.auto_chunk(3, 8) == 1
+    with pytest.raises(ValueError, match="chunk must be at least 1"):
+        list(parallel.imap(abs, [1], chunk=0))
+    assert parallel.parse_chunk("auto") == "auto" and parallel.parse_chunk("4") == 4
+    with pytest.raises(UsageError, match="--chunk must be a whole number from 1"):
+        parallel.parse_chunk("0")
+
+
+def test_evaluate_explain_refuses_a_bad_chunk(tmp_path, capsys):
+    assert main(["evaluate", "explain", "--library", str(tmp_path), "--chunk", "many",
+                 "--out", str(tmp_path / "out"), "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--chunk must be a whole number from 1, or auto, not 'many'" in err
+    assert "Traceback" not in err
+
+
 def test_a_task_error_is_raised_as_itself():
     with pytest.raises(ValueError):
         list(parallel.imap(math.factorial, [3, -1], workers=2))

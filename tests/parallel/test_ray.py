@@ -36,6 +36,12 @@ def test_ray_yields_every_index_once_and_raises_a_task_error_as_itself():
     assert ray.is_initialized()  # not the seam's to shut down: it did not start it
 
 
+def test_ray_chunks_give_the_same_results_per_input():
+    one = dict(parallel.imap(math.factorial, range(7), backend="ray", chunk=1))
+    assert dict(parallel.imap(math.factorial, range(7), backend="ray", chunk=3)) == one
+    assert sorted(one) == list(range(7))
+
+
 def test_evaluate_control_gives_the_same_files_on_both_backends(tiny, tmp_path):
     library, program = tiny
     outputs = {}
