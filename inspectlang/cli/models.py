@@ -91,8 +91,9 @@ def _shared_prior(args, out: Path) -> int:
         from inspectlang.control.shared import load_prior
 
         start = load_prior(args.start_from)
-    model, report = train_prior(config, progress=not args.quiet, start=start)
+    # The chain of commands that made the starting model, read before training replaces it.
     earlier = (start.training.get("command", "") + " && ") if start is not None else ""
+    model, report = train_prior(config, progress=not args.quiet, start=start)
     model.training["command"] = earlier + (
         f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"

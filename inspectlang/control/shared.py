@@ -316,6 +316,9 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
                     prior: BehaviourModel | None = None):
     """Generated layouts, a first fit (from ``prior``'s weights when given), DAgger rounds."""
     started = time.perf_counter()
+    # Read before training: the model trained is the prior itself, and every stamp replaces its
+    # metadata, so later stamps would find the prior's source gone.
+    source = None if prior is None else prior.training.get("source")
     rng = np.random.default_rng([config.seed, 0x5A4ED])
     every = max(1, config.every)
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
@@ -327,7 +330,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
                  progress, "shared model")
     rounds: list[dict] = []
-    _stamp(model, data, val, losses, rounds, started, config, tasks, prior)
+    _stamp(model, data, val, losses, rounds, started, config, tasks, source)
     if save is not None:
         save(model)
     practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
@@ -337,12 +340,11 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,
                       config.learning_rate * 0.5, rng, progress, f"DAgger round {r + 1}")
-        _stamp(model, data, val, losses, rounds, started, config, tasks, prior)
+        _stamp(model, data, val, losses, rounds, started, config, tasks, source)
         if save is not None:
             save(model)
     report = SharedReport(MODEL_FILE, data.counts(), round(time.perf_counter() - started, 3),
-                          model.training.get("val_error_m"), rounds,
-                          None if prior is None else prior.training.get("source"))
+                          model.training.get("val_error_m"), rounds, source)
     return model, report
 
 
@@ -397,12 +399,13 @@ def train_prior(config, progress: bool = True, start: BehaviourModel | None = No
 
 
 def _stamp(model, data: EgoPairs, val: EgoPairs, losses, rounds, started, config, tasks,
-           prior=None) -> None:
+           prior: str | None = None) -> None:
+    """The model's metadata after a stage of training; ``prior`` names the model it started from."""
     model.training = {
         "kind": "shared robot-centred",
         "pairs": len(data), "pairs_by_source": data.counts(),
         "simulator_data": bool(data.counts()["generated"] or data.counts()["dagger"] or prior),
-        "prior": None if prior is None else prior.training.get("source"),
+        "prior": prior,
         "generated_layouts": [task.layout.name for task in tasks],
         "validation_pairs": len(val), "train_loss": losses,
         "val_error_m": validation_error(model, val),

@@ -132,3 +132,16 @@ def test_the_inspection_pause_at_the_start_of_a_stretch_is_not_learnt():
                           (10.0, 10.0), "demonstrations", 0)
     assert len(pairs) == steps - 20  # the standing steps are left out
     assert pairs.targets[0, 0, 0] == pytest.approx(1.0)  # the first pair already drives
+
+
+def test_a_model_fine_tuned_from_a_prior_names_it_after_every_dagger_round(library, tmp_path):
+    """The model's JSON says which prior it started from, also once DAgger rounds have replaced
+    its metadata (they once lost it: the model trained is the prior itself)."""
+    first = _copy(library, tmp_path, "first")
+    train_library(first, TrainConfig(**SMALL), progress=False)
+    tuned = _copy(library, tmp_path, "tuned")
+    config = TrainConfig(**{**SMALL, "dagger_rounds": 2, "prior": str(first / "models" / "shared.pt")})
+    report = train_library(tuned, config, progress=False)
+    meta = json.loads((tuned / "models" / "shared.json").read_text())["training"]
+    assert meta["prior"] == str(first / "models" / "shared.pt") == report.shared.prior
+    assert len(meta["dagger_rounds"]) == 2 and meta["simulator_data"] is True
