@@ -23,6 +23,9 @@ tour: $(STAMP)
 models: $(STAMP)
 	$(VENV)/bin/inspectlang models
 	$(VENV)/bin/inspectlang models --shared
+	# Three more DAgger rounds on 40 new layouts, under today's planner (docs/benchmarks.md).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 3 \
+		--dagger-episodes 120 --epochs 4 --seed 1
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

@@ -28,8 +28,9 @@ def register(sub) -> None:
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.add_argument("--start-from", default=None, metavar="PT",
-                        help="--shared: continue from this shared model (more DAgger rounds on new "
-                             "layouts) instead of starting from scratch")
+                        help="--shared: continue from this shared model ('shipped': the package's "
+                             "prior; more DAgger rounds on new layouts) instead of starting from "
+                             "scratch")
     parser.set_defaults(func=handler)
 
 
