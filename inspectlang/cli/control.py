@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import sys
 
+from inspectlang.parallel import add_options
+
 # Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
 CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional",
                       "proportional-clear", "proportional-mppi")
@@ -30,8 +32,11 @@ def register(sub) -> None:
                     "states it reaches (--dagger-rounds). --generated 0 --dagger-rounds 0 "
                     "--prior none trains on the demonstrations alone; the model's JSON lists the "
                     "pairs from each source. --model transition trains the paper's one network per "
-                    "transition a->b instead (LIB/models/a-b.pt). Interrupted runs keep every "
-                    "finished model or stage.")
+                    "transition a->b instead (LIB/models/a-b.pt): independent trainings, which "
+                    "--workers N runs side by side in worker processes, or --backend ray as Ray "
+                    "tasks (the same weights, bit for bit, whatever the backend and worker "
+                    "count). The shared model is one training and always runs in this process. "
+                    "Interrupted runs keep every finished model or stage.")
     train.add_argument("library", metavar="LIB", help="library folder (holding library.toml)")
     train.add_argument("--model", choices=("shared", "transition"), default="shared",
                        help="shared: one robot-centred goal-conditioned network for all "
@@ -90,6 +95,12 @@ def register(sub) -> None:
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
+    train.add_argument("--workers", type=int, default=None, metavar="N",
+                       help="--model transition: worker processes, or Ray tasks at once, each "
+                            "training one transition (default: one after another here; with "
+                            "--backend ray, every CPU of the cluster). Not for the shared model, "
+                            "which is one training")
+    add_options(train)
     train.add_argument("--no-progress", action="store_true", help="hide progress bars")
     train.set_defaults(func=_train)
 
@@ -123,11 +134,12 @@ def register(sub) -> None:
 
 
 def _train(args) -> int:
-    from inspectlang.control.train import TrainConfig, train_library
+    from inspectlang.control.train import TrainConfig, check_seam, train_library
     from inspectlang.errors import UsageError
     from inspectlang.progress import showing
 
     _check_train_flags(args)
+    check_seam(args.model, args.workers, args.backend, args.address)
     transitions = [_transition(t) for t in args.transition] if args.transition else None
     shared = args.model == "shared"
     config = TrainConfig(epochs=_default(args.epochs, 12 if shared else 40),
@@ -144,7 +156,8 @@ def _train(args) -> int:
                          dagger_epochs=args.dagger_epochs)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
-                               progress=showing(not args.no_progress))
+                               progress=showing(not args.no_progress), workers=args.workers,
+                               backend=args.backend, address=args.address)
     except KeyboardInterrupt:
         print("training interrupted: every finished model is saved and in library.toml (the shared "
               "model as of its last finished stage); run the same command again to finish: a "

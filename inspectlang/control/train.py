@@ -7,6 +7,7 @@ import hashlib
 import json
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping
@@ -383,7 +384,8 @@ def _resume(path: Path, fingerprint: str, model, optimiser) -> _TrainingState | 
 
 def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
                   transitions: list[tuple[str, str]] | None = None, force: bool = False,
-                  progress: bool = True) -> TrainReport:
+                  progress: bool = True, workers: int | None = None, backend: str = "local",
+                  address: str | None = None) -> TrainReport:
     """Train a model for every labelled transition of the library in ``folder``.
 
     Each finished model is written to ``models/a-b.pt`` (+ ``.json``) and the
@@ -391,10 +393,17 @@ def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
     run keeps every finished model; a model whose data and settings have not
     changed is skipped unless ``force``; an interrupted transition resumes from
     its checkpoint.
+
+    Per-transition models (``config.model == "transition"``) are independent trainings, one
+    task each through the execution seam (``inspectlang.parallel``): here, one after another,
+    unless ``workers`` processes or ``backend="ray"`` are asked for. The weights do not
+    depend on which. The shared model is one training: it runs here, and ``workers`` or
+    ``backend="ray"`` with it is a UsageError.
     """
     from inspectlang.library import Library
     from inspectlang.sim.demo import Demonstration
 
+    check_seam(config.model, workers, backend, address)
     library = Library.load(folder)
     root = Path(library.root)
     segments = load_segments(root)
@@ -407,16 +416,105 @@ def train_library(folder: str | Path, config: TrainConfig = TrainConfig(), *,
     demos = {name: Demonstration.load(root / name) for name in dict.fromkeys(s.demo for s in segments)}
     if config.model == "shared":
         return _train_shared(root, library, segments, demos, wanted, config, force, progress)
-    reports = []
-    outer = tqdm(wanted, desc="training", unit="model", disable=not progress)
-    for transition in outer:
-        outer.set_postfix_str("->".join(transition))
-        reports.append(_train_one(root, segments, demos, transition, config, force, progress))
-        model = reports[-1].model
-        if model is not None and library.controllers[transition].model != model:
-            library = _with_model(library, transition, model, root)
-    outer.close()
-    return TrainReport(root, tuple(reports))
+    here = workers is None and backend == "local"
+    if here:  # the demonstrations loaded above serve every transition
+        run = lambda job: _train_one(root, segments, demos, job.transition, config, force,  # noqa: E731
+                                     progress)
+    else:  # each task loads the segments and demonstrations of its transition, by path
+        from inspectlang.parallel import shared_path
+
+        run, root = train_transition, Path(shared_path(root))
+    jobs = [TransitionJob(str(root), tuple(t), config, force) for t in wanted]
+    return TrainReport(root, _run_transitions(jobs, run, library, progress, workers, backend,
+                                              address))
+
+
+def check_seam(model: str, workers: int | None, backend: str, address: str | None) -> None:
+    """UsageError for workers or Ray asked of the shared model (one training, run here), for
+    fewer than one worker, an unknown backend or an address without Ray."""
+    from inspectlang.parallel import check_backend
+
+    if workers is not None and workers < 1:
+        raise UsageError(f"--workers must be at least 1, not {workers}",
+                         hint="leave it out to train one transition after another here")
+    check_backend(backend, address)
+    if model == "shared" and (workers is not None or backend != "local"):
+        raise UsageError("the shared model is one training, run in this process: --workers, "
+                         "--backend ray and --address train per-transition models side by side",
+                         hint="add --model transition, or leave those options out")
+
+
+@dataclass(frozen=True)
+class TransitionJob:
+    """One per-transition training, as a task elsewhere gets it: the library folder (an
+    absolute path, on storage every worker mounts), the transition and the settings."""
+
+    library: str
+    transition: tuple[str, str]
+    config: TrainConfig
+    force: bool = False
+
+
+def train_transition(job: TransitionJob) -> TransitionReport:
+    """Train (or skip, when up to date) one transition's model in a worker process or Ray
+    task: its model file is written atomically; library.toml is the driver's to update."""
+    root = Path(job.library)
+    return _train_one(root, load_segments(root), None, job.transition, job.config, job.force,
+                      progress=False)
+
+
+def _run_transitions(jobs, run, library, progress, workers, backend, address) -> tuple:
+    """Run the trainings through the seam; point library.toml at each finished model as it
+    arrives (under the library's lock), and return the reports in the order of ``jobs``."""
+    from contextlib import closing
+
+    from inspectlang import parallel
+    from inspectlang.evaluate.jobs import one_thread
+
+    reports: dict[int, TransitionReport] = {}
+    outer = tqdm(total=len(jobs), desc="training", unit="model", disable=not progress)
+    try:
+        with closing(parallel.imap(run, jobs, backend=backend, workers=workers,
+                                   address=address, worker_init=one_thread)) as results, \
+                one_torch_thread():  # here as in every worker: the same weights, bit for bit
+            for index, report in results:
+                reports[index] = report
+                outer.set_postfix_str("->".join(report.transition))
+                outer.update(1)
+                if report.model is not None and \
+                        library.controllers[report.transition].model != report.model:
+                    _point_at(Path(jobs[index].library), report.transition, report.model)
+    finally:
+        outer.close()
+    return tuple(reports[i] for i in sorted(reports))
+
+
+@contextmanager
+def one_torch_thread():
+    """Torch on one thread while the block runs, as in a worker (``evaluate.jobs.one_thread``):
+    a different thread count may sum in a different order and change the weights' last bits."""
+    previous = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(previous)
+
+
+def _point_at(root: Path, transition, relative: str) -> None:
+    """Re-read library.toml under its lock and point ``transition`` at its model file, so
+    that writers side by side (tasks, other commands) cannot lose each other's entries."""
+    from inspectlang.library import update_library
+
+    def change(library):
+        spec = library.controllers.get(tuple(transition))
+        if spec is None or spec.model == relative:
+            return library  # removed meanwhile, or already pointed at it
+        controllers = {**library.controllers, tuple(transition): dataclasses.replace(
+            spec, model=relative)}
+        return dataclasses.replace(library, controllers=controllers)
+
+    update_library(root, change)
 
 
 def _train_one(root, segments, demos, transition, config, force, progress) -> TransitionReport:

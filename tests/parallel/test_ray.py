@@ -102,6 +102,20 @@ def test_demo_batch_records_the_same_demonstrations_on_ray(tmp_path):
         assert np.array_equal(here.pose, there.pose) and np.array_equal(here.t, there.t)
 
 
+def test_train_gives_the_same_weights_on_ray(labelled, tmp_path):
+    import shutil
+
+    from tests.parallel.conftest import TINY_TRAINING, model_digests
+
+    digests = {}
+    for backend in ("local", "ray"):  # local: here, one transition after another
+        library = tmp_path / backend
+        shutil.copytree(labelled, library)
+        assert main(["train", str(library), *TINY_TRAINING, "--backend", backend]) == 0
+        digests[backend] = model_digests(library)
+    assert digests["local"] == digests["ray"]
+
+
 @pytest.mark.skipif(not os.environ.get("INSPECTLANG_SLOW_TESTS"),
                     reason="about 100 s (a cold Ray worker imports torch and compiles SIS): "
                            "set INSPECTLANG_SLOW_TESTS=1; the seam's backend independence is "
