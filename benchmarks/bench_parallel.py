@@ -12,9 +12,10 @@ and on Ray at 1 and 2 workers, in the same run, and the cost per task of each ba
    the same file.
 2. Overhead per task. ``abs`` over N integers and over 1: (time(N) - time(1)) / (N - 1) per
    backend (in this process, a local pool of 2, Ray with 2 workers), which leaves out each
-   backend's start.
+   backend's start; for the pool and Ray, with one input a task and with ``chunk`` 16 and
+   ``"auto"`` (several inputs a task, ``parallel.imap``), so the cost per input is compared.
 
-    .venv/bin/python benchmarks/bench_parallel.py [--seeds 48] [--tasks 400]
+    .venv/bin/python benchmarks/bench_parallel.py [--seeds 48] [--tasks 400] [--overhead-only]
 """
 
 from __future__ import annotations
@@ -56,6 +57,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, default=48, help="runs of the evaluation (default 48)")
     parser.add_argument("--tasks", type=int, default=400, help="short tasks per backend (default 400)")
+    parser.add_argument("--overhead-only", action="store_true",
+                        help="only the overhead per short task (part 2)")
     args = parser.parse_args()
     import ray
 
@@ -63,6 +66,9 @@ def main() -> int:
 
     print(f"machine: {platform.platform()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"ray {ray.__version__}, load average {os.getloadavg()[0]:.1f} at the start\n")
+    if args.overhead_only:
+        overhead(args.tasks)
+        return 0
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         (tmp / "lib").mkdir()
@@ -104,22 +110,39 @@ def main() -> int:
 
 
 def overhead(n: int) -> None:
+    """The cost per short input of each backend, one input a task or several (``chunk``):
+    (wall for N inputs - wall for two tasks' worth) / the difference, so that both walls
+    start the same two workers and the start is left out."""
+    import ray
+
     from inspectlang import parallel
 
-    def run(backend, workers, count) -> float:
+    def run(backend, workers, count, chunk) -> float:
         started = time.perf_counter()
-        results = dict(parallel.imap(abs, range(count), backend=backend, workers=workers))
-        assert len(results) == count
+        results = dict(parallel.imap(abs, range(count), backend=backend, workers=workers,
+                                     chunk=chunk))
+        assert results == {i: i for i in range(count)}
         return time.perf_counter() - started
 
-    print(f"## overhead per short task (abs of an integer), {n} tasks\n")
-    print("| backend | workers | wall for 1 task (s) | wall for N (s) | per task (ms) |")
-    print("|---|---|---:|---:|---:|")
-    for backend, workers in (("local", None), ("local", 2), ("ray", 2)):
-        one = run(backend, workers, 1)
-        many = run(backend, workers, n)
+    started = not ray.is_initialized()
+    if started:  # once for every Ray row, its start left out as the local pool's is
+        ray.init(num_cpus=2, include_dashboard=False, logging_level=logging.WARNING)
+    print(f"## overhead per short input (abs of an integer), {n} inputs\n")
+    print("| backend | workers | inputs a task | wall for 2 tasks (s) | wall for N (s) "
+          "| per input (ms) |")
+    print("|---|---|---:|---:|---:|---:|")
+    for backend, workers, chunk in [("local", None, 1)] + [
+            (backend, 2, chunk) for backend in ("local", "ray") for chunk in (1, 4, 16)]:
+        run(backend, workers, 2 * chunk, chunk)  # warm: imports, Ray's workers
+        few = run(backend, workers, 2 * chunk, chunk)
+        many = run(backend, workers, n, chunk)
         label = "here" if workers is None else str(workers)
-        print(f"| {backend} | {label} | {one:.3f} | {many:.3f} | {1000 * (many - one) / (n - 1):.3f} |")
+        print(f"| {backend} | {label} | {chunk} | {few:.3f} | {many:.3f} | "
+              f"{1000 * (many - few) / (n - 2 * chunk):.3f} |")
+    print(f"\n(chunk='auto' puts {parallel.auto_chunk(n, 2)} inputs in a task for {n} inputs on "
+          "2 workers)")
+    if started:
+        ray.shutdown()
 
 
 if __name__ == "__main__":
