@@ -47,7 +47,8 @@ def test_the_same_weights_on_one_worker(labelled, tmp_path):
      "add --backend ray"),
 ])
 def test_train_refuses_workers_it_cannot_use_before_any_work(tmp_path, capsys, flags, says, hint):
-    pytest.importorskip("ray") if "ray" in flags else None
+    if "ray" in flags:
+        pytest.importorskip("ray")  # without it, --backend ray says to install it first
     assert main(["train", str(tmp_path / "nowhere"), *flags]) == 2
     err = capsys.readouterr().err
     assert says in err and hint in err and "Traceback" not in err
