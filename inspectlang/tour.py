@@ -136,7 +136,7 @@ def _check(ctx: StageContext) -> dict[str, Any]:
 
 
 def _train(ctx: StageContext) -> dict[str, Any]:
-    from inspectlang.control.train import TrainConfig, train_library
+    from inspectlang.control.train import FINE_TUNE_RATE, TrainConfig, train_library
 
     library_dir = ctx.folder / "library"
     if library_dir.exists():
@@ -146,7 +146,7 @@ def _train(ctx: StageContext) -> dict[str, Any]:
     config = replace(TrainConfig(), epochs=p["epochs"], seed=p["seed"], generated=p["generated"],
                      dagger_rounds=p["dagger_rounds"], dagger_episodes=p["dagger_episodes"],
                      dagger_epochs=p["dagger_epochs"], prior=p["prior"], batch_size=128,
-                     learning_rate=2e-3)
+                     learning_rate=FINE_TUNE_RATE if p["prior"] else 2e-3)
     started = time.perf_counter()
     report = train_library(library_dir, config, progress=showing())
     return {"seconds": round(time.perf_counter() - started, 1),

@@ -61,7 +61,8 @@ def register(sub) -> None:
     train.add_argument("--batch-size", type=int, default=None,
                        help="default 128 (shared) or 64 (transition)")
     train.add_argument("--learning-rate", type=float, default=None,
-                       help="Adam's (default 0.002 for shared, 0.001 for transition)")
+                       help="Adam's (default 0.0002 for shared fine-tuned from a prior, 0.002 "
+                            "for shared from scratch, 0.001 for transition)")
     train.add_argument("--prior", default="shipped", metavar="P",
                        help="shared model: start from the shipped pretrained prior (default "
                             "'shipped': stdlib/models/shared-prior.pt, pretrained by `inspectlang "
@@ -144,7 +145,7 @@ def _train(args) -> int:
     shared = args.model == "shared"
     config = TrainConfig(epochs=_default(args.epochs, 12 if shared else 40),
                          batch_size=_default(args.batch_size, 128 if shared else 64),
-                         learning_rate=_default(args.learning_rate, 2e-3 if shared else 1e-3),
+                         learning_rate=_default(args.learning_rate, _rate(shared, args.prior)),
                          patience=args.patience, prior=None if args.prior == "none" else args.prior,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,
                          obstacle_weight=args.obstacle_weight, obstacle_reach=args.obstacle_reach,
@@ -170,6 +171,18 @@ def _train(args) -> int:
     for item in report.transitions:
         print(report_line(item))
     return 0
+
+
+def _rate(shared: bool, prior: str) -> float:
+    """The default learning rate. Fine-tuning the shared prior takes steps ten times smaller than
+    training from scratch: at 0.002 a few epochs on the user's demonstrations undid part of what
+    the prior knows about obstacles (held-out transitions driven by the model alone: 53 of 64
+    arrived, against 58 at 0.0002 and 61 for the prior untouched; docs/benchmarks.md)."""
+    from inspectlang.control.train import FINE_TUNE_RATE
+
+    if not shared:
+        return 1e-3
+    return 2e-3 if prior == "none" else FINE_TUNE_RATE
 
 
 def _default(value, fallback):

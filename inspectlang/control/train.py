@@ -29,6 +29,9 @@ MODELS_DIR = "models"
 MIN_PAIRS = 20  # fewer labelled steps than this teach nothing; the controller stays proportional
 
 
+FINE_TUNE_RATE = 2e-4  # Adam's step when the shared model starts from a prior (cli train, tour)
+
+
 @dataclass(frozen=True)
 class TrainConfig:
     """Hyper-parameters; the defaults are the ones the benchmark and docs report."""
