@@ -311,6 +311,8 @@ class MPPIController(Controller):
         self.crop_robot = model is not None and model.spec.frame != "robot"
         self.plan_xy: np.ndarray | None = None  # (K, 2) the chosen plan at the last step
         self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
+        self._anchor: tuple[float, float, float] | None = None  # (x, y, time) last moved from
+        self._recover_until = -math.inf
 
     def command(self, observation: Observation) -> tuple[float, float]:
         """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
@@ -322,8 +324,9 @@ class MPPIController(Controller):
         reference = None
         if self.model is not None:
             self.predicted = predict_points(self.model, observation, goal)
-            reference = reference_path(pose, self.predicted, self.model.spec.horizons,
-                                       self.config.horizon, self.config.dt)
+            if not self._recovering(pose, observation.time):
+                reference = reference_path(pose, self.predicted, self.model.spec.horizons,
+                                           self.config.horizon, self.config.dt)
         field = None
         if self.avoid:
             if observation.crop is None:
@@ -338,6 +341,18 @@ class MPPIController(Controller):
         ahead = min(len(plan) - 1, max(0, int(round(1.0 / self.config.dt)) - 1))
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
+
+
+    def _recovering(self, pose: np.ndarray, time: float) -> bool:
+        """Whether the robot is in recovery (``MPPIConfig.recover_after``): it has hardly moved
+        for a while, so the plan drives to the goal instead of tracking the model."""
+        cfg = self.config
+        if self._anchor is None or math.dist(pose[:2], self._anchor[:2]) > cfg.recover_distance:
+            self._anchor = (float(pose[0]), float(pose[1]), time)
+        elif time - self._anchor[2] >= cfg.recover_after:
+            self._recover_until = time + cfg.recover_for
+            self._anchor = (float(pose[0]), float(pose[1]), time)
+        return time < self._recover_until
 
 
 class MPCController(Controller):

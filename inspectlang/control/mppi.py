@@ -80,6 +80,14 @@ class MPPIConfig:
     # model averages turning one way and the other when the robot faces away from the goal):
     # then progress replaces tracking too.
     standstill: float = 0.5
+    # Recovery: a robot that has moved less than ``recover_distance`` m in ``recover_after`` s
+    # away from its goal is in a local minimum (a reference that runs into something, which the
+    # collision term forbids, or a predicted standstill): for ``recover_for`` s progress to the
+    # goal replaces tracking, so a detour round the obstacle wins. Obstacle-blind, so it adds no
+    # obstacle information to ``mpc-raw``.
+    recover_after: float = 3.0
+    recover_distance: float = 0.3
+    recover_for: float = 3.0
     weights: CostWeights = CostWeights()
 
 
@@ -301,14 +309,43 @@ def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: fl
     return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
 
 
-def _turn_then_go(state, goal, knots: int, dt: float) -> np.ndarray:
-    """Controls (knots, 2) that turn in place to face ``goal`` and then drive straight at it."""
-    error = math.remainder(math.atan2(goal[1] - state[1], goal[0] - state[0]) - state[2], math.tau)
-    turning = np.arange(knots) * dt < abs(error) / MAX_TURN
+def _turn_then_go(state, goal, knots: int, dt: float, offset: float = 0.0, speed: float = MAX_SPEED,
+                  back: float = 0.0) -> np.ndarray:
+    """Controls (knots, 2) that turn in place to face ``goal`` (turned by ``offset`` rad) and then
+    drive straight at ``speed``; with ``back`` s, first reverse that long."""
+    bearing = math.atan2(goal[1] - state[1], goal[0] - state[0]) + offset
+    error = math.remainder(bearing - state[2], math.tau)
+    t = np.arange(knots) * dt
+    reversing = t < back
+    turning = ~reversing & (t < back + abs(error) / MAX_TURN)
     controls = np.zeros((knots, 2))
+    controls[reversing, 0] = MIN_SPEED
     controls[turning, 1] = math.copysign(MAX_TURN, error)
-    controls[~turning, 0] = MAX_SPEED
+    controls[~reversing & ~turning, 0] = speed
     return controls
+
+
+# Detours the noise around a warm start rarely finds once the robot stands in front of something
+# (a local minimum: the reference runs into the obstacle and the collision term forbids it): face
+# the goal turned by these angles, then drive at 0.6 m/s; the wider ones after backing up 1 s.
+DETOURS = np.radians([30, -30, 60, -60, 90, -90])
+BACKED_DETOURS = np.radians([60, -60, 120, -120])
+
+
+def _fixed_candidates(state, goal, mean: np.ndarray, knots: int, dt: float) -> np.ndarray:
+    """The candidates sampled every step besides the noise: the warm start itself, standing still,
+    turning in place either way, straight ahead at full speed, facing the goal then driving at it,
+    and the detours."""
+    fixed = np.zeros((6 + len(DETOURS) + len(BACKED_DETOURS), knots, 2))
+    fixed[0] = mean
+    fixed[2, :, 1], fixed[3, :, 1] = MAX_TURN, -MAX_TURN
+    fixed[4, :, 0] = MAX_SPEED
+    fixed[5] = _turn_then_go(state, goal, knots, dt)
+    for k, angle in enumerate(DETOURS):
+        fixed[6 + k] = _turn_then_go(state, goal, knots, dt, angle, 0.6)
+    for k, angle in enumerate(BACKED_DETOURS):
+        fixed[6 + len(DETOURS) + k] = _turn_then_go(state, goal, knots, dt, angle, 0.6, back=1.0)
+    return fixed
 
 
 @njit(cache=True)
@@ -386,17 +423,12 @@ class MPPI:
 
     def _sample(self, state, goal) -> np.ndarray:
         """(N, T, 2) control sequences: the warm start plus smoothed noise (smooth noise explores
-        manoeuvres, not chatter), and a few fixed candidates the noise may miss: the warm start
-        itself, standing still, turning in place either way, straight ahead at full speed, and
-        facing the goal then driving at it."""
+        manoeuvres, not chatter), and the fixed candidates the noise may miss
+        (``_fixed_candidates``)."""
         cfg = self.config
         n, steps = cfg.samples, cfg.horizon
         noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2))
-        fixed = np.zeros((6, steps, 2))
-        fixed[0] = self.mean
-        fixed[2, :, 1], fixed[3, :, 1] = MAX_TURN, -MAX_TURN
-        fixed[4, :, 0] = MAX_SPEED
-        fixed[5] = _turn_then_go(state, goal, steps, cfg.dt)
+        fixed = _fixed_candidates(state, goal, self.mean, steps, cfg.dt)
         return _candidates_kernel(self.mean, noise, max(1, cfg.smoothing), np.asarray(cfg.noise, float),
                                   fixed, np.array([MIN_SPEED, MAX_SPEED, MAX_TURN]))
 

@@ -139,8 +139,9 @@ def test_outline_points_are_close_enough_that_the_safe_margin_covers_the_rectang
     assert cdist(edge, OUTLINE).min(axis=1).max() <= CostWeights().safe + 1e-9
 
 
-def _north_model():
-    """A real world-frame model whose output ignores its input: 0.5 .. 2.5 m north, always."""
+def _north_model(step: float = 0.5):
+    """A real world-frame model whose output ignores its input: ``step`` .. 5 ``step`` m north,
+    always."""
     import torch
 
     from inspectlang.control.models import BehaviourModel, ModelSpec
@@ -148,9 +149,28 @@ def _north_model():
     model = BehaviourModel.new(ModelSpec(transition=("1", "2"), channels=3))
     with torch.no_grad():
         model.net.head.weight.zero_()
-        model.net.head.bias.copy_(torch.tensor(np.ravel([(0.0, 0.5 * k) for k in range(1, 6)]),
+        model.net.head.bias.copy_(torch.tensor(np.ravel([(0.0, step * k) for k in range(1, 6)]),
                                                dtype=torch.float32))
     return model
+
+
+@pytest.mark.parametrize("recover", [True, False])
+def test_a_robot_held_in_front_of_a_crate_recovers_by_driving_round_it_to_the_goal(recover):
+    """The model creeps north into a crate and the collision term forbids it: a local minimum.
+    After 3 s without moving, progress to the goal replaces tracking and a detour wins."""
+    from inspectlang.control.controllers import MPPIController, Target
+    from inspectlang.control.shared import _drive
+    from inspectlang.sim.physics import Simulator
+    from inspectlang.sim.rig import Obstacle, Rig
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
+    sim = Simulator(rig, seed=0, start=(2.5, 6.6, math.pi / 2))
+    config = MPPIConfig() if recover else MPPIConfig(recover_after=math.inf)
+    controller = MPPIController(Target("2", 2.5, 17.5, 1.0), _north_model(0.14), seed=0,
+                                config=config)
+    _, _, outcome = _drive(sim, controller, limit=60.0)
+    assert outcome == ("arrived" if recover else "stuck")
+    assert sim.collisions == 0
 
 
 @pytest.mark.parametrize("avoid", [True, False])
