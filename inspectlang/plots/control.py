@@ -183,8 +183,7 @@ def plot_evaluation(evaluation, path) -> Path:
     rows = evaluation.summary()
     splits = list(dict.fromkeys(r["split"] for r in rows))
     controllers = list(dict.fromkeys(r["controller"] for r in rows))
-    colours = {"mpc": ACTUAL, "proportional": BASELINE}
-    fig, axes = plt.subplots(1, 2, figsize=(8, 3.2))
+    fig, axes = plt.subplots(1, 2, figsize=(8, 3.4))
     width = 0.8 / max(len(controllers), 1)
     for i, controller in enumerate(controllers):
         for ax, key, scale in ((axes[0], "completion", 100), (axes[1], "collisions", 1)):
@@ -192,11 +191,20 @@ def plot_evaluation(evaluation, path) -> Path:
                             if r["split"] == s and r["controller"] == controller), np.nan)
                       for s in splits]
             ax.bar(np.arange(len(splits)) + i * width, values, width,
-                   color=colours.get(controller, "grey"), label=controller)
+                   color=EVALUATION_COLOURS.get(controller, "grey"), label=controller)
     for ax, title in zip(axes, ("runs completed (%)", "collisions per run")):
         ax.set_xticks(np.arange(len(splits)) + width * (len(controllers) - 1) / 2, splits)
         ax.set_title(title, fontsize=9)
     axes[0].set_ylim(0, 105)
-    axes[0].legend(fontsize=7)
-    fig.tight_layout()
+    # One colour per controller, the legend under both panels, where it hides no bar.
+    handles, labels = axes[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="lower center", ncol=min(len(labels), 6), fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.08, 1, 1))
     return _save(fig, path)
+
+
+EVALUATION_COLOURS = {"mpc": ACTUAL, "mpc-raw": "#ff9896", "mpc-veto": "#9467bd",
+                      "pursuit-raw": "#c5b0d5", "proportional": BASELINE,
+                      "proportional-clear": "#aec7e8", "proportional-mppi": "#17becf",
+                      "operator": "#2ca02c"}
