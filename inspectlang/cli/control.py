@@ -197,9 +197,13 @@ def shared_report_line(shared, served: int) -> str:
     error = shared.val_error_m or {}
     held = f", validation error {error['50']:.2f} m at 5 s" if "50" in error else ""
     simulated = shared.pairs.get("generated", 0) + shared.pairs.get("dagger", 0)
-    prior = f", started from {shared.prior}" if shared.prior else ""
-    note = (" (generated and dagger pairs are simulator data, not your demonstrations)"
-            if simulated else " (your demonstrations only)") + prior
+    if simulated:
+        note = " (generated and dagger pairs are simulator data, not your demonstrations)"
+        note += f", started from {shared.prior}" if shared.prior else ""
+    elif shared.prior:
+        note = f" (yours; the prior it started from, {shared.prior}, is simulator data)"
+    else:
+        note = " (your demonstrations only)"
     return (f"shared model: {sum(shared.pairs.values())} pairs: {sources}{note}{held}, "
             f"{shared.seconds:.1f} s -> {shared.model}, serving {plural(served, 'transition')}")
 
