@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from inspectlang.cli.control import CONTROLLER_CHOICES, CONTROLLER_HELP
-from inspectlang.parallel import add_options
+from inspectlang.parallel import add_chunk_option, add_options
 
 
 def register(experiments) -> None:
@@ -30,6 +30,7 @@ def register(experiments) -> None:
                         help="processes, or Ray tasks at once (default: CPU count; with --backend "
                              "ray, every CPU of the cluster)")
     add_options(parser)
+    add_chunk_option(parser, "runs")
     parser.add_argument("--no-resume", action="store_true",
                         help="run every job again (default: keep the runs an interrupted "
                              "evaluation with the same settings left in runs.jsonl)")
@@ -50,7 +51,7 @@ def _evaluate(args) -> int:
     from inspectlang.evaluate.control import check_programs, evaluate, markdown
     from inspectlang.fileio import write_atomic
     from inspectlang.library import Library
-    from inspectlang.parallel import check_backend
+    from inspectlang.parallel import check_backend, parse_chunk
     from inspectlang.plots.control import plot_evaluation
     from inspectlang.sim.rig import list_rigs
     from inspectlang.words import plural
@@ -63,6 +64,7 @@ def _evaluate(args) -> int:
         raise UsageError(f"--workers must be at least 1, not {args.workers}",
                          hint="leave it out to use one process per CPU")
     check_backend(args.backend, args.address)
+    chunk = parse_chunk(args.chunk)
     out = Path(args.out)
     _check_out_folder(out)
     Library.load(args.library)  # a bad library is reported before any process starts
@@ -80,7 +82,7 @@ def _evaluate(args) -> int:
                       workers=args.workers, runs_file=out / "runs.jsonl",
                       progress=not args.no_progress, noise=args.noise,
                       jitter=not args.fixed_start, backend=args.backend, address=args.address,
-                      resume=not args.no_resume)
+                      resume=not args.no_resume, chunk=chunk)
     if result.resumed:
         print(f"kept {plural(result.resumed, 'run')} of an earlier evaluation with the same "
               f"settings ({out / 'runs.jsonl'}); ran the rest", file=sys.stderr)

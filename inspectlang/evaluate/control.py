@@ -108,7 +108,7 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
              controllers=CONTROLLERS, workers: int | None = None, runs_file: Path | None = None,
              progress: bool = True, noise: float = DEFAULT_NOISE,
              jitter: bool = True, backend: str = "local", address: str | None = None,
-             resume: bool = True) -> ControlEvaluation:
+             resume: bool = True, chunk: int | str = 1) -> ControlEvaluation:
     """Run every program on every rig with every controller for seeds 0..seeds-1.
 
     The same seed gives every controller the same wheel-speed noise draws and,
@@ -118,7 +118,8 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
     which. Each finished run is appended to ``runs_file``; with ``resume``, the runs an
     earlier, interrupted evaluation of the same settings left there are kept and not run
     again. At the end the file is rewritten in job order, so it is the same whatever the
-    backend and the order the runs finished in.
+    backend and the order the runs finished in. ``chunk`` runs go to one task (short runs,
+    such as the proportional baseline's, then do not pay a task each; the results are the same).
     """
     from inspectlang.evaluate.jobs import resume as previous_runs
     from inspectlang.evaluate.jobs import write_records
@@ -131,9 +132,9 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
     key = _job_keys(rigs)
     order = {key(job): i for i, job in enumerate(jobs)}
     done: list = []
-    if runs_file is not None and resume:
+    if runs_file is not None:  # without resume too: the settings file must match the records
         done = previous_runs(runs_file, sweep_settings(library, rigs, programs, noise, jitter),
-                             RunRecord, record_key, wanted=order)
+                             RunRecord, record_key, wanted=order, keep=resume)
     finished = {record_key(r) for r in done}
     todo = [job for job in jobs if key(job) not in finished]
     if backend == "ray":  # workers elsewhere open the files by absolute path
@@ -149,7 +150,7 @@ def evaluate(library: str | Path, rigs: list[str], programs: list[str | Path], s
         todo, run_job, lambda: bar(total=len(jobs), enabled=progress, desc="evaluate control",
                                    unit="run"),
         records_file=runs_file, workers=workers, worker_init=_worker_init, backend=backend,
-        address=address, done=done)
+        address=address, done=done, chunk=chunk)
     records.sort(key=lambda r: order.get(record_key(r), len(order)))
     if runs_file is not None:
         write_records(runs_file, records)

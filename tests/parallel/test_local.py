@@ -92,6 +92,29 @@ def test_an_interrupted_evaluation_resumes_and_runs_only_the_rest(tiny, tmp_path
     assert other.resumed == 0 and len(runs.read_text().splitlines()) == 1
 
 
+def test_a_run_without_resume_leaves_no_stale_settings_for_the_next(tiny, tmp_path):
+    """``--no-resume`` with other settings rewrites the settings file, so a later run with the
+    earlier settings does not take the --no-resume run's records for its own."""
+    library, program = tiny
+    runs = tmp_path / "runs.jsonl"
+    evaluate(library, ["default"], [program], 1, ("proportional",), workers=1, runs_file=runs,
+             progress=False)
+    evaluate(library, ["default"], [program], 1, ("proportional",), workers=1, runs_file=runs,
+             progress=False, noise=0.2, resume=False)
+    again = evaluate(library, ["default"], [program], 1, ("proportional",), workers=1,
+                     runs_file=runs, progress=False)
+    assert again.resumed == 0  # the file held noise-0.2 records: run again, not kept
+
+
+def test_evaluate_control_gives_the_same_runs_in_chunks(tiny, tmp_path):
+    library, program = tiny
+    one, three = (evaluate(library, ["default"], [program], 3, ("proportional",), workers=2,
+                           runs_file=tmp_path / f"runs{chunk}.jsonl", progress=False, chunk=chunk)
+                  for chunk in (1, 3))
+    assert _text(one.records) == _text(three.records)
+    assert (tmp_path / "runs1.jsonl").read_text() == (tmp_path / "runs3.jsonl").read_text()
+
+
 def test_evaluate_control_refuses_an_address_without_ray(tiny, tmp_path, capsys):
     library, program = tiny
     assert main(["evaluate", "control", "--library", str(library), "--programs", str(program),
