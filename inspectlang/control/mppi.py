@@ -309,22 +309,6 @@ def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: fl
     return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
 
 
-def _turn_then_go(state, goal, knots: int, dt: float, offset: float = 0.0, speed: float = MAX_SPEED,
-                  back: float = 0.0) -> np.ndarray:
-    """Controls (knots, 2) that turn in place to face ``goal`` (turned by ``offset`` rad) and then
-    drive straight at ``speed``; with ``back`` s, first reverse that long."""
-    bearing = math.atan2(goal[1] - state[1], goal[0] - state[0]) + offset
-    error = math.remainder(bearing - state[2], math.tau)
-    t = np.arange(knots) * dt
-    reversing = t < back
-    turning = ~reversing & (t < back + abs(error) / MAX_TURN)
-    controls = np.zeros((knots, 2))
-    controls[reversing, 0] = MIN_SPEED
-    controls[turning, 1] = math.copysign(MAX_TURN, error)
-    controls[~reversing & ~turning, 0] = speed
-    return controls
-
-
 # Detours the noise around a warm start rarely finds once the robot stands in front of something
 # (a local minimum: the reference runs into the obstacle and the collision term forbids it): face
 # the goal turned by these angles, then drive at 0.6 m/s; the wider ones after backing up 1 s.
@@ -336,16 +320,39 @@ def _fixed_candidates(state, goal, mean: np.ndarray, knots: int, dt: float) -> n
     """The candidates sampled every step besides the noise: the warm start itself, standing still,
     turning in place either way, straight ahead at full speed, facing the goal then driving at it,
     and the detours."""
-    fixed = np.zeros((6 + len(DETOURS) + len(BACKED_DETOURS), knots, 2))
+    fixed = np.zeros((5 + len(_MOVES), knots, 2))
     fixed[0] = mean
     fixed[2, :, 1], fixed[3, :, 1] = MAX_TURN, -MAX_TURN
     fixed[4, :, 0] = MAX_SPEED
-    fixed[5] = _turn_then_go(state, goal, knots, dt)
-    for k, angle in enumerate(DETOURS):
-        fixed[6 + k] = _turn_then_go(state, goal, knots, dt, angle, 0.6)
-    for k, angle in enumerate(BACKED_DETOURS):
-        fixed[6 + len(DETOURS) + k] = _turn_then_go(state, goal, knots, dt, angle, 0.6, back=1.0)
+    bearing = math.atan2(goal[1] - state[1], goal[0] - state[0])
+    _turn_then_go_kernel(fixed[5:], bearing - state[2], _MOVES, dt, MAX_TURN, MIN_SPEED)
     return fixed
+
+
+# (offset rad, speed m/s, back s) of each turn-then-go candidate: straight at the goal, then the
+# detours.
+_MOVES = np.array([(0.0, MAX_SPEED, 0.0)] + [(a, 0.6, 0.0) for a in DETOURS]
+                  + [(a, 0.6, 1.0) for a in BACKED_DETOURS])
+
+
+@njit(cache=True)
+def _turn_then_go_kernel(out, bearing, moves, dt, max_turn, reverse):
+    """Controls that turn in place to face the goal turned by ``offset`` rad, then drive straight
+    at ``speed`` (after reversing for ``back`` s first), for every row of ``moves``, into
+    ``out``; the goal lies ``bearing`` rad off the robot's heading."""
+    for m in range(moves.shape[0]):
+        offset, speed, back = moves[m, 0], moves[m, 1], moves[m, 2]
+        error = bearing + offset
+        error = error - 2 * math.pi * math.floor((error + math.pi) / (2 * math.pi))
+        turn_end = back + abs(error) / max_turn
+        for k in range(out.shape[1]):
+            t = k * dt
+            if t < back:
+                out[m, k, 0], out[m, k, 1] = reverse, 0.0
+            elif t < turn_end:
+                out[m, k, 0], out[m, k, 1] = 0.0, max_turn if error > 0 else -max_turn
+            else:
+                out[m, k, 0], out[m, k, 1] = speed, 0.0
 
 
 @njit(cache=True)

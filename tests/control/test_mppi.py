@@ -273,3 +273,29 @@ def test_sampled_controls_keep_the_limits_and_the_fixed_candidates():
     # Smoothed noise: neighbouring knots are strongly correlated, far ones are not.
     d1 = np.diff(noisy[..., 1], axis=1).std()
     assert d1 < noisy[..., 1].std()
+
+
+def test_the_turn_then_go_candidates_face_the_goal_turned_then_drive():
+    """The fixed candidates 5.. are, row by row, the plain turn-then-go written out here."""
+    from inspectlang.control.mppi import (BACKED_DETOURS, DETOURS, MAX_SPEED, MAX_TURN, MIN_SPEED,
+                                          _fixed_candidates)
+
+    def turn_then_go(state, goal, offset=0.0, speed=MAX_SPEED, back=0.0, knots=25, dt=0.2):
+        bearing = math.atan2(goal[1] - state[1], goal[0] - state[0]) + offset
+        error = math.remainder(bearing - state[2], math.tau)
+        t = np.arange(knots) * dt
+        reversing, turning = t < back, (t >= back) & (t < back + abs(error) / MAX_TURN)
+        controls = np.zeros((knots, 2))
+        controls[reversing, 0] = MIN_SPEED
+        controls[turning, 1] = math.copysign(MAX_TURN, error)
+        controls[~reversing & ~turning, 0] = speed
+        return controls
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        state = np.array([*rng.uniform(0, 20, 2), rng.uniform(-7, 7), 0.3, 0.1])
+        goal = rng.uniform(0, 20, 2)
+        fixed = _fixed_candidates(state, goal, np.zeros((25, 2)), 25, 0.2)
+        want = ([turn_then_go(state, goal)] + [turn_then_go(state, goal, a, 0.6) for a in DETOURS]
+                + [turn_then_go(state, goal, a, 0.6, back=1.0) for a in BACKED_DETOURS])
+        assert np.allclose(fixed[5:], want)
