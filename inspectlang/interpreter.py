@@ -367,7 +367,8 @@ class Runner(Walker):
         while True:
             pose = tuple(float(v) for v in self.sim.pose)
             crop = self._crop(controller, pose)
-            scene = self.sim.scene if crop is not None else None
+            wants_scene = crop is not None or getattr(controller, "needs_scene", False)
+            scene = self.sim.scene if wants_scene else None
             command = controller.act(Observation(self.time, pose, tuple(self.sim.velocity), crop,
                                                  scene))
             if controller.done:

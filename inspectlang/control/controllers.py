@@ -11,6 +11,7 @@ point comes from: the behaviour model's prediction (MPC) or ``b`` itself
 
 from __future__ import annotations
 
+import functools
 import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
@@ -84,6 +85,7 @@ class Controller(ABC):
     """Drives toward one ``target``; ``needs_crop`` says whether observations must carry the crop."""
 
     needs_crop = False
+    needs_scene = False  # the scene without a crop (to render only the views it needs)
     crop_size = 100
     crop_robot = True  # whether the crop must show the robot itself (the paper's network reads it)
     kind = "controller"
@@ -207,6 +209,30 @@ class Clearance:
 
 
 _BLUE_BAND = _blue_band()
+FIELD_WINDOW = 80  # px at 0.1 m: the north-up window the planner's distance field covers
+
+
+def occupied_window(scene, pose, size: int, resolution: float = 0.1) -> np.ndarray:
+    """``_occupied(crop(scene, pose, size))`` without rendering the crop: a slice of the scene's
+    occupancy, computed once per rendered view (the robot is never occupied)."""
+    from inspectlang.sim.sensors import top_view
+
+    view = top_view(scene, resolution)
+    occupied = _view_occupancy(view)
+    row, col = view.to_pixel(float(pose[0]), float(pose[1]))
+    margin = (view.padded.shape[0] - view.image.shape[0]) // 2
+    r0, c0 = row - size // 2 + margin, col - size // 2 + margin
+    if r0 < 0 or c0 < 0 or r0 + size > occupied.shape[0] or c0 + size > occupied.shape[1]:
+        from inspectlang.errors import SimulationError
+
+        raise SimulationError(f"pose ({pose[0]:.2f}, {pose[1]:.2f}) is too far outside the deck to crop")
+    return occupied[r0:r0 + size, c0:c0 + size]
+
+
+@functools.lru_cache(maxsize=32)
+def _view_occupancy(view) -> np.ndarray:
+    """The occupied pixels of a whole padded top view (``TopView`` compares by identity)."""
+    return _occupied(view.padded)
 
 
 @dataclass
@@ -306,9 +332,11 @@ class MPPIController(Controller):
         self.config = config or MPPIConfig()
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
-        # The planner reads only the crop's occupied pixels; only the paper's world-frame network
-        # reads the robot painted in, and painting it costs as much as the planner's cost terms.
-        self.crop_robot = model is not None and model.spec.frame != "robot"
+        # The planner reads only the occupied pixels round the robot, which it slices from the
+        # scene's occupancy (``occupied_window``); only the paper's world-frame network reads the
+        # class-coloured crop, with the robot painted in.
+        self.needs_crop = model is not None and model.spec.frame != "robot"
+        self.needs_scene = True
         self.plan_xy: np.ndarray | None = None  # (K, 2) the chosen plan at the last step
         self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
         self._anchor: tuple[float, float, float] | None = None  # (x, y, time) last moved from
@@ -329,9 +357,7 @@ class MPPIController(Controller):
                                            self.config.horizon, self.config.dt)
         field = None
         if self.avoid:
-            if observation.crop is None:
-                raise ValueError("MPPIController(avoid=True) needs observations with a crop")
-            field = DistanceField(_occupied(observation.crop), pose, 0.1)
+            field = DistanceField(self._occupied_near(observation, pose), pose, 0.1)
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
         v, w = self.planner.step(state, reference, goal, self.target.radius, field)
@@ -342,6 +368,16 @@ class MPPIController(Controller):
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
 
+
+    @staticmethod
+    def _occupied_near(observation: Observation, pose) -> np.ndarray:
+        """The occupied pixels of the north-up window the distance field covers, from the scene
+        (or from the crop, when an observation carries only that)."""
+        if observation.scene is not None:
+            return occupied_window(observation.scene, pose, FIELD_WINDOW)
+        if observation.crop is None:
+            raise ValueError("MPPIController(avoid=True) needs observations with the scene or a crop")
+        return _occupied(observation.crop)
 
     def _recovering(self, pose: np.ndarray, time: float) -> bool:
         """Whether the robot is in recovery (``MPPIConfig.recover_after``): it has hardly moved

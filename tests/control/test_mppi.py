@@ -299,3 +299,19 @@ def test_the_turn_then_go_candidates_face_the_goal_turned_then_drive():
         want = ([turn_then_go(state, goal)] + [turn_then_go(state, goal, a, 0.6) for a in DETOURS]
                 + [turn_then_go(state, goal, a, 0.6, back=1.0) for a in BACKED_DETOURS])
         assert np.allclose(fixed[5:], want)
+
+
+def test_the_occupied_window_is_the_crops_occupied_pixels():
+    """The planner slices the scene's occupancy instead of rendering a crop: the same pixels as
+    the crop without the robot painted in (paint would hide what lies under the robot)."""
+    from inspectlang.control.controllers import _occupied, occupied_window
+    from inspectlang.sim.rig import Obstacle, Rig
+    from inspectlang.sim.sensors import crop
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
+    rng = np.random.default_rng(2)
+    for x, y, theta in zip(rng.uniform(0.5, 19.5, 20), rng.uniform(0.5, 19.5, 20),
+                           rng.uniform(-math.pi, math.pi, 20)):
+        window = occupied_window(rig, (x, y, theta), 80)
+        assert np.array_equal(window, _occupied(crop(rig, (x, y, theta), size=80, draw_robot=False)))
+    assert occupied_window(rig, (2.5, 8.0, 0.0), 80).any()  # the crate is in it
