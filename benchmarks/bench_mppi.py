@@ -48,8 +48,8 @@ def main() -> None:
 def profile(args) -> None:
     """Time each part of an `mpc` step on the robot driving the first transition."""
     from inspectlang.control import mppi
-    from inspectlang.control.controllers import (MPPIController, Observation, Target, _occupied,
-                                                 predict_points)
+    from inspectlang.control.controllers import (FIELD_WINDOW, MPPIController, Observation, Target,
+                                                 occupied_window, predict_points)
     from inspectlang.control.models import BehaviourModel
     from inspectlang.library import Library
     from inspectlang.sim.physics import Simulator
@@ -67,13 +67,12 @@ def profile(args) -> None:
     for _ in range(steps):
         t0 = time.perf_counter()
         pose, velocity = tuple(sim.pose), tuple(sim.velocity)
-        crop = sim.crop(100)
-        scene = sim.scene
+        scene = sim.scene  # what the interpreter hands the planner (no crop: needs_crop is False)
         t1 = time.perf_counter()
-        observation = Observation(sim.time, pose, velocity, crop, scene)
+        observation = Observation(sim.time, pose, velocity, None, scene)
         points = predict_points(model, observation, (goal.x, goal.y))
         t2 = time.perf_counter()
-        field = mppi.DistanceField(_occupied(crop), pose, 0.1)
+        field = mppi.DistanceField(occupied_window(scene, pose, FIELD_WINDOW), pose, 0.1)
         t3 = time.perf_counter()
         reference = mppi.reference_path(np.asarray(pose), points, model.spec.horizons,
                                         controller.config.horizon, controller.config.dt)
@@ -82,7 +81,7 @@ def profile(args) -> None:
         t4 = time.perf_counter()
         sim.step(command)
         t5 = time.perf_counter()
-        for name, dt in (("crop + scene", t1 - t0), ("model (crop + forward)", t2 - t1),
+        for name, dt in (("scene", t1 - t0), ("model (crop + forward)", t2 - t1),
                          ("distance field", t3 - t2), ("MPPI sample + rollout + cost", t4 - t3),
                          ("physics (10 substeps)", t5 - t4)):
             parts[name] += dt
