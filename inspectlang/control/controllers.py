@@ -368,7 +368,6 @@ class MPPIController(Controller):
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
 
-
     @staticmethod
     def _occupied_near(observation: Observation, pose) -> np.ndarray:
         """The occupied pixels of the north-up window the distance field covers, from the scene

@@ -189,17 +189,23 @@ class RobotCentredNet(nn.Module):
 
 
 def _numpy_layers(net: RobotCentredNet) -> dict:
-    """numpy views of ``net``'s weights (they share the tensors' memory, so they follow training,
-    which updates the weights in place), kept on the net."""
+    """numpy views of ``net``'s weights, kept on the net. They share the tensors' memory, so they
+    follow training, which updates the weights in place; they are made afresh when a tensor is
+    not the one they view (a copied net, or weights replaced rather than updated)."""
+    tensors = [t for m in [*net.features, *net.join, net.head] if isinstance(m, (nn.Conv2d, nn.Linear))
+               for t in (m.weight, m.bias)]
+    pointers = tuple(t.data_ptr() for t in tensors)
     cached = getattr(net, "_numpy_layers", None)
-    if cached is not None:
+    if cached is not None and cached["pointers"] == pointers:
         return cached
+
     def view(t):
         return t.detach().numpy()
+
     convolutions = [(view(m.weight), view(m.bias), m.stride[0], m.padding[0])
                     for m in net.features if isinstance(m, nn.Conv2d)]
     dense = [(view(m.weight), view(m.bias)) for m in (net.join[0], net.join[2], net.head)]
-    layers = {"convolutions": convolutions, "dense": dense}
+    layers = {"convolutions": convolutions, "dense": dense, "pointers": pointers}
     object.__setattr__(net, "_numpy_layers", layers)
     return layers
 
@@ -224,6 +230,7 @@ def _patch_index(channels: int, height: int, width: int, k: int, stride: int):
     index = (ch.reshape(-1, 1) * height + i.reshape(-1, 1) + r.reshape(1, -1)) * width \
         + j.reshape(-1, 1) + c.reshape(1, -1)
     return index, rows, cols
+
 
 def network_for(spec: ModelSpec) -> nn.Module:
     """The network a spec describes: robot-centred or the paper's world-frame one."""

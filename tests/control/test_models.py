@@ -170,3 +170,12 @@ def test_the_control_loops_single_prediction_is_the_batched_one_and_follows_trai
     after = model.predict_one(crops[0], states[0])
     assert not np.allclose(before, after)
     assert np.allclose(after, model.predict(crops[:1], states[:1])[0], atol=1e-5)
+
+    import copy
+
+    twin = copy.deepcopy(model)  # its own tensors: the views must follow them, not the original's
+    with torch.no_grad():
+        for parameter in twin.net.parameters():
+            parameter.mul_(0.5)
+    assert np.allclose(twin.predict_one(crops[1], states[1]), twin.predict(crops[1:2], states[1:2])[0],
+                       atol=1e-5)
