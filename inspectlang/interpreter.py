@@ -403,8 +403,7 @@ class Runner(Walker):
     def _crop(self, controller, pose):
         if not getattr(controller, "needs_crop", False):
             return None
-        return self.sim.crop(size=getattr(controller, "crop_size", 100),
-                             draw_robot=getattr(controller, "crop_robot", True))
+        return self.sim.crop(size=getattr(controller, "crop_size", 100))
 
     # --- record -------------------------------------------------------------------------------
 

@@ -87,7 +87,6 @@ class Controller(ABC):
     needs_crop = False
     needs_scene = False  # the scene without a crop (to render only the views it needs)
     crop_size = 100
-    crop_robot = True  # whether the crop must show the robot itself (the paper's network reads it)
     kind = "controller"
 
     def __init__(self, target: Target):

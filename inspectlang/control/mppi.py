@@ -169,22 +169,21 @@ def _squared_edt(occupied):
     for r in range(rows):
         for c in range(cols):
             grid[r, c] = 0.0 if occupied[r, c] else big
-    n = max(rows, cols)
-    f, d = np.empty(n), np.empty(n)
-    v, z = np.empty(n, np.int64), np.empty(n + 1)
-    for c in range(cols):
-        for r in range(rows):
-            f[r] = grid[r, c]
-        _edt_1d(f, rows, d, v, z)
-        for r in range(rows):
-            grid[r, c] = d[r]
-    for r in range(rows):
-        for c in range(cols):
-            f[c] = grid[r, c]
-        _edt_1d(f, cols, d, v, z)
-        for c in range(cols):
-            grid[r, c] = d[c]
+    _edt_columns(grid)
+    _edt_columns(grid.T)  # the rows: the same pass on the transposed view
     return grid
+
+
+@njit(cache=True)
+def _edt_columns(grid):
+    """The 1-D transform of every column of ``grid``, in place."""
+    rows = grid.shape[0]
+    f, d = np.empty(rows), np.empty(rows)
+    v, z = np.empty(rows, np.int64), np.empty(rows + 1)
+    for c in range(grid.shape[1]):
+        f[:] = grid[:, c]
+        _edt_1d(f, rows, d, v, z)
+        grid[:, c] = d
 
 
 @njit(cache=True)
@@ -257,9 +256,7 @@ def _outline_gap(x, y, theta, field, outline, frame, res, half, aligned, beyond)
             value = field[row, col]
             if value < least:
                 least = value
-        elif beyond < least:
-            least = beyond
-    return least
+    return least  # a point off the field reads ``beyond``, where ``least`` started
 
 
 def collision_cost(field: DistanceField | None, poses: np.ndarray, weights: CostWeights) -> np.ndarray:
