@@ -4,7 +4,10 @@
 
 Prints, for each controller, control steps per second and the multiple of real time (a step
 is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
-time of one `mpc` step goes (mean ms per step of each part).
+time of one `mpc` step goes (mean ms per step of each part). Each controller runs the program
+twice in the same process: the figures are the second run's, and "first run" is the wall time
+of the first, which also pays the process's one-off start-up (loading the compiled numba
+kernels, rendering the deck's views and distance field, loading the models).
 """
 
 from __future__ import annotations
@@ -32,16 +35,19 @@ def main() -> None:
 
     program = (Path(stdlib_file).parent / "programs" / "timer_patrol.insp").read_text()
     limits = Limits(default_time_limit=args.steps / 10)
-    print(f"| controller | steps | wall s | steps / s | x real time | outcome |\n|---|---:|---:|---:|---:|---|")
+    print("| controller | steps | wall s | steps / s | x real time | outcome | first run, s |\n"
+          "|---|---:|---:|---:|---:|---|---:|")
     for controller in args.controllers:
-        started = time.perf_counter()
-        result = run(program, args.library, args.rig, controller=controller, seed=0, limits=limits,
-                     explain_fault=False)
-        wall = time.perf_counter() - started
-        steps = len(result.times)
+        runs = []
+        for _ in range(2):  # the first run in a process also pays the one-off start-up
+            started = time.perf_counter()
+            result = run(program, args.library, args.rig, controller=controller, seed=0,
+                         limits=limits, explain_fault=False)
+            runs.append(time.perf_counter() - started)
+        wall, steps = runs[1], len(result.times)
         outcome = "completed" if result.completed else result.fault.reason
         print(f"| {controller} | {steps} | {wall:.2f} | {steps / wall:.0f} | "
-              f"{steps * 0.1 / wall:.1f} | {outcome} |")
+              f"{steps * 0.1 / wall:.1f} | {outcome} | {runs[0]:.2f} |")
     profile(args)
 
 
@@ -49,7 +55,7 @@ def profile(args) -> None:
     """Time each part of an `mpc` step on the robot driving the first transition."""
     from inspectlang.control import mppi
     from inspectlang.control.controllers import (FIELD_WINDOW, MPPIController, Observation, Target,
-                                                 occupied_window, predict_points)
+                                                 field_window, predict_points)
     from inspectlang.control.models import BehaviourModel
     from inspectlang.library import Library
     from inspectlang.sim.physics import Simulator
@@ -72,7 +78,7 @@ def profile(args) -> None:
         observation = Observation(sim.time, pose, velocity, None, scene)
         points = predict_points(model, observation, (goal.x, goal.y))
         t2 = time.perf_counter()
-        field = mppi.DistanceField(occupied_window(scene, pose, FIELD_WINDOW), pose, 0.1)
+        field = mppi.DistanceField.of(field_window(scene, pose, FIELD_WINDOW), pose, 0.1)
         t3 = time.perf_counter()
         reference = mppi.reference_path(np.asarray(pose), points, model.spec.horizons,
                                         controller.config.horizon, controller.config.dt)

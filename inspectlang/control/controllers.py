@@ -217,21 +217,49 @@ def occupied_window(scene, pose, size: int, resolution: float = 0.1) -> np.ndarr
     from inspectlang.sim.sensors import top_view
 
     view = top_view(scene, resolution)
-    occupied = _view_occupancy(view)
+    return _window(view, _view_occupancy(view), pose, size)
+
+
+def field_window(scene, pose, size: int, resolution: float = 0.1) -> np.ndarray:
+    """Metres to the nearest occupied pixel over the north-up window ``occupied_window`` covers:
+    a slice of the scene's distance field, computed once per rendered view (the deck does not
+    move), where a distance transform of the window every step cost 0.4 ms of a 2.8 ms step.
+
+    Near the window's edge the scene's field also sees what lies just outside the window, which
+    the window's own transform would not; the planner only reads distances under
+    ``CostWeights.safe`` (0.25 m), so that differs only 3.75 m and more from the robot."""
+    from inspectlang.sim.sensors import top_view
+
+    view = top_view(scene, resolution)
+    return np.ascontiguousarray(_window(view, _view_field(view), pose, size))
+
+
+def _window(view, grid: np.ndarray, pose, size: int) -> np.ndarray:
+    """The size x size slice of a padded-view ``grid`` centred on ``pose``'s pixel."""
     row, col = view.to_pixel(float(pose[0]), float(pose[1]))
     margin = (view.padded.shape[0] - view.image.shape[0]) // 2
     r0, c0 = row - size // 2 + margin, col - size // 2 + margin
-    if r0 < 0 or c0 < 0 or r0 + size > occupied.shape[0] or c0 + size > occupied.shape[1]:
+    if r0 < 0 or c0 < 0 or r0 + size > grid.shape[0] or c0 + size > grid.shape[1]:
         from inspectlang.errors import SimulationError
 
         raise SimulationError(f"pose ({pose[0]:.2f}, {pose[1]:.2f}) is too far outside the deck to crop")
-    return occupied[r0:r0 + size, c0:c0 + size]
+    return grid[r0:r0 + size, c0:c0 + size]
 
 
 @functools.lru_cache(maxsize=32)
 def _view_occupancy(view) -> np.ndarray:
     """The occupied pixels of a whole padded top view (``TopView`` compares by identity)."""
     return _occupied(view.padded)
+
+
+@functools.lru_cache(maxsize=8)
+def _view_field(view) -> np.ndarray:
+    """Metres from every pixel of a whole padded top view to the nearest occupied one."""
+    from inspectlang.control.mppi import _edt_metres
+
+    field = _edt_metres(_view_occupancy(view), float(view.resolution))
+    field.flags.writeable = False
+    return field
 
 
 @dataclass
@@ -344,7 +372,7 @@ class MPPIController(Controller):
     def command(self, observation: Observation) -> tuple[float, float]:
         """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
         and return the plan's first command."""
-        from inspectlang.control.mppi import DistanceField, reference_path
+        from inspectlang.control.mppi import reference_path
 
         pose = np.asarray(observation.pose, dtype=np.float64)
         goal = (self.target.x, self.target.y)
@@ -354,9 +382,7 @@ class MPPIController(Controller):
             if not self._recovering(pose, observation.time):
                 reference = reference_path(pose, self.predicted, self.model.spec.horizons,
                                            self.config.horizon, self.config.dt)
-        field = None
-        if self.avoid:
-            field = DistanceField(self._occupied_near(observation, pose), pose, 0.1)
+        field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
         v, w = self.planner.step(state, reference, goal, self.target.radius, field)
@@ -368,14 +394,16 @@ class MPPIController(Controller):
         return v, w
 
     @staticmethod
-    def _occupied_near(observation: Observation, pose) -> np.ndarray:
-        """The occupied pixels of the north-up window the distance field covers, from the scene
-        (or from the crop, when an observation carries only that)."""
+    def _field_near(observation: Observation, pose):
+        """The distance field of the north-up window round the robot: a slice of the scene's
+        (or, when an observation carries only a crop, the crop's own)."""
+        from inspectlang.control.mppi import DistanceField
+
         if observation.scene is not None:
-            return occupied_window(observation.scene, pose, FIELD_WINDOW)
+            return DistanceField.of(field_window(observation.scene, pose, FIELD_WINDOW), pose, 0.1)
         if observation.crop is None:
             raise ValueError("MPPIController(avoid=True) needs observations with the scene or a crop")
-        return _occupied(observation.crop)
+        return DistanceField(_occupied(observation.crop), pose, 0.1)
 
     def _recovering(self, pose: np.ndarray, time: float) -> bool:
         """Whether the robot is in recovery (``MPPIConfig.recover_after``): it has hardly moved

@@ -50,6 +50,18 @@ def ego_features(pose, velocity, goal) -> np.ndarray:
     return np.column_stack([speed, velocity[:, 2], ahead, left, near]).astype(np.float32)
 
 
+def ego_feature_row(pose, velocity, goal) -> np.ndarray:
+    """``ego_features`` of one robot, (5,), in scalar arithmetic: once per control step, where
+    numpy's per-call cost on one row was most of the work."""
+    x, y, theta = float(pose[0]), float(pose[1]), float(pose[2])
+    c, s = math.cos(theta), math.sin(theta)
+    gx, gy = float(goal[0]) - x, float(goal[1]) - y
+    distance = max(math.hypot(gx, gy), 1e-6)
+    return np.array([float(velocity[0]) * c + float(velocity[1]) * s, float(velocity[2]),
+                     (c * gx + s * gy) / distance, (-s * gx + c * gy) / distance,
+                     min(distance, GOAL_SCALE) / GOAL_SCALE], np.float32)
+
+
 def to_robot(offsets: np.ndarray, theta) -> np.ndarray:
     """World-frame displacements (N, H, 2) -> (ahead, left) of robots heading ``theta`` (N,)."""
     c, s = np.cos(theta)[:, None], np.sin(theta)[:, None]
@@ -60,19 +72,22 @@ def to_robot(offsets: np.ndarray, theta) -> np.ndarray:
 def to_world(offsets: np.ndarray, theta: float) -> np.ndarray:
     """(H, 2) (ahead, left) displacements of a robot heading ``theta`` -> world frame."""
     c, s = math.cos(theta), math.sin(theta)
-    return np.column_stack([c * offsets[:, 0] - s * offsets[:, 1], s * offsets[:, 0] + c * offsets[:, 1]])
+    return offsets @ np.array([[c, s], [-s, c]])
 
 
 def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESOLUTION) -> np.ndarray:
-    """Heading-up occupancy crops (N, 1, size, size), uint8 0 (free) or 255 (solid)."""
-    from inspectlang.control.controllers import _occupied
-    from inspectlang.sim.sensors import crop, top_view
+    """Heading-up occupancy crops (N, 1, size, size), uint8 0 (free) or 255 (solid): what is
+    solid in ``sim.sensors.crop(aligned=True, draw_robot=False)``, gathered from the view's
+    occupancy (computed once per view) rather than classified from colours every time."""
+    from inspectlang.control.controllers import _view_occupancy
+    from inspectlang.sim.sensors import aligned_index, top_view
 
     view = top_view(scene, resolution)
+    solid = _view_occupancy(view).reshape(-1)
     out = np.empty((len(poses), 1, size, size), np.uint8)
     for i, pose in enumerate(poses):
-        image = crop(view, pose, size=size, aligned=True, draw_robot=False, resolution=resolution)
-        out[i, 0] = _occupied(image) * np.uint8(255)
+        flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size)
+        out[i, 0] = solid.take(flat).reshape(size, size) * np.uint8(255)
     return out
 
 
@@ -80,8 +95,7 @@ def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
     """A robot-centred model's predicted positions (H, 2) in the world frame."""
     spec = model.spec
     crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION)
-    state = ego_features(pose[None], velocity[None], np.asarray(goal)[None])
-    offsets = model.predict_one(crop[0].astype(np.float32) / 255.0, state[0])
+    offsets = model.predict_one(crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal))
     return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
 
 

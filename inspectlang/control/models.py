@@ -192,10 +192,14 @@ def _numpy_layers(net: RobotCentredNet) -> dict:
     """numpy views of ``net``'s weights, kept on the net. They share the tensors' memory, so they
     follow training, which updates the weights in place; they are made afresh when a tensor is
     not the one they view (a copied net, or weights replaced rather than updated)."""
-    tensors = [t for m in [*net.features, *net.join, net.head] if isinstance(m, (nn.Conv2d, nn.Linear))
-               for t in (m.weight, m.bias)]
+    # ``_parameters`` and ``_modules`` directly: nn.Module's attribute lookup cost more than the
+    # network's arithmetic when this ran through it once per control step.
+    modules = [m for m in (*net._modules["features"]._modules.values(),
+                           *net._modules["join"]._modules.values(), net._modules["head"])
+               if isinstance(m, (nn.Conv2d, nn.Linear))]
+    tensors = [t for m in modules for t in (m._parameters["weight"], m._parameters["bias"])]
     pointers = tuple(t.data_ptr() for t in tensors)
-    cached = getattr(net, "_numpy_layers", None)
+    cached = net.__dict__.get("_numpy_layers")
     if cached is not None and cached["pointers"] == pointers:
         return cached
 
@@ -271,6 +275,19 @@ class BehaviourModel:
         std = np.asarray(self.spec.state_std, dtype=np.float32)
         return torch.from_numpy(np.ascontiguousarray((states[:, self.feature_columns] - mean) / std))
 
+    def _encode_state(self, state: np.ndarray) -> np.ndarray:
+        """``encode_states`` of one (F,) row, in numpy (the same float32 arithmetic)."""
+        norm = self.__dict__.get("_state_norm")
+        if norm is None or norm[0] is not self.spec:
+            norm = (self.spec, np.asarray(self.feature_columns),
+                    np.asarray(self.spec.state_mean, dtype=np.float32),
+                    np.asarray(self.spec.state_std, dtype=np.float32))
+            self.__dict__["_state_norm"] = norm
+        state = np.asarray(state, dtype=np.float32)
+        if state.shape != (len(self.spec.feature_names),):
+            return self.encode_states(state[None]).numpy()[0]  # which explains the mismatch
+        return (state[norm[1]] - norm[2]) / norm[3]
+
     def encode_crops(self, crops: np.ndarray) -> torch.Tensor:
         """(N, H, W), (N, H, W, C) (as the sensors render) or (N, C, H, W) crops -> (N, C, H, W)."""
         crops = np.asarray(crops, dtype=np.float32)
@@ -307,7 +324,7 @@ class BehaviourModel:
         layers = _numpy_layers(self.net)
         for weight, bias, stride, pad in layers["convolutions"]:
             x = _conv_relu(x, weight, bias, stride, pad)
-        h = np.concatenate([x.reshape(-1), self.encode_states(np.asarray(state)[None]).numpy()[0]])
+        h = np.concatenate([x.reshape(-1), self._encode_state(state)])
         (w1, b1), (w2, b2), (w3, b3) = layers["dense"]
         h = np.maximum(w1 @ h + b1, 0)
         h = np.maximum(w2 @ h + b2, 0)

@@ -12,10 +12,11 @@ The cost of a rollout (``CostWeights``; every weight documented there):
 * **tracking** of the reference path, the points the learned model predicted
   1-5 s ahead (interpolated from the robot's position now), so the model sets
   where the robot goes;
-* **collision**, from a distance field of the occupied pixels of a crop (walls,
-  barrels, barriers, crates; ``scipy.ndimage.distance_transform_edt`` once per
-  step) looked up at twelve points on the outline of the robot's real
-  1.0 x 0.67 m rectangle at every other step of the rollout;
+* **collision**, from a distance field of the occupied pixels round the robot (walls,
+  barrels, barriers, crates; the exact Euclidean transform, computed once per view of
+  the scene since the deck does not move, read in an 8 m window) looked up at ten points
+  on the outline of the robot's real 1.0 x 0.67 m rectangle at every other knot of the
+  rollout;
 * **progress** to the goal: the distance left at the end of the horizon,
   dominant once the goal is within the capture radius;
 * **smoothness** and **effort**: changes of the command between steps, and
@@ -69,7 +70,7 @@ class MPPIConfig:
 
     horizon: int = 25  # knots of ``dt`` s: 5 s, as far as the models predict
     dt: float = 0.2  # s per knot; the command is held for two control steps between knots
-    samples: int = 128
+    samples: int = 128  # rollouts per step, the 15 fixed candidates among them (all 15 if fewer)
     temperature: float = 0.05  # in cost units; smaller follows the best rollout more greedily
     noise: tuple[float, float] = (0.35, 0.6)  # std of the sampled (v, omega) perturbations
     smoothing: int = 5  # steps of the moving average the noise is smoothed with
@@ -100,6 +101,9 @@ OUTLINE = np.array([(_L, _W), (_L, -_W), (-_L, _W), (-_L, -_W), (_L, 0.0), (-_L,
                     (0.0, _W), (0.0, -_W), (_L, _W / 2), (_L, -_W / 2)])
 
 
+_OUTLINE_REACH = float(np.hypot(OUTLINE[:, 0], OUTLINE[:, 1]).max())  # m, centre to a corner
+
+
 class DistanceField:
     """Metres from each pixel of a crop to the nearest occupied one, with the crop's geometry.
 
@@ -125,6 +129,17 @@ class DistanceField:
             self.field = np.full(occupied.shape, np.float32(self.size * resolution))
         # Past the crop's edge nothing is known: treat it as half a crop away, i.e. clear.
         self.beyond = np.float32(self.size * resolution / 2)
+
+    @classmethod
+    def of(cls, field: np.ndarray, pose, resolution: float, aligned: bool = False) -> "DistanceField":
+        """A field already computed (metres, square, the robot at its centre pixel), such as a
+        slice of the scene's (``controllers.field_window``)."""
+        self = cls.__new__(cls)
+        self.field = np.ascontiguousarray(field, np.float32)
+        self.size, self.resolution = self.field.shape[0], float(resolution)
+        self.pose, self.aligned = np.asarray(pose, float), aligned
+        self.beyond = np.float32(self.size * resolution / 2)
+        return self
 
     def at(self, xy: np.ndarray) -> np.ndarray:
         """Distance (m) at world points ``xy`` (..., 2); points off the crop read as clear."""
@@ -233,6 +248,20 @@ def _field_frame(origin, res, half):
     """What every lookup in a field needs: its north-west pixel offsets, the crop's heading."""
     return np.array([math.floor(origin[0] / res) - half, math.floor(origin[1] / res) + half,
                      math.cos(origin[2]), math.sin(origin[2]), origin[0], origin[1]])
+
+
+@njit(cache=True, inline="always")
+def _centre_clear(x, y, field, frame, res, half, aligned, clear):
+    """Whether the pixel under (x, y) lies on the field and ``clear`` m or more from everything."""
+    size = field.shape[0]
+    if aligned:
+        dx, dy = x - frame[4], y - frame[5]
+        row = int(round(half - (frame[2] * dx + frame[3] * dy) / res))
+        col = int(round(half - (-frame[3] * dx + frame[2] * dy) / res))
+    else:
+        col = int(math.floor(x / res) - frame[0])
+        row = int(frame[1] - math.floor(y / res))
+    return 0 <= row < size and 0 <= col < size and field[row, col] >= clear
 
 
 @njit(cache=True, inline="always")
@@ -354,28 +383,31 @@ def _turn_then_go_kernel(out, bearing, moves, dt, max_turn, reverse):
 
 @njit(cache=True)
 def _candidates_kernel(mean, noise, smoothing, std, fixed, limits):
-    """``mean`` plus the moving sum of ``smoothing`` normal draws / sqrt(smoothing), scaled by
-    ``std`` per control; rows 0..len(fixed)-1 replaced by ``fixed``; clipped to the limits."""
-    n, steps = noise.shape[0], mean.shape[0]
+    """Rows ``fixed``, then for each row of ``noise`` ``mean`` plus the moving sum of
+    ``smoothing`` of its normal draws / sqrt(smoothing), scaled by ``std`` per control; every
+    row clipped to the limits."""
+    n_fixed, steps = fixed.shape[0], mean.shape[0]
     scale = 1.0 / math.sqrt(smoothing)
-    out = np.empty((n, steps, 2))
-    for i in range(n):
+    out = np.empty((n_fixed + noise.shape[0], steps, 2))
+    for i in range(out.shape[0]):
+        k = i - n_fixed  # the row of ``noise``, for the noisy rows
         for j in range(2):
             window = 0.0
-            for t in range(smoothing - 1):
-                window += noise[i, t, j]
+            if k >= 0:
+                for t in range(smoothing - 1):
+                    window += noise[k, t, j]
             for t in range(steps):
-                window += noise[i, t + smoothing - 1, j]
-                if i < fixed.shape[0]:
+                if k < 0:
                     value = fixed[i, t, j]
                 else:
+                    window += noise[k, t + smoothing - 1, j]
                     value = mean[t, j] + window * scale * std[j]
+                    window -= noise[k, t, j]
                 if j == 0:
                     value = min(max(value, limits[0]), limits[1])
                 else:
                     value = min(max(value, -limits[2]), limits[2])
                 out[i, t, j] = value
-                window -= noise[i, t, j]
     return out
 
 
@@ -422,7 +454,7 @@ class MPPI:
         self.plan = (weights @ poses.reshape(len(weights), -1)).reshape(poses.shape[1:])
         self.rollouts, self.costs = poses, cost
         command = (float(self.mean[0, 0]), float(self.mean[0, 1]))
-        self.mean = np.vstack([self.mean[1:], self.mean[-1:]])  # shift: the warm start of next step
+        self.mean = np.concatenate([self.mean[1:], self.mean[-1:]])  # shift: the warm start of next step
         return command
 
     def _sample(self, state, goal) -> np.ndarray:
@@ -430,9 +462,10 @@ class MPPI:
         manoeuvres, not chatter), and the fixed candidates the noise may miss
         (``_fixed_candidates``)."""
         cfg = self.config
-        n, steps = cfg.samples, cfg.horizon
-        noise = self.rng.standard_normal((n, steps + cfg.smoothing - 1, 2))
+        steps = cfg.horizon
         fixed = _fixed_candidates(state, goal, self.mean, steps, cfg.dt)
+        # Noise for the noisy rows only (drawing normals was a tenth of a step).
+        noise = self.rng.standard_normal((max(0, cfg.samples - len(fixed)), steps + cfg.smoothing - 1, 2))
         return _candidates_kernel(self.mean, noise, max(1, cfg.smoothing), np.asarray(cfg.noise, float),
                                   fixed, np.array([MIN_SPEED, MAX_SPEED, MAX_TURN]))
 
@@ -469,11 +502,18 @@ def _cost_kernel(poses, controls, reference, goal, terms, field, outline, origin
                                            int(collision[4]))
     n, steps = poses.shape[0], poses.shape[1]
     frame = _field_frame(origin, res, half)
+    # A pose whose centre pixel is this far from everything has its whole outline at least
+    # ``max(safe, touch)`` away (the field is 1-Lipschitz over pixel centres, and each point
+    # is within half a pixel's diagonal of its pixel's centre): its outline need not be read.
+    clear = max(safe, touch) + _OUTLINE_REACH + res * math.sqrt(2.0)
     out = np.empty(n)
     for i in range(n):
         hits = 0.0
         if scrape != 0.0:
             for t in range(0, steps, every):
+                if _centre_clear(poses[i, t, 0], poses[i, t, 1], field, frame, res, half,
+                                 aligned, clear):
+                    continue
                 gap = _outline_gap(poses[i, t, 0], poses[i, t, 1], poses[i, t, 2], field, outline,
                                    frame, res, half, aligned, beyond)
                 if gap < safe:

@@ -222,6 +222,13 @@ def _pixel_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
+    flat = aligned_index(view, x, y, theta, size)
+    return view.padded.reshape(-1, 3).take(flat, axis=0).reshape(size, size, 3)
+
+
+def aligned_index(view: TopView, x, y, theta, size) -> np.ndarray:
+    """Flat indices into ``view.padded``'s pixels of the heading-up crop at (x, y, theta), row
+    by row: what ``crop(aligned=True)`` gathers, for other per-pixel layers of the same view."""
     ahead, left = _pixel_grid(size, view.resolution)
     c, s = np.float32(math.cos(theta)), np.float32(math.sin(theta))
     # Pixel coordinates in the padded image (+0.5 cancels: floor of the continuous position).
@@ -231,8 +238,7 @@ def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
     if size * 0.72 + 2 > _MARGIN:  # crops larger than the padding can reach past it
         np.clip(row, 0, rows_p - 1, out=row)
         np.clip(col, 0, cols_p - 1, out=col)
-    flat = row.astype(np.intp) * cols_p + col.astype(np.intp)
-    return view.padded.reshape(-1, 3).take(flat, axis=0).reshape(size, size, 3)
+    return row.astype(np.intp) * cols_p + col.astype(np.intp)
 
 
 @functools.lru_cache(maxsize=8)

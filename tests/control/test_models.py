@@ -179,3 +179,25 @@ def test_the_control_loops_single_prediction_is_the_batched_one_and_follows_trai
             parameter.mul_(0.5)
     assert np.allclose(twin.predict_one(crops[1], states[1]), twin.predict(crops[1:2], states[1:2])[0],
                        atol=1e-5)
+
+
+def test_the_shared_models_crop_and_state_row_are_the_sensor_crop_and_the_batched_features():
+    """What the control loop feeds the shared model each step is what training fed it: the
+    solid pixels of the sensor's heading-up crop, and the batched state features."""
+    from inspectlang.control.controllers import _occupied
+    from inspectlang.control.ego import ego_crops, ego_feature_row, ego_features
+    from inspectlang.sim.rig import Obstacle, Rig
+    from inspectlang.sim.sensors import crop
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("b", "barrel", 6.0, 9.0))
+    rng = np.random.default_rng(4)
+    poses = np.column_stack([rng.uniform(0.5, 19.5, 30), rng.uniform(0.5, 19.5, 30),
+                             rng.uniform(-7, 7, 30)])
+    got = ego_crops(rig, poses, 40, 0.2)
+    for pose, image in zip(poses, got):
+        want = _occupied(crop(rig, pose, size=40, aligned=True, draw_robot=False, resolution=0.2))
+        assert np.array_equal(image[0], want.astype(np.uint8) * 255)
+    velocity, goal = rng.uniform(-1, 1, (30, 3)), rng.uniform(0, 20, (30, 2))
+    batched = ego_features(poses, velocity, goal)
+    rows = np.stack([ego_feature_row(p, v, g) for p, v, g in zip(poses, velocity, goal)])
+    assert np.allclose(rows, batched, atol=1e-6)

@@ -315,3 +315,45 @@ def test_the_occupied_window_is_the_crops_occupied_pixels():
         window = occupied_window(rig, (x, y, theta), 80)
         assert np.array_equal(window, _occupied(crop(rig, (x, y, theta), size=80, draw_robot=False)))
     assert occupied_window(rig, (2.5, 8.0, 0.0), 80).any()  # the crate is in it
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.booleans(), st.floats(0.0, 0.3))
+def test_skipping_outlines_far_from_everything_leaves_the_collision_cost_exact(seed, aligned, density):
+    """The cost kernel reads a pose's outline only when its centre pixel is near something; the
+    collision term it returns is still the one the full outline gives (``collision_cost``)."""
+    rng = np.random.default_rng(seed)
+    occupied = rng.random((60, 60)) < density * 0.05  # sparse: most poses are far from everything
+    occupied[:, :2] = rng.random() < 0.5  # sometimes a wall along one side
+    pose = (6.0, 6.0, float(rng.uniform(-math.pi, math.pi)))
+    field = DistanceField(occupied, pose, RES, aligned=aligned, window=None)
+    config = MPPIConfig(weights=CostWeights(tracking=0.0, progress=0.0, smoothness=0.0, effort=0.0))
+    planner = MPPI(config, seed=seed % 1000)
+    state = np.array([*pose, 0.5, 0.0])
+    controls = planner._sample(state, (9.0, 7.0))
+    poses = rollout(state, controls, config.dt)
+    goal_far = (1e6, 1e6)  # the goal term is constant then; subtract it below
+    got = planner._cost(state, poses, controls, None, goal_far, 1.0, field)
+    base = planner._cost(state, poses, controls, None, goal_far, 1.0, None)
+    want = collision_cost(field, poses[:, ::config.check_every], config.weights)
+    assert np.allclose(got - base, want, rtol=1e-9, atol=1e-7)
+
+
+def test_the_planners_field_is_the_windows_own_wherever_the_cost_reads_it():
+    """The planner's distance field is a slice of the scene's, computed once per view. Under the
+    distances the cost reads (``safe``, ``contact_distance``) it equals the transform of the
+    window's own occupied pixels, except within a pixel of the window's edge, where the scene's
+    field also sees what lies just outside."""
+    from inspectlang.control.controllers import field_window, occupied_window
+    from inspectlang.sim.rig import Obstacle, Rig
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
+    cap = CostWeights().safe + 0.05
+    rng = np.random.default_rng(5)
+    inner = (slice(2, -2), slice(2, -2))
+    for x, y, theta in zip(rng.uniform(0.5, 19.5, 25), rng.uniform(0.5, 19.5, 25),
+                           rng.uniform(-math.pi, math.pi, 25)):
+        own = DistanceField(occupied_window(rig, (x, y, theta), 80), (x, y, theta), RES).field
+        sliced = field_window(rig, (x, y, theta), 80)
+        assert np.array_equal(np.minimum(own, cap)[inner], np.minimum(sliced, cap)[inner])
+        assert (sliced <= own + 1e-6).all()  # the scene's field sees at least what the window does
