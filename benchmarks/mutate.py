@@ -58,7 +58,15 @@ MODULES = (
            ("tests/sim/test_physics.py", "tests/sim/test_collision_counting.py",
             "tests/sim/test_driving.py")),
     Module("interpreter", ("inspectlang/interpreter.py",), ("tests/interpreter",)),
-    Module("controllers", ("inspectlang/control/controllers.py",), ("tests/control/test_controllers.py",)),
+    # test_mppi.py drives MPPIController (and the occupied and distance windows it reads);
+    # only the tests that reach a mutated function run for its mutants.
+    Module("controllers", ("inspectlang/control/controllers.py",),
+           ("tests/control/test_controllers.py", "tests/control/test_mppi.py",
+            "tests/control/test_mut_controllers.py")),
+    # The numba kernels are decorated, so not mutated: the field, the footprint, the cost's
+    # and the sampler's plain-Python parts are.
+    Module("mppi", ("inspectlang/control/mppi.py",),
+           ("tests/control/test_mppi.py", "tests/control/test_mut_mppi.py")),
     # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
     Module("explain", ("inspectlang/explain/occlusion.py", "inspectlang/explain/objects.py",
                        "inspectlang/explain/explanation.py", "inspectlang/explain/counterfactuals.py"),
@@ -69,9 +77,18 @@ BY_NAME = {m.name: m for m in MODULES}
 KILLED = ("killed", "timeout", "caught by type check", "segfault")
 
 
-def mutmut_config(module: Module) -> str:
+def present_tests(module: Module, root: Path) -> tuple[str, ...]:
+    """The module's test paths that exist under ``root``: a test file added to the subset after
+    the commit mutated (a first pass before the new tests) is left out, not an error."""
+    present = tuple(t for t in module.tests if (root / t.split("::")[0]).exists())
+    if not present:
+        raise SystemExit(f"none of {module.name}'s tests {list(module.tests)} exist in {root}")
+    return present
+
+
+def mutmut_config(module: Module, root: Path) -> str:
     files = ", ".join(json.dumps(f) for f in module.files)
-    tests = ", ".join(json.dumps(t) for t in module.tests)
+    tests = ", ".join(json.dumps(t) for t in present_tests(module, root))
     return f"""
 
 [tool.mutmut]
@@ -97,7 +114,7 @@ def snapshot(module: Module, workdir: Path, ref: str) -> Path:
     for package in ("grammar", "stdlib"):  # what the editable install maps into inspectlang.*
         shutil.copytree(root / package, root / "inspectlang" / package)
     with open(root / "pyproject.toml", "a", encoding="utf-8") as f:
-        f.write(mutmut_config(module))
+        f.write(mutmut_config(module, root))
     return root
 
 
@@ -206,7 +223,7 @@ def tally(module: Module, root: Path, names: list[str], chosen: list[str], start
     survivors = [n for n in chosen if status.get(n) not in KILLED + ("not checked", "skipped")]
     diffs = {n: mutmut(root, "show", n) for n in survivors}
     return {
-        "module": module.name, "files": list(module.files), "tests": list(module.tests),
+        "module": module.name, "files": list(module.files), "tests": list(present_tests(module, root)),
         "generated": len(names), "run": len(chosen), "sampled": len(chosen) < len(names),
         "counts": counts, "killed": killed, "checked": checked,
         "score": round(killed / checked, 4) if checked else None,
@@ -230,7 +247,7 @@ def rerun_survivors(previous: dict, args, log) -> dict:
     with tarfile.open(fileobj=BytesIO(archive)) as tar:
         tar.extractall(root, filter="data")
     with open(root / "pyproject.toml", "a", encoding="utf-8") as f:
-        f.write(mutmut_config(module))  # the module's test subset as it is now
+        f.write(mutmut_config(module, root))  # the module's test subset as it is now
     # New tests: map them to functions again. (Without the old stats mutmut keeps every
     # recorded verdict; only the survivors named below run again.)
     (root / "mutants" / "mutmut-stats.json").unlink(missing_ok=True)
