@@ -12,18 +12,53 @@ is hashable.
 
 from __future__ import annotations
 
-from dataclasses import KW_ONLY, dataclass, field
+from dataclasses import KW_ONLY, field, fields
+from dataclasses import dataclass as _dataclass
+from operator import attrgetter
 from typing import Union
 
 from inspectlang.errors import SourcePos
+
+# Every class is a frozen dataclass whose ``==``, ``hash`` and ``repr`` are the shared ones of
+# ``_Value`` below, not methods generated for each class: the dataclass module compiles each
+# generated method with ``exec`` at import, and the 108 of them were the largest part of the
+# start-up of ``fmt``, ``check`` and ``expand``. They compare and hash the same fields.
+def dataclass(cls):
+    """``@dataclass(frozen=True)`` with ``_Value``'s equality, hash and repr."""
+    cls = _dataclass(frozen=True, eq=False, repr=False)(cls)
+    names = [f.name for f in fields(cls) if f.compare]
+    # An attrgetter is not a descriptor, so ``self._compared`` is the getter itself. With no
+    # field to compare, every instance of the class is equal: the class is the key.
+    cls._compared = attrgetter(*names) if names else attrgetter("__class__")
+    return cls
 
 
 def _trivia(default=None):
     return field(default=default, compare=False, hash=False, repr=False)
 
 
-@dataclass(frozen=True)
-class Comments:
+class _Value:
+    """Equality and hashing over the fields that compare, and a repr of those that show: what
+    ``@dataclass(frozen=True)`` generates for every class, written once."""
+
+    __slots__ = ()
+    _compared: attrgetter
+
+    def __eq__(self, other):
+        if other.__class__ is not self.__class__:
+            return NotImplemented
+        return self._compared(self) == self._compared(other)
+
+    def __hash__(self):
+        return hash(self._compared(self))
+
+    def __repr__(self):
+        shown = ", ".join(f"{f.name}={getattr(self, f.name)!r}" for f in fields(self) if f.repr)
+        return f"{self.__class__.__qualname__}({shown})"
+
+
+@dataclass
+class Comments(_Value):
     """Comments that belong to a statement.
 
     ``leading``: whole-line comments above it (text after ``#``, stripped of the
@@ -39,8 +74,8 @@ class Comments:
     blank_after: bool = False
 
 
-@dataclass(frozen=True)
-class Node:
+@dataclass
+class Node(_Value):
     _: KW_ONLY
     pos: SourcePos | None = _trivia()
 
@@ -54,20 +89,20 @@ def _as_tuple(node: Node, name: str) -> None:
 # --- statements -------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass
 class Stmt(Node):
     _: KW_ONLY
     comments: Comments | None = _trivia()
 
 
-@dataclass(frozen=True)
+@dataclass
 class Execute(Stmt):
     """``execute(goal)``: run the controller from the current goal to ``goal``."""
 
     goal: str
 
 
-@dataclass(frozen=True)
+@dataclass
 class Palindrome(Stmt):
     """``palindrome(g1, ..., gk)``: g1 .. gk then g(k-1) .. g1 (2k-1 executes)."""
 
@@ -77,7 +112,7 @@ class Palindrome(Stmt):
         _as_tuple(self, "goals")
 
 
-@dataclass(frozen=True)
+@dataclass
 class Repeat(Stmt):
     """``repeat count { body }``; ``count`` is an int >= 1 or the name of a ``const``."""
 
@@ -92,7 +127,7 @@ class Repeat(Stmt):
         _as_tuple(self, "end_comments")
 
 
-@dataclass(frozen=True)
+@dataclass
 class If(Stmt):
     """``if cond { then } else { orelse }``; ``orelse`` is None when there is no else."""
 
@@ -113,12 +148,12 @@ class If(Stmt):
             _as_tuple(self, name)
 
 
-@dataclass(frozen=True)
+@dataclass
 class Break(Stmt):
     """``break``: leave the innermost ``repeat``."""
 
 
-@dataclass(frozen=True)
+@dataclass
 class Const(Stmt):
     """``const NAME = NUMBER`` (top level only, before use)."""
 
@@ -126,7 +161,7 @@ class Const(Stmt):
     value: Union[int, float]
 
 
-@dataclass(frozen=True)
+@dataclass
 class Def(Stmt):
     """``def NAME { body }``: a procedure (top level only, no recursion)."""
 
@@ -141,7 +176,7 @@ class Def(Stmt):
         _as_tuple(self, "end_comments")
 
 
-@dataclass(frozen=True)
+@dataclass
 class Call(Stmt):
     """``NAME()``: run the procedure ``NAME``."""
 
@@ -151,12 +186,12 @@ class Call(Stmt):
 # --- conditions ---------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass
 class Cond(Node):
     pass
 
 
-@dataclass(frozen=True)
+@dataclass
 class Compare(Cond):
     """``timer() op value``; ``op`` is one of ``< <= > >=``; ``value`` a number or const name."""
 
@@ -164,19 +199,19 @@ class Compare(Cond):
     value: Union[int, float, str]
 
 
-@dataclass(frozen=True)
+@dataclass
 class And(Cond):
     left: Cond
     right: Cond
 
 
-@dataclass(frozen=True)
+@dataclass
 class Or(Cond):
     left: Cond
     right: Cond
 
 
-@dataclass(frozen=True)
+@dataclass
 class Not(Cond):
     operand: Cond
 
@@ -184,7 +219,7 @@ class Not(Cond):
 # --- the program ----------------------------------------------------------------
 
 
-@dataclass(frozen=True)
+@dataclass
 class Program(Node):
     """A whole .insp file: top-level statements (including ``const`` and ``def``) in order."""
 
