@@ -207,11 +207,11 @@ def test_the_planning_controller_asks_for_a_crop_only_for_a_world_frame_model():
 
 
 def test_a_robot_centred_models_predictions_are_for_the_goal_it_is_given():
-    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 6.0, 5.0))
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
     from inspectlang.control.ego import predict_world
 
     model = _robot_model(seed=1)
-    pose, velocity = (4.0, 5.0, 0.3), (0.4, 0.1, 0.05)
+    pose, velocity = (2.5, 6.0, 1.3), (0.1, 0.4, 0.05)  # in the west corridor, facing the crate
     observation = Observation(0.0, pose, velocity, None, rig)
     east, north = predict_points(model, observation, (15.0, 5.0)), predict_points(model, observation, (4.0, 18.0))
     assert east.shape == (len(HORIZONS), 2)
@@ -257,10 +257,11 @@ def test_recovery_starts_only_after_the_robot_has_stood_for_recover_after_second
 def test_a_crop_alone_gives_the_planner_the_same_obstacles_as_the_scene():
     """An observation that carries only the crop (no scene) plans round the same obstacles as one
     that carries the scene: the same commands."""
-    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 11.3, 10.0))
-    pose, velocity = (10.0, 10.0, 0.0), (0.3, 0.0, 0.0)
+    # The default deck's south corridor (y 0.5 to 4.5 m), a crate in it 1.8 m ahead.
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 7.8, 2.5))
+    pose, velocity = (6.0, 2.5, 0.0), (0.3, 0.0, 0.0)
     image = crop(rig, pose, size=100)
-    goal = Target("g", 16.0, 10.0, 1.0)
+    goal = Target("g", 16.0, 2.5, 1.0)
     with_scene, crop_only, blind = (MPPIController(goal, seed=1), MPPIController(goal, seed=1),
                                     MPPIController(goal, avoid=False, seed=1))
     a = [with_scene.act(Observation(0.1 * k, pose, velocity, image, rig)) for k in range(4)]
@@ -294,11 +295,15 @@ def test_windows_are_given_as_far_as_the_deck_padding_reaches_and_no_farther():
 
 @pytest.mark.parametrize("res", [0.1, 0.2])
 def test_the_field_window_is_in_metres_at_the_resolution_asked_for(res):
-    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 10.0, 11.5))
-    pose = (10.0, 10.0, 0.0)
-    sliced = field_window(rig, pose, 40, resolution=res)
-    own = DistanceField(occupied_window(rig, pose, 40, resolution=res), pose, res, window=None).field
+    # In the default deck's south corridor, a crate 1.5 m ahead: a 6 m window either way (60 or
+    # 30 pixels), so the corridor's walls lie inside it.
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 7.5, 2.5))
+    pose, size = (6.0, 2.5, 0.0), round(6.0 / res)
+    window = occupied_window(rig, pose, size, resolution=res)
+    assert window.any() and not window.all()
+    sliced = field_window(rig, pose, size, resolution=res)
+    own = DistanceField(window, pose, res, window=None).field
     inner = (slice(2, -2), slice(2, -2))
     cap = 1.0
-    assert (own < cap).any()  # the crate is in the window
+    assert ((own > 0) & (own < cap)).any() and (own >= cap).any()
     assert np.allclose(np.minimum(sliced, cap)[inner], np.minimum(own, cap)[inner], atol=1e-6)
