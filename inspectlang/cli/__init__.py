@@ -8,10 +8,10 @@ gets ``-q/--quiet`` (no progress); stdout is line-buffered when piped.
 
 from __future__ import annotations
 
-import argparse
 import importlib
 import sys
 
+from inspectlang.cli._argparse import argparse  # first, so that argparse skips gettext
 from inspectlang import __version__, progress
 from inspectlang.cli._console import add_quiet, leaf_parsers, line_buffer_when_piped
 from inspectlang.errors import InspectError

@@ -12,7 +12,7 @@ is hashable.
 
 from __future__ import annotations
 
-from dataclasses import KW_ONLY, field, fields
+from dataclasses import KW_ONLY, FrozenInstanceError, field, fields
 from dataclasses import dataclass as _dataclass
 from operator import attrgetter
 from typing import Union
@@ -20,11 +20,14 @@ from typing import Union
 from inspectlang.errors import SourcePos
 
 # Every class is a frozen dataclass whose ``==``, ``hash`` and ``repr`` are the shared ones of
-# ``_Value`` below, not methods generated for each class: the dataclass module compiles each
-# generated method with ``exec`` at import, and the 108 of them were the largest part of the
-# start-up of ``fmt``, ``check`` and ``expand``. They compare and hash the same fields.
+# ``_Value`` below rather than methods generated for each class: the dataclass module compiles
+# every generated method with ``exec`` at import, and those 108 (for 18 classes) were the
+# largest part of the start-up of ``fmt``, ``check`` and ``expand``. ``__init__`` and the frozen
+# ``__setattr__``/``__delattr__`` are still generated (doing without them cost memory per node).
+# Equality and hashing use the same fields as ``@dataclass(frozen=True)``'s would. Every class
+# has a docstring: without one, the dataclass module writes one from ``inspect.signature``.
 def dataclass(cls):
-    """``@dataclass(frozen=True)`` with ``_Value``'s equality, hash and repr."""
+    """``@dataclass(frozen=True)``, with ``_Value``'s equality, hash and repr."""
     cls = _dataclass(frozen=True, eq=False, repr=False)(cls)
     names = [f.name for f in fields(cls) if f.compare]
     # An attrgetter is not a descriptor, so ``self._compared`` is the getter itself. With no
@@ -76,6 +79,8 @@ class Comments(_Value):
 
 @dataclass
 class Node(_Value):
+    """Anything in a program: carries where it was written (``pos``), left out of equality."""
+
     _: KW_ONLY
     pos: SourcePos | None = _trivia()
 
@@ -91,6 +96,8 @@ def _as_tuple(node: Node, name: str) -> None:
 
 @dataclass
 class Stmt(Node):
+    """A statement: carries the comments written with it, left out of equality."""
+
     _: KW_ONLY
     comments: Comments | None = _trivia()
 
@@ -188,7 +195,7 @@ class Call(Stmt):
 
 @dataclass
 class Cond(Node):
-    pass
+    """A condition of an ``if``."""
 
 
 @dataclass
@@ -201,18 +208,24 @@ class Compare(Cond):
 
 @dataclass
 class And(Cond):
+    """``left and right``."""
+
     left: Cond
     right: Cond
 
 
 @dataclass
 class Or(Cond):
+    """``left or right``."""
+
     left: Cond
     right: Cond
 
 
 @dataclass
 class Not(Cond):
+    """``not operand``."""
+
     operand: Cond
 
 

@@ -127,6 +127,20 @@ def test_python_m_inspectlang_fmt_starts_without_heavy_imports():
     assert result.returncode == 0, result.stderr
 
 
+def test_argparse_starts_without_gettext_and_gettext_stays_the_real_one():
+    """The CLI imports argparse with a stand-in for gettext (start-up); argparse's messages are
+    unchanged, and a later ``import gettext`` gets the real module."""
+    code = ("import sys; import inspectlang.cli as cli; loaded = 'gettext' in sys.modules; "
+            "import gettext; print(loaded, hasattr(gettext, 'translation'), "
+            "cli.argparse._('usage: '), cli.argparse.ngettext('a', 'b', 2))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert result.stdout.split() == ["False", "True", "usage:", "b"], result.stderr
+    result = subprocess.run([sys.executable, "-m", "inspectlang", "fmt"], capture_output=True,
+                            text=True, cwd=REPO)
+    assert result.returncode == 2 and "the following arguments are required: PATH" in result.stderr
+
+
 def test_fmt_through_a_symlink_rewrites_the_target(messy, tmp_path):
     link = tmp_path / "link.insp"
     link.symlink_to(messy)
