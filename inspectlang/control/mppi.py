@@ -49,6 +49,13 @@ class CostWeights:
     # Mean squared distance (m^2) from the rollout to the reference path over the horizon: the
     # learned path is the main thing to follow.
     tracking: float = 1.0
+    # How the distance to the reference is measured. ``None``: to the point the model predicts
+    # for that time. A number: the squared distance to the reference *path* (the polyline from
+    # the robot through the predicted points, nearest point within a few knots) plus ``lag``
+    # times the squared arc length by which the rollout's nearest point trails (or leads) the
+    # predicted point for that time (contouring control). Under 1, the plan keeps to the
+    # path's shape when it runs late, instead of cutting across a corner to catch up.
+    lag: float | None = None
     # Per outline point and checked step, squared shortfall (m^2) of its distance to the nearest
     # occupied pixel under ``safe``; large, so that no tracking gain buys a scrape.
     collision: float = 200.0
@@ -420,6 +427,7 @@ class _NoField:
 
 
 _NO_FIELD = _NoField()
+_NO_ARC = np.zeros(1)  # what the cost kernel reads for the arc length when it tracks by time
 
 
 class MPPI:
@@ -480,24 +488,54 @@ class MPPI:
         terms = np.array([w.tracking if tracking else 0.0,
                           w.progress if tracking else 1.0,  # progress: the goal's pull
                           0.0 if tracking else 0.1,  # "and get there soon", near the goal
-                          w.smoothness, w.effort, goal_radius, state[3], state[4]])
-        path = np.ascontiguousarray(reference if tracking else np.zeros((poses.shape[1], 2)), float)
+                          w.smoothness, w.effort, goal_radius, state[3], state[4],
+                          -1.0 if w.lag is None else w.lag])
+        # The reference as a polyline from the robot, with the arc length at each of its points.
+        path = np.zeros((poses.shape[1] + 1, 2))
+        path[0] = state[:2]
+        if tracking:
+            path[1:] = reference
+        arc = _NO_ARC if w.lag is None else np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(path, axis=0).T))])
         checked = field is not None and w.collision != 0
         collision = np.array([w.collision if checked else 0.0, w.contact, w.safe, w.contact_distance,
                               cfg.check_every])
         field = field if checked else _NO_FIELD
-        return _cost_kernel(poses, controls, path, goal, terms, field.field, OUTLINE, field.pose,
+        return _cost_kernel(poses, controls, path, arc, goal, terms, field.field, OUTLINE, field.pose,
                             field.resolution, field.size // 2, field.aligned, float(field.beyond),
                             collision)
 
 
+_CONTOUR_WINDOW = 6  # segments either side of knot t's own searched for the nearest point
+
+
+@njit(cache=True, inline="always")
+def _contour_error(x, y, path, arc, t, lag):
+    """Squared distance from (x, y) to the nearest point of the polyline ``path`` among the
+    segments near knot ``t``'s, plus ``lag`` times the squared arc length between that point
+    and knot t's reference point ``path[t + 1]``."""
+    best, along = np.inf, 0.0
+    for k in range(max(0, t - _CONTOUR_WINDOW), min(path.shape[0] - 1, t + _CONTOUR_WINDOW + 1)):
+        ax, ay = path[k, 0], path[k, 1]
+        dx, dy = path[k + 1, 0] - ax, path[k + 1, 1] - ay
+        length2 = dx * dx + dy * dy
+        u = 0.0
+        if length2 > 0.0:
+            u = min(1.0, max(0.0, ((x - ax) * dx + (y - ay) * dy) / length2))
+        d2 = (x - ax - u * dx) ** 2 + (y - ay - u * dy) ** 2
+        if d2 < best:
+            best, along = d2, arc[k] + u * math.sqrt(length2)
+    behind = along - arc[t + 1]
+    return best + lag * behind * behind
+
+
 @njit(cache=True)
-def _cost_kernel(poses, controls, reference, goal, terms, field, outline, origin, res, half,
+def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin, res, half,
                  aligned, beyond, collision):
     """Every term of ``MPPI._cost`` for every rollout, in one pass (``collision_cost`` too, at
-    every ``check_every``-th knot from the first)."""
-    tracking, progress, soon, smoothness, effort, radius, v0, w0 = (
-        terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7])
+    every ``check_every``-th knot from the first). ``path`` is the reference as a polyline from
+    the robot (knot t's reference point is ``path[t + 1]``), ``arc`` its arc length."""
+    tracking, progress, soon, smoothness, effort, radius, v0, w0, lag = (
+        terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7], terms[8])
     scrape, contact, safe, touch, every = (collision[0], collision[1], collision[2], collision[3],
                                            int(collision[4]))
     n, steps = poses.shape[0], poses.shape[1]
@@ -527,7 +565,10 @@ def _cost_kernel(poses, controls, reference, goal, terms, field, outline, origin
         for t in range(steps):
             x, y = poses[i, t, 0], poses[i, t, 1]
             if tracking != 0.0:
-                track += (x - reference[t, 0]) ** 2 + (y - reference[t, 1]) ** 2
+                if lag < 0.0:
+                    track += (x - path[t + 1, 0]) ** 2 + (y - path[t + 1, 1]) ** 2
+                else:
+                    track += _contour_error(x, y, path, arc, t, lag)
             left = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
             left_sum += left
             arrived = arrived or left <= radius  # once inside the radius the controller stops

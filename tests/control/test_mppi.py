@@ -222,8 +222,10 @@ def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, co
         reference = None
     tracking = reference is not None and not near
     cost = np.zeros(len(poses))
-    if tracking:
+    if tracking and w.lag is None:
         cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)
+    elif tracking:
+        cost += w.tracking * _contouring_by_the_docs(poses[..., :2], state[:2], reference, w.lag)
     left = np.linalg.norm(poses[..., :2] - np.asarray(goal), axis=-1)
     remaining = np.where((left <= radius).any(1), 0.0, left[:, -1])
     cost += (w.progress if tracking else 1.0) * remaining
@@ -235,6 +237,25 @@ def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, co
     cost += w.smoothness * (np.diff(previous, axis=1) ** 2).sum(-1).mean(1)
     cost += w.effort * (controls[..., 1] ** 2).mean(1)
     return cost
+
+
+def _contouring_by_the_docs(points, start, reference, lag):
+    """Mean over knots of the squared distance to the nearest point of the polyline from the
+    robot through the reference, among the segments within 6 of knot t's own (t: from the
+    point before its reference point to it), plus lag x the squared arc length between that
+    point and the knot's own reference point."""
+    path = np.vstack([start, reference])
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))])
+    a, d = path[:-1], np.diff(path, axis=0)  # segments a + u d, u in [0, 1]
+    u = np.clip(((points[..., None, :] - a) * d).sum(-1) / (d ** 2).sum(-1), 0, 1)
+    nearest = a + u[..., None] * d
+    d2 = ((points[..., None, :] - nearest) ** 2).sum(-1)
+    knot, segment = np.indices((len(reference), len(a)))
+    d2 = np.where(abs(segment - knot) <= 6, d2, np.inf)
+    k = d2.argmin(-1)
+    along = arc[k] + np.take_along_axis(u, k[..., None], -1)[..., 0] * np.linalg.norm(d, axis=1)[k]
+    behind = along - arc[1:]
+    return (d2.min(-1) + lag * behind ** 2).mean(1)
 
 
 @pytest.mark.parametrize("with_reference, with_field, near", [
@@ -256,6 +277,22 @@ def test_the_planners_cost_is_the_sum_of_its_documented_terms(with_reference, wi
     assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
     if with_field:
         assert want.max() > 50  # some rollouts do hit the box: the collision term is exercised
+
+
+@pytest.mark.parametrize("lag", [0.0, 0.3, 1.0])
+def test_the_contouring_cost_is_the_documented_distance_to_the_path_and_the_lag(lag):
+    config = MPPIConfig(weights=CostWeights(lag=lag))
+    planner = MPPI(config, seed=5)
+    state = np.array([5.0, 5.0, 0.3, 0.4, 0.1])
+    goal = (14.0, 9.0)
+    controls = planner._sample(state, goal)
+    poses = rollout(state, controls, config.dt)
+    reference = reference_path(state[:2], np.array([[5.6, 5.2], [6.3, 5.5], [7.0, 6.1],
+                                                     [7.8, 6.7], [8.6, 7.2]]),
+                               (10, 20, 30, 40, 50), config.horizon, config.dt)
+    got = planner._cost(state, poses, controls, reference, goal, 1.0, None)
+    want = _cost_by_the_docs(state, poses, controls, reference, goal, 1.0, None, config)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
 
 
 def test_sampled_controls_keep_the_limits_and_the_fixed_candidates():
