@@ -70,7 +70,8 @@ MODULES = (
     # Every mutant's tests train the scene's model again (about 20 s), hence the cap.
     Module("explain", ("inspectlang/explain/occlusion.py", "inspectlang/explain/objects.py",
                        "inspectlang/explain/explanation.py", "inspectlang/explain/counterfactuals.py"),
-           ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py"), max_sample=40),
+           ("tests/explain/test_explain.py", "tests/explain/test_edit_spelling.py",
+            "tests/explain/test_mut_explain.py"), max_sample=40),
 )
 BY_NAME = {m.name: m for m in MODULES}
 
