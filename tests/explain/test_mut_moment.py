@@ -98,3 +98,28 @@ def test_the_tours_candidate_moments_are_learned_driving_with_an_obstacle_ahead(
     assert _tour_moments(trace, library, scene.rig(barrier=None, barrel=None), 30) == ([], pytest.approx(1.15))
     # Without a learned controller there is nothing to explain.
     assert _tour_moments(trace, _library(("origin", "1"), ("1", "2"), model=None), rig, 30) == ([], None)
+
+
+def test_the_tour_explains_the_candidate_where_an_obstacle_ahead_is_hottest(tmp_path):
+    """Of the candidate moments, the tour explains the one whose explanation gives an obstacle in
+    the robot's way the most heat (an untrained model: only the choice matters here)."""
+    from inspectlang.control.models import BehaviourModel, ModelSpec
+    from inspectlang.explain import explain_moment
+    from inspectlang.sim.sensors import obstacles_ahead
+    from inspectlang.tour import _most_telling
+
+    BehaviourModel.new(ModelSpec(("1", "2"), channels=3), seed=4).save(tmp_path / "lib" / "models" / "m.pt")
+    _library(("origin", "1"), ("1", "2")).save(tmp_path / "lib")
+    library = Library.load(tmp_path / "lib")
+    trace, rig = _trace(tmp_path), scene.rig()
+    times = [0.5, 1.0, 1.5, 2.5]  # the last one after the learned stage: no controller to explain
+    scores = {}
+    for at in times[:3]:
+        moment, explanation, _ = explain_moment(trace, at, library, transition=("1", "2"), rig=rig)
+        ahead = set(obstacles_ahead(rig, moment.pose))
+        scores[at] = max(o.heat for o in explanation.objects if o.id in ahead)
+    moment, explanation = _most_telling(trace, times[:3], library, rig)
+    assert moment.time == pytest.approx(max(scores, key=scores.get))
+    assert explanation.transition == ("1", "2")
+    with pytest.raises(ExplainError, match="no controller is known to be running at 2.5 s"):
+        _most_telling(trace, times, library, rig)
