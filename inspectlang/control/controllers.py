@@ -359,8 +359,8 @@ class MPPIController(Controller):
         self.config = config or MPPIConfig()
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
-        # The planner reads only the occupied pixels round the robot, which it slices from the
-        # scene's occupancy (``occupied_window``); only the paper's world-frame network reads the
+        # The planner reads only the distance field round the robot, which it slices from the
+        # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.
         self.needs_crop = model is not None and model.spec.frame != "robot"
         self.needs_scene = True

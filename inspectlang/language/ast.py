@@ -12,7 +12,7 @@ is hashable.
 
 from __future__ import annotations
 
-from dataclasses import KW_ONLY, FrozenInstanceError, field, fields
+from dataclasses import KW_ONLY, field, fields
 from dataclasses import dataclass as _dataclass
 from operator import attrgetter
 from typing import Union
