@@ -3,6 +3,7 @@
 import json
 import math
 from dataclasses import asdict
+from pathlib import Path
 
 import pytest
 
@@ -123,14 +124,36 @@ def test_evaluate_control_refuses_an_address_without_ray(tiny, tmp_path, capsys)
     assert "add --backend ray" in capsys.readouterr().err
 
 
-def test_ctrl_c_stops_the_worker_processes_at_once():
+def test_ctrl_c_stops_the_worker_processes_at_once(tmp_path):
+    """In a process of its own, as a user runs it: whatever the test runner does with signals
+    and threads cannot get in the way. Ctrl-C 3 s into three 60 s tasks on two workers raises
+    KeyboardInterrupt at once, and no worker is left running."""
     import os
     import signal
-    import threading
+    import subprocess
+    import sys
     import time
 
+    script = tmp_path / "interrupted.py"
+    script.write_text(
+        "import multiprocessing, sys, time\n"
+        "from inspectlang import parallel\n"
+        "if __name__ == '__main__':  # the spawned workers import this file too\n"
+        "    print('started', flush=True)\n"
+        "    try:\n"
+        "        for _ in parallel.imap(time.sleep, [60, 60, 60], workers=2):\n"
+        "            pass\n"
+        "    except KeyboardInterrupt:\n"
+        "        print('interrupted', len(multiprocessing.active_children()), flush=True)\n"
+        "        sys.exit(130)\n", encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    assert proc.stdout.readline().strip() == "started"
+    time.sleep(3.0)  # the workers are running their tasks by now
     started = time.monotonic()
-    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
-    with pytest.raises(KeyboardInterrupt):
-        list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert out.split() == ["interrupted", "0"]  # the workers were stopped, not left running
     assert time.monotonic() - started < 30  # not after the running tasks' 60 s
