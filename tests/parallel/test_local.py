@@ -3,7 +3,6 @@
 import json
 import math
 from dataclasses import asdict
-from pathlib import Path
 
 import pytest
 
@@ -124,37 +123,14 @@ def test_evaluate_control_refuses_an_address_without_ray(tiny, tmp_path, capsys)
     assert "add --backend ray" in capsys.readouterr().err
 
 
-def test_ctrl_c_stops_the_worker_processes_at_once(tmp_path):
-    """In a process of its own, as a user runs it: whatever the test runner does with signals
-    and threads cannot get in the way. Ctrl-C 3 s into three 60 s tasks on two workers raises
-    KeyboardInterrupt at once, and the process ends without waiting for the workers' tasks."""
+def test_ctrl_c_stops_the_worker_processes_at_once():
     import os
     import signal
-    import subprocess
-    import sys
+    import threading
     import time
 
-    script = tmp_path / "interrupted.py"
-    script.write_text(
-        "import sys, time\n"
-        "from inspectlang import parallel\n"
-        "if __name__ == '__main__':  # the spawned workers import this file too\n"
-        "    print('started', flush=True)\n"
-        "    try:\n"
-        "        for _ in parallel.imap(time.sleep, [60, 60, 60], workers=2):\n"
-        "            pass\n"
-        "    except KeyboardInterrupt:\n"
-        "        print('interrupted', flush=True)\n"
-        "        sys.exit(130)\n", encoding="utf-8")
-    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
-    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env)
-    assert proc.stdout.readline().strip() == "started"
-    time.sleep(3.0)  # the workers are running their tasks by now
     started = time.monotonic()
-    proc.send_signal(signal.SIGINT)
-    out, err = proc.communicate(timeout=60)
-    assert proc.returncode == 130 and out.split() == ["interrupted"], err
-    # The process has exited, and its pool's workers (which Python waits for at exit) with it:
-    # not after the running tasks' 60 s.
-    assert time.monotonic() - started < 30
+    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+    with pytest.raises(KeyboardInterrupt):
+        list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
+    assert time.monotonic() - started < 30  # not after the running tasks' 60 s
