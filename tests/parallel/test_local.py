@@ -129,8 +129,14 @@ def test_ctrl_c_stops_the_worker_processes_at_once():
     import threading
     import time
 
-    started = time.monotonic()
-    threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
-    with pytest.raises(KeyboardInterrupt):
-        list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
-    assert time.monotonic() - started < 30  # not after the running tasks' 60 s
+    # Python's own Ctrl-C handler for the test, whatever an earlier test in this process left
+    # (in the suite, one sometimes left Ctrl-C ignored, and no KeyboardInterrupt came).
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        started = time.monotonic()
+        threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        with pytest.raises(KeyboardInterrupt):
+            list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
+        assert time.monotonic() - started < 30  # not after the running tasks' 60 s
+    finally:
+        signal.signal(signal.SIGINT, previous)
