@@ -128,27 +128,26 @@ class DistanceField:
             # at the speeds the plan uses near things; beyond it reads as clear.
             cut = (occupied.shape[0] - window) // 2
             occupied = occupied[cut:cut + window, cut:cut + window]
-        self.size = occupied.shape[0]
-        self.resolution = float(resolution)
-        self.pose = np.asarray(pose, float)
-        self.aligned = aligned
         if occupied.any():
-            self.field = _edt_metres(occupied, float(resolution))
+            field = _edt_metres(occupied, float(resolution))
         else:
-            self.field = np.full(occupied.shape, np.float32(self.size * resolution))
-        # Past the crop's edge nothing is known: treat it as half a crop away, i.e. clear.
-        self.beyond = np.float32(self.size * resolution / 2)
+            field = np.full(occupied.shape, np.float32(occupied.shape[0] * resolution))
+        self._hold(field, pose, resolution, aligned)
 
     @classmethod
     def of(cls, field: np.ndarray, pose, resolution: float, aligned: bool = False) -> "DistanceField":
         """A field already computed (metres, square, the robot at its centre pixel), such as a
         slice of the scene's (``controllers.field_window``)."""
         self = cls.__new__(cls)
+        self._hold(field, pose, resolution, aligned)
+        return self
+
+    def _hold(self, field, pose, resolution, aligned) -> None:
         self.field = np.ascontiguousarray(field, np.float32)
         self.size, self.resolution = self.field.shape[0], float(resolution)
         self.pose, self.aligned = np.asarray(pose, float), aligned
+        # Past the crop's edge nothing is known: treat it as half a crop away, i.e. clear.
         self.beyond = np.float32(self.size * resolution / 2)
-        return self
 
     def at(self, xy: np.ndarray) -> np.ndarray:
         """Distance (m) at world points ``xy`` (..., 2); points off the crop read as clear."""
@@ -261,7 +260,10 @@ def _field_frame(origin, res, half):
 
 @njit(cache=True, inline="always")
 def _centre_clear(x, y, field, frame, res, half, aligned, clear):
-    """Whether the pixel under (x, y) lies on the field and ``clear`` m or more from everything."""
+    """Whether the pixel under (x, y) lies on the field and ``clear`` m or more from everything.
+
+    The same pixel arithmetic as ``_outline_gap``, written out in both on purpose: one shared
+    lookup returning the value or a fallback made the cost kernel three times slower."""
     size = field.shape[0]
     if aligned:
         dx, dy = x - frame[4], y - frame[5]

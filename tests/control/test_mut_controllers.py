@@ -11,7 +11,6 @@ import re
 
 import numpy as np
 import pytest
-import torch
 
 from inspectlang.control.controllers import (
     DEFLECTIONS, OCCUPIED_CLASSES, Avoidance, Clearance, MPCController, MPPIController, Observation,
@@ -22,18 +21,10 @@ from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, Behaviour
 from inspectlang.control.mppi import MPPI, DistanceField, MPPIConfig
 from inspectlang.sim.rig import Obstacle, Rig
 from inspectlang.sim.sensors import CLASS_COLOURS, crop
+from tests.control.test_controllers import _constant_model  # a world-frame model, fixed output
 
 GOAL = Target("2", 10.0, 0.0, radius=1.0)
 WALL = CLASS_COLOURS["wall"]
-
-
-def _world_model(offsets):
-    """A world-frame model whose output ignores its input: zero weights, ``offsets`` as bias."""
-    model = BehaviourModel.new(ModelSpec(transition=("1", "2"), channels=3))
-    with torch.no_grad():
-        model.net.head.weight.zero_()
-        model.net.head.bias.copy_(torch.tensor(np.ravel(offsets), dtype=torch.float32))
-    return model
 
 
 def _robot_model(seed=0):
@@ -182,13 +173,13 @@ def test_when_the_side_the_path_bends_to_is_walled_off_it_swings_the_other_way()
 def test_each_controller_says_what_its_observations_lack():
     bare = Observation(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
     cases = [
-        (lambda: MPCController(GOAL, _world_model([(1.0, 0.0)] * 5)).act(bare),
+        (lambda: MPCController(GOAL, _constant_model([(1.0, 0.0)] * 5)).act(bare),
          "MPCController needs observations with a crop"),
         (lambda: ProportionalController(GOAL, avoid=True).act(bare),
          "ProportionalController(avoid=True) needs observations with a crop"),
         (lambda: MPPIController(GOAL).act(bare),
          "MPPIController(avoid=True) needs observations with the scene or a crop"),
-        (lambda: predict_points(_world_model([(1.0, 0.0)] * 5), bare, (10.0, 0.0)),
+        (lambda: predict_points(_constant_model([(1.0, 0.0)] * 5), bare, (10.0, 0.0)),
          "the model needs observations with a crop"),
         (lambda: predict_points(_robot_model(), bare, (10.0, 0.0)),
          "a robot-centred model needs observations with the scene"),
@@ -201,7 +192,7 @@ def test_each_controller_says_what_its_observations_lack():
 def test_the_planning_controller_asks_for_a_crop_only_for_a_world_frame_model():
     assert MPPIController(GOAL).kind == "proportional-mppi"
     assert not MPPIController(GOAL).needs_crop
-    assert MPPIController(GOAL, _world_model([(1.0, 0.0)] * 5)).needs_crop
+    assert MPPIController(GOAL, _constant_model([(1.0, 0.0)] * 5)).needs_crop
     robot = MPPIController(GOAL, _robot_model())
     assert not robot.needs_crop and robot.needs_scene and robot.kind == "mpc"
 
@@ -240,7 +231,7 @@ def test_the_planner_starts_from_the_robots_speed_along_its_heading(theta):
 def test_recovery_starts_only_after_the_robot_has_stood_for_recover_after_seconds():
     """A model that says 'north' and a goal to the east: the plan tracks the model until the robot
     has stood still 3 s (starting at t = 10 s), then drives at the goal."""
-    controller = MPPIController(Target("g", 15.0, 5.0, 1.0), _world_model([(0.0, 0.5 * k) for k in range(1, 6)]),
+    controller = MPPIController(Target("g", 15.0, 5.0, 1.0), _constant_model([(0.0, 0.5 * k) for k in range(1, 6)]),
                                 avoid=False, seed=0)
     image = np.zeros((100, 100, 3), np.float32)
     ends = {}
