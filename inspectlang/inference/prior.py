@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from inspectlang.errors import InferenceError
-from inspectlang.inference.sis import GoalPrior, systematic_resample
+from inspectlang.inference.sis import GoalPrior, _systematic_indices
 
 
 @dataclass(frozen=True)
@@ -125,41 +125,81 @@ def _distance_fields(xy, starts_desc, slots, resolution, out):
                 out[slots[b], r, c] = math.sqrt(field[r, c])
 
 
+_CHUNK_BLOCKS = 64  # blocks prepared together: vectorised work, a few MB of draws at most
+
+
 def build_prior(xy: np.ndarray, deck: tuple[float, float], config: PriorConfig,
                 rng: np.random.Generator, saliency: Saliency | None = None) -> GoalPrior:
-    """Candidate pools for every block of a trace ``xy`` (T, 2) on a deck (width, height)."""
+    """Candidate pools for every block of a trace ``xy`` (T, 2) on a deck (width, height).
+
+    The random numbers are drawn block by block in the order a per-block loop draws them
+    (candidates, then one offset per resampling stage), so the pools do not depend on
+    ``_CHUNK_BLOCKS``; the arithmetic then runs over a chunk of blocks at once, element by
+    element as the per-block loop did it, so the pools are the same to the bit.
+    """
     xy = np.asarray(xy, dtype=np.float64)
     steps = len(xy)
     if steps < 2:
         raise InferenceError(f"a trace needs at least 2 steps, got {steps}")
-    width, height = deck
     starts = np.arange(0, steps, config.stride)
-    n = config.pool_size
-    pools = np.empty((len(starts), n, 2), np.float32)
-    distance = None
+    pools = np.empty((len(starts), config.pool_size, 2), np.float32)
+    distance = distance_grid = None
     if config.use_path_distance:
-        distance_grid = DeckGrid(width, height, config.distance_cell)
+        distance_grid = DeckGrid(*deck, config.distance_cell)
         distance = remaining_path_distance(xy, starts, distance_grid)
-    for b, t in enumerate(starts):
-        cand = _candidates(xy, int(t), (width, height), config, rng)
-        if config.use_saliency and saliency is not None:
-            cand = _resample(cand, saliency.at(b, cand) + config.saliency_floor, rng)
+    with_saliency = config.use_saliency and saliency is not None
+    stages = int(with_saliency) + int(distance is not None)
+    for lo in range(0, len(starts), _CHUNK_BLOCKS):
+        blocks = np.arange(lo, min(lo + _CHUNK_BLOCKS, len(starts)))
+        cand, offsets = _candidates(xy, starts[blocks], deck, config, rng, stages)
+        if with_saliency:
+            cand = _resample(cand, saliency.at(blocks[:, None], cand) + config.saliency_floor,
+                             offsets[:, 0])
         if distance is not None:
             r, c = distance_grid.cells(cand)
-            cand = _resample(cand, 1.0 / np.maximum(distance[b, r, c], config.min_distance), rng)
-        pools[b] = cand
+            near = np.maximum(distance[blocks[:, None], r, c], config.min_distance)
+            cand = _resample(cand, 1.0 / near, offsets[:, -1])
+        pools[blocks] = cand
     return GoalPrior(pools, stride=config.stride)
 
 
-def _candidates(xy, t, deck, config: PriorConfig, rng) -> np.ndarray:
+def _candidates(xy, starts, deck, config: PriorConfig, rng, stages: int
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """(blocks, n, 2) stage-1 candidates of the blocks starting at ``starts``, and each
+    block's resampling offsets (blocks, stages), drawn in per-block order."""
     n = config.pool_size
+    deck = np.asarray(deck, dtype=np.float64)
+    offsets = np.empty((len(starts), stages))
     if not config.path_ahead:
-        return rng.random((n, 2)) * np.asarray(deck, dtype=np.float64)
-    ahead = xy[t:min(len(xy), t + config.horizon + 1)]
-    picks = ahead[rng.integers(0, len(ahead), n)]
-    cand = picks + config.spread * rng.standard_normal((n, 2))
-    return np.clip(cand, 0.0, np.asarray(deck, dtype=np.float64))
+        uniform = np.empty((len(starts), n, 2))
+        for i in range(len(starts)):
+            uniform[i] = rng.random((n, 2))
+            offsets[i] = [rng.random() for _ in range(stages)]
+        return uniform * deck, offsets
+    picks = np.empty((len(starts), n), np.int64)
+    noise = np.empty((len(starts), n, 2))
+    for i, t in enumerate(starts):
+        ahead = min(len(xy), t + config.horizon + 1) - t  # path points x(t) .. x(t + M)
+        picks[i] = t + rng.integers(0, ahead, n)
+        noise[i] = rng.standard_normal((n, 2))
+        offsets[i] = [rng.random() for _ in range(stages)]
+    return np.clip(xy[picks] + config.spread * noise, 0.0, deck), offsets
 
 
-def _resample(cand: np.ndarray, likelihood: np.ndarray, rng) -> np.ndarray:
-    return cand[systematic_resample(likelihood, float(rng.random()))]
+def _resample(cand: np.ndarray, likelihood: np.ndarray, offsets: np.ndarray) -> np.ndarray:
+    """Each block's candidates (blocks, n, 2) resampled systematically by its likelihood
+    (blocks, n), with its own offset."""
+    weights = np.asarray(likelihood, dtype=np.float64)
+    totals = weights.sum(axis=1, keepdims=True)  # per row: numpy's pairwise sum, as 1-D
+    if not np.all(np.isfinite(weights)) or np.any(weights < 0) or np.any(totals <= 0):
+        raise InferenceError("resampling weights must be a non-empty vector of finite values >= 0")
+    index = _systematic_rows(weights / totals, offsets)
+    return cand[np.arange(len(cand))[:, None], index]
+
+
+@njit(cache=True)
+def _systematic_rows(weights, offsets):
+    out = np.empty(weights.shape, np.int64)
+    for b in range(weights.shape[0]):
+        out[b] = _systematic_indices(weights[b], offsets[b])
+    return out
