@@ -27,6 +27,9 @@ def register(sub) -> None:
                         help="--shared: generated layouts (default 48)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
+    parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
+                        help="--shared: weight of the clearance term of the loss (predicted paths "
+                             "keep the operator's 0.8 m from what is solid in the crop; default 0)")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -86,7 +89,7 @@ def _shared_prior(args, out: Path) -> int:
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=6,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
-                         learning_rate=2e-3)
+                         learning_rate=2e-3, clearance=args.clearance)
     start = None
     if args.start_from:
         from inspectlang.control.shared import load_prior
@@ -98,6 +101,7 @@ def _shared_prior(args, out: Path) -> int:
     model.training["command"] = earlier + (
         f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
+        + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)

@@ -30,6 +30,7 @@ import torch
 from tqdm import tqdm
 
 from inspectlang.artefacts import segments as segments_file
+from inspectlang.control.clearance import clearance_penalty, signed_fields
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
 from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError
@@ -230,12 +231,16 @@ def new_model(pairs: EgoPairs, width: int, seed: int) -> BehaviourModel:
 
 
 def fit(model: BehaviourModel, train: EgoPairs, epochs: int, batch_size: int, learning_rate: float,
-        rng: np.random.Generator, progress: bool, desc: str) -> list[float]:
-    """Adam on the mean squared error of the scaled targets; returns the loss per epoch."""
+        rng: np.random.Generator, progress: bool, desc: str, clearance: float = 0.0) -> list[float]:
+    """Adam on the mean squared error of the scaled targets, plus ``clearance`` times the
+    clearance term (``control.clearance``, in the same scaled units); the loss per epoch."""
     net = model.net
     optimiser = torch.optim.Adam(net.parameters(), lr=learning_rate)
     states = model.encode_states(train.states)
-    targets = torch.from_numpy(train.targets.reshape(len(train), -1) / model.spec.target_scale).float()
+    scale = model.spec.target_scale
+    targets = torch.from_numpy(train.targets.reshape(len(train), -1) / scale).float()
+    resolution = model.spec.crop_resolution or CROP_RESOLUTION
+    fields = torch.from_numpy(signed_fields(train.crops, resolution)) if clearance > 0 else None
     losses = []
     bar = tqdm(range(epochs), desc=desc, unit="epoch", disable=not progress, leave=False)
     for _ in bar:
@@ -245,7 +250,13 @@ def fit(model: BehaviourModel, train: EgoPairs, epochs: int, batch_size: int, le
         for first in range(0, len(order), batch_size):
             idx = np.sort(order[first:first + batch_size])
             crops = torch.from_numpy(train.crops[idx]).float().div_(255.0)
-            loss = ((net(crops, states[idx]) - targets[idx]) ** 2).mean()
+            predicted = net(crops, states[idx])
+            loss = ((predicted - targets[idx]) ** 2).mean()
+            if fields is not None:
+                shape = (len(idx), -1, 2)
+                loss = loss + clearance / scale ** 2 * clearance_penalty(
+                    predicted.view(shape) * scale, targets[idx].view(shape) * scale,
+                    fields[idx], resolution)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -328,7 +339,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     val, train = data.subset(val_mask), data.subset(~val_mask)
     model = prior if prior is not None else new_model(train, config.width, config.seed)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
-                 progress, "shared model")
+                 progress, "shared model", config.clearance)
     rounds: list[dict] = []
     _stamp(model, data, val, losses, rounds, started, config, tasks, source)
     if save is not None:
@@ -339,7 +350,8 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,
-                      config.learning_rate * 0.5, rng, progress, f"DAgger round {r + 1}")
+                      config.learning_rate * 0.5, rng, progress, f"DAgger round {r + 1}",
+                      config.clearance)
         _stamp(model, data, val, losses, rounds, started, config, tasks, source)
         if save is not None:
             save(model)
