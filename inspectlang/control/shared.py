@@ -179,7 +179,9 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                                     seed=int(rng.integers(2**31)))
         poses, velocities, outcome = _drive(sim, controller)
         outcomes[outcome] += 1
-        steps = np.arange(0, len(poses), every)
+        # A state the model drove into a corner (no clear cell within 1 m) has no expert label.
+        steps = np.array([i for i in range(0, len(poses), every) if expert.reachable_from(poses[i, :2])],
+                         dtype=int)
         if not len(steps):
             continue
         labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in steps])
