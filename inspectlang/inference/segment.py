@@ -8,11 +8,11 @@
   peak N_eff is high by definition: hundreds of particles weigh about the same and the
   single heaviest one is a noisy pick among them (on synthetic routes it put area goals
   up to 1.2 m off and lost a visit; the mean did not).
-* Clusters: K-means (scikit-learn, fixed seed, 4 restarts) over the goals of all
-  demonstrations together, so one place gets one name everywhere. The number of clusters is
-  chosen by the Kneedle elbow held to a goal's size (see ``choose_k``), then centres
-  closer than ``merge_radius``
-  are merged (over-splitting one area is harmless, merging two areas loses the route).
+* Clusters: K-means (scikit-learn's algorithm, ``inference.kmeans``; fixed seed, 4 restarts)
+  over the goals of all demonstrations together, so one place gets one name everywhere.
+  The number of clusters is chosen by the Kneedle elbow held to a goal's size (see
+  ``choose_k``), then centres closer than ``merge_radius`` are merged (over-splitting one
+  area is harmless, merging two areas loses the route).
 * Kinds: a goal is visiting when the saliency at it (read in the saliency map of its own
   instant, normalised to [0, 1]) reaches ``visiting_threshold``; visiting and transit goals
   are then clustered separately, so a cluster's kind is that of all its goals. The
@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inspectlang.errors import InferenceError
+from inspectlang.inference.kmeans import KMeansFit, kmeans
 
 
 @dataclass(frozen=True)
@@ -106,14 +107,13 @@ def neff_peaks(neff: np.ndarray, n_particles: int, config: SegmentConfig) -> np.
     return np.clip(peaks - 1, 0, len(neff) - 1)
 
 
-def _kmeans_fits(points: np.ndarray, k_max: int, seed: int) -> list:
-    """K-means for k = 1..k_max (single-threaded: a few dozen points, threads only cost)."""
-    from sklearn.cluster import KMeans
+def _kmeans_fits(points: np.ndarray, k_max: int, seed: int) -> list[KMeansFit]:
+    """K-means for k = 1..k_max (single-threaded: a few dozen points, threads only cost);
+    each fit is scikit-learn's ``KMeans(n_clusters=k, n_init=4, random_state=seed)``'s."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(1):
-        return [KMeans(n_clusters=k, n_init=4, random_state=seed).fit(points)
-                for k in range(1, k_max + 1)]
+        return [kmeans(points, k, n_init=4, seed=seed) for k in range(1, k_max + 1)]
 
 
 def choose_k(points: np.ndarray, k_max: int, seed: int = 0,
@@ -131,13 +131,13 @@ def choose_k(points: np.ndarray, k_max: int, seed: int = 0,
     Returns (k, inertias).
     """
     k, fits = _choose(np.asarray(points, dtype=np.float64), k_max, seed, max_spread)
-    return k, np.array([f.inertia_ for f in fits])
+    return k, np.array([f.inertia for f in fits])
 
 
 def _choose(points, k_max, seed, max_spread):
     distinct = len(np.unique(points.round(3), axis=0))
     fits = _kmeans_fits(points, max(1, min(k_max, distinct)), seed)
-    inertia = np.array([f.inertia_ for f in fits])
+    inertia = np.array([f.inertia for f in fits])
     if len(fits) == 1 or inertia[0] <= 1e-6 * len(points):
         return 1, fits
     resolution = next((k for k, f in enumerate(fits, 1)
@@ -152,8 +152,8 @@ def _choose(points, k_max, seed, max_spread):
 
 def _widest(points, fit) -> float:
     """The largest RMS radius among a fit's clusters."""
-    d2 = ((points - fit.cluster_centers_[fit.labels_]) ** 2).sum(1)
-    per = np.bincount(fit.labels_, d2) / np.maximum(np.bincount(fit.labels_), 1)
+    d2 = ((points - fit.centres[fit.labels]) ** 2).sum(1)
+    per = np.bincount(fit.labels, d2) / np.maximum(np.bincount(fit.labels), 1)
     return float(np.sqrt(per.max()))
 
 
@@ -164,7 +164,7 @@ def cluster(points: np.ndarray, config: SegmentConfig) -> tuple[np.ndarray, np.n
         raise InferenceError("no candidate goals to cluster: the N_eff trace has no peaks",
                              hint="the demonstration may be too short or the robot never moved")
     k, fits = _choose(points, config.k_max, config.seed, config.max_spread)
-    return _merge_close(points, fits[k - 1].labels_, config.merge_radius)
+    return _merge_close(points, fits[k - 1].labels, config.merge_radius)
 
 
 def _merge_close(points, labels, radius) -> tuple[np.ndarray, np.ndarray]:
