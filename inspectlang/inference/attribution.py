@@ -109,7 +109,7 @@ class AttributionNet:
         deck = self.deck_image(rig)
         robot = robot_channels(poses, grid_for(rig, self.spec))
         stacked = np.broadcast_to(deck, (len(poses), *deck.shape))
-        return np.concatenate([stacked, robot], axis=1).astype(np.float32)
+        return np.concatenate([stacked, robot], axis=1).astype(np.float32, copy=False)
 
     # ---- prediction and saliency --------------------------------------------------
 
@@ -134,11 +134,13 @@ class AttributionNet:
         for start in range(0, len(poses), batch):
             x = torch.from_numpy(self.inputs(rig, poses[start:start + batch])).requires_grad_(True)
             y = self.module(x)
-            (y * y).sum().backward()
+            # the gradient of the input alone: backward() also computed every weight's
+            # gradient (a quarter of the time) and left it accumulating in the module
+            (x_grad,) = torch.autograd.grad((y * y).sum(), x)
             deck = slice(0, self.spec.deck_channels)
             # gradient x input: bare floor (all zero) carries no attribution, so the map
             # lights the walls, markers and obstacles the prediction depends on
-            grad = (x.grad[:, deck] * x[:, deck]).abs().sum(1).detach().numpy()
+            grad = (x_grad[:, deck] * x[:, deck]).abs().sum(1).detach().numpy()
             grad = gaussian_filter(grad, sigma=(0, SMOOTH_SIGMA, SMOOTH_SIGMA))[:, :rows, :cols]
             peak = grad.reshape(len(grad), -1).max(1)[:, None, None]
             out[start:start + batch] = grad / np.maximum(peak, 1e-12)
