@@ -24,7 +24,7 @@ import numpy as np
 from numba import njit
 
 from inspectlang.errors import InferenceError
-from inspectlang.inference.sis import GoalPrior, _systematic_indices
+from inspectlang.inference.sis import GoalPrior
 
 
 @dataclass(frozen=True)
@@ -188,18 +188,28 @@ def _candidates(xy, starts, deck, config: PriorConfig, rng, stages: int
 
 def _resample(cand: np.ndarray, likelihood: np.ndarray, offsets: np.ndarray) -> np.ndarray:
     """Each block's candidates (blocks, n, 2) resampled systematically by its likelihood
-    (blocks, n), with its own offset."""
+    (blocks, n), with its own offset: ``sis.systematic_resample`` row by row."""
     weights = np.asarray(likelihood, dtype=np.float64)
-    totals = weights.sum(axis=1, keepdims=True)  # per row: numpy's pairwise sum, as 1-D
-    if not np.all(np.isfinite(weights)) or np.any(weights < 0) or np.any(totals <= 0):
+    totals = weights.sum(axis=1)  # per row: numpy's pairwise sum, as of each row alone
+    if not (np.all(np.isfinite(totals)) and np.all(totals > 0) and weights.min() >= 0):
         raise InferenceError("resampling weights must be a non-empty vector of finite values >= 0")
-    index = _systematic_rows(weights / totals, offsets)
-    return cand[np.arange(len(cand))[:, None], index]
+    return _systematic_rows(cand, weights, totals, offsets)
 
 
 @njit(cache=True)
-def _systematic_rows(weights, offsets):
-    out = np.empty(weights.shape, np.int64)
-    for b in range(weights.shape[0]):
-        out[b] = _systematic_indices(weights[b], offsets[b])
+def _systematic_rows(cand, weights, totals, offsets):
+    """``sis._systematic_indices`` on ``weights[b] / totals[b]`` for every row b, the same
+    arithmetic in the same order, gathering the picked candidates as it goes."""
+    blocks, n = weights.shape
+    out = np.empty_like(cand)
+    for b in range(blocks):
+        j = 0
+        cumulative = weights[b, 0] / totals[b]
+        for i in range(n):
+            target = (offsets[b] + i) / n
+            while target >= cumulative and j < n - 1:
+                j += 1
+                cumulative += weights[b, j] / totals[b]
+            out[b, i, 0] = cand[b, j, 0]
+            out[b, i, 1] = cand[b, j, 1]
     return out
