@@ -78,6 +78,10 @@ def register(sub) -> None:
                             "the walls decides the motion (default 1: unweighted)")
     train.add_argument("--obstacle-reach", type=float, default=1.5, metavar="M",
                        help="how close counts for --obstacle-weight, in m (default 1.5)")
+    train.add_argument("--clearance", type=float, default=None, metavar="W",
+                       help="shared model: weight of the loss term that keeps predicted paths "
+                            "the operator's 0.8 m from what is solid in the crop (default 0: "
+                            "the squared error alone)")
     train.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
                        help="share of training crops given 1 m notches of floor in a wall "
                             "(augmentation; default 0)")
@@ -154,7 +158,8 @@ def _train(args) -> int:
                          counterfactuals=args.counterfactuals, model=args.model,
                          generated=args.generated, scatter=args.scatter,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
-                         dagger_epochs=args.dagger_epochs)
+                         dagger_epochs=args.dagger_epochs,
+                         clearance=_default(args.clearance, TrainConfig.clearance))
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=showing(not args.no_progress), workers=args.workers,

@@ -143,6 +143,10 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     if noise is not None and not (math.isfinite(noise) and noise >= 0):
         raise UsageError(f"{name('position_noise')} must be 0 or a positive number, not {noise:g}",
                          hint=f"e.g. {example('position_noise', '0.5')}")
+    weight = values.get("clearance")
+    if weight is not None and not (math.isfinite(weight) and weight >= 0):
+        raise UsageError(f"{name('clearance')} must be 0 or a positive number, not {weight:g}",
+                         hint=f"e.g. {example('clearance', '5')}")
     for key in PROBABILITIES:
         if values.get(key) is not None and not 0.0 <= values[key] <= 1.0:
             raise UsageError(f"{name(key)} is a probability from 0 to 1, not {values[key]:g}")
