@@ -19,6 +19,7 @@ compiled helpers cannot be imported (a scikit-learn that moved them), ``KMeans``
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -33,6 +34,19 @@ MAX_ITER = 300  # KMeans defaults
 TOL = 1e-4
 
 
+@functools.cache
+def _controller():
+    from threadpoolctl import ThreadpoolController
+
+    return ThreadpoolController()
+
+
+def single_threaded():
+    """``threadpool_limits(1)`` without scanning the loaded libraries again each time (10 ms
+    a call); the libraries K-means uses are loaded by the time of the first call."""
+    return _controller().limit(limits=1)
+
+
 @dataclass(frozen=True)
 class KMeansFit:
     """The fitted clustering: labels (n,) int32, centres (k, d), inertia."""
@@ -45,7 +59,7 @@ class KMeansFit:
 def kmeans(points: np.ndarray, k: int, n_init: int, seed: int) -> KMeansFit:
     """The best of ``n_init`` k-means++ seeded Lloyd runs, as ``KMeans.fit`` picks it.
 
-    Call it under ``threadpool_limits(1)`` (as ``segment._kmeans_fits`` does), like KMeans.
+    Call it under ``single_threaded()`` (as ``segment._kmeans_fits`` does), like KMeans.
     """
     if lloyd_iter_chunked_dense is None:  # pragma: no cover
         return _sklearn(points, k, n_init, seed)

@@ -153,11 +153,10 @@ def build_prior(xy: np.ndarray, deck: tuple[float, float], config: PriorConfig,
         blocks = np.arange(lo, min(lo + _CHUNK_BLOCKS, len(starts)))
         cand, offsets = _candidates(xy, starts[blocks], deck, config, rng, stages)
         if with_saliency:
-            cand = _resample(cand, saliency.at(blocks[:, None], cand) + config.saliency_floor,
-                             offsets[:, 0])
+            seen = _at_cells(saliency.maps, saliency.grid, blocks, cand)  # Saliency.at
+            cand = _resample(cand, seen + config.saliency_floor, offsets[:, 0])
         if distance is not None:
-            r, c = distance_grid.cells(cand)
-            near = np.maximum(distance[blocks[:, None], r, c], config.min_distance)
+            near = np.maximum(_at_cells(distance, distance_grid, blocks, cand), config.min_distance)
             cand = _resample(cand, 1.0 / near, offsets[:, -1])
         pools[blocks] = cand
     return GoalPrior(pools, stride=config.stride)
@@ -183,7 +182,39 @@ def _candidates(xy, starts, deck, config: PriorConfig, rng, stages: int
         picks[i] = t + rng.integers(0, ahead, n)
         noise[i] = rng.standard_normal((n, 2))
         offsets[i] = [rng.random() for _ in range(stages)]
-    return np.clip(xy[picks] + config.spread * noise, 0.0, deck), offsets
+    return _around_path(xy, picks, noise, config.spread, deck), offsets
+
+
+@njit(cache=True)
+def _around_path(xy, picks, noise, spread, deck):
+    """``np.clip(xy[picks] + spread * noise, 0, deck)`` in one pass, the same operations."""
+    out = np.empty(noise.shape)
+    for b in range(picks.shape[0]):
+        for i in range(picks.shape[1]):
+            for d in range(2):
+                out[b, i, d] = min(max(xy[picks[b, i], d] + spread * noise[b, i, d], 0.0), deck[d])
+    return out
+
+
+def _at_cells(values, grid: DeckGrid, blocks, cand) -> np.ndarray:
+    """``values[block, row, col]`` (blocks past the last read the last) at the cells of
+    candidates (blocks, n, 2): ``Saliency.at`` and ``DeckGrid.cells`` in one pass."""
+    values = np.asarray(values)
+    rows, cols = grid.shape
+    last = np.minimum(blocks, len(values) - 1)
+    return _gather_cells(values, last, cand, float(grid.resolution), rows, cols)
+
+
+@njit(cache=True)
+def _gather_cells(values, blocks, cand, resolution, rows, cols):
+    out = np.empty(cand.shape[:2], values.dtype)
+    for b in range(cand.shape[0]):
+        for i in range(cand.shape[1]):
+            # int() truncates like DeckGrid.cells' astype(int64); then the same clipping
+            r = min(max(int(cand[b, i, 1] / resolution), 0), rows - 1)
+            c = min(max(int(cand[b, i, 0] / resolution), 0), cols - 1)
+            out[b, i] = values[blocks[b], r, c]
+    return out
 
 
 def _resample(cand: np.ndarray, likelihood: np.ndarray, offsets: np.ndarray) -> np.ndarray:

@@ -41,7 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from inspectlang.errors import InferenceError
-from inspectlang.inference.kmeans import KMeansFit, kmeans
+from inspectlang.inference.kmeans import KMeansFit, kmeans, single_threaded
 
 
 @dataclass(frozen=True)
@@ -110,9 +110,7 @@ def neff_peaks(neff: np.ndarray, n_particles: int, config: SegmentConfig) -> np.
 def _kmeans_fits(points: np.ndarray, k_max: int, seed: int) -> list[KMeansFit]:
     """K-means for k = 1..k_max (single-threaded: a few dozen points, threads only cost);
     each fit is scikit-learn's ``KMeans(n_clusters=k, n_init=4, random_state=seed)``'s."""
-    from threadpoolctl import threadpool_limits
-
-    with threadpool_limits(1):
+    with single_threaded():
         return [kmeans(points, k, n_init=4, seed=seed) for k in range(1, k_max + 1)]
 
 
