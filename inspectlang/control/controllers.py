@@ -368,6 +368,7 @@ class MPPIController(Controller):
         self.rollouts_xy: np.ndarray | None = None  # (N, K, 2) the rollouts sampled then
         self._anchor: tuple[float, float, float] | None = None  # (x, y, time) last moved from
         self._recover_until = -math.inf
+        self._age: int | None = None  # control steps since the model last predicted
 
     def command(self, observation: Observation) -> tuple[float, float]:
         """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
@@ -378,10 +379,10 @@ class MPPIController(Controller):
         goal = (self.target.x, self.target.y)
         reference = None
         if self.model is not None:
-            self.predicted = predict_points(self.model, observation, goal)
+            horizons = self._predict(observation, goal)
             if not self._recovering(pose, observation.time):
-                reference = reference_path(pose, self.predicted, self.model.spec.horizons,
-                                           self.config.horizon, self.config.dt)
+                reference = reference_path(pose, self.predicted, horizons, self.config.horizon,
+                                           self.config.dt)
         field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
@@ -392,6 +393,15 @@ class MPPIController(Controller):
         ahead = min(len(plan) - 1, max(0, int(round(1.0 / self.config.dt)) - 1))
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
+
+    def _predict(self, observation: Observation, goal) -> np.ndarray:
+        """Refresh ``predicted`` every ``predict_every``-th step; the horizons (control steps from
+        now) its points stand for."""
+        if self._age is None or self._age + 1 >= self.config.predict_every:
+            self.predicted, self._age = predict_points(self.model, observation, goal), 0
+        else:
+            self._age += 1
+        return np.asarray(self.model.spec.horizons) - self._age
 
     @staticmethod
     def _field_near(observation: Observation, pose):

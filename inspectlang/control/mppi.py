@@ -98,6 +98,10 @@ class MPPIConfig:
     recover_after: float = 3.0
     recover_distance: float = 0.3
     recover_for: float = 3.0
+    # The model predicts every n-th step; in between, the last prediction is the reference, each
+    # horizon shortened by the steps since (its points are world positions, still valid). The
+    # plan itself is re-optimised every step either way.
+    predict_every: int = 1
     weights: CostWeights = CostWeights()
 
 

@@ -188,6 +188,33 @@ def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
     assert outcome == ("arrived" if avoid else "collided")
 
 
+def test_predicting_every_other_step_reuses_the_last_prediction_with_shorter_horizons():
+    from inspectlang.control.controllers import MPPIController, Observation, Target
+
+    model = _north_model()
+    calls = []
+    predict = model.predict
+    model.predict = lambda *a: calls.append(1) or predict(*a)
+    controller = MPPIController(Target("2", 2.5, 17.5, 1.0), model, avoid=False, seed=0,
+                                config=MPPIConfig(predict_every=2))
+    crop = np.zeros((100, 100, 3), np.uint8)
+
+    def observe(k):
+        return Observation(0.1 * k, (2.5, 4.0 + 0.05 * k, math.pi / 2), (0.0, 0.5, 0.0), crop)
+
+    ages = []
+    for k in range(4):
+        controller.act(observe(k))
+        ages.append(controller._age)
+    assert len(calls) == 2 and ages == [0, 1, 0, 1]
+    first = controller.predicted
+    # Between predictions the same world points stand for one step less each.
+    assert np.array_equal(controller._predict(observe(4), (2.5, 17.5)), np.array(model.spec.horizons))
+    assert np.array_equal(controller._predict(observe(5), (2.5, 17.5)),
+                          np.array(model.spec.horizons) - 1)
+    assert controller.predicted is not first and len(calls) == 3
+
+
 def test_a_predicted_standstill_away_from_the_goal_turns_the_robot_toward_it():
     # Facing north with the goal 10 m south, the model predicts staying put (it averages turning
     # left and turning right): the planner does not stand there, it turns round and drives.
