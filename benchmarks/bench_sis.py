@@ -1,7 +1,10 @@
 """SIS throughput (particle-steps/s) against a straightforward numpy reference, and the time of a
 full inference of a 5-minute demonstration.
 
-Run: .venv/bin/python benchmarks/bench_sis.py [--plot docs/bench/inference-sis.png]"""
+Run: .venv/bin/python benchmarks/bench_sis.py [--plot docs/bench/inference-sis.png] [--full-only]
+
+``--full-only`` skips the throughput table (a minute of the reference sampler) and times the
+full inference alone: what to run in turn against older code on a shared machine."""
 
 from __future__ import annotations
 
@@ -81,13 +84,15 @@ def full_inference(demo):
     times = {}
     for method in ("ours", "baseline"):
         infer([demo], attribution=net, baseline=method == "baseline", progress=False)  # warm-up
-        best = math.inf
+        best = cpu = math.inf
         for _ in range(3):
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             result = infer([demo], attribution=net, baseline=method == "baseline",
                            config=InferenceConfig(), progress=False)
             best = min(best, time.perf_counter() - start)
-        times[method] = (best, " ".join(result.demos[0].sequence))
+            # CPU seconds too: on a shared machine they move less with the others' load
+            cpu = min(cpu, time.process_time() - start_cpu)
+        times[method] = (best, cpu, " ".join(result.demos[0].sequence))
     return times
 
 
@@ -125,14 +130,10 @@ def stage_times(demo) -> dict[str, float]:
     return out
 
 
-def main() -> None:
-    import sys
-
-    plot = sys.argv[sys.argv.index("--plot") + 1] if "--plot" in sys.argv else None
-    demo = five_minute_trace()
+def print_throughput(demo) -> list:
+    """The throughput table on the first STEPS steps of the demonstration; its rows."""
     xy = np.resize(demo.xy, (STEPS, 2)) if len(demo.t) < STEPS else demo.xy[:STEPS]
     vel = np.resize(demo.velocity[:, :2], (STEPS, 2)) if len(demo.t) < STEPS else demo.velocity[:STEPS, :2]
-    print(f"# SIS benchmark ({platform.machine()}, {platform.python_version()}, {time.strftime('%Y-%m-%d')})")
     print(f"trace: {STEPS} steps of a scripted demonstration on 'mixed'; uniform goal prior for both\n")
     print("| N | ours (M particle-steps/s) | reference (M/s) | speed-up | ours (s) | reference (s) "
           "| mean N_eff/N ours | reference |")
@@ -141,13 +142,23 @@ def main() -> None:
     for n, ours, ref, t_ours, t_ref, e_ours, e_ref in rows:
         print(f"| {n} | {ours / 1e6:.1f} | {ref / 1e6:.2f} | {ours / ref:.1f}x | {t_ours:.2f} | {t_ref:.2f} "
               f"| {e_ours:.3f} | {e_ref:.3f} |")
+    return rows
+
+
+def main() -> None:
+    import sys
+
+    plot = sys.argv[sys.argv.index("--plot") + 1] if "--plot" in sys.argv else None
+    demo = five_minute_trace()
+    print(f"# SIS benchmark ({platform.machine()}, {platform.python_version()}, {time.strftime('%Y-%m-%d')})")
+    rows = None if "--full-only" in sys.argv else print_throughput(demo)
     print(f"\nfull inference of a {demo.duration:.0f} s demonstration ({len(demo.t)} steps), "
           "2,000 particles, shipped attribution network, best of 3:")
-    for method, (seconds, sequence) in full_inference(demo).items():
-        print(f"- {method}: {seconds:.2f} s  (sequence: {sequence})")
+    for method, (seconds, cpu, sequence) in full_inference(demo).items():
+        print(f"- {method}: {seconds:.2f} s, CPU {cpu:.2f} s  (sequence: {sequence})")
     print(f"  route: {' '.join(demo.truth.route)}")
     print("  ours by stage: " + ", ".join(f"{k} {v:.2f} s" for k, v in stage_times(demo).items()))
-    if plot:
+    if plot and rows:
         from inspectlang.plots.inference import throughput_figure
 
         throughput_figure([(r[0], r[1], r[2]) for r in rows], plot)
