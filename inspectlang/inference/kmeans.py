@@ -61,6 +61,8 @@ def kmeans(points: np.ndarray, k: int, n_init: int, seed: int) -> KMeansFit:
 
     Call it under ``single_threaded()`` (as ``segment._kmeans_fits`` does), like KMeans.
     """
+    if len(points) < k:  # as KMeans.fit refuses it
+        raise ValueError(f"n_samples={len(points)} should be >= n_clusters={k}.")
     if lloyd_iter_chunked_dense is None:  # pragma: no cover
         return _sklearn(points, k, n_init, seed)
     x = np.array(points, dtype=np.float64, order="C")  # KMeans works on a copy

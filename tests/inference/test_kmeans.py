@@ -37,3 +37,8 @@ def test_the_points_are_left_as_they_were():
     before = points.copy()
     kmeans(points, 4, n_init=4, seed=0)
     np.testing.assert_array_equal(points, before)
+
+
+def test_more_clusters_than_points_is_refused_as_by_scikit_learn():
+    with pytest.raises(ValueError, match="should be >= n_clusters"):
+        kmeans(goal_like(6, 3), 4, n_init=4, seed=0)
