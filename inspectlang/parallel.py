@@ -155,19 +155,27 @@ def _in_processes(fn, inputs, workers: int, worker_init, chunk) -> Iterator[tupl
     """A spawned process pool (never fork a process that holds torch threads), one task per
     chunk of inputs. Workers ignore Ctrl-C: the main process alone handles it and stops them
     at once."""
-    import multiprocessing
     from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 
     if not inputs:
         return
     size = auto_chunk(len(inputs), workers) if chunk == "auto" else chunk
     tasks = chunks(inputs, size)
-    pool = ProcessPoolExecutor(max_workers=min(workers, len(tasks)), initializer=_local_init,
-                               initargs=(worker_init,),
-                               mp_context=multiprocessing.get_context("spawn"))
+    context = _spawn_context()  # knows every worker the pool starts, even one half started
+    slots = min(workers, len(tasks))
+    pool = None
     finished = False
     try:
-        futures = {pool.submit(run_chunk, fn, items): first for first, items in tasks}
+        with _workers_starting():
+            pool = ProcessPoolExecutor(max_workers=slots, initializer=_local_init,
+                                       initargs=(worker_init,), mp_context=context)
+        futures = {}
+        for first, items in tasks:
+            if len(context.processes) < slots:  # this submit may start a worker
+                with _workers_starting():
+                    futures[pool.submit(run_chunk, fn, items)] = first
+            else:
+                futures[pool.submit(run_chunk, fn, items)] = first
         pending = set(futures)
         while pending:
             done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -179,46 +187,159 @@ def _in_processes(fn, inputs, workers: int, worker_init, chunk) -> Iterator[tupl
     finally:
         if finished:
             pool.shutdown(wait=True)
-        else:
-            with interrupts_ignored():
-                _stop(pool)
+        elif pool is not None:
+            _stop_surely(pool, context)
 
 
 def _local_init(worker_init) -> None:
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    if hasattr(signal, "pthread_sigmask"):  # it started blocked (_workers_starting)
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
     if worker_init is not None:
         worker_init()
 
 
-def _stop(pool) -> None:
-    """Cancel what has not started and stop the workers now (not after their current task)."""
-    processes = list((getattr(pool, "_processes", None) or {}).values())
+def _spawn_context():
+    """The spawn context for one pool, with a list of every worker process made through it
+    (``.processes``): the pool's own books miss a worker whose start was cut short."""
+    from multiprocessing.context import SpawnContext, SpawnProcess
+
+    class Context(SpawnContext):
+        def __init__(self):
+            super().__init__()
+            self.processes: list = []
+
+        def Process(self, *args, **kwargs):  # noqa: N802 (multiprocessing's name)
+            process = SpawnProcess(*args, **kwargs)
+            self.processes.append(process)
+            return process
+
+    return Context()
+
+
+@contextmanager
+def _workers_starting():
+    """Around a step that may start a worker process. Ctrl-C is held back and raised when the
+    step ends: cut short, the step would leave a worker running that the pool does not know
+    of, which nothing stops (or which Python waits for at exit, for ever). And the worker
+    starts with SIGINT blocked, until its init ignores it (``_local_init``): a terminal's
+    Ctrl-C reaches the whole process group, a worker still starting up included."""
+    import signal
+    import threading
+
+    block = hasattr(signal, "pthread_sigmask")
+    if threading.current_thread() is not threading.main_thread() \
+            or signal.getsignal(signal.SIGINT) is None:  # not raised here; or not Python's to set
+        if block:
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            if block:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
+        return
+    pressed = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
+    try:
+        if block:
+            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+        try:
+            yield
+        finally:
+            if block:
+                signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending Ctrl-C comes now
+    finally:
+        _put_back(previous)  # runs a Ctrl-C still pending (noted) first
+    if pressed:
+        signal.raise_signal(signal.SIGINT)  # as if pressed now: KeyboardInterrupt, as a rule
+
+
+STOP_GRACE = 3.0  # seconds a stopped worker has to exit after SIGTERM before it is killed
+
+
+def _stop_surely(pool, context) -> None:
+    """:func:`_stop` with Ctrl-C held off, carried through even when Ctrl-C is pressed again
+    before it is held off; a press it had to catch is raised once the workers have stopped."""
+    pressed = False
+    while True:
+        try:
+            with interrupts_ignored():
+                _stop(pool, context)
+            break
+        except KeyboardInterrupt:
+            pressed = True  # _stop may run again: every step of it may
+    if pressed:
+        raise KeyboardInterrupt
+
+
+def _stop(pool, context) -> None:
+    """Cancel what has not started and stop the workers now (not after their current task):
+    every worker made through ``context``, whether or not the pool knew of it; SIGTERM, then
+    SIGKILL for one still running ``STOP_GRACE`` s later (it ignores or handles SIGTERM). The
+    pool's manager thread is joined, so none is left to Python's exit, where a second Ctrl-C
+    would interrupt Python's own shutdown with a traceback."""
+    import time
+    from multiprocessing.connection import wait
+
+    manager = getattr(pool, "_executor_manager_thread", None)  # shutdown forgets it
     pool.shutdown(wait=False, cancel_futures=True)
-    for process in processes:
-        if process.is_alive():
-            process.terminate()
-    for process in processes:
-        process.join()
-    pool.shutdown(wait=True)  # joins the pool's manager thread now, not at exit (where a second
-    #                           Ctrl-C would interrupt Python's own shutdown with a traceback)
+    deadline = time.monotonic() + STOP_GRACE
+    stopped: list = []
+    while True:
+        new = [p for p in list(context.processes)  # a copy: the manager thread may add one
+               if getattr(p, "_popen", None) is not None and p not in stopped]
+        for process in new:
+            process.terminate()  # nothing if it has exited
+        running = {p.sentinel: p for p in new if p.exitcode is None}
+        if running:
+            exited = wait(list(running), max(0.0, deadline - time.monotonic()))
+            for sentinel in set(running) - set(exited):
+                running[sentinel].kill()
+        for process in new:
+            process.join(timeout=max(0.0, deadline - time.monotonic()) + 1.0)
+        stopped += new
+        if manager is not None:  # its workers gone, it ends at once
+            manager.join(timeout=max(0.0, deadline - time.monotonic()) + 1.0)
+        if not new:  # else the manager may have started a worker meanwhile: stop that one too
+            break
 
 
 @contextmanager
 def interrupts_ignored():
-    """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers)."""
+    """Hold Ctrl-C off while cleaning up (only the main thread may change signal handlers).
+    A Ctrl-C still pending as the block begins (pressed again while the first unwound to
+    here) is taken as one pressed in the block."""
     import signal
     import threading
 
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    while True:
+        try:
+            previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # first runs one pending
+            break
+        except KeyboardInterrupt:
+            continue
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        _put_back(previous)
+
+
+def _put_back(handler) -> None:
+    """SIGINT's handler set back to ``handler``. ``signal.signal`` first runs the handlers of
+    signals pending, and when one raises (a test's timeout, say) it sets nothing: set it then
+    all the same, and let that exception go on, or Ctrl-C stays ignored for good."""
+    import signal
+
+    try:
+        signal.signal(signal.SIGINT, handler)
+    except BaseException:
+        signal.signal(signal.SIGINT, handler)  # the handler that raised has run
+        raise
 
 
 # --- ray ---------------------------------------------------------------------------------

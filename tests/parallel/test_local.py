@@ -129,14 +129,238 @@ def test_ctrl_c_stops_the_worker_processes_at_once():
     import threading
     import time
 
-    # Python's own Ctrl-C handler for the test, whatever an earlier test in this process left
-    # (in the suite, one sometimes left Ctrl-C ignored, and no KeyboardInterrupt came).
+    # Python's own Ctrl-C handler for the test, whatever this process was started with: a shell
+    # without job control starts `cmd &` with SIGINT ignored, and so every process below it,
+    # xdist's workers too (then no KeyboardInterrupt came). No test leaves it changed any more
+    # (tests/conftest.py checks), and interrupts_ignored puts it back even when that raises.
     previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    press = threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT))
     try:
         started = time.monotonic()
-        threading.Timer(3.0, os.kill, (os.getpid(), signal.SIGINT)).start()
+        press.start()
         with pytest.raises(KeyboardInterrupt):
             list(parallel.imap(time.sleep, [60, 60, 60], workers=2))
         assert time.monotonic() - started < 30  # not after the running tasks' 60 s
     finally:
+        press.cancel()  # a test that failed early must not leave a Ctrl-C to a later test
         signal.signal(signal.SIGINT, previous)
+
+
+# --- Ctrl-C at the worst moments: no worker may outlive it --------------------------------
+
+_SCENARIO = """\
+import multiprocessing, signal, sys, time
+from inspectlang import parallel
+import multiprocessing.popen_spawn_posix as popen
+import multiprocessing.process as process
+
+if __name__ == "__mp_main__" and {slow_worker}:  # a worker importing this file: a slow start
+    time.sleep(1.5)
+
+
+def delay():  # where the parent is told to press Ctrl-C (once the worker has started up)
+    print("now", flush=True)
+    time.sleep(2.5)
+
+
+if __name__ == "__main__":
+    # Python's own Ctrl-C, as from a terminal, whatever the suite's launcher left (a shell
+    # without job control starts `cmd &` with SIGINT ignored, and so every process below it)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    if {slow_worker}:  # the workers have time to die of Ctrl-C before they are stopped
+        terminate = process.BaseProcess.terminate
+        process.BaseProcess.terminate = lambda self: (time.sleep(0.5), terminate(self))
+    if {where!r} == "start":  # the worker started, not yet in the pool's books
+        start = process.BaseProcess.start
+        process.BaseProcess.start = lambda self: (start(self), delay())
+    elif {where!r} == "launch":  # the child launched, not yet in multiprocessing's books
+        launch = popen.Popen._launch
+        popen.Popen._launch = lambda self, obj: (launch(self, obj), delay())
+    print("started", flush=True)
+    try:
+        for _ in parallel.imap(time.sleep, [60, 60, 60], workers=2):
+            pass
+    except KeyboardInterrupt:
+        print("interrupted", len(multiprocessing.active_children()), flush=True)
+        sys.exit(130)
+"""
+
+
+def _interrupted_scenario(tmp_path, where: str, slow_worker: bool = False):
+    """Run the scenario in a session of its own and Ctrl-C it 1.5 s after it says "now"
+    (``where`` names the moment), or else (``slow_worker``) 0.8 s in, while the workers are
+    still starting up, to the whole process group, as a terminal does. Returns (returncode,
+    stdout, stderr, seconds from Ctrl-C to exit, processes of the session still running)."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = tmp_path / "interrupted.py"
+    script.write_text(_SCENARIO.format(where=where, slow_worker=slow_worker), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    try:
+        assert proc.stdout.readline().strip() == "started"
+        if slow_worker:
+            time.sleep(0.8)
+            started = time.monotonic()
+            os.killpg(proc.pid, signal.SIGINT)
+        else:
+            assert proc.stdout.readline().strip() == "now"
+            time.sleep(1.5)  # the worker is waiting for a task by now
+            started = time.monotonic()
+            proc.send_signal(signal.SIGINT)
+        try:
+            out, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:  # it hung, or a worker holds its output open
+            out, err = "(hung)", ""
+        took = time.monotonic() - started
+        deadline = time.monotonic() + 5  # multiprocessing's resource tracker ends once every
+        while _session_processes(proc.pid) and time.monotonic() < deadline:  # process using
+            time.sleep(0.1)  # it has, a moment after them
+        return proc.returncode, out, err, took, _session_processes(proc.pid)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.wait()
+
+
+def _session_processes(session: int) -> list[str]:
+    """The processes of a session still running (zombies, which its parent no longer reaps
+    once it has exited, are not running)."""
+    from pathlib import Path
+
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            if int(fields[3]) == session and fields[0] != "Z":  # fields: state, ppid, pgrp, sid
+                found.append(f"{entry.name} {(entry / 'cmdline').read_bytes()[:80]!r}")
+        except (OSError, IndexError, ValueError):
+            pass
+    return found
+
+
+LINUX = pytest.mark.skipif(__import__("sys").platform != "linux",
+                           reason="process groups, SIGINT, /proc")
+
+
+@LINUX
+@pytest.mark.parametrize("where", ["start", "launch"])
+def test_ctrl_c_while_a_worker_is_being_started_leaves_no_worker(tmp_path, where):
+    """Ctrl-C cut the pool's start of a worker in two: the worker ran on, in nobody's books,
+    and either Python waited for it at exit for ever ("start") or it outlived the command
+    ("launch"). Ctrl-C is now held back until the worker is in the pool's books."""
+    rc, out, err, took, left = _interrupted_scenario(tmp_path, where)
+    assert (rc, out.split()) == (130, ["interrupted", "0"]) and "Traceback" not in err, err
+    assert took < 15 and left == [], (took, left)
+
+
+@LINUX
+def test_a_terminals_ctrl_c_while_workers_start_up_stops_them_quietly(tmp_path):
+    """A terminal's Ctrl-C reaches the workers too; one still starting up (before its init
+    ignores Ctrl-C) died of it with a traceback. Workers now start with SIGINT blocked."""
+    rc, out, err, took, left = _interrupted_scenario(tmp_path, "none", slow_worker=True)
+    assert (rc, out.split()) == (130, ["interrupted", "0"]) and "Traceback" not in err, err
+    assert took < 15 and left == [], (took, left)
+
+
+def ignore_sigterm(folder):
+    """A worker's init that ignores SIGTERM (as code with a handler of its own may), then says
+    it is ready."""
+    import os
+    import signal
+    from pathlib import Path
+
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    (Path(folder) / str(os.getpid())).touch()
+
+
+@pytest.mark.timeout(60)
+def test_ctrl_c_kills_a_worker_that_ignores_sigterm(tmp_path):
+    """_stop waited for ever for a worker that ignores SIGTERM; it is now killed."""
+    import functools
+    import multiprocessing
+    import os
+    import signal
+    import threading
+    import time
+
+    done = threading.Event()
+
+    def press_when_ready():  # Ctrl-C once both workers ignore SIGTERM
+        deadline = time.monotonic() + 30
+        while len(list(tmp_path.iterdir())) < 2 and time.monotonic() < deadline:
+            if done.wait(0.05):
+                return  # the test is over: no Ctrl-C for a later one
+        os.kill(os.getpid(), signal.SIGINT)
+
+    before = set(multiprocessing.active_children())
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
+    presser = threading.Thread(target=press_when_ready, daemon=True)
+    try:
+        presser.start()
+        with pytest.raises(KeyboardInterrupt):
+            list(parallel.imap(time.sleep, [60, 60], workers=2,
+                               worker_init=functools.partial(ignore_sigterm, str(tmp_path))))
+        stopped = time.monotonic()
+    finally:
+        done.set()
+        presser.join()
+        signal.signal(signal.SIGINT, previous)
+    pids = [int(p.name) for p in tmp_path.iterdir()]
+    assert len(pids) == 2
+    assert set(multiprocessing.active_children()) - before == set()
+    for pid in pids:  # reaped: not even a zombie of this process is left
+        with pytest.raises(ChildProcessError):
+            os.waitpid(pid, os.WNOHANG)
+    assert time.monotonic() - stopped < 5
+
+
+def test_a_ctrl_c_pressed_again_before_it_is_held_off_still_stops_the_workers(monkeypatch):
+    """Pressed twice, Ctrl-C once came again while the first unwound, before _stop held it
+    off: _stop never ran and the workers were left running. It runs (again) to the end, and
+    the second Ctrl-C is raised after."""
+    calls = []
+
+    def stop(pool, context):
+        calls.append(pool)
+        if len(calls) == 1:
+            raise KeyboardInterrupt  # as a Ctrl-C pending when it began
+
+    monkeypatch.setattr(parallel, "_stop", stop)
+    with pytest.raises(KeyboardInterrupt):
+        parallel._stop_surely("pool", "context")
+    assert calls == ["pool", "pool"]
+
+
+def test_ctrl_c_is_not_left_ignored_when_putting_its_handler_back_raises():
+    """``signal.signal`` first runs the handlers of signals pending; when one raises (a test's
+    timeout, say), it sets nothing, and Ctrl-C stayed ignored for the rest of the process."""
+    import signal
+
+    real, calls = signal.signal, []
+
+    def signal_with_a_pending_handler_raising(signum, handler):
+        calls.append(handler)
+        if len(calls) == 2:  # putting the handler back
+            raise RuntimeError("a pending signal's handler raised")
+        return real(signum, handler)
+
+    before = signal.getsignal(signal.SIGINT)
+    signal.signal = signal_with_a_pending_handler_raising
+    try:
+        with pytest.raises(RuntimeError, match="pending"):
+            with parallel.interrupts_ignored():
+                assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    finally:
+        signal.signal = real
+    assert signal.getsignal(signal.SIGINT) is before and len(calls) == 3
