@@ -26,6 +26,9 @@ models: $(STAMP)
 	# Three more DAgger rounds on 40 new layouts, under today's planner (docs/benchmarks.md).
 	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 3 \
 		--dagger-episodes 120 --epochs 4 --seed 1
+	# Two more on 40 new layouts with the clearance term of the loss (docs/benchmarks.md).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
+		--dagger-episodes 120 --epochs 4 --seed 2 --clearance 5
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

@@ -80,7 +80,7 @@ def register(sub) -> None:
                        help="how close counts for --obstacle-weight, in m (default 1.5)")
     train.add_argument("--clearance", type=float, default=None, metavar="W",
                        help="shared model: weight of the loss term that keeps predicted paths "
-                            "the operator's 0.8 m from what is solid in the crop (default 0: "
+                            "the operator's 0.8 m from what is solid in the crop (default 5; 0: "
                             "the squared error alone)")
     train.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
                        help="share of training crops given 1 m notches of floor in a wall "

@@ -78,8 +78,9 @@ class TrainConfig:
     every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
     # Weight of the shared model's clearance term (control.clearance): predicted points closer
     # to anything solid in the crop than the operator's 0.8 m, and than the label's own point,
-    # cost the squared shortfall. 0 is the mean squared error alone.
-    clearance: float = 0.0
+    # cost the squared shortfall. 0 is the mean squared error alone. At 5 and 20 the models alone
+    # touched an obstacle in 6 % of held-out transitions, against 13 % at 0 (docs/benchmarks.md).
+    clearance: float = 5.0
     # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
