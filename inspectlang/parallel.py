@@ -155,18 +155,20 @@ def _in_processes(fn, inputs, workers: int, worker_init, chunk) -> Iterator[tupl
     """A spawned process pool (never fork a process that holds torch threads), one task per
     chunk of inputs. Workers ignore Ctrl-C: the main process alone handles it and stops them
     at once."""
-    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-
     if not inputs:
         return
     size = auto_chunk(len(inputs), workers) if chunk == "auto" else chunk
     tasks = chunks(inputs, size)
-    context = _spawn_context()  # knows every worker the pool starts, even one half started
     slots = min(workers, len(tasks))
     pool = None
     finished = False
     try:
+        # The imports too: Python swallows a KeyboardInterrupt raised in the import system's
+        # own clean-up (a weakref callback), and the batch would run on as if not pressed.
         with _workers_starting():
+            from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+
+            context = _spawn_context()  # knows every worker the pool starts, half started too
             pool = ProcessPoolExecutor(max_workers=slots, initializer=_local_init,
                                        initargs=(worker_init,), mp_context=context)
         futures = {}
