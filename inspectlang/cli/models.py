@@ -25,6 +25,9 @@ def register(sub) -> None:
                              "training rigs, with DAgger (simulator data only)")
     parser.add_argument("--layouts", type=int, default=48,
                         help="--shared: generated layouts (default 48)")
+    parser.add_argument("--scatter", type=int, default=6, metavar="K",
+                        help="--shared: obstacles scattered on the route of each generated layout "
+                             "(K, K + 2 and K / 2 in turn; default 6)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
@@ -84,9 +87,10 @@ def _shared_prior(args, out: Path) -> int:
     from inspectlang.control.train import TrainConfig
     from inspectlang.errors import UsageError
 
-    if min(args.layouts, args.dagger_episodes) < 1 or args.dagger_rounds < 0:
-        raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds 0 or more")
-    config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=6,
+    if min(args.layouts, args.dagger_episodes) < 1 or min(args.dagger_rounds, args.scatter) < 0:
+        raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds and "
+                         "--scatter 0 or more")
+    config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance)
@@ -101,6 +105,7 @@ def _shared_prior(args, out: Path) -> int:
     model.training["command"] = earlier + (
         f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
+        + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
