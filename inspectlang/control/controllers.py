@@ -335,6 +335,13 @@ def predict_points(model, observation: Observation, goal) -> np.ndarray:
     return pose[:2] + model.predict(observation.crop[None], state)[0]
 
 
+# `mpc` asks the model every other step (5 Hz) and re-plans every step: on the held-out rigs it
+# completed 90 of 90 runs with no contact either way, and the loop runs about 1.3 times as fast.
+# `mpc-raw`, the measure of the models alone, asks every step: with nothing else to steer by, a
+# reference 0.1 s old cost it about 5 of 90 runs (docs/benchmarks.md, ninth session).
+MPC_PREDICT_EVERY = 2
+
+
 class MPPIController(Controller):
     """Receding-horizon control (MPPI, ``control.mppi``) toward the model's predicted path.
 
@@ -356,7 +363,7 @@ class MPPIController(Controller):
 
         self.model = model
         self.avoid = avoid
-        self.config = config or MPPIConfig()
+        self.config = config or MPPIConfig(predict_every=MPC_PREDICT_EVERY if avoid else 1)
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
         # The planner reads only the distance field round the robot, which it slices from the
