@@ -4,7 +4,9 @@
 
 Prints, for each controller, control steps per second and the multiple of real time (a step
 is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
-time of one `mpc` step goes (mean ms per step of each part). Each controller runs the program
+time of one `mpc` step goes (mean ms per step of each part; the model's share is per step, so
+it is halved when `mpc` asks the model every other step). ``--predict-every N`` overrides how
+often `mpc` asks the model, for an A/B in one checkout. Each controller runs the program
 twice in the same process: the figures are the second run's, and "first run" is the wall time
 of the first, which also pays the process's one-off start-up (loading the compiled numba
 kernels, rendering the deck's views and distance field, loading the models).
@@ -28,8 +30,16 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--controllers", nargs="+",
                         default=["mpc", "mpc-raw", "mpc-veto", "proportional-clear", "proportional"])
+    parser.add_argument("--predict-every", type=int, default=None, metavar="N",
+                        help="mpc asks the model every N-th step (default: "
+                             "controllers.MPC_PREDICT_EVERY)")
     args = parser.parse_args()
     torch.set_num_threads(1)
+    from inspectlang.control import controllers
+
+    if args.predict_every is not None:  # what `mpc` is made with, for an A/B in one checkout
+        controllers.MPC_PREDICT_EVERY = args.predict_every
+    print(f"{args.rig}; mpc asks the model every {controllers.MPC_PREDICT_EVERY} step(s)\n")
     from inspectlang.interpreter import Limits, run
     from inspectlang.stdlib import __file__ as stdlib_file
 
@@ -70,17 +80,20 @@ def profile(args) -> None:
     controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, seed=0)
     parts = defaultdict(float)
     steps = 200
-    for _ in range(steps):
+    every = controller.config.predict_every
+    for k in range(steps):
         t0 = time.perf_counter()
         pose, velocity = tuple(sim.pose), tuple(sim.velocity)
         scene = sim.scene  # what the interpreter hands the planner (no crop: needs_crop is False)
         t1 = time.perf_counter()
         observation = Observation(sim.time, pose, velocity, None, scene)
-        points = predict_points(model, observation, (goal.x, goal.y))
+        if k % every == 0:
+            points = predict_points(model, observation, (goal.x, goal.y))
         t2 = time.perf_counter()
         field = mppi.DistanceField.of(field_window(scene, pose, FIELD_WINDOW), pose, 0.1)
         t3 = time.perf_counter()
-        reference = mppi.reference_path(np.asarray(pose), points, model.spec.horizons,
+        reference = mppi.reference_path(np.asarray(pose), points,
+                                        np.asarray(model.spec.horizons) - k % every,
                                         controller.config.horizon, controller.config.dt)
         state = (pose[0], pose[1], pose[2], float(np.hypot(velocity[0], velocity[1])), velocity[2])
         command = controller.planner.step(state, reference, (goal.x, goal.y), goal.radius, field)
@@ -93,6 +106,7 @@ def profile(args) -> None:
             parts[name] += dt
         if controller.arrived(sim.pose):
             break
+    steps = k + 1  # the mean is over the steps driven, which end on arrival
     total = sum(parts.values())
     print(f"\nOne mpc step ({steps} steps of {a} -> {b} on {args.rig}): {1000 * total / steps:.2f} ms")
     for name, seconds in parts.items():
