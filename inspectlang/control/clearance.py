@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 
 MARGIN = 0.8  # m from the robot's centre: the operator's own clearance (sim.operator)
-INTERPOLATE = 4  # points per leg between predicted horizons, the robot's position included
+INTERPOLATE = 4  # points read per leg of the path (robot -> 1 s -> ... -> 5 s), its end included
 FAR = 1.2  # m: distances outside are exact to here and clipped beyond (the loss reads <= MARGIN)
 INSIDE = 0.6  # m: distances inside what is solid, clipped (they only point the way out)
 
@@ -38,30 +38,30 @@ def signed_fields(crops: np.ndarray, resolution: float, chunk: int = 512) -> np.
     with torch.no_grad():
         for first in range(0, len(crops), chunk):
             solid = torch.from_numpy(crops[first:first + chunk, 0] > 0)
-            outside = _truncated_distance(solid, reach, pad_with=False)
-            inside = _truncated_distance(~solid, depth, pad_with=False) if depth else 0
+            outside = _truncated_distance(solid, reach)
+            inside = _truncated_distance(~solid, depth) if depth else 0
             field = (outside - inside) * resolution
             out[first:first + chunk] = field.clamp(-INSIDE, FAR).numpy().astype(np.float16)
     return out
 
 
-def _truncated_distance(mask: torch.Tensor, reach: int, pad_with: bool) -> torch.Tensor:
+def _truncated_distance(mask: torch.Tensor, reach: int) -> torch.Tensor:
     """(N, S, S) Euclidean distance (pixels) from each pixel to the nearest True pixel of
-    ``mask``, exact up to ``reach`` pixels and ``reach`` beyond. The squared distance is
+    ``mask`` (beyond the crop nothing is), exact up to ``reach`` pixels and ``reach`` beyond. The squared distance is
     separable, min over columns then over rows of k^2 + the other axis' part (Felzenszwalb and
     Huttenlocher), each pass a minimum over 2 * reach + 1 shifts: cheap for a small reach and
     vectorised over the whole batch, where scipy's transform runs crop by crop."""
     big = float(reach * reach + 1)
     cost = torch.where(mask, 0.0, big)
-    squared = _min_plus_shifts(_min_plus_shifts(cost, reach, pad_with, big).transpose(-1, -2),
-                               reach, pad_with, big).transpose(-1, -2)
+    squared = _min_plus_shifts(_min_plus_shifts(cost, reach, big).transpose(-1, -2),
+                               reach, big).transpose(-1, -2)
     return squared.clamp(max=big - 1).sqrt()
 
 
-def _min_plus_shifts(cost: torch.Tensor, reach: int, pad_with: bool, big: float) -> torch.Tensor:
-    """min over |k| <= reach of cost[..., j + k] + k^2, along the last axis."""
+def _min_plus_shifts(cost: torch.Tensor, reach: int, big: float) -> torch.Tensor:
+    """min over |k| <= reach of cost[..., j + k] + k^2, along the last axis (``big`` beyond it)."""
     size = cost.shape[-1]
-    padded = F.pad(cost, (reach, reach), value=0.0 if pad_with else big)
+    padded = F.pad(cost, (reach, reach), value=big)
     best = padded[..., reach:reach + size].clone()
     for k in range(1, reach + 1):
         torch.minimum(best, padded[..., reach + k:reach + k + size] + k * k, out=best)
