@@ -345,8 +345,9 @@ MPC_PREDICT_EVERY = 2
 class MPPIController(Controller):
     """Receding-horizon control (MPPI, ``control.mppi``) toward the model's predicted path.
 
-    Every step: the model predicts where the robot will be 1-5 s ahead (the learned
-    reference); the planner samples control sequences over the robot's dynamics and keeps
+    The model predicts where the robot will be 1-5 s ahead (the learned reference; every
+    ``predict_every``-th step, the last prediction standing in between); every step the planner
+    samples control sequences over the robot's dynamics and keeps
     the weighted best, scored on tracking that reference, keeping the robot's rectangle clear
     of the occupied pixels of the north-up crop, progress to ``b`` and smoothness. Within the
     capture radius it drives at ``b`` itself.
