@@ -31,6 +31,7 @@ models: $(STAMP)
 		--dagger-episodes 120 --epochs 4 --seed 2 --clearance 5
 
 bench: $(STAMP)
+	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 # Mutation testing of the core, not part of `test`: mutmut in snapshots of HEAD under /tmp,

@@ -1,6 +1,6 @@
 """Speed of the control loop per controller, and the profile of one MPPI step.
 
-    .venv/bin/python benchmarks/bench_mppi.py --library tour-out/train/library [--steps 600]
+    .venv/bin/python benchmarks/bench_mppi.py [--library tour-out/train/library] [--steps 600]
 
 Prints, for each controller, control steps per second and the multiple of real time (a step
 is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
@@ -25,7 +25,8 @@ import torch
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--library", required=True, type=Path)
+    parser.add_argument("--library", type=Path, default=Path("tour-out/train/library"),
+                        help="a trained library (default: the tour's, tour-out/train/library)")
     parser.add_argument("--rig", default="heldout_crossing")
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--controllers", nargs="+",
@@ -34,6 +35,8 @@ def main() -> None:
                         help="mpc asks the model every N-th step (default: "
                              "controllers.MPC_PREDICT_EVERY)")
     args = parser.parse_args()
+    if not (args.library / "library.toml").is_file():
+        parser.error(f"no trained library at {args.library}: run `make tour` first, or give --library")
     torch.set_num_threads(1)
     from inspectlang.control import controllers
 
