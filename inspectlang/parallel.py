@@ -231,31 +231,36 @@ def _workers_starting():
     import signal
     import threading
 
-    block = hasattr(signal, "pthread_sigmask")
     if threading.current_thread() is not threading.main_thread() \
             or signal.getsignal(signal.SIGINT) is None:  # not raised here; or not Python's to set
-        if block:
-            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
+        with _sigint_blocked():
             yield
-        finally:
-            if block:
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)
         return
     pressed = []
     previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
     try:
-        if block:
-            mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
-        try:
+        with _sigint_blocked():  # on leaving, a pending Ctrl-C comes (and is noted)
             yield
-        finally:
-            if block:
-                signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending Ctrl-C comes now
     finally:
         _put_back(previous)  # runs a Ctrl-C still pending (noted) first
     if pressed:
         signal.raise_signal(signal.SIGINT)  # as if pressed now: KeyboardInterrupt, as a rule
+
+
+@contextmanager
+def _sigint_blocked():
+    """SIGINT blocked in this thread (so in the processes it starts) for the duration, where the
+    platform can block signals; the mask as it was afterwards."""
+    import signal
+
+    if not hasattr(signal, "pthread_sigmask"):
+        yield
+        return
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)
 
 
 STOP_GRACE = 3.0  # seconds a stopped worker has to exit after SIGTERM before it is killed
