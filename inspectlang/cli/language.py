@@ -159,17 +159,18 @@ def expand_command(args) -> int:
     """Print the goals the program's dry run executes, in order."""
     from inspectlang.language.expand import expand
     from inspectlang.language.formatting import load_program
-    from inspectlang.library import ORIGIN
 
     program = load_program(args.file)
-    durations, start = None, ORIGIN
+    # Without a library, expand()'s defaults: 1 s per execute, from the library's ORIGIN (the
+    # library module, with tomllib, is imported only for --library: it costs start-up time).
+    run = {}
     if args.library:
         from inspectlang.library import Library
 
         library = Library.load(args.library)
-        durations, start = library.durations(), library.start
+        run = {"durations": library.durations(), "start": library.start}
     try:
-        goals = expand(program, durations, start=start, limit=args.limit)
+        goals = expand(program, limit=args.limit, **run)
     except ExpansionError as err:
         raise _located(err, args.file) from None
     print(" ".join(goals))

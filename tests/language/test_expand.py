@@ -163,3 +163,13 @@ def test_each_rule_of_the_language(program, label):
     with pytest.raises(InvalidProgramError) as info:
         expand(program)
     assert label in [e.label for e in info.value.errors]
+
+
+def test_the_default_start_is_the_librarys_origin():
+    """`inspectlang expand` without --library leaves ``start`` to this default (so that it need
+    not import the library module)."""
+    import inspect
+
+    from inspectlang.library import ORIGIN
+
+    assert inspect.signature(expand).parameters["start"].default == ORIGIN
