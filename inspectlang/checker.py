@@ -22,9 +22,10 @@ from __future__ import annotations
 import dataclasses
 import gc
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path
 
+from inspectlang._dataclasses import dataclass
 from inspectlang.errors import (
     Diagnostic, ErrorGroup, InspectError, UsageError, capped_line, split_lines,
 )

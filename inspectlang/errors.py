@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import dataclasses
 import re
-from dataclasses import dataclass
 from typing import Sequence
+
+from inspectlang._dataclasses import dataclass
 
 
 @dataclass(frozen=True)

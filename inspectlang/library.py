@@ -6,11 +6,12 @@ import math
 import os
 import re
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import field
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any, Iterable, Iterator
 
 from inspectlang import tomlfile
+from inspectlang._dataclasses import dataclass
 from inspectlang.errors import LibraryError
 from inspectlang.fileio import folder_lock, write_atomic
 from inspectlang.words import natural_key

@@ -9,8 +9,9 @@ from __future__ import annotations
 
 import re
 import tomllib
-from dataclasses import dataclass
 from typing import Any, Callable
+
+from inspectlang._dataclasses import dataclass
 
 # --- syntax errors ----------------------------------------------------------------------------
 

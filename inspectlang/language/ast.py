@@ -13,17 +13,18 @@ is hashable.
 from __future__ import annotations
 
 from dataclasses import KW_ONLY, field, fields
-from dataclasses import dataclass as _dataclass
 from operator import attrgetter
 from typing import Union
 
+from inspectlang._dataclasses import dataclass as _dataclass
 from inspectlang.errors import SourcePos
 
 # Every class is a frozen dataclass whose ``==``, ``hash`` and ``repr`` are the shared ones of
 # ``_Value`` below rather than methods generated for each class: the dataclass module compiles
 # every generated method with ``exec`` at import, and those 108 (for 18 classes) were the
 # largest part of the start-up of ``fmt``, ``check`` and ``expand``. ``__init__`` and the frozen
-# ``__setattr__``/``__delattr__`` are still generated (doing without them cost memory per node).
+# ``__setattr__``/``__delattr__`` are still generated (doing without them cost memory per node);
+# their code comes compiled from the user's cache folder after the first run (_dataclasses.py).
 # Equality and hashing use the same fields as ``@dataclass(frozen=True)``'s would. Every class
 # has a docstring: without one, the dataclass module writes one from ``inspect.signature``.
 def dataclass(cls):

@@ -6,9 +6,9 @@ import os
 import re
 import stat
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
+from inspectlang._dataclasses import dataclass
 from inspectlang.errors import UsageError
 from inspectlang.language.ast import Program
 from inspectlang.language.parser import parse

@@ -16,13 +16,13 @@ import operator
 import re
 import threading
 from contextlib import contextmanager
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable
 
 from lark import Transformer
 from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedToken
 
+from inspectlang._dataclasses import dataclass
 from inspectlang.cachedir import cached_lark
 from inspectlang.errors import ErrorGroup, InspectError, ParseError, SourcePos
 from inspectlang.language import semantic

@@ -11,8 +11,9 @@ from __future__ import annotations
 import math
 import re
 import sys
-from dataclasses import dataclass, field
+from dataclasses import field
 
+from inspectlang._dataclasses import dataclass
 from inspectlang.errors import InspectError, SemanticError
 from inspectlang.language.ast import (
     COMPARE_OPS, And, Break, Call, Compare, Const, Def, Execute, If, Node, Not, Or,
