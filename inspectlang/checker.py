@@ -121,10 +121,12 @@ def classify_moves(program: Program, library: Library, limit: int = 200_000) -> 
 
 # --- the analysis ---------------------------------------------------------------------
 
-# A block's summary for a non-empty entry set E: it falls through with
-# (E if pass_fall else 0) | fall, and leaves by break with (E if pass_break else 0) | brk.
 @dataclass(frozen=True)
 class _Summary:
+    """A block's summary for a non-empty entry set E: it falls through with
+    (E if pass_fall else 0) | fall, and leaves by break with (E if pass_break else 0) | brk.
+    (The docstring also spares the dataclass module writing one with inspect.signature.)"""
+
     pass_fall: bool
     fall: int
     pass_break: bool

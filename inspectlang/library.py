@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import re
@@ -13,7 +14,6 @@ from typing import Any, Iterable, Iterator
 from inspectlang import tomlfile
 from inspectlang._dataclasses import dataclass
 from inspectlang.errors import LibraryError
-from inspectlang.fileio import folder_lock, write_atomic
 from inspectlang.words import natural_key
 
 FILENAME = "library.toml"
@@ -86,7 +86,9 @@ class Library:
             )
         raw = file.read_bytes()
         try:
-            text = raw.decode("utf-8-sig")  # an editor's byte-order mark is not TOML
+            # An editor's byte-order mark is not TOML. Removed as the "utf-8-sig" codec removes
+            # it (a bad byte's offset counts from after it), without importing that codec.
+            text = (raw[3:] if raw.startswith(b"\xef\xbb\xbf") else raw).decode("utf-8")
         except UnicodeDecodeError as err:
             raise LibraryError(f"not UTF-8 text (byte {err.start})", file=str(file),
                                hint="save the library as UTF-8 TOML") from None
@@ -194,6 +196,8 @@ class Library:
         are merged onto the file as it is now (a three-way merge against what was
         loaded), so two ``train`` runs on one library keep each other's models.
         """
+        from inspectlang.fileio import write_atomic  # only for writing: start-up time
+
         target = Path(folder) / FILENAME
         with library_lock(folder, purpose="saving library.toml"):
             write_atomic(target, self._merged_onto(target).to_toml())
@@ -249,6 +253,8 @@ def library_lock(folder: str | os.PathLike, *, wait: float = 60.0,
     stops at once with a LibraryError naming the process in the way. ``purpose`` is what
     that message says the holder is doing.
     """
+    from inspectlang.fileio import folder_lock  # only for writing: start-up time
+
     with folder_lock(folder, wait=wait, purpose=purpose, error=LibraryError) as locked:
         yield locked
 
@@ -306,7 +312,12 @@ class _Validator:
     def __init__(self, file: str | None, text: str | None, root: Path | None):
         self.file = file
         self.root = root
-        self.locator = tomlfile.Locator(text)
+        self.text = text
+
+    @functools.cached_property
+    def locator(self) -> tomlfile.Locator:
+        """Lines of the keys, found when a message needs one (a valid library needs none)."""
+        return tomlfile.Locator(self.text)
 
     def fail(self, path: tuple, message: str, fix: str) -> LibraryError:
         """The LibraryError for the key at ``path``: the message, the fix and where it is in the

@@ -28,7 +28,9 @@ class SyntaxProblem:
     source_line: str | None
 
 
-_AT = re.compile(r"\(at line (\d+), column (\d+)\)")
+# Patterns as text, compiled (and kept by ``re``) when first used: a library read without a mistake
+# uses none of them, and compiling them cost start-up time.
+_AT = r"\(at line (\d+), column (\d+)\)"
 
 
 def syntax_problem(err: tomllib.TOMLDecodeError, text: str) -> SyntaxProblem:
@@ -36,7 +38,7 @@ def syntax_problem(err: tomllib.TOMLDecodeError, text: str) -> SyntaxProblem:
     whole = str(err)
     line, column = getattr(err, "lineno", None), getattr(err, "colno", None)
     message = getattr(err, "msg", None) or whole
-    match = _AT.search(whole)
+    match = re.search(_AT, whole)
     if line is None and match:
         line, column = int(match.group(1)), int(match.group(2))
         message = whole[: match.start()].strip()
@@ -56,9 +58,9 @@ def loads(text: str, error: Callable[[SyntaxProblem], Exception]) -> dict[str, A
 # --- finding a key's line ---------------------------------------------------------------------
 
 _PART = r"""(?:[A-Za-z0-9_-]+|"[^"]*"|'[^']*')"""
-_HEADER = re.compile(rf"^\s*(\[\[?)\s*({_PART}(?:\s*\.\s*{_PART})*)\s*\]\]?\s*(?:#.*)?$")
-_KEY = re.compile(r"""^\s*(?:"([^"]*)"|'([^']*)'|([A-Za-z0-9_-]+))\s*=""")
-_INDEXED = re.compile(r"(\w+)\[(\d+)\](?:\.(.+))?")
+_HEADER = rf"^\s*(\[\[?)\s*({_PART}(?:\s*\.\s*{_PART})*)\s*\]\]?\s*(?:#.*)?$"
+_KEY = r"""^\s*(?:"([^"]*)"|'([^']*)'|([A-Za-z0-9_-]+))\s*="""
+_INDEXED = r"(\w+)\[(\d+)\](?:\.(.+))?"
 
 
 class Locator:
@@ -76,8 +78,9 @@ class Locator:
         self.keys: dict[tuple, tuple[int, int]] = {}  # section + (key,) -> (line index, column)
         counts: dict[str, int] = {}
         section: tuple = ()
+        header_pattern, key_pattern = re.compile(_HEADER), re.compile(_KEY)
         for i, line in enumerate(self.lines):
-            header = _HEADER.match(line)
+            header = header_pattern.match(line)
             if header:
                 parts = tuple(p.strip().strip("\"'") for p in header.group(2).split("."))
                 if header.group(1) == "[[":
@@ -86,7 +89,7 @@ class Locator:
                 section = parts
                 self.sections.setdefault(section, i)
                 continue
-            key = _KEY.match(line)
+            key = key_pattern.match(line)
             if key:
                 name = next(g for g in key.groups() if g is not None)
                 column = len(line) - len(line.lstrip()) + 1
@@ -110,7 +113,7 @@ class Locator:
 def key_path(dotted: str) -> tuple:
     """A dotted key as a ``Locator`` path: ``"obstacles[2].x"`` -> ``("obstacles", 2, "x")``,
     ``"areas.1.x"`` -> ``("areas", "1", "x")``."""
-    match = _INDEXED.fullmatch(dotted)
+    match = re.fullmatch(_INDEXED, dotted)
     if match:
         rest = match.group(3)
         return (match.group(1), int(match.group(2))) + (key_path(rest) if rest else ())
@@ -119,7 +122,7 @@ def key_path(dotted: str) -> tuple:
 
 # --- writing ----------------------------------------------------------------------------------
 
-_BARE = re.compile(r"[A-Za-z0-9_-]+")
+_BARE = r"[A-Za-z0-9_-]+"
 _ESCAPES = {"\b": "\\b", "\n": "\\n", "\f": "\\f", "\r": "\\r", '"': '\\"', "\\": "\\\\"}
 
 
@@ -152,7 +155,7 @@ def _is_table_array(value: Any) -> bool:
 
 
 def _key(key: str) -> str:
-    return key if _BARE.fullmatch(key) else _string(key)
+    return key if re.fullmatch(_BARE, key) else _string(key)
 
 
 def _value(value: Any) -> str:

@@ -12,7 +12,6 @@ from inspectlang._dataclasses import dataclass
 from inspectlang.errors import UsageError
 from inspectlang.language.ast import Program
 from inspectlang.language.parser import parse
-from inspectlang.language.printer import pretty
 
 
 @dataclass(frozen=True)
@@ -44,6 +43,8 @@ def load_program(path: str | os.PathLike) -> Program:
 def canonical(data: bytes | str, filename: str | None = None) -> str:
     """The canonical text of a program given as text or bytes, with the line ends the
     input uses (CR LF stays CR LF, a lone CR stays CR; LF when it has none)."""
+    from inspectlang.language.printer import pretty  # only here: check and expand need no printer
+
     text = pretty(parse(data, filename=filename))
     ending = line_ending(data)
     return text if ending == "\n" else text.replace("\n", ending)
