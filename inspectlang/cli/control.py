@@ -82,6 +82,10 @@ def register(sub) -> None:
                        help="shared model: weight of the loss term that keeps predicted paths "
                             "the operator's 0.8 m from what is solid in the crop (default 5; 0: "
                             "the squared error alone)")
+    train.add_argument("--hypotheses", type=int, default=None, metavar="K",
+                       help="shared model: paths it predicts, each with its probability; the "
+                            "robot follows the most probable (default: as many as the prior's; "
+                            "1 with --prior none; a one-path prior is widened)")
     train.add_argument("--wall-cutout", type=float, default=0.0, metavar="P",
                        help="share of training crops given 1 m notches of floor in a wall "
                             "(augmentation; default 0)")
@@ -159,7 +163,8 @@ def _train(args) -> int:
                          generated=args.generated, scatter=args.scatter,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=args.dagger_epochs,
-                         clearance=_default(args.clearance, TrainConfig.clearance))
+                         clearance=_default(args.clearance, TrainConfig.clearance),
+                         hypotheses=args.hypotheses)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
                                progress=showing(not args.no_progress), workers=args.workers,

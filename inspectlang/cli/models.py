@@ -33,6 +33,10 @@ def register(sub) -> None:
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")
+    parser.add_argument("--hypotheses", type=int, default=None, metavar="K",
+                        help="--shared: paths the model predicts, each with its probability (a "
+                             "one-path --start-from model is widened; default: as many as "
+                             "--start-from's, 1 from scratch)")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -93,7 +97,8 @@ def _shared_prior(args, out: Path) -> int:
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
-                         learning_rate=2e-3, clearance=args.clearance)
+                         learning_rate=2e-3, clearance=args.clearance,
+                         hypotheses=args.hypotheses)
     start = None
     if args.start_from:
         from inspectlang.control.shared import load_prior
@@ -107,6 +112,7 @@ def _shared_prior(args, out: Path) -> int:
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
         + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
+        + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)

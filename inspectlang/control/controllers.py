@@ -313,20 +313,51 @@ class Avoidance:
         return (1.0, -1.0) if cross >= 0 else (-1.0, 1.0)
 
 
-def predict_points(model, observation: Observation, goal) -> np.ndarray:
+# With several hypotheses the path followed last is kept while its probability is within this
+# much of the most probable one's: flipping between round-the-left and round-the-right from
+# one step to the next would drive straight at the obstacle between them.
+HYSTERESIS = 0.2
+
+
+class HypothesisChoice:
+    """Which of a multi-hypothesis model's predicted paths the robot follows, step to step."""
+
+    def __init__(self, hysteresis: float = HYSTERESIS):
+        self.hysteresis = hysteresis
+        self.previous: np.ndarray | None = None  # (H, 2) world points of the path followed last
+        self.probability = 1.0  # of the path chosen last
+
+    def choose(self, paths: np.ndarray, probabilities: np.ndarray) -> np.ndarray:
+        """The path (H, 2) to follow of ``paths`` (K, H, 2, world frame) with ``probabilities``
+        (K,): the most probable, unless the one nearest the path followed last is nearly as
+        probable."""
+        best = int(np.argmax(probabilities))
+        if self.previous is not None and len(paths) > 1:
+            kept = int(np.argmin(np.linalg.norm(paths - self.previous, axis=-1).mean(axis=-1)))
+            if probabilities[kept] >= probabilities[best] - self.hysteresis:
+                best = kept
+        self.previous, self.probability = paths[best], float(probabilities[best])
+        return paths[best]
+
+
+def predict_points(model, observation: Observation, goal, choice: HypothesisChoice | None = None
+                   ) -> np.ndarray:
     """The model's predicted positions (H, 2), world frame, from what the robot observes now.
 
     A world-frame model (the paper's) reads the north-up crop and the pose; a robot-centred
     one its own heading-up crop (rendered from the scene) and the goal in the robot's frame.
+    With several hypotheses, ``choice`` picks the path (the most probable one without it).
     """
     pose = np.asarray(observation.pose, dtype=np.float64)
     velocity = np.asarray(observation.velocity, dtype=np.float64)
     if model.spec.frame == "robot":
-        from inspectlang.control.ego import predict_world
+        from inspectlang.control.ego import predict_world, predict_world_hypotheses
 
         if observation.scene is None:
             raise ValueError("a robot-centred model needs observations with the scene")
-        return predict_world(model, observation.scene, pose, velocity, goal)
+        if choice is None or model.spec.hypotheses == 1:
+            return predict_world(model, observation.scene, pose, velocity, goal)
+        return choice.choose(*predict_world_hypotheses(model, observation.scene, pose, velocity, goal))
     from inspectlang.control.features import state_features
 
     if observation.crop is None:
@@ -377,6 +408,7 @@ class MPPIController(Controller):
         self._anchor: tuple[float, float, float] | None = None  # (x, y, time) last moved from
         self._recover_until = -math.inf
         self._age: int | None = None  # control steps since the model last predicted
+        self.choice = HypothesisChoice()
 
     def command(self, observation: Observation) -> tuple[float, float]:
         """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
@@ -406,7 +438,7 @@ class MPPIController(Controller):
         """Refresh ``predicted`` every ``predict_every``-th step; the horizons (control steps from
         now) its points stand for."""
         if self._age is None or self._age + 1 >= self.config.predict_every:
-            self.predicted, self._age = predict_points(self.model, observation, goal), 0
+            self.predicted, self._age = predict_points(self.model, observation, goal, self.choice), 0
         else:
             self._age += 1
         return np.asarray(self.model.spec.horizons) - self._age
@@ -470,13 +502,15 @@ class MPCController(Controller):
         self.kind = "mpc-veto" if avoid else "pursuit-raw"
         self._features = state_features
         self.avoidance = Avoidance()
+        self.choice = HypothesisChoice()
 
     def command(self, observation: Observation) -> tuple[float, float]:
         """Pursue the model's predicted path (deflected off obstacles, with ``avoid``)."""
         if observation.crop is None:
             raise ValueError("MPCController needs observations with a crop")
         pose = np.asarray(observation.pose, dtype=np.float64)
-        self.predicted = predict_points(self.model, observation, (self.target.x, self.target.y))
+        self.predicted = predict_points(self.model, observation, (self.target.x, self.target.y),
+                                        self.choice)
         self.aim = self._aim(pose)
         if self.avoid:
             clearance = Clearance(observation.crop, pose, self.model.spec.crop_resolution or 0.1)

@@ -92,11 +92,23 @@ def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESO
 
 
 def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
-    """A robot-centred model's predicted positions (H, 2) in the world frame."""
+    """A robot-centred model's predicted positions (H, 2) in the world frame (with several
+    hypotheses, the most probable one's)."""
+    offsets = model.predict_one(*_ego_input(model, scene, pose, velocity, goal))
+    return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
+
+
+def predict_world_hypotheses(model, scene, pose, velocity, goal) -> tuple[np.ndarray, np.ndarray]:
+    """Every hypothesis of a robot-centred model: world positions (K, H, 2), probabilities (K,)."""
+    offsets, probabilities = model.predict_one_hypotheses(*_ego_input(model, scene, pose, velocity, goal))
+    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+    return np.asarray(pose[:2]) + offsets @ np.array([[c, s], [-s, c]]), probabilities
+
+
+def _ego_input(model, scene, pose, velocity, goal):
     spec = model.spec
     crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION)
-    offsets = model.predict_one(crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal))
-    return np.asarray(pose[:2]) + to_world(offsets, float(pose[2]))
+    return crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal)
 
 
 MOVING = 0.05  # m/s or rad/s: slower than this the robot is standing

@@ -65,6 +65,10 @@ class ModelSpec:
     crop_resolution: float | None = None  # metres per pixel, when known
     frame: str = "world"
     shared: bool = False
+    # Paths predicted at once (a robot-centred model only), each with a probability: the one
+    # path a regression predicts in front of an obstacle dead ahead is the mean of going round
+    # it left and right, straight at it. 1 is one path, as in the paper.
+    hypotheses: int = 1
 
     def __post_init__(self):
         for name in ("transition", "horizons", "state_features", "state_mean", "state_std"):
@@ -72,7 +76,14 @@ class ModelSpec:
 
     @property
     def outputs(self) -> int:
-        """How many numbers the network outputs: (dx, dy) per horizon."""
+        """How many numbers the network outputs: (dx, dy) per horizon for each hypothesis, then
+        one logit per hypothesis when there are several."""
+        k = self.hypotheses
+        return k * self.outputs_per_path + (k if k > 1 else 0)
+
+    @property
+    def outputs_per_path(self) -> int:
+        """(dx, dy) per horizon: the numbers of one hypothesis' path."""
         return 2 * len(self.horizons)
 
     @property
@@ -121,6 +132,10 @@ class ModelSpec:
             problems.append(f"state_features must be distinct names from {', '.join(names)}")
         if self.shared and self.frame != "robot":
             problems.append("a shared network must be robot-centred (it reads the goal)")
+        if not (isinstance(self.hypotheses, int) and 1 <= self.hypotheses <= 8):
+            problems.append("hypotheses must be an integer in 1..8")
+        elif self.hypotheses > 1 and self.frame != "robot":
+            problems.append("several hypotheses need a robot-centred network")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")
         if any(not math.isfinite(s) or s <= 0 for s in self.state_std):
@@ -302,13 +317,44 @@ class BehaviourModel:
                              hint="retrain the model for this rig's sensors")
         return torch.from_numpy(np.ascontiguousarray(crops))
 
+    def split(self, raw):
+        """The network's raw outputs (N, outputs) -> paths (N, K, 2 * H) in scaled units and
+        logits (N, K) (``None`` for one hypothesis). Works on tensors and arrays alike."""
+        k = self.spec.hypotheses
+        paths = raw[:, :k * self.spec.outputs_per_path].reshape(len(raw), k, -1)
+        return paths, (raw[:, -k:] if k > 1 else None)
+
+    def followed(self, raw):
+        """The path the robot follows, (N, 2 * H) scaled: the most probable hypothesis."""
+        paths, logits = self.split(raw)
+        if logits is None:
+            return paths[:, 0]
+        best = logits.argmax(1)
+        return paths[np.arange(len(raw)) if isinstance(raw, np.ndarray) else torch.arange(len(raw)), best]
+
     def predict(self, crops: np.ndarray, states: np.ndarray) -> np.ndarray:
-        """Batched prediction: (N, H, W[, C]) crops and (N, 7) state rows -> (N, len(horizons), 2) metres."""
+        """Batched prediction: (N, H, W[, C]) crops and (N, 7) state rows -> (N, len(horizons), 2)
+        metres; with several hypotheses, the most probable one's."""
+        out = self._raw(crops, states)
+        return self.followed(out).reshape(len(out), len(self.spec.horizons), 2) * self.spec.target_scale
+
+    def predict_hypotheses(self, crops: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Every hypothesis: paths (N, K, H, 2) metres and their probabilities (N, K)."""
+        return self._hypotheses(self._raw(crops, states))
+
+    def _raw(self, crops, states) -> np.ndarray:
         if self.net.training:
             self.net.eval()
         with torch.inference_mode():
-            out = self.net(self.encode_crops(crops), self.encode_states(states))
-        return out.numpy().reshape(len(out), len(self.spec.horizons), 2) * self.spec.target_scale
+            return self.net(self.encode_crops(crops), self.encode_states(states)).numpy()
+
+    def _hypotheses(self, raw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        paths, logits = self.split(raw)
+        paths = paths.reshape(len(raw), self.spec.hypotheses, len(self.spec.horizons), 2)
+        if logits is None:
+            return paths * self.spec.target_scale, np.ones((len(raw), 1))
+        e = np.exp(logits - logits.max(1, keepdims=True))
+        return paths * self.spec.target_scale, e / e.sum(1, keepdims=True)
 
     def predict_one(self, crop: np.ndarray, state: np.ndarray) -> np.ndarray:
         """One robot-centred prediction, (C, H, W) crop and (F,) state row -> (H, 2) metres: the
@@ -316,11 +362,28 @@ class BehaviourModel:
         step, where torch's per-call dispatch cost several times the network's own arithmetic."""
         if not isinstance(self.net, RobotCentredNet):
             return self.predict(crop[None], state[None])[0]
+        out = self._raw_one(crop, state)
+        if out is None:
+            return self.predict(crop[None], state[None])[0]  # predict explains the mismatch
+        return self.followed(out[None])[0].reshape(len(self.spec.horizons), 2) * self.spec.target_scale
+
+    def predict_one_hypotheses(self, crop: np.ndarray, state: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``predict_one`` of every hypothesis: paths (K, H, 2) metres, probabilities (K,)."""
+        out = self._raw_one(crop, state) if isinstance(self.net, RobotCentredNet) else None
+        if out is None:
+            paths, probs = self.predict_hypotheses(crop[None], state[None])
+            return paths[0], probs[0]
+        paths, probs = self._hypotheses(out[None])
+        return paths[0], probs[0]
+
+    def _raw_one(self, crop: np.ndarray, state: np.ndarray) -> np.ndarray | None:
+        """The robot-centred network's raw outputs for one input, in numpy; None if the crop's
+        shape does not fit (``predict`` then says why)."""
         if self.net.training:
             self.net.eval()
         x = np.asarray(crop, dtype=np.float32)
         if x.shape != (self.spec.channels, self.spec.crop_size, self.spec.crop_size):
-            return self.predict(crop[None], state[None])[0]  # predict explains the mismatch
+            return None
         layers = _numpy_layers(self.net)
         for weight, bias, stride, pad in layers["convolutions"]:
             x = _conv_relu(x, weight, bias, stride, pad)
@@ -328,8 +391,7 @@ class BehaviourModel:
         (w1, b1), (w2, b2), (w3, b3) = layers["dense"]
         h = np.maximum(w1 @ h + b1, 0)
         h = np.maximum(w2 @ h + b2, 0)
-        out = w3 @ h + b3
-        return out.reshape(len(self.spec.horizons), 2) * self.spec.target_scale
+        return w3 @ h + b3
 
     # --- files ------------------------------------------------------------------
 

@@ -220,7 +220,7 @@ def _drive(sim, controller, limit: float = 60.0, stuck_after: float = 8.0):
 # --- fitting ------------------------------------------------------------------------------------
 
 
-def new_model(pairs: EgoPairs, width: int, seed: int) -> BehaviourModel:
+def new_model(pairs: EgoPairs, width: int, seed: int, hypotheses: int = 1) -> BehaviourModel:
     """A fresh shared model whose normalisation comes from ``pairs``."""
     std = np.maximum(pairs.states.std(0), 1e-3)
     scale = float(np.sqrt((pairs.targets ** 2).mean())) if len(pairs) else 1.0
@@ -228,14 +228,96 @@ def new_model(pairs: EgoPairs, width: int, seed: int) -> BehaviourModel:
                      horizons=HORIZONS, state_features=EGO_FEATURES,
                      state_mean=tuple(map(float, pairs.states.mean(0))), state_std=tuple(map(float, std)),
                      target_scale=max(scale, 0.1), crop_resolution=CROP_RESOLUTION, frame="robot",
-                     shared=True)
-    return BehaviourModel.new(spec, seed=seed)
+                     shared=True, hypotheses=hypotheses)
+    model = BehaviourModel.new(spec, seed=seed)
+    if hypotheses > 1:
+        with torch.no_grad():
+            model.net.head.bias[:hypotheses * spec.outputs_per_path] += _spread(spec)
+    return model
+
+
+# Where the hypotheses of a widened model start apart: bent left and right by up to this much
+# (m) at the last horizon, so that from the first batch each one wins its own side's swerves.
+SPREAD = 1.0
+# Loss weights of a multi-hypothesis model: the share of the squared error every hypothesis
+# pays, winner or not (so that none is left behind where it never wins), and the weight of the
+# cross-entropy that teaches which hypothesis the label is nearest.
+RUNNER_UP_SHARE = 0.05
+CHOICE_WEIGHT = 0.1
+
+
+def _spread(spec: ModelSpec) -> torch.Tensor:
+    """(K * 2H,) scaled offsets that bend hypothesis k's path left by (k - (K-1)/2) / (K-1) *
+    2 * SPREAD m at the last horizon, in proportion along the way."""
+    k, h = spec.hypotheses, len(spec.horizons)
+    side = (torch.arange(k, dtype=torch.float32) - (k - 1) / 2) / max(1, (k - 1) / 2)
+    along = torch.arange(1, h + 1, dtype=torch.float32) / h
+    offsets = torch.zeros(k, h, 2)
+    offsets[..., 1] = side[:, None] * along[None] * SPREAD / spec.target_scale
+    return offsets.reshape(-1)
+
+
+def with_hypotheses(model: BehaviourModel, hypotheses: int) -> BehaviourModel:
+    """A copy of a one-path shared model that predicts ``hypotheses`` paths: the same features,
+    every hypothesis starting as the one path bent apart (``SPREAD``), equally probable."""
+    from dataclasses import replace
+
+    from inspectlang.control.models import network_for
+
+    if model.spec.hypotheses == hypotheses:
+        return model
+    if model.spec.hypotheses != 1:
+        raise ModelError(f"the model predicts {model.spec.hypotheses} hypotheses, not 1 or "
+                         f"{hypotheses}", hint="start from a one-path model, or ask for its count")
+    spec = replace(model.spec, hypotheses=hypotheses)
+    widened = BehaviourModel(spec, network_for(spec), dict(model.training))
+    state = dict(model.net.state_dict())
+    weight, bias = state.pop("head.weight"), state.pop("head.bias")
+    with torch.no_grad():
+        head = widened.net.head
+        head.weight.zero_()
+        head.bias.zero_()
+        head.weight[:hypotheses * len(bias)] = weight.repeat(hypotheses, 1)
+        head.bias[:hypotheses * len(bias)] = bias.repeat(hypotheses) + _spread(spec)
+    widened.net.load_state_dict({**state, "head.weight": head.weight.detach().clone(),
+                                 "head.bias": head.bias.detach().clone()})
+    widened.net.eval()
+    return widened
+
+
+def path_loss(model: BehaviourModel, predicted: torch.Tensor, targets: torch.Tensor,
+              fields: torch.Tensor | None, clearance: float) -> torch.Tensor:
+    """The training loss of a batch: (B, outputs) raw outputs, (B, 2H) scaled targets.
+
+    One path: its mean squared error. Several: the winner takes all (Rupprecht et al. 2017;
+    the hypothesis nearest the label pays its squared error, every one a small share of its
+    own), plus the cross-entropy of the logits against the winner. The clearance term
+    (``control.clearance``), with a field per pair, is paid by every hypothesis.
+    """
+    scale = model.spec.target_scale
+    paths, logits = model.split(predicted)  # (B, K, 2H)
+    error = ((paths - targets[:, None]) ** 2).mean(dim=-1)  # (B, K)
+    if logits is None:
+        loss = error[:, 0].mean()
+    else:
+        winner = error.detach().argmin(dim=1)
+        best = error.gather(1, winner[:, None])[:, 0]
+        loss = ((1 - RUNNER_UP_SHARE) * best + RUNNER_UP_SHARE * error.mean(dim=1)).mean() \
+            + CHOICE_WEIGHT * torch.nn.functional.cross_entropy(logits, winner)
+    if fields is not None:
+        k = paths.shape[1]
+        shape = (len(predicted) * k, -1, 2)
+        loss = loss + clearance / scale ** 2 * clearance_penalty(
+            paths.reshape(shape) * scale, targets.repeat_interleave(k, dim=0).view(shape) * scale,
+            fields.repeat_interleave(k, dim=0) if k > 1 else fields, model.spec.crop_resolution or CROP_RESOLUTION)
+    return loss
 
 
 def fit(model: BehaviourModel, train: EgoPairs, epochs: int, batch_size: int, learning_rate: float,
         rng: np.random.Generator, progress: bool, desc: str, clearance: float = 0.0) -> list[float]:
-    """Adam on the mean squared error of the scaled targets, plus ``clearance`` times the
-    clearance term (``control.clearance``, in the same scaled units); the loss per epoch."""
+    """Adam on ``path_loss`` of the scaled targets (the mean squared error, or the winner takes
+    all of several hypotheses), plus ``clearance`` times the clearance term
+    (``control.clearance``, in the same scaled units); the loss per epoch."""
     net = model.net
     optimiser = torch.optim.Adam(net.parameters(), lr=learning_rate)
     states = model.encode_states(train.states)
@@ -252,13 +334,8 @@ def fit(model: BehaviourModel, train: EgoPairs, epochs: int, batch_size: int, le
         for first in range(0, len(order), batch_size):
             idx = np.sort(order[first:first + batch_size])
             crops = torch.from_numpy(train.crops[idx]).float().div_(255.0)
-            predicted = net(crops, states[idx])
-            loss = ((predicted - targets[idx]) ** 2).mean()
-            if fields is not None:
-                shape = (len(idx), -1, 2)
-                loss = loss + clearance / scale ** 2 * clearance_penalty(
-                    predicted.view(shape) * scale, targets[idx].view(shape) * scale,
-                    fields[idx], resolution)
+            loss = path_loss(model, net(crops, states[idx]), targets[idx],
+                             None if fields is None else fields[idx], clearance)
             optimiser.zero_grad()
             loss.backward()
             optimiser.step()
@@ -339,7 +416,10 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     data = data.extend(generated)
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)
-    model = prior if prior is not None else new_model(train, config.width, config.seed)
+    if prior is not None:
+        model = with_hypotheses(prior, config.hypotheses or prior.spec.hypotheses)
+    else:
+        model = new_model(train, config.width, config.seed, config.hypotheses or 1)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
                  progress, "shared model", config.clearance)
     rounds: list[dict] = []

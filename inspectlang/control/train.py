@@ -81,6 +81,10 @@ class TrainConfig:
     # cost the squared shortfall. 0 is the mean squared error alone. At 5 and 20 the models alone
     # touched an obstacle in 6 % of held-out transitions, against 13 % at 0 (docs/benchmarks.md).
     clearance: float = 5.0
+    # How many paths the shared model predicts, each with its probability (control.shared.
+    # path_loss); None: as many as the prior it starts from (1 from scratch). A one-path prior
+    # asked for more is widened (control.shared.with_hypotheses).
+    hypotheses: int | None = None
     # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
@@ -100,7 +104,7 @@ class TrainConfig:
 
 MODEL_KINDS = ("shared", "transition")
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
-                "dagger_epochs")
+                "dagger_epochs", "hypotheses")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
 PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals")
 
@@ -148,6 +152,9 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     if weight is not None and not (math.isfinite(weight) and weight >= 0):
         raise UsageError(f"{name('clearance')} must be 0 or a positive number, not {weight:g}",
                          hint=f"e.g. {example('clearance', '5')}")
+    if values.get("hypotheses") is not None and values["hypotheses"] > 8:
+        raise UsageError(f"{name('hypotheses')} must be 1 to 8, not {values['hypotheses']}",
+                         hint=f"e.g. {example('hypotheses', '3')}")
     for key in PROBABILITIES:
         if values.get(key) is not None and not 0.0 <= values[key] <= 1.0:
             raise UsageError(f"{name(key)} is a probability from 0 to 1, not {values[key]:g}")

@@ -230,7 +230,9 @@ class _Occluder:
         return self.net.head(self.net.join(torch.cat([features, self.state.expand(n, -1)], dim=1)))
 
     def _outputs(self, raw):
-        return raw.reshape(len(raw), -1, 2) * self.model.spec.target_scale
+        # The path the robot would follow: with several hypotheses, the most probable one, so
+        # a patch that makes the model go round the other side moves it by the whole swerve.
+        return self.model.followed(raw).reshape(len(raw), -1, 2) * self.model.spec.target_scale
 
 
 def _affected(patch: int, kernel: int, stride: int) -> int:
