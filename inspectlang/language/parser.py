@@ -25,6 +25,7 @@ from lark.exceptions import UnexpectedCharacters, UnexpectedInput, UnexpectedTok
 from inspectlang._dataclasses import dataclass
 from inspectlang.cachedir import cached_lark
 from inspectlang.errors import ErrorGroup, InspectError, ParseError, SourcePos
+from inspectlang.language import _lexer
 from inspectlang.language import semantic
 from inspectlang.language.ast import (
     COMPARE_OPS, And, Break, Call, Comments, Compare, Const, Def, Execute, If, Not, Or,
@@ -655,9 +656,11 @@ class _Parser:
 
     def __init__(self):
         self.builder = _Builder()
-        # the LALR tables come from the user's cache folder after the first run
+        # the LALR tables come from the user's cache folder after the first run; the lexer
+        # compiles each terminal's pattern once, not one alternation per state (_lexer.py)
         self.lark = cached_lark(grammar_text(), parser="lalr", transformer=self.builder,
-                                lexer_callbacks={"COMMENT": self.builder.on_comment})
+                                lexer_callbacks={"COMMENT": self.builder.on_comment},
+                                _plugins=_lexer.plugins())
         self.lock = threading.Lock()
 
     def parse(self, text: str, filename: str | None) -> Program:
