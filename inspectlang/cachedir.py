@@ -1,4 +1,5 @@
-"""The user's cache folder, and the parse tables kept there so that commands start fast.
+"""The user's cache folder, and what is kept there so that commands start fast: the parse
+tables, parsed TOML files (:func:`cached_data`) and compiled dataclass methods (_dataclasses.py).
 
 Building the LALR tables of the grammar costs about 60 ms on every start;
 Lark can save them (its ``cache=`` option) and load them in a fraction of
@@ -62,3 +63,55 @@ def cached_lark(grammar: str, **options):
         return Lark(grammar, **options)
     path = folder / f"grammar-{cache_key(grammar, options)}.lark-cache"
     return Lark(grammar, cache=str(path), **options)
+
+
+DATA_ENTRIES = 64  # files kept per kind of cached data; the oldest written go first
+
+
+def cached_data(kind: str, text: str, make):
+    """``make(text)``, kept in the user's cache folder (``KIND/HASH.marshal``, by the text's hash)
+    so that a later call with the same text reads it instead of making it again.
+
+    For a pure function of ``text`` whose value is plain data (dicts, lists, strings, numbers,
+    booleans, None: what ``marshal`` writes and reads back equal, in the same order). A value
+    ``marshal`` cannot write (a datetime) is returned and not kept; an error from ``make`` goes
+    to the caller, and nothing is kept. A file that cannot be read or written means calling
+    ``make``, as with the cache switched off.
+    """
+    import marshal
+
+    try:
+        folder = user_cache_dir()
+    except RuntimeError:
+        folder = None
+    if folder is None:
+        return make(text)
+    digest = hashlib.sha256(text.encode("utf-8", "surrogatepass")).hexdigest()[:32]
+    path = folder / kind / f"{digest}.marshal"
+    try:
+        return marshal.loads(path.read_bytes())
+    except (OSError, EOFError, ValueError, TypeError):
+        pass
+    value = make(text)
+    try:
+        data = marshal.dumps(value)
+    except ValueError:  # not plain data
+        return value
+    _write_entry(path, data)
+    return value
+
+
+def _write_entry(path: Path, data: bytes) -> None:
+    temp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        temp.write_bytes(data)
+        os.replace(temp, path)
+        kept = sorted(path.parent.glob("*.marshal"), key=lambda p: p.stat().st_mtime_ns)
+        for old in kept[:-DATA_ENTRIES]:
+            old.unlink()
+    except OSError:
+        try:
+            temp.unlink()
+        except OSError:
+            pass

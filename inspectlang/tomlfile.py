@@ -2,13 +2,13 @@
 key-to-line locator, and one reading of TOML syntax errors as file, line and column.
 
 The owners of the two formats (``inspectlang.library`` and ``inspectlang.sim.rig``) keep their
-schemas and messages; this module only knows TOML. It imports nothing from inspectlang.
+schemas and messages; this module only knows TOML. It imports nothing from inspectlang but
+the cache of parsed texts (:mod:`inspectlang.cachedir`).
 """
 
 from __future__ import annotations
 
 import re
-import tomllib
 from typing import Any, Callable
 
 from inspectlang._dataclasses import dataclass
@@ -48,7 +48,21 @@ def syntax_problem(err: tomllib.TOMLDecodeError, text: str) -> SyntaxProblem:
 
 
 def loads(text: str, error: Callable[[SyntaxProblem], Exception]) -> dict[str, Any]:
-    """``tomllib.loads(text)``; a syntax error raises ``error(problem)`` instead."""
+    """``tomllib.loads(text)``; a syntax error raises ``error(problem)`` instead.
+
+    A text read before comes from the user's cache folder (:func:`cachedir.cached_data`: the
+    same data, as marshal reads it back), without importing tomllib: that import, with datetime,
+    was the largest part of what the start-up of ``check`` costs beyond ``fmt``. A text with a
+    mistake is parsed every time, so that its error is raised."""
+    from inspectlang.cachedir import cached_data
+
+    data = cached_data("toml", text, lambda text: _parse(text, error))
+    return data if isinstance(data, dict) else _parse(text, error)  # a damaged entry: parse
+
+
+def _parse(text: str, error: Callable[[SyntaxProblem], Exception]) -> dict[str, Any]:
+    import tomllib
+
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
