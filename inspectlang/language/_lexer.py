@@ -18,6 +18,8 @@ lexer module lacks a name it needs, and Lark's own lexer runs.
 
 from __future__ import annotations
 
+import functools
+
 from lark import lexer as _lark_lexer
 from lark.utils import classify
 
@@ -74,9 +76,16 @@ class _Scanner(_lark_lexer.Scanner):
         return None
 
 
+@functools.lru_cache(maxsize=1024)
+def _spells(re_, regexp: str, keyword: str, flags) -> bool:
+    """Whether the terminal ``regexp`` matches all of ``keyword`` (asked once for every state)."""
+    return keyword == _lark_lexer._get_match(re_, regexp, keyword, flags)
+
+
 def _create_unless(terminals, g_regex_flags, re_, use_bytes):
     """Lark's ``_create_unless`` (keywords that a pattern terminal also matches become a callback
-    that retypes the token), with the callback's scanner a :class:`_Scanner`."""
+    that retypes the token), with the callback's scanner a :class:`_Scanner`, and each pair of
+    terminals compared once for all states."""
     PatternRE, PatternStr = _lark_lexer.PatternRE, _lark_lexer.PatternStr
     tokens_by_type = classify(terminals, lambda t: type(t.pattern))
     assert len(tokens_by_type) <= 2, tokens_by_type.keys()
@@ -84,11 +93,12 @@ def _create_unless(terminals, g_regex_flags, re_, use_bytes):
     callback = {}
     for retok in tokens_by_type.get(PatternRE, []):
         unless = []
+        regexp = retok.pattern.to_regexp()
         for strtok in tokens_by_type.get(PatternStr, []):
             if strtok.priority != retok.priority:
                 continue
             s = strtok.pattern.value
-            if s == _lark_lexer._get_match(re_, retok.pattern.to_regexp(), s, g_regex_flags):
+            if _spells(re_, regexp, s, g_regex_flags):
                 unless.append(strtok)
                 if strtok.pattern.flags <= retok.pattern.flags:
                     embedded_strs.add(strtok)
