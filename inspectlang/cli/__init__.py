@@ -34,6 +34,15 @@ COMMAND_MODULES = {
 }
 
 
+# Commands that read programs and print, or rewrite a program inside a ``with`` block: run as the
+# process's own command line (``main()``: the console script, ``python -m inspectlang``), they end
+# with ``gc.freeze()``. The objects made until then (Lark's, the AST classes', argparse's) are then
+# left out of the garbage collection the interpreter runs over every object as it exits, which
+# was about 10 ms of these commands' wall time; memory is returned to the system all the same,
+# and nothing these commands leave needs a collection to be finalised (their files are closed).
+FREEZE_AT_EXIT = frozenset({"fmt", "expand", "size", "show", "check"})
+
+
 def _command_modules(only: tuple[str, ...] | None = None):
     if only is not None:
         names = list(only)
@@ -71,7 +80,9 @@ def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser
 
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``) and return the exit status; an
-    InspectError is printed, Ctrl-C is 130."""
+    InspectError is printed, Ctrl-C is 130. Run as the process's own (no ``argv``), the short
+    commands of FREEZE_AT_EXIT end by freezing the garbage collector's objects."""
+    own_command_line = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_module_for(argv))
     args = parser.parse_args(argv)
@@ -82,12 +93,17 @@ def main(argv: list[str] | None = None) -> int:
     progress.set_quiet(getattr(args, "quiet", False))
     progress.silence_other_bars()
     try:
-        return int(args.func(args) or 0)
+        status = int(args.func(args) or 0)
     except InspectError as err:
         print(err, file=sys.stderr)
-        return err.exit_code
+        status = err.exit_code
     except KeyboardInterrupt:
         print("inspectlang: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    if own_command_line and args.command in FREEZE_AT_EXIT:
+        import gc
+
+        gc.freeze()
+    return status

@@ -190,3 +190,21 @@ def test_fmt_write_failure_leaves_the_file_and_no_temp(messy, monkeypatch, capsy
     assert "cannot write the formatted file (Permission denied)" in capsys.readouterr().err
     assert messy.read_bytes() == before
     assert [p.name for p in messy.parent.iterdir()] == ["messy.insp"]
+
+
+def test_short_commands_freeze_the_collector_only_as_the_processs_own_command_line(tmp_path):
+    """Run from the console script (``main()``), fmt/check/expand/size/show end with gc.freeze()
+    so that the interpreter's last collection passes over their objects (start-up, issue 19);
+    called with an argv, as here and by any caller inside a longer process, nothing is frozen."""
+    import gc
+
+    before = gc.get_freeze_count()
+    assert main(["expand", str(SPEC)]) == 0
+    assert gc.get_freeze_count() == before
+    code = ("import gc, sys; from inspectlang.cli import main, FREEZE_AT_EXIT; "
+            f"sys.argv = ['inspectlang', 'expand', {str(SPEC)!r}]; rc = main(); "
+            "print(rc, gc.get_freeze_count() > 0, sorted(FREEZE_AT_EXIT))")
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                            cwd=REPO, env={**os.environ, "PYTHONPATH": str(REPO)})
+    assert result.stdout.split("\n")[-2] == "0 True ['check', 'expand', 'fmt', 'show', 'size']", \
+        result.stderr
