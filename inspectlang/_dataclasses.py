@@ -34,7 +34,9 @@ _ENTRIES = 4096  # past this many texts the file keeps only the ones of the proc
 
 
 class _CodeCache:
-    """Code objects by source text, loaded from ``path`` at first use and saved at exit."""
+    """Code objects by source text, loaded from ``path`` at first use and saved at exit. The file
+    holds each code object marshalled on its own, read back only when its class is defined (a
+    command defines some of the classes only)."""
 
     def __init__(self, path):
         self.path = path
@@ -47,6 +49,11 @@ class _CodeCache:
         if self.codes is None:
             self.codes = _read(self.path)
         code = self.codes.get(text)
+        if type(code) is bytes:
+            try:
+                code = marshal.loads(code)
+            except (EOFError, ValueError, TypeError):
+                code = None
         if type(code) is not CodeType:
             code = compile(text, "<string>", "exec", dont_inherit=True)
             self.codes[text] = code
@@ -65,6 +72,8 @@ class _CodeCache:
         codes.update(self.used)
         if len(codes) > _ENTRIES:
             codes = dict(self.used)
+        codes = {text: code if type(code) is bytes else marshal.dumps(code)
+                 for text, code in codes.items()}
         temp = f"{self.path}.{os.getpid()}.tmp"
         try:
             os.makedirs(os.path.dirname(self.path), exist_ok=True)
