@@ -12,7 +12,12 @@ Bytecode is written to a temporary folder (PYTHONPYCACHEPREFIX), so that a
 machine with PYTHONDONTWRITEBYTECODE set measures what users see, not the
 compiler; one untimed warm-up round fills it.
 
-    .venv/bin/python benchmarks/bench_startup.py [--rounds 21]
+With ``--baseline DIR`` (a checkout of other code, e.g. ``git archive COMMIT | tar -x -C DIR``)
+every round also runs the three commands of that code (``PYTHONPATH=DIR``), interleaved with
+this code's, so that a change is measured against the code before it under the same load; the
+ratios of both are to the same ``import lark``.
+
+    .venv/bin/python benchmarks/bench_startup.py [--rounds 21] [--baseline DIR]
 """
 
 from __future__ import annotations
@@ -80,23 +85,32 @@ def _inspectlang() -> list[str]:
     return [str(script)] if script.exists() else [sys.executable, "-m", "inspectlang"]
 
 
-def commands(folder: Path) -> dict[str, list[str]]:
+BASELINE = "base "  # prefix of the baseline's commands in the report
+
+
+def commands(folder: Path, baseline: str | None = None) -> dict[str, tuple[list[str], dict]]:
+    """Each command's argv and the environment it adds (the baseline's PYTHONPATH)."""
     program = str(folder / "route.insp")
     tool = _inspectlang()
-    return {
-        "import lark": [sys.executable, "-c", "import lark"],
+    mine = {
         "fmt --check": tool + ["fmt", "--check", "-q", program],
         "check": tool + ["check", "-q", program],
         "expand": tool + ["expand", program],
     }
+    cmds = {"import lark": ([sys.executable, "-c", "import lark"], {})}
+    for name, argv in mine.items():
+        if baseline:
+            cmds[BASELINE + name] = (argv, {"PYTHONPATH": baseline})
+        cmds[name] = (argv, {})
+    return cmds
 
 
-def measure(cmds: dict[str, list[str]], env: dict, rounds: int) -> dict[str, list[float]]:
+def measure(cmds: dict[str, tuple[list[str], dict]], env: dict, rounds: int) -> dict[str, list[float]]:
     times: dict[str, list[float]] = {name: [] for name in cmds}
     for round_ in range(rounds + 1):
-        for name, argv in cmds.items():
+        for name, (argv, extra) in cmds.items():
             start = time.perf_counter()
-            subprocess.run(argv, env=env, check=True, stdout=subprocess.DEVNULL)
+            subprocess.run(argv, env=dict(env, **extra), check=True, stdout=subprocess.DEVNULL)
             if round_:  # round 0 writes bytecode and the parse tables
                 times[name].append(time.perf_counter() - start)
     return times
@@ -105,16 +119,18 @@ def measure(cmds: dict[str, list[str]], env: dict, rounds: int) -> dict[str, lis
 def report(title: str, times: dict[str, list[float]]) -> None:
     base = statistics.median(times["import lark"])
     print(f"\n{title}")
-    print(f"{'command':<14} {'median':>8} {'fastest':>8} {'x import lark':>14}")
+    print(f"{'command':<18} {'median':>8} {'fastest':>8} {'x import lark':>14}")
     for name, values in times.items():
         median = statistics.median(values)
-        print(f"{name:<14} {median * 1000:6.0f} ms {min(values) * 1000:5.0f} ms "
+        print(f"{name:<18} {median * 1000:6.0f} ms {min(values) * 1000:5.0f} ms "
               f"{median / base:13.2f}x")
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--rounds", type=int, default=21, help="timed rounds (default 21)")
+    parser.add_argument("--baseline", metavar="DIR",
+                        help="also run the commands of the code in DIR (PYTHONPATH), interleaved")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp)
@@ -123,10 +139,11 @@ def main() -> int:
         env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
         env.update(PYTHONPYCACHEPREFIX=str(folder / "pycache"),
                    INSPECTLANG_CACHE_DIR=str(folder / "cache"))
-        cmds = commands(folder)
+        baseline = str(Path(args.baseline).resolve()) if args.baseline else None
+        cmds = commands(folder, baseline)
         print(f"Python {platform.python_version()} on {platform.machine()}, "
               f"{os.cpu_count()} CPUs, load average {os.getloadavg()[0]:.1f}; "
-              f"{args.rounds} rounds")
+              f"{args.rounds} rounds" + (f"; baseline {baseline}" if baseline else ""))
         report("parse tables cached (normal)", measure(cmds, env, args.rounds))
         report("no cache (INSPECTLANG_CACHE_DIR=)",
                measure(cmds, dict(env, INSPECTLANG_CACHE_DIR=""), max(args.rounds // 3, 3)))
