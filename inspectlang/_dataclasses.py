@@ -98,8 +98,6 @@ def _read(path) -> dict:
 
 
 def _cache_path() -> str | None:
-    from importlib.util import MAGIC_NUMBER
-
     from inspectlang.cachedir import user_cache_dir
 
     try:
@@ -108,7 +106,9 @@ def _cache_path() -> str | None:
         return None
     if folder is None:
         return None
-    tag = f"{sys.implementation.cache_tag}-{MAGIC_NUMBER.hex()}-O{sys.flags.optimize}"
+    # code objects are read back by the same Python only: its exact version (the bytecode's magic
+    # number changes with it, between feature releases and their alphas), and its -O level
+    tag = f"{sys.implementation.cache_tag}-{sys.hexversion:x}-O{sys.flags.optimize}"
     return os.path.join(folder, f"dataclass-code-{tag}.marshal")
 
 
