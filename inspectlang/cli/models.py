@@ -33,6 +33,8 @@ def register(sub) -> None:
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")
+    parser.add_argument("--width", type=int, default=1, metavar="W",
+                        help="--shared, from scratch: multiply the network's filters (default 1)")
     parser.add_argument("--hypotheses", type=int, default=None, metavar="K",
                         help="--shared: paths the model predicts, each with its probability (a "
                              "one-path --start-from model is widened; default: as many as "
@@ -98,7 +100,10 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
-                         hypotheses=args.hypotheses)
+                         hypotheses=args.hypotheses, width=args.width)
+    if args.start_from and args.width != 1:
+        raise UsageError("--width sets the shape of a model trained from scratch; --start-from "
+                         "keeps its model's", hint="leave out one of --width and --start-from")
     start = None
     if args.start_from:
         from inspectlang.control.shared import load_prior
@@ -113,6 +118,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
+        + (f" --width {args.width}" if args.width != 1 else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)
