@@ -371,6 +371,13 @@ def predict_points(model, observation: Observation, goal, choice: HypothesisChoi
 # `mpc-raw`, the measure of the models alone, asks every step: with nothing else to steer by, a
 # reference 0.1 s old cost it about 5 of 90 runs (docs/benchmarks.md, ninth session).
 MPC_PREDICT_EVERY = 2
+# `mpc-raw` has no recovery (``MPPIConfig.recover_after``): recovery drives at the goal for 3 s
+# after a stall, which with the collision term finds a detour but without it, as here, drives
+# straight into the obstacle the model was slowing down for. On the held-out rigs, whole
+# programs, the models alone completed 75.6 % of runs with it (2.27 collisions per run on the
+# three hardest rigs) and about 90 % without (docs/benchmarks.md, tenth session). It is also
+# the truer measure: recovery is the one rule by which the planner overrules the models.
+RAW_RECOVER_AFTER = math.inf
 
 
 class MPPIController(Controller):
@@ -395,7 +402,8 @@ class MPPIController(Controller):
 
         self.model = model
         self.avoid = avoid
-        self.config = config or MPPIConfig(predict_every=MPC_PREDICT_EVERY if avoid else 1)
+        self.config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
+                                  MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
         # The planner reads only the distance field round the robot, which it slices from the

@@ -231,18 +231,31 @@ def test_the_planner_starts_from_the_robots_speed_along_its_heading(theta):
 def test_recovery_starts_only_after_the_robot_has_stood_for_recover_after_seconds():
     """A model that says 'north' and a goal to the east: the plan tracks the model until the robot
     has stood still 3 s (starting at t = 10 s), then drives at the goal."""
-    controller = MPPIController(Target("g", 15.0, 5.0, 1.0), _constant_model([(0.0, 0.5 * k) for k in range(1, 6)]),
-                                avoid=False, seed=0)
-    image = np.zeros((100, 100, 3), np.float32)
-    ends = {}
-    for k in range(100, 135):
-        time = k / 10
-        controller.act(Observation(time, (5.0, 5.0, math.pi / 2), (0.0, 0.0, 0.0), image))
-        ends[k] = controller.plan_xy[-1].copy()
+    ends = _standing_plan_ends(MPPIConfig(predict_every=1))
     tracking = [ends[k] for k in range(100, 129)]
     recovering = [ends[k] for k in range(131, 135)]
     assert all(end[1] > 6.9 and end[0] < 6.5 for end in tracking)  # north, along the model
     assert all(end[0] > 8.0 and end[1] < 6.5 for end in recovering)  # east, to the goal
+
+
+def test_the_models_alone_never_recover_they_keep_following_the_model():
+    """`mpc-raw` (no collision term, default settings) has no recovery: standing still 3.5 s,
+    its plan still goes where the model says, not at the goal the model was steering round."""
+    ends = _standing_plan_ends(None)
+    assert all(end[1] > 6.9 and end[0] < 6.5 for end in ends.values())
+
+
+def _standing_plan_ends(config):
+    """Where the plan ends, step by step, for a robot held still 3.5 s (from t = 10 s) whose
+    model says 'north' with the goal to the east (``avoid=False``)."""
+    controller = MPPIController(Target("g", 15.0, 5.0, 1.0), _constant_model([(0.0, 0.5 * k) for k in range(1, 6)]),
+                                avoid=False, seed=0, config=config)
+    image = np.zeros((100, 100, 3), np.float32)
+    ends = {}
+    for k in range(100, 135):
+        controller.act(Observation(k / 10, (5.0, 5.0, math.pi / 2), (0.0, 0.0, 0.0), image))
+        ends[k] = controller.plan_xy[-1].copy()
+    return ends
 
 
 def test_a_crop_alone_gives_the_planner_the_same_obstacles_as_the_scene():
