@@ -373,10 +373,10 @@ def predict_points(model, observation: Observation, goal, choice: HypothesisChoi
 MPC_PREDICT_EVERY = 2
 # `mpc-raw` has no recovery (``MPPIConfig.recover_after``): recovery drives at the goal for 3 s
 # after a stall, which with the collision term finds a detour but without it, as here, drives
-# straight into the obstacle the model was slowing down for. On the held-out rigs, whole
-# programs, the models alone completed 75.6 % of runs with it (2.27 collisions per run on the
-# three hardest rigs) and about 90 % without (docs/benchmarks.md, tenth session). It is also
-# the truer measure: recovery is the one rule by which the planner overrules the models.
+# straight into the obstacle the model was slowing down for. On the 9 held-out rigs, whole
+# programs, one library: 74 % completed and 0.97 collisions per run with it, 83 % and 0.77
+# without (docs/benchmarks.md, tenth session). It is also the truer measure: recovery is the
+# one rule by which the planner overrules the models.
 RAW_RECOVER_AFTER = math.inf
 
 

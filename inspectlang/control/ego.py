@@ -70,7 +70,7 @@ def to_robot(offsets: np.ndarray, theta) -> np.ndarray:
 
 
 def to_world(offsets: np.ndarray, theta: float) -> np.ndarray:
-    """(H, 2) (ahead, left) displacements of a robot heading ``theta`` -> world frame."""
+    """(..., 2) (ahead, left) displacements of a robot heading ``theta`` -> world frame."""
     c, s = math.cos(theta), math.sin(theta)
     return offsets @ np.array([[c, s], [-s, c]])
 
@@ -101,8 +101,7 @@ def predict_world(model, scene, pose, velocity, goal) -> np.ndarray:
 def predict_world_hypotheses(model, scene, pose, velocity, goal) -> tuple[np.ndarray, np.ndarray]:
     """Every hypothesis of a robot-centred model: world positions (K, H, 2), probabilities (K,)."""
     offsets, probabilities = model.predict_one_hypotheses(*_ego_input(model, scene, pose, velocity, goal))
-    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
-    return np.asarray(pose[:2]) + offsets @ np.array([[c, s], [-s, c]]), probabilities
+    return np.asarray(pose[:2]) + to_world(offsets, float(pose[2])), probabilities
 
 
 def _ego_input(model, scene, pose, velocity, goal):
