@@ -29,6 +29,9 @@ models: $(STAMP)
 	# Two more on 40 new layouts with the clearance term of the loss (docs/benchmarks.md).
 	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
 		--dagger-episodes 120 --epochs 4 --seed 2 --clearance 5
+	# Two more the same way, seed 3 (docs/benchmarks.md, tenth session).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
+		--dagger-episodes 120 --epochs 4 --seed 3 --clearance 5
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)
