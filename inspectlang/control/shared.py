@@ -273,14 +273,10 @@ def with_hypotheses(model: BehaviourModel, hypotheses: int) -> BehaviourModel:
     widened = BehaviourModel(spec, network_for(spec), dict(model.training))
     state = dict(model.net.state_dict())
     weight, bias = state.pop("head.weight"), state.pop("head.bias")
-    with torch.no_grad():
-        head = widened.net.head
-        head.weight.zero_()
-        head.bias.zero_()
-        head.weight[:hypotheses * len(bias)] = weight.repeat(hypotheses, 1)
-        head.bias[:hypotheses * len(bias)] = bias.repeat(hypotheses) + _spread(spec)
-    widened.net.load_state_dict({**state, "head.weight": head.weight.detach().clone(),
-                                 "head.bias": head.bias.detach().clone()})
+    # Every path's rows copied, bent apart; the logits' rows zero (equally probable).
+    state["head.weight"] = torch.cat([weight.repeat(hypotheses, 1), weight.new_zeros(hypotheses, weight.shape[1])])
+    state["head.bias"] = torch.cat([bias.repeat(hypotheses) + _spread(spec), bias.new_zeros(hypotheses)])
+    widened.net.load_state_dict(state)
     widened.net.eval()
     return widened
 
