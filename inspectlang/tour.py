@@ -193,7 +193,7 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
                        candidates: int = 30) -> dict:
     """Explain one decision of the tour's MPC run, with a counterfactual removing the most
     salient obstacle. The moment: of up to ``candidates`` moments with an obstacle in the
-    robot's way, the one where the model attends to it most (else the middle of the first
+    robot's way, the one where taking a salient one away moves the prediction most (else the middle of the first
     learned stage). Writes the pictures to ``out``; returns the summary the report shows."""
     from inspectlang.explain import CONTROL_DT, Remove, counterfactual, goal_of, load_model
     from inspectlang.library import Library
@@ -211,18 +211,21 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
     out = Path(out)
     plot_explanation(explanation, out / "explanation.png")
     figures = [("explanation.png", "(a) occlusion heat map, (b) objects in the crop, (c) objects "
-                "with heat ≥ 0.8, (d) on-board camera, (e) salient objects in view and the "
+                "whose removal from the scene moves the prediction at least 0.8 of the most any "
+                "one object's does, (d) on-board camera, (e) salient objects in view and the "
                 "predicted positions.")]
     summary = {"time": round(moment.time, 1), "transition": list(explanation.transition),
                "salient": [{"id": o.id, "cls": o.cls, "heat": round(o.heat, 3),
+                            "change": None if o.change is None else round(o.change, 3),
                             "distance": round(o.distance, 2),
                             "bearing": round(math.degrees(o.bearing), 1)} for o in explanation.explained]}
-    chosen = (f"the moment, of {len(times)} with an obstacle in the robot's way, where the model "
-              "attended to it most" if times else "no obstacle stood in the robot's way; the "
+    chosen = (f"the moment, of {len(times)} with an obstacle in the robot's way, where taking a "
+              "salient one out of the scene moves the model's prediction most" if times else "no obstacle stood in the robot's way; the "
               "middle of the first learned stage")
     text = (f"At t = {moment.time:.1f} s ({chosen}), driving {explanation.transition[0]} → "
             f"{explanation.transition[1]}, the salient objects in view were "
-            + (", ".join(f"{o.id} ({o.cls}, heat {o.heat:.2f}, {o.distance:.1f} m)"
+            + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m away; without it the prediction "
+                         f"moves {o.change:.2f} m, heat {o.heat:.2f})"
                          for o in explanation.explained) or "none") + ".")
     removable = [o for o in explanation.objects if o.cls != "area" and o.seen]
     if removable:
@@ -242,7 +245,8 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
 
 
 def _most_telling(trace: Path, times: list[float], library, rig):
-    """The moment whose explanation gives an obstacle ahead the most heat."""
+    """The moment where taking an obstacle ahead out of the scene moves the prediction most
+    (metres: under the objects rule the heat is relative, 1 for the top object of every frame)."""
     from inspectlang.explain import explain_moment
     from inspectlang.sim.sensors import obstacles_ahead
 
@@ -250,7 +254,7 @@ def _most_telling(trace: Path, times: list[float], library, rig):
     for at in times:
         moment, explanation, _ = explain_moment(trace, at, library, rig=rig)
         ahead = set(obstacles_ahead(rig, moment.pose))
-        score = max((o.heat for o in explanation.objects if o.id in ahead), default=-1.0)
+        score = max((o.change for o in explanation.explained if o.id in ahead), default=-1.0)
         if best is None or score > best[0]:
             best = (score, moment, explanation)
     return best[1], best[2]

@@ -20,6 +20,9 @@ def register(experiments) -> None:
     parser.add_argument("--step", type=int, default=10, metavar="N",
                         help="explain every Nth step (default 10)")
     parser.add_argument("--threshold", type=float, default=0.8, help="salient heat (default 0.8)")
+    parser.add_argument("--saliency", choices=("objects", "pixels"), default="objects",
+                        help="what makes an object salient, as in `inspectlang explain` (default "
+                             "objects: taking it out of the scene moves the prediction most)")
     parser.add_argument("--ahead-only", action="store_true",
                         help="explain only frames with an obstacle ahead (the detection figure, "
                              "much faster; the unseen share then covers those frames only)")
@@ -58,6 +61,7 @@ def _evaluate(args) -> int:
     chunk = parse_chunk(args.chunk)
     out = output_folder(args.out, "--out")
     result = evaluate(args.library, args.demos, step=args.step, threshold=args.threshold,
+                      saliency=args.saliency,
                       ahead_only=args.ahead_only, oracle=args.oracle, frames_file=out / "frames.jsonl",
                       progress=not args.no_progress, workers=args.workers, backend=args.backend,
                       address=args.address, resume=not args.no_resume, chunk=chunk)

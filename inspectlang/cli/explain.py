@@ -52,6 +52,11 @@ def register(sub) -> None:
     parser.add_argument("--rig", metavar="RIG", help="rig name or file (default: the recording's)")
     parser.add_argument("--threshold", type=float, default=0.8,
                         help="heat at which an object is salient (default 0.8, the paper's)")
+    parser.add_argument("--saliency", choices=("objects", "pixels"), default="objects",
+                        help="what an object's heat is: how far taking it out of the scene moves "
+                             "the prediction, over the most any one object does (objects, the "
+                             "default), or the heat map's highest value on it (pixels, the "
+                             "paper's rule)")
     parser.add_argument("-o", "--out", metavar="DIR",
                         help="folder for the results (required unless --fault; with --fault, "
                              "receives fault.json)")
@@ -86,7 +91,8 @@ def _explain(args) -> int:
     library = Library.load(args.library)
     moment, explanation, edited = explain_moment(args.recording, args.at, library,
                                                  transition=transition, edits=edits, rig=args.rig,
-                                                 threshold=args.threshold)
+                                                 threshold=args.threshold,
+                                                 saliency=args.saliency)
     from inspectlang.plots.explain import plot_counterfactual, plot_explanation
 
     plot_explanation(explanation, out / "explanation.png")
@@ -156,7 +162,9 @@ def _summary(explanation, edited) -> str:
              f"({explanation.pose[0]:.2f}, {explanation.pose[1]:.2f})"]
     if explanation.explained:
         lines.append("salient and in view:")
-        lines += [f"  {o.id} ({o.cls}): heat {o.heat:.2f}, {o.distance:.1f} m, "
+        lines += [f"  {o.id} ({o.cls}): heat {o.heat:.2f}"
+                  + ("" if o.change is None else f" (the prediction moves {o.change:.2f} m without it)")
+                  + f", {o.distance:.1f} m, "
                   f"{abs(math.degrees(o.bearing)):.0f} deg {'left' if o.bearing >= 0 else 'right'}"
                   for o in explanation.explained]
     else:

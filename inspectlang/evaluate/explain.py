@@ -46,6 +46,9 @@ class FrameRecord:
     ahead_first: bool | None = None  # an obstacle ahead is the hottest obstacle the camera sees
     operator_heat: dict[str, float] | None = None  # oracle: normalised change of its future
     operator_flagged: tuple[str, ...] | None = None  # oracle: salient by that heat, in view
+    # Objects rule: metres the prediction moves with the obstacle ahead taken away (the most of
+    # any ahead); None under the pixels rule or with nothing ahead.
+    ahead_change: float | None = None
 
     @property
     def detected(self) -> bool:
@@ -66,6 +69,7 @@ class ExplainEvaluation:
     interrupted: bool = False
     ahead_only: bool = False
     oracle: bool = False
+    saliency: str = "objects"
 
     @property
     def ahead_frames(self) -> tuple[FrameRecord, ...]:
@@ -144,7 +148,7 @@ def library_demos(library) -> list[Path]:
 
 
 def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahead_only: bool = False,
-             oracle: bool = False, frames_file: str | Path | None = None,
+             oracle: bool = False, saliency: str = "objects", frames_file: str | Path | None = None,
              progress: bool = True, workers: int | None = None, backend: str = "local",
              address: str | None = None, resume: bool = False,
              chunk: int | str = "auto") -> ExplainEvaluation:
@@ -158,7 +162,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     (``inspectlang.parallel``; the library must then be a folder), ``chunk`` frames a task
     (a frame takes tens of milliseconds: "auto" puts up to 16 in one; the records do not
     depend on it). With ``resume``, frames an interrupted evaluation of the same settings
-    left in ``frames_file`` are kept.
+    left in ``frames_file`` are kept. ``saliency`` is the explanation's rule for a salient
+    object (``explain.SALIENCY_RULES``).
     """
     from inspectlang.errors import ExplainError
     from inspectlang.evaluate.jobs import resume as previous_frames
@@ -178,6 +183,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
                            hint="pass demonstrations, or a library built by `library build`")
     if step < 1:
         raise ExplainError(f"step must be at least 1, not {step}")
+    if saliency not in ("objects", "pixels"):
+        raise ExplainError(f"no saliency rule {saliency!r}", hint="use objects or pixels")
     loaded = [(path, Demonstration.load(path)) for path in paths]
     jobs = [(path, demo, index, pair) for path, demo in loaded
             for index, pair in _frames(path, demo, library, step)
@@ -186,7 +193,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     done: list = []
     if frames_file is not None and library.root is not None:  # without resume: saves the settings
         done = previous_frames(frames_file, _settings(library, paths, step, threshold, ahead_only,
-                                                      oracle), FrameRecord, frame_key, wanted=order,
+                                                      oracle, saliency), FrameRecord, frame_key, wanted=order,
                                keep=resume)
     kept = {frame_key(r) for r in done}
     jobs = [job for job in jobs if (job[0].name, int(job[2])) not in kept]
@@ -195,7 +202,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     if workers is None and backend == "local":
         models: dict = {}
         records, interrupted = run_jobs(
-            jobs, lambda job: _frame(*job, models, library, threshold, oracle), make_bar,
+            jobs, lambda job: _frame(*job, models, library, threshold, oracle, saliency), make_bar,
             records_file=frames_file, done=done)
     else:
         from inspectlang.evaluate.jobs import one_thread
@@ -204,7 +211,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
         if library.root is None:
             raise ExplainError("explaining in workers needs a library saved in a folder")
         tasks = [FrameJob(shared_path(library.root), shared_path(path), int(index), pair,
-                          threshold, oracle) for path, _, index, pair in jobs]
+                          threshold, oracle, saliency) for path, _, index, pair in jobs]
         records, interrupted = run_jobs(tasks, explain_frame, make_bar, records_file=frames_file,
                                         workers=workers, worker_init=one_thread,
                                         backend=backend, address=address, done=done,
@@ -212,7 +219,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     records.sort(key=lambda r: order.get(frame_key(r), len(order)))
     if frames_file is not None:
         write_records(frames_file, records)
-    return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only, oracle)
+    return ExplainEvaluation(tuple(records), threshold, step, interrupted, ahead_only, oracle,
+                             saliency)
 
 
 def frame_key(record: FrameRecord) -> tuple[str, int]:
@@ -220,7 +228,7 @@ def frame_key(record: FrameRecord) -> tuple[str, int]:
     return (record.demo, record.index)
 
 
-def _settings(library, paths, step, threshold, ahead_only, oracle) -> dict:
+def _settings(library, paths, step, threshold, ahead_only, oracle, saliency) -> dict:
     """Everything besides the frames that decides a record (see ``evaluate.jobs.resume``)."""
     from inspectlang.evaluate.jobs import digest
 
@@ -229,7 +237,7 @@ def _settings(library, paths, step, threshold, ahead_only, oracle) -> dict:
     return {"library": str(root.resolve()),
             "library_files": digest(root / "library.toml", root / "segments.json", *models),
             "demos": {p.name: digest(p) for p in paths}, "step": step, "threshold": threshold,
-            "ahead_only": ahead_only, "oracle": oracle}
+            "ahead_only": ahead_only, "oracle": oracle, "saliency": saliency}
 
 
 @dataclass(frozen=True)
@@ -242,6 +250,7 @@ class FrameJob:
     transition: tuple[str, str]
     threshold: float
     oracle: bool
+    saliency: str = "objects"
 
 
 _CACHE: dict = {}  # per worker process: the library, demonstrations and models it loaded
@@ -261,7 +270,7 @@ def explain_frame(job: FrameJob) -> FrameRecord:
     demo = cached(("demo", job.demo), lambda: Demonstration.load(job.demo))
     models = cached(("models", job.library), dict)
     return _frame(Path(job.demo), demo, job.index, tuple(job.transition), models, library,
-                  job.threshold, job.oracle)
+                  job.threshold, job.oracle, job.saliency)
 
 
 def _obstacles_ahead(rig, pose):
@@ -281,7 +290,8 @@ def _frames(path: Path, demo, library, step: int):
             yield index, (a, b)
 
 
-def _frame(path, demo, index, pair, models, library, threshold, oracle=False) -> FrameRecord:
+def _frame(path, demo, index, pair, models, library, threshold, oracle=False,
+           saliency="objects") -> FrameRecord:
     from inspectlang.explain import explain, goal_of, load_model
     from inspectlang.sim.sensors import obstacles_ahead, onboard
 
@@ -290,20 +300,23 @@ def _frame(path, demo, index, pair, models, library, threshold, oracle=False) ->
     pose, velocity = demo.pose[index], demo.velocity[index]
     started = time.perf_counter()
     result = explain(models[pair], demo.rig, pose, velocity, time=float(demo.t[index]),
-                     threshold=threshold, goal=goal_of(library, pair), transition=pair)
+                     threshold=threshold, goal=goal_of(library, pair), transition=pair,
+                     saliency=saliency)
     seconds = time.perf_counter() - started
     flagged = tuple(o.id for o in result.explained)
     finer = {s.id for s in onboard(demo.rig, pose, rays=721)}
     ahead = obstacles_ahead(demo.rig, pose)
     heat = {o.id: o.heat for o in result.objects}
     ahead_heat = round(max(heat.get(i, 0.0) for i in ahead), 4) if ahead else None
+    changes = [o.change for o in result.objects if o.id in ahead and o.change is not None]
+    ahead_change = round(max(changes), 4) if changes else None
     visible = [o for o in result.objects if o.seen and o.cls != "area"]  # hottest first
     ahead_first = bool(visible) and visible[0].id in ahead if ahead else None
     operator_heat, operator_flagged = (_operator_answer(demo, index, result.objects, threshold)
                                        if oracle else (None, None))
     return FrameRecord(path.name, int(index), round(float(demo.t[index]), 2), pair, ahead, flagged,
                        tuple(i for i in flagged if i not in finer), round(seconds, 4), ahead_heat,
-                       ahead_first, operator_heat, operator_flagged)
+                       ahead_first, operator_heat, operator_flagged, ahead_change)
 
 
 def operator_heat(demo, index: int, ids, steps=None) -> dict[str, float]:
@@ -355,7 +368,7 @@ def _oracle_line(result: ExplainEvaluation) -> str:
 def markdown(result: ExplainEvaluation) -> str:
     """The figures as a markdown table, one row per transition and a total."""
     lines = [f"Explanations on {plural(len(result.records), 'frame')} (one step in {result.step}; "
-             f"threshold {result.threshold:g}"
+             f"threshold {result.threshold:g}; saliency rule: {result.saliency}"
              + ("; only frames with an obstacle ahead" if result.ahead_only else "") + ")"
              + (" — interrupted, partial" if result.interrupted else ""),
              "",

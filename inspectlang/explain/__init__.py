@@ -14,8 +14,11 @@ prediction:
   nothing but black floor changes nothing, so it gets 0 without a pass. The robot's own
   drawing is never painted over: it is where the robot is, not a cause.
 * **salient objects** (:mod:`.objects`) — the obstacles (and inspection areas) in the
-  crop whose footprint reaches a heat of at least ``threshold`` (0.8, the paper's
-  value); of those, the explanation keeps the ones the on-board camera sees.
+  crop whose heat reaches at least ``threshold`` (0.8, the paper's value); of those, the
+  explanation keeps the ones the on-board camera sees. By default (``saliency="objects"``)
+  an object's heat is how far taking it out of the scene moves the prediction, over the
+  most any one object's removal does; ``saliency="pixels"`` reads it off the heat map
+  (the paper's rule, normalised over the whole crop, walls included).
 * **counterfactuals** (:mod:`.counterfactuals`) — remove, add or move objects on a copy
   of the rig, render the crop again and compare the two predictions horizon by horizon.
 
@@ -33,8 +36,8 @@ from inspectlang.explain.counterfactuals import (
     Add, Counterfactual, Edit, Move, Remove, apply_edits, counterfactual, parse_edit,
 )
 from inspectlang.explain.explanation import (
-    CONTROL_DT, DEFAULT_THRESHOLD, DISPLAY_SIZE, Explanation, display_frame, explain, predict,
-    render_crop,
+    CONTROL_DT, DEFAULT_SALIENCY, DEFAULT_THRESHOLD, DISPLAY_SIZE, SALIENCY_RULES, Explanation,
+    by_removal, display_frame, explain, predict, render_crop,
 )
 from inspectlang.explain.moment import (
     Moment, demo_segments, explain_moment, goal_of, load_model, load_moment,
@@ -46,7 +49,7 @@ from inspectlang.explain.occlusion import (
 
 __all__ = [
     "Add", "CONTROL_DT", "Counterfactual", "CropFrame", "DEFAULT_BATCH", "DEFAULT_RESOLUTION",
-    "DEFAULT_THRESHOLD", "DISPLAY_SIZE", "Edit", "Explanation", "HeatMap", "MIN_CHANGE", "Moment",
+    "DEFAULT_SALIENCY", "DEFAULT_THRESHOLD", "SALIENCY_RULES", "by_removal", "DISPLAY_SIZE", "Edit", "Explanation", "HeatMap", "MIN_CHANGE", "Moment",
     "Move", "Remove", "SceneObject", "apply_edits", "counterfactual", "demo_segments",
     "detect_objects", "display_frame", "explain", "explain_moment", "goal_of", "load_model",
     "load_moment", "model_input", "occlusion_heat", "parse_edit", "predict", "render_crop",

@@ -5,6 +5,18 @@ north-up crop round the robot, and the objects there that are salient and in vie
 it), runs :func:`~inspectlang.explain.occlusion.occlusion_heat` on it and reads the
 heat with :func:`~inspectlang.explain.objects.detect_objects`. A robot-centred model
 is occluded in its own heading-up crop; its heat is then resampled north up.
+
+Which objects are salient follows one of two rules (``saliency``):
+
+* ``"objects"`` (the default): each object in the crop is taken out of the scene in turn
+  and the crop rendered again; its heat is how far that moves the prediction (metres,
+  all horizons together, as occlusion measures it) over the most that taking out any one
+  object does. This is the question the operator's own counterfactual answers
+  (``evaluate explain --oracle``), asked of the model in the same form. A change under
+  ``MIN_CHANGE`` is no change, so a model blind to every object has none salient.
+* ``"pixels"`` (the paper's): an object's heat is the highest occlusion heat over its
+  footprint, on a map normalised over the whole crop. Where the model depends most on
+  a wall (which no counterfactual can take away), no object reaches the threshold.
 """
 
 from __future__ import annotations
@@ -16,13 +28,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from inspectlang.errors import ExplainError
-from inspectlang.explain.objects import CropFrame, SceneObject, detect_objects, robot_mask
+from inspectlang.explain.objects import (
+    CropFrame, SceneObject, detect_objects, hottest_first, robot_mask,
+)
 from inspectlang.explain.occlusion import (
-    DEFAULT_BATCH, DEFAULT_RESOLUTION, HeatMap, model_input, occlusion_heat,
+    DEFAULT_BATCH, DEFAULT_RESOLUTION, MIN_CHANGE, HeatMap, model_input, occlusion_heat,
 )
 from inspectlang.sim.clock import CONTROL_DT  # horizons are counted in control steps
 
 DEFAULT_THRESHOLD = 0.8  # the paper's binary decision on the normalised heat
+SALIENCY_RULES = ("objects", "pixels")  # see the module's docstring
+DEFAULT_SALIENCY = "objects"
 
 
 @dataclass(frozen=True, eq=False)
@@ -31,7 +47,8 @@ class Explanation:
 
     ``predicted`` (len(horizons), 2) world positions; ``objects`` everything in the
     crop; ``salient`` those with heat ≥ ``threshold``; ``explained`` the salient ones
-    the on-board camera sees (the answer); ``hidden`` salient but unseen.
+    the on-board camera sees (the answer); ``hidden`` salient but unseen. ``saliency``
+    names the rule that gave the objects their heat (``SALIENCY_RULES``).
     """
 
     transition: tuple[str, str] | None
@@ -47,6 +64,7 @@ class Explanation:
     objects: tuple[SceneObject, ...]
     seen: tuple  # sensors.Seen, everything the on-board camera sees
     rig: object = None  # the scene explained (for pictures)
+    saliency: str = "pixels"
 
     @property
     def salient(self) -> tuple[SceneObject, ...]:
@@ -71,6 +89,7 @@ class Explanation:
             "pose": [round(v, 4) for v in self.pose],
             "velocity": [round(v, 4) for v in self.velocity],
             "threshold": self.threshold,
+            "saliency": self.saliency,
             "predicted": _points_json(self.horizons, self.predicted),
             "heat": {"patch": list(self.heat.patch), "stride": list(self.heat.stride),
                      "placements": int(self.heat.change.size), "peak_change_m": round(self.heat.peak, 4),
@@ -178,17 +197,22 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
             threshold: float = DEFAULT_THRESHOLD, patch: tuple[int, int] | None = None,
             stride: tuple[int, int] | None = None, batch_size: int = DEFAULT_BATCH,
             areas: bool = True, camera: dict | None = None, goal=None,
-            transition: tuple[str, str] | None = None) -> Explanation:
+            transition: tuple[str, str] | None = None,
+            saliency: str = DEFAULT_SALIENCY) -> Explanation:
     """Explain ``model``'s prediction for a robot at ``pose`` (x, y, θ) moving at ``velocity``
     (vx, vy, ω, world frame) on ``rig``; ``goal`` (x, y) for a goal-conditioned model.
     Deterministic: the model runs in eval mode. A robot-centred model is occluded in its own
-    heading-up crop; its heat is then read on the north-up crop round the robot."""
+    heading-up crop; its heat is then read on the north-up crop round the robot. ``saliency``
+    picks the rule that makes an object salient (see the module's docstring)."""
     from inspectlang.sim.sensors import CAMERA, onboard
 
     _require_model(model)
     if not 0.0 <= threshold <= 1.0:
         raise ExplainError(f"threshold must lie in [0, 1], not {threshold}",
                            hint="heat is normalised; the paper uses 0.8")
+    if saliency not in SALIENCY_RULES:
+        raise ExplainError(f"no saliency rule {saliency!r}",
+                           hint=f"use one of: {', '.join(SALIENCY_RULES)}")
     pose = tuple(float(v) for v in pose[:3])
     velocity = tuple(float(v) for v in velocity[:3])
     resolution = _resolution(model)
@@ -203,10 +227,37 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
         heat = dataclasses.replace(heat, heat=_north_up_heat(model, pose, heat.heat, frame))
     seen = tuple(onboard(rig, pose, **(camera or CAMERA)))
     objects = detect_objects(rig, pose, heat.heat, frame, {s.id for s in seen}, areas=areas)
+    if saliency == "objects":
+        objects = by_removal(model, rig, pose, state, objects)
     offsets = model.predict(model_input(model, image[None]), state[None])[0]
     return Explanation(tuple(transition or model.spec.transition), time, pose, velocity,
                        tuple(model.spec.horizons), _outputs_to_world(model, pose, offsets), shown,
-                       frame, heat, float(threshold), objects, seen, rig)
+                       frame, heat, float(threshold), objects, seen, rig, saliency)
+
+
+def by_removal(model, rig, pose, state: np.ndarray, objects) -> tuple[SceneObject, ...]:
+    """``objects`` with the heat of the "objects" rule: the change of the prediction with each
+    one taken out of the scene, over the largest such change (0 for all when none reaches
+    ``MIN_CHANGE``), hottest first. ``change`` keeps the metres."""
+    if not objects:
+        return tuple(objects)
+    scenes = [_without(rig, o) for o in objects]
+    crops = np.stack([render_crop(model, scene, pose) for scene in (rig, *scenes)])
+    offsets = model.predict(model_input(model, crops), np.repeat(np.asarray(state)[None], len(crops), 0))
+    changes = np.linalg.norm((offsets[1:] - offsets[:1]).reshape(len(objects), -1), axis=1)
+    peak = float(changes.max())
+    heats = changes / peak if peak >= MIN_CHANGE else np.zeros_like(changes)
+    return hottest_first(dataclasses.replace(o, heat=float(h), change=float(c))
+                         for o, h, c in zip(objects, heats, changes))
+
+
+def _without(rig, obj: SceneObject):
+    """The scene with one object out of it: an obstacle removed, or an area's marking no longer
+    drawn (the goal itself stays where the model is told it is)."""
+    if obj.cls == "area":
+        name = obj.id.removeprefix("area-")
+        return dataclasses.replace(rig, areas={k: v for k, v in rig.areas.items() if k != name})
+    return dataclasses.replace(rig, obstacles=tuple(o for o in rig.obstacles if o.id != obj.id))
 
 
 def _require_model(model) -> None:

@@ -18,7 +18,7 @@ import numpy as np
 from inspectlang.artefacts import segments, trace
 from inspectlang.errors import ExplainError
 from inspectlang.explain.counterfactuals import Counterfactual, Edit, apply_edits, counterfactual
-from inspectlang.explain.explanation import DEFAULT_THRESHOLD, Explanation, explain
+from inspectlang.explain.explanation import DEFAULT_SALIENCY, DEFAULT_THRESHOLD, Explanation, explain
 
 
 # ----- moments of demonstrations and traces ---------------------------------------------------
@@ -161,8 +161,8 @@ def goal_of(library, transition) -> tuple[float, float] | None:
 
 
 def explain_moment(path: str | Path, at: float, library, *, transition: tuple[str, str] | None = None,
-                   edits: Sequence[Edit] = (), rig=None, threshold: float = DEFAULT_THRESHOLD
-                   ) -> tuple[Moment, Explanation, Counterfactual | None]:
+                   edits: Sequence[Edit] = (), rig=None, threshold: float = DEFAULT_THRESHOLD,
+                   saliency: str = DEFAULT_SALIENCY) -> tuple[Moment, Explanation, Counterfactual | None]:
     """Explain the moment ``at`` s of a recording with the library's model for its transition."""
     moment = load_moment(path, at, library, rig)
     transition = transition or moment.transition
@@ -174,7 +174,8 @@ def explain_moment(path: str | Path, at: float, library, *, transition: tuple[st
     model = load_model(library, tuple(transition))
     goal = goal_of(library, transition)
     explanation = explain(model, moment.rig, moment.pose, moment.velocity, time=moment.time,
-                          threshold=threshold, goal=goal, transition=tuple(transition))
+                          threshold=threshold, goal=goal, transition=tuple(transition),
+                          saliency=saliency)
     edited = (counterfactual(model, moment.rig, moment.pose, moment.velocity, edits, time=moment.time,
                              goal=goal, transition=tuple(transition)) if edits else None)
     return moment, explanation, edited

@@ -78,13 +78,19 @@ class SceneObject:
     bearing: float
     seen: bool
     pixels: int  # footprint pixels inside the crop
+    # Metres the prediction moves with the object taken out of the scene (the "objects" rule;
+    # None when the heat was read off the occlusion heat map).
+    change: float | None = None
 
     def to_json(self) -> dict:
         """The object as explanation.json lists it (rounded, the bearing also in degrees)."""
-        return {"id": self.id, "class": self.cls, "heat": round(self.heat, 4),
-                "distance": round(self.distance, 3), "bearing": round(self.bearing, 4),
-                "bearing_deg": round(math.degrees(self.bearing), 1), "seen": self.seen,
-                "x": round(self.x, 3), "y": round(self.y, 3)}
+        record = {"id": self.id, "class": self.cls, "heat": round(self.heat, 4),
+                  "distance": round(self.distance, 3), "bearing": round(self.bearing, 4),
+                  "bearing_deg": round(math.degrees(self.bearing), 1), "seen": self.seen,
+                  "x": round(self.x, 3), "y": round(self.y, 3)}
+        if self.change is not None:
+            record["change_m"] = round(self.change, 4)
+        return record
 
 
 def _footprints(rig, X: np.ndarray, Y: np.ndarray, areas: bool):
@@ -114,5 +120,10 @@ def detect_objects(rig, pose, heat: np.ndarray, frame: CropFrame, seen_ids, *,
         bearing = math.remainder(math.atan2(oy - y, ox - x) - theta, math.tau)
         found.append(SceneObject(ident, cls, float(ox), float(oy), float(heat[mask].max()),
                                  math.hypot(ox - x, oy - y), bearing, ident in seen_ids, pixels))
-    return tuple(sorted(found, key=lambda o: (-o.heat, o.distance, o.id)))
+    return hottest_first(found)
+
+
+def hottest_first(objects) -> tuple[SceneObject, ...]:
+    """Objects ordered by heat, the nearest first among equals (then by id, so it is stable)."""
+    return tuple(sorted(objects, key=lambda o: (-o.heat, o.distance, o.id)))
 

@@ -118,12 +118,17 @@ def plot_explanation(explanation, out: str | Path) -> Path:
     _crop_axes(axes[1], frame, f"(b) detected objects ({len(e.objects)})")
 
     axes[2].imshow(e.heat.heat, cmap="gray", vmin=0, vmax=1, extent=extent, interpolation="nearest")
-    if e.heat.heat.min() < e.threshold <= e.heat.heat.max():  # else there is no contour to draw
+    by_pixels = getattr(e, "saliency", "pixels") == "pixels"
+    # The heat map's contour is the pixels rule's threshold; under the objects rule an object's
+    # heat comes from taking it out of the scene, so the contour would mislead.
+    if by_pixels and e.heat.heat.min() < e.threshold <= e.heat.heat.max():
         axes[2].contour(*frame.centres(), e.heat.heat, levels=[e.threshold], colors="#ffcc00",
                         linewidths=0.8)
     for obj in e.salient:
         _outline(axes[2], rig, obj.id, colour="#ff5533", linewidth=1.8)
-    _crop_axes(axes[2], frame, f"(c) filtered: heat ≥ {e.threshold:g} ({len(e.salient)})")
+    rule = (f"heat ≥ {e.threshold:g}" if by_pixels
+            else f"removal moves it ≥ {e.threshold:g} of the most")
+    _crop_axes(axes[2], frame, f"(c) filtered: {rule} ({len(e.salient)})")
 
     _onboard_view(axes[3], e)
 

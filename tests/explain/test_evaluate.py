@@ -8,6 +8,7 @@ import pytest
 
 from inspectlang.artefacts.segments import write_segments
 from inspectlang.cli import main
+from inspectlang.errors import ExplainError
 from inspectlang.evaluate.explain import evaluate, markdown
 from inspectlang.sim.sensors import obstacles_ahead
 from inspectlang.tour import explain_tour_frame
@@ -149,3 +150,27 @@ def test_worker_processes_explain_the_same_frames_and_a_rerun_resumes(labelled_l
     again = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True)
     assert again.records[0] == here.records[0]  # kept, timing and all
     assert untimed(again) == untimed(here) and len(frames.read_text().splitlines()) == 3
+
+
+def test_the_saliency_rule_reaches_every_frame_and_is_part_of_the_settings(labelled_library, tmp_path,
+                                                                          capsys):
+    """A rule named on the command line explains the frames by that rule, here and in workers,
+    and records explained by the other rule are not reused."""
+    from dataclasses import replace
+
+    untimed = lambda result: [replace(r, seconds=0.0) for r in result.records]  # noqa: E731
+    frames = tmp_path / "frames.jsonl"
+    objects = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True)
+    pixels = evaluate(labelled_library, step=10, frames_file=frames, progress=False, resume=True,
+                      saliency="pixels")
+    settings = json.loads(frames.with_name("frames.settings.json").read_text())
+    assert settings["saliency"] == "pixels" and pixels.saliency == "pixels"
+    assert all(r.ahead_change > 1.0 for r in objects.records)  # metres, as removal measures it
+    assert all(r.ahead_change is None for r in pixels.records)
+    there = evaluate(labelled_library, step=10, progress=False, workers=2, chunk=3, saliency="pixels")
+    assert untimed(there) == untimed(pixels)
+    code = main(["evaluate", "explain", "--library", str(labelled_library), "--step", "10",
+                 "--saliency", "pixels", "--no-progress", "--out", str(tmp_path / "eval")])
+    assert code == 0 and "saliency rule: pixels" in capsys.readouterr().out
+    with pytest.raises(ExplainError, match="no saliency rule"):
+        evaluate(labelled_library, step=10, progress=False, saliency="heat")

@@ -58,6 +58,57 @@ def test_threshold_is_configurable(model):
         explain(model, scene.rig(), scene.POSE, scene.VELOCITY, threshold=1.5)
 
 
+# ----- the two saliency rules -----------------------------------------------------------------
+
+
+def test_objects_rule_heat_is_the_removal_change_over_the_largest(model, explained):
+    """Under the default rule an object's heat is how far taking it out of the scene moves the
+    prediction (the counterfactual's divergence over all horizons), over the largest such move."""
+    assert explained.saliency == "objects"
+    rig = scene.rig()
+    changes = {}
+    for obj in explained.objects:
+        if obj.cls == "area":
+            continue
+        edited = counterfactual(model, rig, scene.POSE, scene.VELOCITY, [Remove(obj.id)])
+        changes[obj.id] = float(np.linalg.norm(edited.divergence))
+        assert obj.change == pytest.approx(changes[obj.id], rel=1e-4, abs=1e-5)
+    peak = max(o.change for o in explained.objects)
+    for obj in explained.objects:
+        assert obj.heat == pytest.approx(obj.change / peak, rel=1e-5)
+    assert explained.objects[0].id == "barrier-1" and explained.objects[0].heat == 1.0
+    assert changes["barrier-1"] > 5 * changes["barrel-1"]
+    assert [o.heat for o in explained.objects] == sorted((o.heat for o in explained.objects), reverse=True)
+
+
+def test_pixels_rule_reads_the_heat_map(model, explained):
+    by_pixels = explain(model, scene.rig(), scene.POSE, scene.VELOCITY, saliency="pixels")
+    assert by_pixels.saliency == "pixels" and all(o.change is None for o in by_pixels.objects)
+    frame, heat = by_pixels.frame, by_pixels.heat.heat
+    from inspectlang.explain.objects import _footprints
+
+    X, Y = frame.centres()
+    for ident, _, _, _, mask in _footprints(scene.rig(), X, Y, True):
+        if mask.any():
+            assert next(o for o in by_pixels.objects if o.id == ident).heat == pytest.approx(heat[mask].max())
+    # The heat map itself does not depend on the rule.
+    np.testing.assert_array_equal(by_pixels.heat.heat, explained.heat.heat)
+    assert _ids(by_pixels.explained) == {"barrier-1"}
+    assert json.loads(json.dumps(by_pixels.to_json()))["saliency"] == "pixels"
+    assert "change_m" not in by_pixels.to_json()["explained"][0]
+    with pytest.raises(ExplainError, match="no saliency rule 'gradient'"):
+        explain(model, scene.rig(), scene.POSE, scene.VELOCITY, saliency="gradient")
+
+
+def test_a_model_blind_to_the_objects_has_none_salient_under_either_rule():
+    blind = BehaviourModel.new(ModelSpec(("1", "2"), channels=3), seed=1)
+    blind.net.features[0].weight.data.zero_()
+    for rule in ("objects", "pixels"):
+        result = explain(blind, scene.rig(), scene.POSE, scene.VELOCITY, saliency=rule)
+        assert result.salient == () and all(o.heat == 0.0 for o in result.objects)
+    assert all(o.change < 1e-4 for o in explain(blind, scene.rig(), scene.POSE, scene.VELOCITY).objects)
+
+
 # ----- the heat map -------------------------------------------------------------------------
 
 
@@ -131,7 +182,8 @@ def test_bad_patch_is_a_clear_error(model, explained):
 def test_json_holds_the_answer(explained):
     data = json.loads(json.dumps(explained.to_json()))
     assert [o["id"] for o in data["explained"]] == ["barrier-1"]
-    assert set(data["explained"][0]) >= {"id", "class", "heat", "distance", "bearing"}
+    assert set(data["explained"][0]) >= {"id", "class", "heat", "distance", "bearing", "change_m"}
+    assert data["saliency"] == "objects"
     assert len(data["predicted"]) == 5 and data["predicted"][-1]["seconds"] == 5.0
     assert data["heat"]["placements"] == 361
 

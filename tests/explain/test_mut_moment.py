@@ -100,9 +100,10 @@ def test_the_tours_candidate_moments_are_learned_driving_with_an_obstacle_ahead(
     assert _tour_moments(trace, _library(("origin", "1"), ("1", "2"), model=None), rig, 30) == ([], None)
 
 
-def test_the_tour_explains_the_candidate_where_an_obstacle_ahead_is_hottest(tmp_path):
-    """Of the candidate moments, the tour explains the one whose explanation gives an obstacle in
-    the robot's way the most heat (an untrained model: only the choice matters here)."""
+def test_the_tour_explains_the_candidate_where_removing_a_salient_obstacle_ahead_moves_most(tmp_path):
+    """Of the candidate moments, the tour explains the one where taking a salient obstacle in the
+    robot's way out of the scene moves the prediction most, in metres: the objects rule's heat is
+    relative, 1 for the top object of every frame (an untrained model: only the choice matters)."""
     from inspectlang.control.models import BehaviourModel, ModelSpec
     from inspectlang.explain import explain_moment
     from inspectlang.sim.sensors import obstacles_ahead
@@ -117,8 +118,9 @@ def test_the_tour_explains_the_candidate_where_an_obstacle_ahead_is_hottest(tmp_
     for at in times[:3]:
         moment, explanation, _ = explain_moment(trace, at, library, transition=("1", "2"), rig=rig)
         ahead = set(obstacles_ahead(rig, moment.pose))
-        scores[at] = max(o.heat for o in explanation.objects if o.id in ahead)
+        scores[at] = max((o.change for o in explanation.explained if o.id in ahead), default=-1.0)
     moment, explanation = _most_telling(trace, times[:3], library, rig)
+    assert len(set(scores.values())) == 3  # the choice is not decided by a tie
     assert moment.time == pytest.approx(max(scores, key=scores.get))
     assert explanation.transition == ("1", "2")
     with pytest.raises(ExplainError, match="no controller is known to be running at 2.5 s"):
