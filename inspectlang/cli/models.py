@@ -39,6 +39,10 @@ def register(sub) -> None:
                         help="--shared: paths the model predicts, each with its probability (a "
                              "one-path --start-from model is widened; default: as many as "
                              "--start-from's, 1 from scratch)")
+    parser.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
+                        help="--shared: a share P of the DAgger states with an obstacle in the "
+                             "crop is also learnt with one such obstacle taken out of the layout "
+                             "and the expert's label there (default 0)")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -100,7 +104,8 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
-                         hypotheses=args.hypotheses, width=args.width)
+                         hypotheses=args.hypotheses, width=args.width,
+                         counterfactuals=args.counterfactuals)
     if args.start_from and args.width != 1:
         raise UsageError("--width sets the shape of a model trained from scratch; --start-from "
                          "keeps its model's", hint="leave out one of --width and --start-from")
@@ -119,6 +124,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")
+        + (f" --counterfactuals {args.counterfactuals:g}" if args.counterfactuals else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)

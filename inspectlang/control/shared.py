@@ -151,9 +151,12 @@ class Task:
 
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
-                 every: int, progress: bool) -> tuple[EgoPairs, dict]:
+                 every: int, progress: bool, counterfactuals: float = 0.0) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
-    labels every ``every``-th state it reached. Returns the pairs and how the episodes ended."""
+    labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
+    states with an obstacle in the crop is also learnt with one such obstacle taken out of the
+    layout (``counterfactual_pairs``). Returns the pairs and how the episodes ended (and how many
+    counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -191,7 +194,58 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                                       to_robot(offsets, poses[steps, 2]),
                                       np.full(len(steps), SOURCES.index("dagger"), np.int8),
                                       np.full(len(steps), 2000 + k, np.int32)))
+        if counterfactuals > 0:
+            extra = counterfactual_pairs(layout, (goal.x, goal.y), poses[steps], velocities[steps],
+                                         counterfactuals, rng, 2000 + k)
+            outcomes["counterfactual_pairs"] = outcomes.get("counterfactual_pairs", 0) + len(extra)
+            pairs = pairs.extend(extra)
     return pairs, outcomes
+
+
+def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, velocities: np.ndarray,
+                         share: float, rng: np.random.Generator, group: int) -> EgoPairs:
+    """For a ``share`` of the states with an obstacle in the model's crop: one of those obstacles
+    (uniformly) taken out of ``layout``, the crop rendered without it and the expert's label on
+    the edited layout. The model then learns, in the very form an explanation asks it
+    (``explain`` by removal), which obstacles change the way and which do not. One expert per
+    removed obstacle serves every state of the stretch."""
+    import dataclasses
+
+    from inspectlang.control.ego import ego_crops, ego_features, to_robot
+    from inspectlang.sim.expert import expert_for
+
+    picks: dict[str, list[int]] = {}
+    for i, pose in enumerate(poses):
+        near = _obstacles_in_crop(layout, pose)
+        if near and rng.random() < share:
+            picks.setdefault(near[int(rng.integers(len(near)))], []).append(i)
+    out = EgoPairs.empty()
+    for ident, rows in picks.items():
+        edited = dataclasses.replace(layout, obstacles=tuple(o for o in layout.obstacles if o.id != ident))
+        expert = expert_for(edited, goal)
+        rows = [i for i in rows if expert.reachable_from(poses[i, :2])]
+        if not rows:
+            continue
+        labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in rows])
+        out = out.extend(EgoPairs(ego_crops(edited, poses[rows]),
+                                  ego_features(poses[rows], velocities[rows], goal),
+                                  to_robot(labels - poses[rows, None, :2], poses[rows, 2]),
+                                  np.full(len(rows), SOURCES.index("dagger"), np.int8),
+                                  np.full(len(rows), group, np.int32)))
+    return out
+
+
+def _obstacles_in_crop(layout, pose) -> list[str]:
+    """Ids of the obstacles whose footprint may reach the robot-centred crop at ``pose``."""
+    half = CROP_SIZE * CROP_RESOLUTION / 2
+    c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
+    found = []
+    for o in layout.obstacles:
+        dx, dy = o.x - float(pose[0]), o.y - float(pose[1])
+        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        if max(abs(ahead), abs(left)) <= half + o.radius:
+            found.append(o.id)
+    return found
 
 
 def _drive(sim, controller, limit: float = 60.0, stuck_after: float = 8.0):
@@ -424,7 +478,8 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
         save(model)
     practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
     for r in range(config.dagger_rounds):
-        extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress)
+        extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
+                                       config.counterfactuals)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -145,3 +145,31 @@ def test_a_model_fine_tuned_from_a_prior_names_it_after_every_dagger_round(libra
     meta = json.loads((tuned / "models" / "shared.json").read_text())["training"]
     assert meta["prior"] == str(first / "models" / "shared.pt") == report.shared.prior
     assert len(meta["dagger_rounds"]) == 2 and meta["simulator_data"] is True
+
+
+def test_counterfactual_pairs_learn_the_expert_on_the_layout_without_one_obstacle():
+    """Each counterfactual pair is a state with one obstacle of its crop taken out of the layout:
+    the crop is rendered without it and the label is the expert's on that edited layout."""
+    import dataclasses
+
+    from inspectlang.control.models import HORIZONS
+    from inspectlang.control.shared import counterfactual_pairs
+    from inspectlang.sim.expert import expert_for
+
+    rig = Rig.load("hard_clutter")
+    goal = (rig.areas["2"].x, rig.areas["2"].y)
+    poses = np.array([[5.0, 3.0, 0.0], [6.0, 3.0, 0.1], [7.0, 3.0, 0.2], [18.0, 18.0, 1.0]])
+    velocities = np.tile([0.5, 0.0, 0.0], (4, 1))
+    assert len(counterfactual_pairs(rig, goal, poses, velocities, 0.0, np.random.default_rng(0), 7)) == 0
+    pairs = counterfactual_pairs(rig, goal, poses, velocities, 1.0, np.random.default_rng(0), 7)
+    assert 1 <= len(pairs) <= len(poses) and set(pairs.group) == {7}
+    original = ego_crops(rig, poses)
+    for crop, state, target in zip(pairs.crops, pairs.states, pairs.targets):
+        i = int(np.argmin(np.abs(ego_features(poses, velocities, goal) - state).sum(axis=1)))
+        assert (crop <= original[i]).all() and (crop < original[i]).any()  # only an obstacle went
+        edited = next(dataclasses.replace(rig, obstacles=tuple(o for o in rig.obstacles if o.id != gone))
+                      for gone in (o.id for o in rig.obstacles)
+                      if (ego_crops(dataclasses.replace(rig, obstacles=tuple(
+                          p for p in rig.obstacles if p.id != gone)), poses[i:i + 1])[0] == crop).all())
+        label = expert_for(edited, goal).future(poses[i], velocities[i], HORIZONS)
+        np.testing.assert_allclose(to_world(target, poses[i, 2]) + poses[i, :2], label, atol=1e-4)
