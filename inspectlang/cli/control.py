@@ -99,8 +99,10 @@ def register(sub) -> None:
                             "(augmentation; default 0)")
     train.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
                        help="share of steps with an obstacle in view also learnt with one such "
-                            "obstacle removed, the target moved by the scripted operator's own "
-                            "change (recordings by the scripted operator only; default 0)")
+                            "obstacle removed: for --model transition, the target moved by the "
+                            "scripted operator's own change (its recordings only); for the shared "
+                            "model, the DAgger states, labelled by the expert on the layout "
+                            "without it (default 0)")
     train.add_argument("--transition", action="append", metavar="A-B",
                        help="train only this transition (repeatable)")
     train.add_argument("--force", action="store_true", help="retrain models that are up to date")
