@@ -32,6 +32,9 @@ models: $(STAMP)
 	# Two more the same way, seed 3 (docs/benchmarks.md, tenth session).
 	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
 		--dagger-episodes 120 --epochs 4 --seed 3 --clearance 5
+	# Two more with counterfactual pairs, seed 6 (docs/benchmarks.md, eleventh session).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
+		--dagger-episodes 120 --epochs 4 --seed 6 --clearance 5 --counterfactuals 0.5
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)

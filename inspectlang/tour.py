@@ -224,8 +224,9 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
               "middle of the first learned stage")
     text = (f"At t = {moment.time:.1f} s ({chosen}), driving {explanation.transition[0]} → "
             f"{explanation.transition[1]}, the salient objects in view were "
-            + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m away; without it the prediction "
-                         f"moves {o.change:.2f} m, heat {o.heat:.2f})"
+            + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m away, heat {o.heat:.2f}: taking it "
+                         f"out moves the predicted positions by {o.change:.2f} m, the five "
+                         "horizons together)"
                          for o in explanation.explained) or "none") + ".")
     removable = [o for o in explanation.objects if o.cls != "area" and o.seen]
     if removable:
