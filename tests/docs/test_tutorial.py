@@ -75,7 +75,8 @@ STRUCTURE = {
         rf"t = {NUMBER} s, controller {GOAL} -> {GOAL}, robot at \({NUMBER}, {NUMBER}\)",
         r"no salient object in view",
         r"salient and in view:",
-        rf"  \S+ \(\w+\): heat {NUMBER}, {NUMBER} m, \d+ deg (left|right)",
+        rf"  \S+ \(\w+\): heat {NUMBER}( \(the prediction moves {NUMBER} m without it\))?, "
+        rf"{NUMBER} m, \d+ deg (left|right)",
         r"salient but not seen by the camera \(left out\): .+",
         rf"predicted in {NUMBER} s: \({NUMBER}, {NUMBER}\)",
         rf"counterfactual \(.+\): (\d+s {NUMBER} m(, )?)+",
