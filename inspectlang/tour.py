@@ -193,8 +193,9 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
                        candidates: int = 30) -> dict:
     """Explain one decision of the tour's MPC run, with a counterfactual removing the most
     salient obstacle. The moment: of up to ``candidates`` moments with an obstacle in the
-    robot's way, the one where taking a salient one away moves the prediction most (else the middle of the first
-    learned stage). Writes the pictures to ``out``; returns the summary the report shows."""
+    robot's way, the one where taking a salient one away moves the prediction most (else the
+    middle of the first learned stage). Writes the pictures to ``out``; returns the summary the
+    report shows."""
     from inspectlang.explain import CONTROL_DT, Remove, counterfactual, goal_of, load_model
     from inspectlang.library import Library
     from inspectlang.plots.explain import plot_counterfactual, plot_explanation
@@ -220,8 +221,8 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
                             "distance": round(o.distance, 2),
                             "bearing": round(math.degrees(o.bearing), 1)} for o in explanation.explained]}
     chosen = (f"the moment, of {len(times)} with an obstacle in the robot's way, where taking a "
-              "salient one out of the scene moves the model's prediction most" if times else "no obstacle stood in the robot's way; the "
-              "middle of the first learned stage")
+              "salient one out of the scene moves the model's prediction most" if times
+              else "no obstacle stood in the robot's way; the middle of the first learned stage")
     text = (f"At t = {moment.time:.1f} s ({chosen}), driving {explanation.transition[0]} → "
             f"{explanation.transition[1]}, the salient objects in view were "
             + (", ".join(f"{o.id} ({o.cls}, {o.distance:.1f} m away, heat {o.heat:.2f}: taking it "
@@ -246,8 +247,8 @@ def explain_tour_frame(library_dir: str | Path, run_folder: str | Path, rig, out
 
 
 def _most_telling(trace: Path, times: list[float], library, rig):
-    """The moment where taking an obstacle ahead out of the scene moves the prediction most
-    (metres: under the objects rule the heat is relative, 1 for the top object of every frame)."""
+    """The moment where taking a salient obstacle ahead out of the scene moves the prediction
+    most (in metres: the objects rule's heat is relative, 1 for the top object of every frame)."""
     from inspectlang.explain import explain_moment
     from inspectlang.sim.sensors import obstacles_ahead
 

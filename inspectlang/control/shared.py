@@ -221,7 +221,8 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
             picks.setdefault(near[int(rng.integers(len(near)))], []).append(i)
     out = EgoPairs.empty()
     for ident, rows in picks.items():
-        edited = dataclasses.replace(layout, obstacles=tuple(o for o in layout.obstacles if o.id != ident))
+        kept = tuple(o for o in layout.obstacles if o.id != ident)
+        edited = dataclasses.replace(layout, obstacles=kept)
         expert = expert_for(edited, goal)
         rows = [i for i in rows if expert.reachable_from(poses[i, :2])]
         if not rows:

@@ -167,6 +167,7 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     """
     from inspectlang.errors import ExplainError
     from inspectlang.evaluate.jobs import resume as previous_frames
+    from inspectlang.explain.explanation import SALIENCY_RULES
     from inspectlang.evaluate.jobs import write_records
     from inspectlang.library import Library
     from inspectlang.progress import bar as progress_bar
@@ -183,8 +184,9 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
                            hint="pass demonstrations, or a library built by `library build`")
     if step < 1:
         raise ExplainError(f"step must be at least 1, not {step}")
-    if saliency not in ("objects", "pixels"):
-        raise ExplainError(f"no saliency rule {saliency!r}", hint="use objects or pixels")
+    if saliency not in SALIENCY_RULES:
+        raise ExplainError(f"no saliency rule {saliency!r}",
+                           hint=f"use one of: {', '.join(SALIENCY_RULES)}")
     loaded = [(path, Demonstration.load(path)) for path in paths]
     jobs = [(path, demo, index, pair) for path, demo in loaded
             for index, pair in _frames(path, demo, library, step)
@@ -192,9 +194,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     order = {(path.name, int(index)): i for i, (path, _, index, _) in enumerate(jobs)}
     done: list = []
     if frames_file is not None and library.root is not None:  # without resume: saves the settings
-        done = previous_frames(frames_file, _settings(library, paths, step, threshold, ahead_only,
-                                                      oracle, saliency), FrameRecord, frame_key, wanted=order,
-                               keep=resume)
+        settings = _settings(library, paths, step, threshold, ahead_only, oracle, saliency)
+        done = previous_frames(frames_file, settings, FrameRecord, frame_key, wanted=order, keep=resume)
     kept = {frame_key(r) for r in done}
     jobs = [job for job in jobs if (job[0].name, int(job[2])) not in kept]
     make_bar = lambda: progress_bar(total=len(order), enabled=progress,  # noqa: E731

@@ -49,9 +49,9 @@ from inspectlang.explain.occlusion import (
 
 __all__ = [
     "Add", "CONTROL_DT", "Counterfactual", "CropFrame", "DEFAULT_BATCH", "DEFAULT_RESOLUTION",
-    "DEFAULT_SALIENCY", "DEFAULT_THRESHOLD", "SALIENCY_RULES", "by_removal", "DISPLAY_SIZE", "Edit", "Explanation", "HeatMap", "MIN_CHANGE", "Moment",
-    "Move", "Remove", "SceneObject", "apply_edits", "counterfactual", "demo_segments",
-    "detect_objects", "display_frame", "explain", "explain_moment", "goal_of", "load_model",
-    "load_moment", "model_input", "occlusion_heat", "parse_edit", "predict", "render_crop",
-    "robot_mask", "robot_patch",
+    "DEFAULT_SALIENCY", "DEFAULT_THRESHOLD", "DISPLAY_SIZE", "Edit", "Explanation", "HeatMap",
+    "MIN_CHANGE", "Moment", "Move", "Remove", "SALIENCY_RULES", "SceneObject", "apply_edits",
+    "by_removal", "counterfactual", "demo_segments", "detect_objects", "display_frame",
+    "explain", "explain_moment", "goal_of", "load_model", "load_moment", "model_input",
+    "occlusion_heat", "parse_edit", "predict", "render_crop", "robot_mask", "robot_patch",
 ]

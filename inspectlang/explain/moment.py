@@ -162,7 +162,8 @@ def goal_of(library, transition) -> tuple[float, float] | None:
 
 def explain_moment(path: str | Path, at: float, library, *, transition: tuple[str, str] | None = None,
                    edits: Sequence[Edit] = (), rig=None, threshold: float = DEFAULT_THRESHOLD,
-                   saliency: str = DEFAULT_SALIENCY) -> tuple[Moment, Explanation, Counterfactual | None]:
+                   saliency: str = DEFAULT_SALIENCY
+                   ) -> tuple[Moment, Explanation, Counterfactual | None]:
     """Explain the moment ``at`` s of a recording with the library's model for its transition."""
     moment = load_moment(path, at, library, rig)
     transition = transition or moment.transition

@@ -78,7 +78,8 @@ def test_objects_rule_heat_is_the_removal_change_over_the_largest(model, explain
         assert obj.heat == pytest.approx(obj.change / peak, rel=1e-5)
     assert explained.objects[0].id == "barrier-1" and explained.objects[0].heat == 1.0
     assert changes["barrier-1"] > 5 * changes["barrel-1"]
-    assert [o.heat for o in explained.objects] == sorted((o.heat for o in explained.objects), reverse=True)
+    heats = [o.heat for o in explained.objects]
+    assert heats == sorted(heats, reverse=True)
 
 
 def test_pixels_rule_reads_the_heat_map(model, explained):
@@ -90,7 +91,8 @@ def test_pixels_rule_reads_the_heat_map(model, explained):
     X, Y = frame.centres()
     for ident, _, _, _, mask in _footprints(scene.rig(), X, Y, True):
         if mask.any():
-            assert next(o for o in by_pixels.objects if o.id == ident).heat == pytest.approx(heat[mask].max())
+            found = next(o for o in by_pixels.objects if o.id == ident)
+            assert found.heat == pytest.approx(heat[mask].max())
     # The heat map itself does not depend on the rule.
     np.testing.assert_array_equal(by_pixels.heat.heat, explained.heat.heat)
     assert _ids(by_pixels.explained) == {"barrier-1"}
