@@ -209,8 +209,6 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     the edited layout. The model then learns, in the very form an explanation asks it
     (``explain`` by removal), which obstacles change the way and which do not. One expert per
     removed obstacle serves every state of the stretch."""
-    import dataclasses
-
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
 
@@ -221,8 +219,7 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
             picks.setdefault(near[int(rng.integers(len(near)))], []).append(i)
     out = EgoPairs.empty()
     for ident, rows in picks.items():
-        kept = tuple(o for o in layout.obstacles if o.id != ident)
-        edited = dataclasses.replace(layout, obstacles=kept)
+        edited = layout.without_obstacle(ident)
         expert = expert_for(edited, goal)
         rows = [i for i in rows if expert.reachable_from(poses[i, :2])]
         if not rows:

@@ -228,21 +228,23 @@ def explain(model, rig, pose, velocity, *, time: float | None = None,
     seen = tuple(onboard(rig, pose, **(camera or CAMERA)))
     objects = detect_objects(rig, pose, heat.heat, frame, {s.id for s in seen}, areas=areas)
     if saliency == "objects":
-        objects = by_removal(model, rig, pose, state, objects)
+        objects = by_removal(model, rig, pose, state, objects, image)
     offsets = model.predict(model_input(model, image[None]), state[None])[0]
     return Explanation(tuple(transition or model.spec.transition), time, pose, velocity,
                        tuple(model.spec.horizons), _outputs_to_world(model, pose, offsets), shown,
                        frame, heat, float(threshold), objects, seen, rig, saliency)
 
 
-def by_removal(model, rig, pose, state: np.ndarray, objects) -> tuple[SceneObject, ...]:
+def by_removal(model, rig, pose, state: np.ndarray, objects, crop: np.ndarray | None = None
+               ) -> tuple[SceneObject, ...]:
     """``objects`` with the heat of the "objects" rule: the change of the prediction with each
     one taken out of the scene, over the largest such change (0 for all when none reaches
-    ``MIN_CHANGE``), hottest first. ``change`` keeps the metres."""
+    ``MIN_CHANGE``), hottest first. ``change`` keeps the metres. ``crop`` is the scene's own
+    crop when the caller has rendered it already."""
     if not objects:
         return tuple(objects)
-    scenes = [_without(rig, o) for o in objects]
-    crops = np.stack([render_crop(model, scene, pose) for scene in (rig, *scenes)])
+    crop = render_crop(model, rig, pose) if crop is None else crop
+    crops = np.stack([crop] + [render_crop(model, _without(rig, o), pose) for o in objects])
     offsets = model.predict(model_input(model, crops), np.repeat(np.asarray(state)[None], len(crops), 0))
     changes = np.linalg.norm((offsets[1:] - offsets[:1]).reshape(len(objects), -1), axis=1)
     peak = float(changes.max())
@@ -257,7 +259,7 @@ def _without(rig, obj: SceneObject):
     if obj.cls == "area":
         name = obj.id.removeprefix("area-")
         return dataclasses.replace(rig, areas={k: v for k, v in rig.areas.items() if k != name})
-    return dataclasses.replace(rig, obstacles=tuple(o for o in rig.obstacles if o.id != obj.id))
+    return rig.without_obstacle(obj.id)
 
 
 def _require_model(model) -> None:

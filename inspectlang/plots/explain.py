@@ -118,7 +118,7 @@ def plot_explanation(explanation, out: str | Path) -> Path:
     _crop_axes(axes[1], frame, f"(b) detected objects ({len(e.objects)})")
 
     axes[2].imshow(e.heat.heat, cmap="gray", vmin=0, vmax=1, extent=extent, interpolation="nearest")
-    by_pixels = getattr(e, "saliency", "pixels") == "pixels"
+    by_pixels = e.saliency == "pixels"
     # The heat map's contour is the pixels rule's threshold; under the objects rule an object's
     # heat comes from taking it out of the scene, so the contour would mislead.
     if by_pixels and e.heat.heat.min() < e.threshold <= e.heat.heat.max():

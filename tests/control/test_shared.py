@@ -150,8 +150,6 @@ def test_a_model_fine_tuned_from_a_prior_names_it_after_every_dagger_round(libra
 def test_counterfactual_pairs_learn_the_expert_on_the_layout_without_one_obstacle():
     """Each counterfactual pair is a state with one obstacle of its crop taken out of the layout:
     the crop is rendered without it and the label is the expert's on that edited layout."""
-    import dataclasses
-
     from inspectlang.control.models import HORIZONS
     from inspectlang.control.shared import counterfactual_pairs
     from inspectlang.sim.expert import expert_for
@@ -167,9 +165,7 @@ def test_counterfactual_pairs_learn_the_expert_on_the_layout_without_one_obstacl
     for crop, state, target in zip(pairs.crops, pairs.states, pairs.targets):
         i = int(np.argmin(np.abs(ego_features(poses, velocities, goal) - state).sum(axis=1)))
         assert (crop <= original[i]).all() and (crop < original[i]).any()  # only an obstacle went
-        edited = next(dataclasses.replace(rig, obstacles=tuple(o for o in rig.obstacles if o.id != gone))
-                      for gone in (o.id for o in rig.obstacles)
-                      if (ego_crops(dataclasses.replace(rig, obstacles=tuple(
-                          p for p in rig.obstacles if p.id != gone)), poses[i:i + 1])[0] == crop).all())
+        edited = next(without for without in (rig.without_obstacle(o.id) for o in rig.obstacles)
+                      if (ego_crops(without, poses[i:i + 1])[0] == crop).all())
         label = expert_for(edited, goal).future(poses[i], velocities[i], HORIZONS)
         np.testing.assert_allclose(to_world(target, poses[i, 2]) + poses[i, :2], label, atol=1e-4)
