@@ -58,6 +58,8 @@ def main() -> None:
                         help="also score ours without the standing test (ours-no-standing)")
     parser.add_argument("--conditions", type=int, nargs="+", metavar="I",
                         help="run only these blocks (0 shipped, 1 scattered, 2 own, 3 human, 4 paper's sequence)")
+    parser.add_argument("--hesitation-clear", type=float, default=None, metavar="M",
+                        help="the scripted operator never hesitates within M m of an area's rim")
     args = parser.parse_args()
     import torch
 
@@ -76,7 +78,8 @@ def main() -> None:
             for keep_left in (False, True):
                 for length in ([len(PAPER)] if name.startswith("the paper") else lengths):
                     fixed = PAPER if name.startswith("the paper") else None
-                    routes = RouteSettings(length, DIAGONAL, keep_left, scatter, operators, fixed)
+                    routes = RouteSettings(length, DIAGONAL, keep_left, scatter, operators, fixed,
+                                           args.hesitation_clear)
                     scores = evaluate(rigs, seeds * times, routes=routes, progress=True,
                                       methods=methods)
                     for s in scores:

@@ -30,6 +30,10 @@ def register(experiments) -> None:
     parser.add_argument("--operator", choices=("scripted", "human", "both"), default="scripted",
                         help="who drives: the scripted operator (default), the human-like one, or both "
                              "(a row each)")
+    parser.add_argument("--hesitation-clear", type=float, default=None, metavar="M",
+                        help="the scripted operator never hesitates within M metres of an area's rim, as "
+                             "the human-like one keeps its short stops out of them (default: it may "
+                             "hesitate anywhere)")
     parser.add_argument("--peak-goal", choices=("mean", "map"), default="mean",
                         help="goal read at each N_eff peak: posterior mean (default) or the paper's MAP particle")
     parser.add_argument("--ablate-standing", action="store_true",
@@ -82,6 +86,8 @@ def _check_flags(args) -> None:
                          f"(got {args.diagonal:g} and {args.scatter})")
     if args.workers is not None and args.workers < 1:
         raise UsageError(f"--workers must be at least 1, not {args.workers}")
+    if args.hesitation_clear is not None and args.hesitation_clear < 0:
+        raise UsageError(f"--hesitation-clear must be 0 or more metres, not {args.hesitation_clear:g}")
 
 
 def _rigs(args) -> list[str]:
@@ -98,7 +104,7 @@ def _routes(args):
     operators = ("scripted", "human") if args.operator == "both" else (args.operator,)
     fixed = tuple(parse_route(args.route)) if args.route else None
     return RouteSettings(args.route_length, args.diagonal, args.keep_left, args.scatter, operators,
-                         fixed)
+                         fixed, args.hesitation_clear)
 
 
 def _report(result, out) -> int:

@@ -107,7 +107,9 @@ class RouteSettings:
     ``diagonal`` is the least share of legs that join opposite corners (see
     ``inference.corpus.random_route``); ``scatter`` drops that many obstacles on each route
     (a layout per seed, ``sim.scatter``); ``operators`` names who drives (``sim.human``);
-    ``route``, when given, is driven in every job instead of a random route.
+    ``route``, when given, is driven in every job instead of a random route;
+    ``hesitation_clear`` keeps the scripted operator's hesitations that far outside every area
+    (``OperatorStyle.hesitation_clear``; None: anywhere).
     """
 
     route_length: int = 5
@@ -116,6 +118,7 @@ class RouteSettings:
     scatter: int = 0
     operators: tuple[str, ...] = ("scripted",)
     route: tuple[str, ...] | None = None  # one fixed route for every job instead of random ones
+    hesitation_clear: float | None = None
 
 
 @dataclass(frozen=True)
@@ -330,8 +333,13 @@ def record_job(rig, seed: int, operator: str, routes: RouteSettings):
                        if np.hypot(a.x - rig.start[0], a.y - rig.start[1]) <= a.radius), None)
     route = list(routes.route) if routes.route else \
         random_route(rig.areas, rng, routes.route_length, start_area, routes.diagonal)
+    options = {}
+    if operator == "scripted" and routes.hesitation_clear is not None:
+        from inspectlang.sim.operator import OperatorStyle
+
+        options["style"] = OperatorStyle(hesitation_clear=routes.hesitation_clear)
     return record_scattered(rig, route, routes.scatter, seed, operator=operator,
-                            keep_left=routes.keep_left)
+                            keep_left=routes.keep_left, **options)
 
 
 def summary(scores: list[DemoScore]) -> list[dict]:

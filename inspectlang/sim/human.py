@@ -99,7 +99,8 @@ class _HumanDriver(_Driver):
         self._wander_speed()
         if t < self.busy_until:
             return Action.IDLE
-        if not self.turning and self.rng.random() < style.stop_rate * CONTROL_DT and self._in_hall(x, y):
+        if not self.turning and self.rng.random() < style.stop_rate * CONTROL_DT and \
+                self.away_from_areas(x, y, style.stop_clear):
             self.busy_until = t + self.rng.uniform(*style.stop)
             return Action.IDLE
         lag = min(len(self.history), 1 + int(round(style.lag / CONTROL_DT)))
@@ -132,10 +133,6 @@ class _HumanDriver(_Driver):
         self.cruise += decay * (centre - self.cruise) + spread * math.sqrt(2 * decay) * \
             self.rng.standard_normal()
         self.cruise = float(np.clip(self.cruise, low, high))
-
-    def _in_hall(self, x: float, y: float) -> bool:
-        return all(math.hypot(x - a.x, y - a.y) > a.radius + self.style.stop_clear
-                   for a in self.rig.areas.values())
 
 
 def record_human(rig: Rig | str, route: str | Sequence[str], seed: int = 0, *,

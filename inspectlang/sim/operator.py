@@ -45,6 +45,10 @@ class OperatorStyle:
     noise_time: float = 3.0  # s: how slowly that misjudgement wanders
     hesitation_rate: float = 0.01  # chance per control step of a short hesitation
     hesitation: tuple[float, float] = (0.3, 1.0)  # s, uniform
+    # m beyond an area's rim inside which it never hesitates (None: anywhere, as every
+    # recording so far). A hesitation inside an area the route drives through is the same motion
+    # as a short inspection there (docs/benchmarks.md, issue 17), so a benchmark may keep them apart.
+    hesitation_clear: float | None = None
     pause: tuple[float, float] = (1.5, 3.0)  # s spent inspecting each area, uniform
     arrive_radius: float = 0.3  # m from an area's centre where the operator stops
     pass_radius: float = 0.6  # m from a waypoint where the operator heads for the next goal
@@ -262,7 +266,8 @@ class _Driver:
             self.rng.standard_normal()
         if t < self.busy_until:
             return Action.IDLE
-        if not self.turning and self.rng.random() < style.hesitation_rate:
+        if not self.turning and self.rng.random() < style.hesitation_rate and \
+                (style.hesitation_clear is None or self.away_from_areas(x, y, style.hesitation_clear)):
             self.busy_until = t + self.rng.uniform(*style.hesitation)
             return Action.IDLE
         aim = follower.aim((x, y), style.lookahead)
@@ -274,6 +279,10 @@ class _Driver:
         if self.turning:
             return Action.LEFT if error > 0 else Action.RIGHT
         return Action.FORWARD
+
+    def away_from_areas(self, x: float, y: float, clear: float) -> bool:
+        """Whether (x, y) is more than ``clear`` m outside every area's rim (out in a hall)."""
+        return all(math.hypot(x - a.x, y - a.y) > a.radius + clear for a in self.rig.areas.values())
 
     def wait(self, seconds: float) -> None:
         """Stand idle for ``seconds`` (an inspection)."""

@@ -48,3 +48,25 @@ def test_an_output_path_that_is_a_file_fails_before_any_work(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.startswith(f"{blocker}: error: --out must be a folder") and "Traceback" not in err
     assert blocker.read_text() == "execute(1)\n"
+
+
+def test_hesitation_clear_reaches_the_scripted_operator_only():
+    from inspectlang.evaluate.inference import RouteSettings, record_job
+    from inspectlang.sim.operator import OperatorStyle, record_demo
+
+    rig = Rig.load("default")
+    routes = RouteSettings(route=("1", "2", "3"), hesitation_clear=1.5)
+    demo = record_job(rig, 1, "scripted", routes)
+    assert np.array_equal(demo.pose, record_demo(rig, "1 2 3", seed=1,
+                                                  style=OperatorStyle(hesitation_clear=1.5)).pose)
+    assert not np.array_equal(demo.pose, record_job(rig, 1, "scripted", RouteSettings(route=("1", "2", "3"))).pose)
+    human = record_job(rig, 2, "human", routes)  # keeps its own rule for short stops
+    assert np.array_equal(human.pose, record_job(rig, 2, "human", RouteSettings(route=("1", "2", "3"))).pose)
+
+
+def test_a_negative_hesitation_clear_is_a_usage_error(capsys):
+    from inspectlang.cli import main
+
+    assert main(["evaluate", "inference", "--hesitation-clear", "-1", "--no-progress"]) == 2
+    err = capsys.readouterr().err
+    assert "--hesitation-clear must be 0 or more metres, not -1" in err and "Traceback" not in err

@@ -176,3 +176,26 @@ def test_only_the_scripted_operator_can_answer(hall_barrel):
     no_route = Demonstration(demo.t, demo.pose, demo.velocity, demo.action, demo.rig)
     with pytest.raises(SimulationError, match="keeps no route"):
         operator_future(no_route, 10, HORIZONS)
+
+
+def _idle_near_but_outside_areas(demo, margin):
+    """Steps the operator stood idle (hesitating) within ``margin`` m outside an area's rim."""
+    idle = demo.action == int(Action.IDLE)
+    xy = demo.pose[:, :2]
+    ring = np.zeros(len(xy), bool)
+    for a in demo.rig.areas.values():
+        d = np.hypot(xy[:, 0] - a.x, xy[:, 1] - a.y)
+        ring |= (d > a.radius) & (d <= a.radius + margin)
+    return int((idle & ring).sum())
+
+
+def test_hesitation_clear_keeps_the_scripted_hesitations_out_of_the_areas():
+    from inspectlang.sim.operator import OperatorStyle
+
+    often = OperatorStyle(hesitation_rate=0.05)
+    anywhere = record_demo("default", "1 2 3 4 1", seed=0, style=often)
+    clear = record_demo("default", "1 2 3 4 1", seed=0,
+                        style=dataclasses.replace(often, hesitation_clear=1.5))
+    assert _idle_near_but_outside_areas(anywhere, 1.0) > 0  # the default hesitates by the areas
+    assert _idle_near_but_outside_areas(clear, 1.0) == 0
+    assert visited_in_order(clear) and clear.truth.collisions == 0
