@@ -43,6 +43,9 @@ def register(sub) -> None:
                         help="--shared: a share P of the DAgger states with an obstacle in the "
                              "crop is also learnt with one such obstacle taken out of the layout "
                              "and the expert's label there (default 0)")
+    parser.add_argument("--counterfactual-pick", choices=("uniform", "largest"), default="uniform",
+                        help="--shared: which obstacle such a state is learnt without: any one in the "
+                             "crop (default), or the one whose removal moves the expert's path most")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -105,7 +108,8 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
                          hypotheses=args.hypotheses, width=args.width,
-                         counterfactuals=args.counterfactuals)
+                         counterfactuals=args.counterfactuals,
+                         counterfactual_pick=args.counterfactual_pick)
     if args.start_from and args.width != 1:
         raise UsageError("--width sets the shape of a model trained from scratch; --start-from "
                          "keeps its model's", hint="leave out one of --width and --start-from")
@@ -125,6 +129,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")
         + (f" --counterfactuals {args.counterfactuals:g}" if args.counterfactuals else "")
+        + (" --counterfactual-pick largest" if args.counterfactual_pick == "largest" else "")
         + (" --start-from PREVIOUS" if start is not None else ""))
     path = out / PRIOR_FILE
     model.save(path)

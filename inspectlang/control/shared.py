@@ -151,11 +151,12 @@ class Task:
 
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
-                 every: int, progress: bool, counterfactuals: float = 0.0) -> tuple[EgoPairs, dict]:
+                 every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform"
+                 ) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
-    layout (``counterfactual_pairs``). Returns the pairs and how the episodes ended (and how many
+    layout (``counterfactual_pairs``, which ``pick`` names). Returns the pairs and how the episodes ended (and how many
     counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
@@ -196,41 +197,65 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                                       np.full(len(steps), 2000 + k, np.int32)))
         if counterfactuals > 0:
             extra = counterfactual_pairs(layout, (goal.x, goal.y), poses[steps], velocities[steps],
-                                         counterfactuals, rng, 2000 + k)
+                                         counterfactuals, rng, 2000 + k, pick)
             outcomes["counterfactual_pairs"] = outcomes.get("counterfactual_pairs", 0) + len(extra)
             pairs = pairs.extend(extra)
     return pairs, outcomes
 
 
 def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, velocities: np.ndarray,
-                         share: float, rng: np.random.Generator, group: int) -> EgoPairs:
+                         share: float, rng: np.random.Generator, group: int, pick: str = "uniform"
+                         ) -> EgoPairs:
     """For a ``share`` of the states with an obstacle in the model's crop: one of those obstacles
-    (uniformly) taken out of ``layout``, the crop rendered without it and the expert's label on
-    the edited layout. The model then learns, in the very form an explanation asks it
-    (``explain`` by removal), which obstacles change the way and which do not. One expert per
-    removed obstacle serves every state of the stretch."""
+    taken out of ``layout``, the crop rendered without it and the expert's label on the edited
+    layout. The model then learns, in the very form an explanation asks it (``explain`` by
+    removal), which obstacles change the way and which do not. ``pick`` "uniform" takes any one
+    of them; "largest" the one whose removal moves the expert's path most (mean over the
+    horizons), the operator's own top obstacle. One expert per removed obstacle serves every
+    state of the stretch."""
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
 
-    picks: dict[str, list[int]] = {}
+    if pick not in COUNTERFACTUAL_PICKS:
+        raise ValueError(f"pick must be one of {COUNTERFACTUAL_PICKS}, not {pick!r}")
+    chosen: list[tuple[int, list[str]]] = []
     for i, pose in enumerate(poses):
         near = _obstacles_in_crop(layout, pose)
         if near and rng.random() < share:
-            picks.setdefault(near[int(rng.integers(len(near)))], []).append(i)
+            chosen.append((i, [near[int(rng.integers(len(near)))]] if pick == "uniform" else near))
+    experts = {ident: expert_for(layout.without_obstacle(ident), goal)
+               for ident in dict.fromkeys(o for _, near in chosen for o in near)}
+    future = {}  # (state, obstacle) -> the expert's label without that obstacle
+    for i, near in chosen:
+        for ident in near:
+            if experts[ident].reachable_from(poses[i, :2]):
+                future[i, ident] = experts[ident].future(poses[i], velocities[i], HORIZONS)
+    if pick == "largest" and future:
+        base = expert_for(layout, goal)
+        picks = {}
+        for i, near in chosen:
+            options = [o for o in near if (i, o) in future]
+            if options and base.reachable_from(poses[i, :2]):
+                now = base.future(poses[i], velocities[i], HORIZONS)
+                picks[i] = max(options, key=lambda o: float(np.linalg.norm(future[i, o] - now, axis=1).mean()))
+    else:
+        picks = {i: near[0] for i, near in chosen if (i, near[0]) in future}
+    by_obstacle: dict[str, list[int]] = {}
+    for i, ident in picks.items():
+        by_obstacle.setdefault(ident, []).append(i)
     out = EgoPairs.empty()
-    for ident, rows in picks.items():
+    for ident, rows in by_obstacle.items():
         edited = layout.without_obstacle(ident)
-        expert = expert_for(edited, goal)
-        rows = [i for i in rows if expert.reachable_from(poses[i, :2])]
-        if not rows:
-            continue
-        labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in rows])
+        labels = np.stack([future[i, ident] for i in rows])
         out = out.extend(EgoPairs(ego_crops(edited, poses[rows]),
                                   ego_features(poses[rows], velocities[rows], goal),
                                   to_robot(labels - poses[rows, None, :2], poses[rows, 2]),
                                   np.full(len(rows), SOURCES.index("dagger"), np.int8),
                                   np.full(len(rows), group, np.int32)))
     return out
+
+
+COUNTERFACTUAL_PICKS = ("uniform", "largest")
 
 
 def _obstacles_in_crop(layout, pose) -> list[str]:
@@ -477,7 +502,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
     for r in range(config.dagger_rounds):
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
-                                       config.counterfactuals)
+                                       config.counterfactuals, config.counterfactual_pick)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -64,6 +64,10 @@ class TrainConfig:
     # learnt with one such obstacle removed, the target moved by the operator's own change
     # (dataset.counterfactual_pairs): which obstacles change the way, and which do not.
     counterfactuals: float = 0.0
+    # Which obstacle such a shared-model DAgger state is learnt without: "uniform" (any one in
+    # the crop) or "largest" (the one whose removal moves the expert's path most, the operator's
+    # own top obstacle: what an explanation by removal is scored against).
+    counterfactual_pick: str = "uniform"
     # Which model: "shared" (default) is one robot-centred, goal-conditioned network for every
     # transition (control.shared); "transition" is the paper's one network per transition.
     model: str = "shared"
@@ -96,6 +100,9 @@ class TrainConfig:
         if self.model not in MODEL_KINDS:
             raise UsageError(f"model must be one of {', '.join(map(repr, MODEL_KINDS))}, "
                              f"not {self.model!r}")
+        if self.counterfactual_pick not in ("uniform", "largest"):
+            raise UsageError(f"counterfactual_pick must be 'uniform' or 'largest', "
+                             f"not {self.counterfactual_pick!r}")
 
     def to_json(self) -> dict:
         """The settings as JSON-ready data (what a model's sidecar records as ``config``)."""

@@ -169,3 +169,29 @@ def test_counterfactual_pairs_learn_the_expert_on_the_layout_without_one_obstacl
                       if (ego_crops(without, poses[i:i + 1])[0] == crop).all())
         label = expert_for(edited, goal).future(poses[i], velocities[i], HORIZONS)
         np.testing.assert_allclose(to_world(target, poses[i, 2]) + poses[i, :2], label, atol=1e-4)
+
+
+def test_the_largest_pick_removes_the_obstacle_that_moves_the_expert_most():
+    from inspectlang.control.models import HORIZONS
+    from inspectlang.control.shared import _obstacles_in_crop, counterfactual_pairs
+    from inspectlang.sim.expert import expert_for
+
+    rig = Rig.load("hard_clutter")
+    goal = (rig.areas["2"].x, rig.areas["2"].y)
+    poses = np.array([[5.0, 3.0, 0.0], [6.0, 3.0, 0.1], [7.0, 3.0, 0.2]])
+    velocities = np.tile([0.5, 0.0, 0.0], (3, 1))
+    pairs = counterfactual_pairs(rig, goal, poses, velocities, 1.0, np.random.default_rng(0), 7,
+                                 pick="largest")
+    assert len(pairs) == len(poses)  # every state here has obstacles in its crop
+    base = expert_for(rig, goal)
+    for i, target in enumerate(pairs.targets):
+        now = base.future(poses[i], velocities[i], HORIZONS)
+        moves = {o: float(np.linalg.norm(expert_for(rig.without_obstacle(o), goal).future(
+            poses[i], velocities[i], HORIZONS) - now, axis=1).mean()) for o in _obstacles_in_crop(rig, poses[i])}
+        assert len(moves) >= 2
+        label = to_world(target, poses[i, 2]) + poses[i, :2]
+        best = max(moves, key=moves.get)
+        expected = expert_for(rig.without_obstacle(best), goal).future(poses[i], velocities[i], HORIZONS)
+        np.testing.assert_allclose(label, expected, atol=1e-4)
+    with pytest.raises(ValueError, match="pick must be one of"):
+        counterfactual_pairs(rig, goal, poses, velocities, 1.0, np.random.default_rng(0), 7, pick="any")
