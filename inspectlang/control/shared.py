@@ -156,8 +156,8 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
-    layout (``counterfactual_pairs``, which ``pick`` names). Returns the pairs and how the episodes ended (and how many
-    counterfactual pairs were made)."""
+    layout (``counterfactual_pairs``; ``pick`` says which). Returns the pairs and how the episodes
+    ended (and how many counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -214,30 +214,17 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     horizons), the operator's own top obstacle. One expert per removed obstacle serves every
     state of the stretch."""
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
-    from inspectlang.sim.expert import expert_for
 
     if pick not in COUNTERFACTUAL_PICKS:
         raise ValueError(f"pick must be one of {COUNTERFACTUAL_PICKS}, not {pick!r}")
-    chosen: list[tuple[int, list[str]]] = []
+    chosen: list[tuple[int, list[str]]] = []  # (state, the obstacles it may be learnt without)
     for i, pose in enumerate(poses):
         near = _obstacles_in_crop(layout, pose)
         if near and rng.random() < share:
             chosen.append((i, [near[int(rng.integers(len(near)))]] if pick == "uniform" else near))
-    experts = {ident: expert_for(layout.without_obstacle(ident), goal)
-               for ident in dict.fromkeys(o for _, near in chosen for o in near)}
-    future = {}  # (state, obstacle) -> the expert's label without that obstacle
-    for i, near in chosen:
-        for ident in near:
-            if experts[ident].reachable_from(poses[i, :2]):
-                future[i, ident] = experts[ident].future(poses[i], velocities[i], HORIZONS)
-    if pick == "largest" and future:
-        base = expert_for(layout, goal)
-        picks = {}
-        for i, near in chosen:
-            options = [o for o in near if (i, o) in future]
-            if options and base.reachable_from(poses[i, :2]):
-                now = base.future(poses[i], velocities[i], HORIZONS)
-                picks[i] = max(options, key=lambda o: float(np.linalg.norm(future[i, o] - now, axis=1).mean()))
+    future = _futures_without(layout, goal, poses, velocities, chosen)
+    if pick == "largest":
+        picks = _largest_moves(layout, goal, poses, velocities, chosen, future)
     else:
         picks = {i: near[0] for i, near in chosen if (i, near[0]) in future}
     by_obstacle: dict[str, list[int]] = {}
@@ -256,6 +243,32 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
 
 
 COUNTERFACTUAL_PICKS = ("uniform", "largest")
+
+
+def _futures_without(layout, goal, poses, velocities, chosen) -> dict:
+    """{(state, obstacle): the expert's label on ``layout`` without that obstacle}, for every
+    obstacle each chosen state may be learnt without, where the expert can drive from there."""
+    from inspectlang.sim.expert import expert_for
+
+    experts = {ident: expert_for(layout.without_obstacle(ident), goal)
+               for ident in dict.fromkeys(o for _, near in chosen for o in near)}
+    return {(i, ident): experts[ident].future(poses[i], velocities[i], HORIZONS)
+            for i, near in chosen for ident in near if experts[ident].reachable_from(poses[i, :2])}
+
+
+def _largest_moves(layout, goal, poses, velocities, chosen, future) -> dict[int, str]:
+    """{state: the obstacle whose removal moves the expert's path most there} (mean distance
+    over the horizons between the label without it and the label on ``layout``)."""
+    from inspectlang.sim.expert import expert_for
+
+    base = expert_for(layout, goal)
+    picks = {}
+    for i, near in chosen:
+        options = [o for o in near if (i, o) in future]
+        if options and base.reachable_from(poses[i, :2]):
+            now = base.future(poses[i], velocities[i], HORIZONS)
+            picks[i] = max(options, key=lambda o: float(np.linalg.norm(future[i, o] - now, axis=1).mean()))
+    return picks
 
 
 def _obstacles_in_crop(layout, pose) -> list[str]:
