@@ -32,9 +32,16 @@ models: $(STAMP)
 	# Two more the same way, seed 3 (docs/benchmarks.md, tenth session).
 	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
 		--dagger-episodes 120 --epochs 4 --seed 3 --clearance 5
-	# Two more with counterfactual pairs, seed 6 (docs/benchmarks.md, eleventh session).
+	# Two siblings from here, each two more rounds with counterfactual pairs, seed 6: one draws
+	# the obstacle to remove uniformly (eleventh session), one takes the operator's top one. The
+	# shipped prior is their weight average (docs/benchmarks.md, twelfth session).
 	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
-		--dagger-episodes 120 --epochs 4 --seed 6 --clearance 5 --counterfactuals 0.5
+		--dagger-episodes 120 --epochs 4 --seed 6 --clearance 5 --counterfactuals 0.5 -o build/prior-uniform
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --dagger-rounds 2 \
+		--dagger-episodes 120 --epochs 4 --seed 6 --clearance 5 --counterfactuals 0.5 \
+		--counterfactual-pick largest -o build/prior-largest
+	$(VENV)/bin/inspectlang models --shared --average build/prior-uniform/shared-prior.pt \
+		build/prior-largest/shared-prior.pt
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)

@@ -46,6 +46,9 @@ def register(sub) -> None:
     parser.add_argument("--counterfactual-pick", choices=("uniform", "largest"), default="uniform",
                         help="--shared: which obstacle such a state is learnt without: any one in the "
                              "crop (default), or the one whose removal moves the expert's path most")
+    parser.add_argument("--average", nargs="+", default=None, metavar="PT",
+                        help="--shared: instead of training, write the weight average of these shared "
+                             "models (continued from one prior; 'shipped' names the package's)")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -100,6 +103,9 @@ def _shared_prior(args, out: Path) -> int:
     from inspectlang.control.train import TrainConfig
     from inspectlang.errors import UsageError
 
+    if args.average:
+        return _average(args.average, out / PRIOR_FILE)
+
     if min(args.layouts, args.dagger_episodes) < 1 or min(args.dagger_rounds, args.scatter) < 0:
         raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds and "
                          "--scatter 0 or more")
@@ -137,4 +143,18 @@ def _shared_prior(args, out: Path) -> int:
     print(f"wrote {path} ({sum(report.pairs.values())} simulator pairs: {report.pairs}; "
           f"validation error at 5 s {error.get('50', float('nan')):.2f} m; DAgger "
           f"{report.dagger}; {report.seconds:.0f} s)")
+    return 0
+
+
+def _average(sources: list[str], path: Path) -> int:
+    """`models --shared --average A B ...`: the weight average of shared models, as the prior."""
+    from inspectlang.control.shared import average_models, load_prior
+
+    models = [load_prior(source) for source in sources]  # read all before writing over one
+    model = average_models(models, sources)
+    model.training["command"] = " + ".join(f"({m.training.get('command', source)})"
+                                           for m, source in zip(models, sources)) + \
+        " && inspectlang models --shared --average " + " ".join(sources)
+    model.save(path)
+    print(f"wrote {path} (the weight average of {len(models)} models)")
     return 0

@@ -20,6 +20,7 @@ the last finished stage. Its JSON lists the pairs from each source.
 
 from __future__ import annotations
 
+import copy
 import math
 import time
 from dataclasses import dataclass
@@ -33,7 +34,7 @@ from inspectlang.artefacts import segments as segments_file
 from inspectlang.control.clearance import clearance_penalty, signed_fields
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
 from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
-from inspectlang.errors import ModelError
+from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
 
 MODEL_FILE = "models/shared.pt"
@@ -557,6 +558,30 @@ def load_prior(spec: str) -> BehaviourModel:
     model.training = {**model.training, "source": str(path) if spec != "shipped" else
                       f"stdlib/models/{PRIOR_FILE}"}
     return model
+
+
+def average_models(models: list[BehaviourModel], sources: list[str]) -> BehaviourModel:
+    """The weight average of shared models of one shape (a "model soup", Wortsman et al. 2022).
+
+    DAgger continuations of one prior stay in one basin of the loss, so their average is a model
+    too, and it errs less from layout to layout than any one of them (docs/benchmarks.md,
+    twelfth session). Every model must have the same spec: shape, inputs and scaling.
+    """
+    if len(models) < 2:
+        raise UsageError("averaging needs at least two models", hint="give two or more PT files")
+    first = models[0]
+    for model, source in zip(models[1:], sources[1:]):
+        if model.spec != first.spec:
+            raise ModelError("the models to average differ in shape, inputs or scaling", file=source,
+                             hint="average only models continued from one prior (--start-from)")
+    states = [m.net.state_dict() for m in models]
+    mean = {name: (sum(s[name].double() for s in states) / len(states)).to(value.dtype)
+            if value.is_floating_point() else value for name, value in states[0].items()}
+    out = copy.deepcopy(first)
+    out.net.load_state_dict(mean)
+    out.training = {"averaged": [{"source": src, "command": m.training.get("command", "")}
+                                 for m, src in zip(models, sources)]}
+    return out
 
 
 def train_prior(config, progress: bool = True, start: BehaviourModel | None = None

@@ -195,3 +195,42 @@ def test_the_largest_pick_removes_the_obstacle_that_moves_the_expert_most():
         np.testing.assert_allclose(label, expected, atol=1e-4)
     with pytest.raises(ValueError, match="pick must be one of"):
         counterfactual_pairs(rig, goal, poses, velocities, 1.0, np.random.default_rng(0), 7, pick="any")
+
+
+def test_models_average_writes_the_weight_average_of_shared_models(tmp_path, capsys):
+    import torch
+
+    from inspectlang.cli import main
+    from inspectlang.control.shared import load_prior
+
+    a = load_prior("shipped")
+    b = load_prior("shipped")
+    with torch.no_grad():
+        for p in b.net.parameters():
+            p.add_(1.0)
+    a.save(tmp_path / "a.pt")
+    b.save(tmp_path / "b.pt")
+    assert main(["models", "--shared", "--average", str(tmp_path / "a.pt"), str(tmp_path / "b.pt"),
+                 "-o", str(tmp_path / "out")]) == 0
+    mean = BehaviourModel.load(tmp_path / "out" / "shared-prior.pt")
+    for name, value in mean.net.state_dict().items():
+        if value.is_floating_point():
+            expected = (a.net.state_dict()[name] + b.net.state_dict()[name]) / 2
+            torch.testing.assert_close(value, expected)
+    meta = json.loads((tmp_path / "out" / "shared-prior.json").read_text())
+    assert [m["source"] for m in meta["training"]["averaged"]] == [str(tmp_path / "a.pt"), str(tmp_path / "b.pt")]
+    assert meta["training"]["command"].endswith("inspectlang models --shared --average "
+                                                f"{tmp_path / 'a.pt'} {tmp_path / 'b.pt'}")
+    # Models scaled another way cannot be averaged: a clear error, nothing written.
+    from dataclasses import replace
+
+    b.spec = replace(b.spec, target_scale=2 * b.spec.target_scale)
+    b.save(tmp_path / "other.pt")
+    capsys.readouterr()
+    assert main(["models", "--shared", "--average", str(tmp_path / "a.pt"), str(tmp_path / "other.pt"),
+                 "-o", str(tmp_path / "bad")]) == 1
+    err = capsys.readouterr().err
+    assert "differ in shape, inputs or scaling" in err and "Traceback" not in err
+    assert not (tmp_path / "bad").exists()
+    assert main(["models", "--shared", "--average", str(tmp_path / "a.pt"), "-o", str(tmp_path / "bad")]) == 2
+    assert "at least two models" in capsys.readouterr().err
