@@ -215,6 +215,7 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     horizons), the operator's own top obstacle. One expert per removed obstacle serves every
     state of the stretch."""
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
+    from inspectlang.control.train import COUNTERFACTUAL_PICKS
 
     if pick not in COUNTERFACTUAL_PICKS:
         raise ValueError(f"pick must be one of {COUNTERFACTUAL_PICKS}, not {pick!r}")
@@ -241,9 +242,6 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
                                   np.full(len(rows), SOURCES.index("dagger"), np.int8),
                                   np.full(len(rows), group, np.int32)))
     return out
-
-
-COUNTERFACTUAL_PICKS = ("uniform", "largest")
 
 
 def _futures_without(layout, goal, poses, velocities, chosen) -> dict:

@@ -100,9 +100,9 @@ class TrainConfig:
         if self.model not in MODEL_KINDS:
             raise UsageError(f"model must be one of {', '.join(map(repr, MODEL_KINDS))}, "
                              f"not {self.model!r}")
-        if self.counterfactual_pick not in ("uniform", "largest"):
-            raise UsageError(f"counterfactual_pick must be 'uniform' or 'largest', "
-                             f"not {self.counterfactual_pick!r}")
+        if self.counterfactual_pick not in COUNTERFACTUAL_PICKS:
+            raise UsageError(f"counterfactual_pick must be one of "
+                             f"{', '.join(map(repr, COUNTERFACTUAL_PICKS))}, not {self.counterfactual_pick!r}")
 
     def to_json(self) -> dict:
         """The settings as JSON-ready data (what a model's sidecar records as ``config``)."""
@@ -110,6 +110,7 @@ class TrainConfig:
 
 
 MODEL_KINDS = ("shared", "transition")
+COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
