@@ -577,8 +577,7 @@ def average_models(models: list[BehaviourModel], sources: list[str]) -> Behaviou
             if value.is_floating_point() else value for name, value in states[0].items()}
     out = copy.deepcopy(first)
     out.net.load_state_dict(mean)
-    out.training = {"averaged": [{"source": src, "command": m.training.get("command", "")}
-                                 for m, src in zip(models, sources)]}
+    out.training = {"averaged": [{**m.training, "source": src} for m, src in zip(models, sources)]}
     return out
 
 
