@@ -562,8 +562,9 @@ def average_models(models: list[BehaviourModel], sources: list[str]) -> Behaviou
     """The weight average of shared models of one shape (a "model soup", Wortsman et al. 2022).
 
     DAgger continuations of one prior stay in one basin of the loss, so their average is a model
-    too, and it errs less from layout to layout than any one of them (docs/benchmarks.md,
-    twelfth session). Every model must have the same spec: shape, inputs and scaling.
+    too, with less of either one's layout-to-layout error (docs/benchmarks.md, twelfth session:
+    fewer failed runs and collisions on the held-out rigs than the uniform sibling alone). Every
+    model must have the same spec: shape, inputs and scaling.
     """
     if len(models) < 2:
         raise UsageError("averaging needs at least two models", hint="give two or more PT files")

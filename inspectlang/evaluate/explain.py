@@ -167,8 +167,8 @@ def evaluate(library, demos=None, *, step: int = 10, threshold: float = 0.8, ahe
     """
     from inspectlang.errors import ExplainError
     from inspectlang.evaluate.jobs import resume as previous_frames
-    from inspectlang.explain.explanation import SALIENCY_RULES
     from inspectlang.evaluate.jobs import write_records
+    from inspectlang.explain.explanation import SALIENCY_RULES
     from inspectlang.library import Library
     from inspectlang.progress import bar as progress_bar
     from inspectlang.sim.demo import Demonstration
