@@ -39,6 +39,11 @@ def register(sub) -> None:
                         help="--shared: paths the model predicts, each with its probability (a "
                              "one-path --start-from model is widened; default: as many as "
                              "--start-from's, 1 from scratch)")
+    parser.add_argument("--crop-samples", type=int, default=None, metavar="S",
+                        help="--shared: points per crop pixel side the model's crop averages (1: "
+                             "each pixel's centre; an odd S: the share of each pixel that is "
+                             "solid, from S x S points, so 5 shows where an edge lies to 0.04 m; "
+                             "default: as --start-from's, 5 from scratch)")
     parser.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
                         help="--shared: a share P of the DAgger states with an obstacle in the "
                              "crop is also learnt with one such obstacle taken out of the layout "
@@ -113,7 +118,7 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
-                         hypotheses=args.hypotheses, width=args.width,
+                         hypotheses=args.hypotheses, width=args.width, crop_samples=args.crop_samples,
                          counterfactuals=args.counterfactuals,
                          counterfactual_pick=args.counterfactual_pick)
     if args.start_from and args.width != 1:
@@ -134,6 +139,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")
+        + (f" --crop-samples {args.crop_samples}" if args.crop_samples else "")
         + (f" --counterfactuals {args.counterfactuals:g}" if args.counterfactuals else "")
         + (" --counterfactual-pick largest" if args.counterfactual_pick == "largest" else "")
         + (" --start-from PREVIOUS" if start is not None else ""))

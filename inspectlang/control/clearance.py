@@ -30,14 +30,15 @@ INSIDE = 0.6  # m: distances inside what is solid, clipped (they only point the 
 def signed_fields(crops: np.ndarray, resolution: float, chunk: int = 512) -> np.ndarray:
     """(N, S, S) float16 signed distances (m) from each pixel's centre to the nearest solid
     pixel's centre (free pixels, > 0) or free pixel's (solid ones, < 0), for (N, 1, S, S)
-    uint8 crops (0 free, 255 solid), clipped to [-INSIDE, FAR]. What lies outside the crop
-    counts as free for the distance outside, and as solid for the distance inside."""
+    uint8 crops (0 free, 255 solid; an averaged crop's pixel counts as solid when at least half
+    covered), clipped to [-INSIDE, FAR]. What lies outside the crop counts as free for the
+    distance outside, and as solid for the distance inside."""
     reach = int(np.ceil(FAR / resolution))
     depth = int(np.ceil(INSIDE / resolution))
     out = np.empty((len(crops), crops.shape[-2], crops.shape[-1]), np.float16)
     with torch.no_grad():
         for first in range(0, len(crops), chunk):
-            solid = torch.from_numpy(crops[first:first + chunk, 0] > 0)
+            solid = torch.from_numpy(crops[first:first + chunk, 0] >= 128)
             outside = _truncated_distance(solid, reach)
             inside = _truncated_distance(~solid, depth) if depth else 0
             field = (outside - inside) * resolution

@@ -33,6 +33,9 @@ from inspectlang.control.models import EGO_FEATURES, HORIZONS
 SOURCES = ("demonstrations", "generated", "dagger")
 CROP_SIZE = 40
 CROP_RESOLUTION = 0.2  # m per pixel
+# Points per pixel side a new model's crop averages (ModelSpec.crop_samples): 5 x 5 points of a
+# 0.04 m raster per 0.2 m pixel, so the crop shows where an edge lies to 0.04 m, not 0.2 m.
+CROP_SAMPLES = 5
 GOAL_SCALE = 10.0  # m: goal distances are read as min(d, 10 m) / 10 m
 
 
@@ -75,10 +78,19 @@ def to_world(offsets: np.ndarray, theta: float) -> np.ndarray:
     return offsets @ np.array([[c, s], [-s, c]])
 
 
-def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESOLUTION) -> np.ndarray:
-    """Heading-up occupancy crops (N, 1, size, size), uint8 0 (free) or 255 (solid): what is
-    solid in ``sim.sensors.crop(aligned=True, draw_robot=False)``, gathered from the view's
-    occupancy (computed once per view) rather than classified from colours every time."""
+def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESOLUTION,
+              samples: int = 1) -> np.ndarray:
+    """Heading-up occupancy crops (N, 1, size, size), uint8 from 0 (free) to 255 (solid).
+
+    ``samples`` 1: each pixel is what is solid at its centre in ``sim.sensors.crop(aligned=True,
+    draw_robot=False)``, 0 or 255, gathered from the view's occupancy (computed once per view)
+    rather than classified from colours every time. ``samples`` S > 1 (odd): the share of the
+    pixel-sized square round each pixel's centre that is solid, counted on a raster S times
+    finer (``sim.sensors.coverage_view``: S x S points; the square is the deck's, north-up),
+    so the crop carries an edge's position within a pixel.
+    """
+    if samples > 1:
+        return _averaged_crops(scene, poses, size, resolution, samples)
     from inspectlang.control.controllers import _view_occupancy
     from inspectlang.sim.sensors import aligned_index, top_view
 
@@ -88,6 +100,18 @@ def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESO
     for i, pose in enumerate(poses):
         flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size)
         out[i, 0] = solid.take(flat).reshape(size, size) * np.uint8(255)
+    return out
+
+
+def _averaged_crops(scene, poses, size: int, resolution: float, samples: int) -> np.ndarray:
+    from inspectlang.sim.sensors import aligned_index, coverage_view
+
+    view = coverage_view(scene, resolution, samples)
+    share = view.padded.reshape(-1)
+    out = np.empty((len(poses), 1, size, size), np.uint8)
+    for i, pose in enumerate(poses):
+        flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size, resolution)
+        out[i, 0] = share.take(flat).reshape(size, size)
     return out
 
 
@@ -106,7 +130,8 @@ def predict_world_hypotheses(model, scene, pose, velocity, goal) -> tuple[np.nda
 
 def _ego_input(model, scene, pose, velocity, goal):
     spec = model.spec
-    crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION)
+    crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION,
+                     spec.crop_samples)
     return crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal)
 
 
@@ -157,7 +182,7 @@ class EgoPairs:
 
 def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str, group: int,
                   every: int = 1, horizons=HORIZONS, size: int = CROP_SIZE,
-                  resolution: float = CROP_RESOLUTION) -> EgoPairs:
+                  resolution: float = CROP_RESOLUTION, samples: int = 1) -> EgoPairs:
     """Pairs from steps [start, end) of a recorded path driving to ``goal``; horizons past the
     end take the position at the end (once at the goal the next controller takes over).
 
@@ -171,7 +196,7 @@ def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str
     start = first_motion(velocity, start, end)
     offsets = future_offsets(pose[:, :2], start, end, tuple(horizons))[::every]
     steps = np.arange(start, end)[::every]
-    return EgoPairs(ego_crops(scene, pose[steps], size, resolution),
+    return EgoPairs(ego_crops(scene, pose[steps], size, resolution, samples),
                     ego_features(pose[steps], velocity[steps], goal),
                     to_robot(offsets, pose[steps, 2]),
                     np.full(len(steps), SOURCES.index(source), np.int8),

@@ -69,6 +69,11 @@ class ModelSpec:
     # path a regression predicts in front of an obstacle dead ahead is the mean of going round
     # it left and right, straight at it. 1 is one path, as in the paper.
     hypotheses: int = 1
+    # Points per crop pixel side that the robot-centred crop averages (control.ego.ego_crops):
+    # 1 reads each pixel's centre, solid or free; an odd S > 1 averages S x S points of a raster
+    # S times finer, so a pixel an obstacle half covers reads half solid and an edge's position
+    # shows to a fraction of a pixel. Model files written before the field read 1.
+    crop_samples: int = 1
 
     def __post_init__(self):
         for name in ("transition", "horizons", "state_features", "state_mean", "state_std"):
@@ -136,6 +141,10 @@ class ModelSpec:
             problems.append("hypotheses must be an integer in 1..8")
         elif self.hypotheses > 1 and self.frame != "robot":
             problems.append("several hypotheses need a robot-centred network")
+        if not (isinstance(self.crop_samples, int) and 1 <= self.crop_samples <= 9 and self.crop_samples % 2):
+            problems.append("crop_samples must be an odd integer in 1..9")
+        elif self.crop_samples > 1 and self.frame != "robot":
+            problems.append("averaged crop pixels need a robot-centred network")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")
         if any(not math.isfinite(s) or s <= 0 for s in self.state_std):

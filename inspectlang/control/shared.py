@@ -32,7 +32,7 @@ from tqdm import tqdm
 
 from inspectlang.artefacts import segments as segments_file
 from inspectlang.control.clearance import clearance_penalty, signed_fields
-from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
+from inspectlang.control.ego import CROP_RESOLUTION, CROP_SAMPLES, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
 from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
@@ -52,8 +52,10 @@ class Goal:
     radius: float
 
 
-def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], every: int) -> EgoPairs:
-    """Pairs from every labelled stretch of the user's demonstrations (to a known goal)."""
+def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], every: int,
+                        samples: int = 1) -> EgoPairs:
+    """Pairs from every labelled stretch of the user's demonstrations (to a known goal), their
+    crops averaged over ``samples`` points per pixel side (``ModelSpec.crop_samples``)."""
     pairs = EgoPairs.empty()
     names = list(dict.fromkeys(s.demo for s in segments))
     for seg in segments:
@@ -68,7 +70,7 @@ def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], eve
                              hint="rebuild the library with `inspectlang library build`")
         pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, seg.start, seg.end,
                                            (goal.x, goal.y), "demonstrations", names.index(seg.demo),
-                                           every))
+                                           every, samples=samples))
     return pairs
 
 
@@ -104,7 +106,7 @@ def _first_cover(route: list[str]) -> list[str]:
 
 
 def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, every: int,
-                    progress: bool) -> tuple[EgoPairs, list[Task]]:
+                    progress: bool, samples: int = 1) -> tuple[EgoPairs, list[Task]]:
     """Pairs from the scripted operator on ``count`` generated layouts, and a Task per layout.
 
     ``sources`` are (rig, route) pairs to generate from, in turn; ``goals_of(rig)`` gives the
@@ -137,7 +139,8 @@ def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, ever
             found.append((a, b))
             goal = goals[b]
             pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, start, end,
-                                               (goal.x, goal.y), "generated", 1000 + i, every))
+                                               (goal.x, goal.y), "generated", 1000 + i, every,
+                                               samples=samples))
         tasks.append(Task(demo.rig, goals, tuple(dict.fromkeys(found))))
     return pairs, tasks
 
@@ -191,22 +194,22 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             continue
         labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in steps])
         offsets = labels - poses[steps, None, :2]
-        pairs = pairs.extend(EgoPairs(ego_crops(layout, poses[steps]),
+        pairs = pairs.extend(EgoPairs(ego_crops(layout, poses[steps], samples=model.spec.crop_samples),
                                       ego_features(poses[steps], velocities[steps], (goal.x, goal.y)),
                                       to_robot(offsets, poses[steps, 2]),
                                       np.full(len(steps), SOURCES.index("dagger"), np.int8),
                                       np.full(len(steps), 2000 + k, np.int32)))
         if counterfactuals > 0:
             extra = counterfactual_pairs(layout, (goal.x, goal.y), poses[steps], velocities[steps],
-                                         counterfactuals, rng, 2000 + k, pick)
+                                         counterfactuals, rng, 2000 + k, pick, model.spec.crop_samples)
             outcomes["counterfactual_pairs"] = outcomes.get("counterfactual_pairs", 0) + len(extra)
             pairs = pairs.extend(extra)
     return pairs, outcomes
 
 
 def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, velocities: np.ndarray,
-                         share: float, rng: np.random.Generator, group: int, pick: str = "uniform"
-                         ) -> EgoPairs:
+                         share: float, rng: np.random.Generator, group: int, pick: str = "uniform",
+                         samples: int = 1) -> EgoPairs:
     """For a ``share`` of the states with an obstacle in the model's crop: one of those obstacles
     taken out of ``layout``, the crop rendered without it and the expert's label on the edited
     layout. The model then learns, in the very form an explanation asks it (``explain`` by
@@ -236,7 +239,7 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     for ident, rows in by_obstacle.items():
         edited = layout.without_obstacle(ident)
         labels = np.stack([future[i, ident] for i in rows])
-        out = out.extend(EgoPairs(ego_crops(edited, poses[rows]),
+        out = out.extend(EgoPairs(ego_crops(edited, poses[rows], samples=samples),
                                   ego_features(poses[rows], velocities[rows], goal),
                                   to_robot(labels - poses[rows, None, :2], poses[rows, 2]),
                                   np.full(len(rows), SOURCES.index("dagger"), np.int8),
@@ -309,15 +312,17 @@ def _drive(sim, controller, limit: float = 60.0, stuck_after: float = 8.0):
 # --- fitting ------------------------------------------------------------------------------------
 
 
-def new_model(pairs: EgoPairs, width: int, seed: int, hypotheses: int = 1) -> BehaviourModel:
-    """A fresh shared model whose normalisation comes from ``pairs``."""
+def new_model(pairs: EgoPairs, width: int, seed: int, hypotheses: int = 1,
+              samples: int = CROP_SAMPLES) -> BehaviourModel:
+    """A fresh shared model whose normalisation comes from ``pairs`` (crops averaged over
+    ``samples`` points per pixel side)."""
     std = np.maximum(pairs.states.std(0), 1e-3)
     scale = float(np.sqrt((pairs.targets ** 2).mean())) if len(pairs) else 1.0
     spec = ModelSpec(transition=SHARED, crop_size=CROP_SIZE, channels=1, width=width,
                      horizons=HORIZONS, state_features=EGO_FEATURES,
                      state_mean=tuple(map(float, pairs.states.mean(0))), state_std=tuple(map(float, std)),
                      target_scale=max(scale, 0.1), crop_resolution=CROP_RESOLUTION, frame="robot",
-                     shared=True, hypotheses=hypotheses)
+                     shared=True, hypotheses=hypotheses, crop_samples=samples)
     model = BehaviourModel.new(spec, seed=seed)
     if hypotheses > 1:
         with torch.no_grad():
@@ -344,6 +349,26 @@ def _spread(spec: ModelSpec) -> torch.Tensor:
     offsets = torch.zeros(k, h, 2)
     offsets[..., 1] = side[:, None] * along[None] * SPREAD / spec.target_scale
     return offsets.reshape(-1)
+
+
+def crop_samples_for(config, prior: BehaviourModel | None) -> int:
+    """The crop averaging (``ModelSpec.crop_samples``) a training run renders its pairs with:
+    ``config.crop_samples`` when given, else the prior's (``CROP_SAMPLES`` from scratch)."""
+    if config.crop_samples:
+        return config.crop_samples
+    return prior.spec.crop_samples if prior is not None else CROP_SAMPLES
+
+
+def with_crop_samples(model: BehaviourModel, samples: int) -> BehaviourModel:
+    """A copy of ``model`` that reads crops averaged over ``samples`` points per pixel side,
+    with the same weights: training on such crops then adapts it (a solid pixel still reads
+    255 and a free one 0; only pixels on an edge read between)."""
+    from dataclasses import replace
+
+    if model.spec.crop_samples == samples:
+        return model
+    spec = replace(model.spec, crop_samples=samples)
+    return BehaviourModel(spec, model.net, dict(model.training))
 
 
 def with_hypotheses(model: BehaviourModel, hypotheses: int) -> BehaviourModel:
@@ -472,7 +497,9 @@ def train_shared(root: Path, library, segments, demos, config, progress: bool = 
 
 def _train_shared(root, library, segments, demos, config, progress, save):
     goals = {name: Goal(name, g.x, g.y, g.radius) for name, g in library.goals.items()}
-    data = demonstration_pairs(root, segments, demos, goals, max(1, config.every))
+    prior = load_prior(config.prior) if config.prior else None
+    data = demonstration_pairs(root, segments, demos, goals, max(1, config.every),
+                               crop_samples_for(config, prior))
     if not len(data):
         raise ModelError("no labelled demonstration step drives to a goal of the library",
                          file=str(segments_file.path(root)),
@@ -483,7 +510,6 @@ def _train_shared(root, library, segments, demos, config, progress, save):
     for seg in segments:
         by_demo.setdefault(seg.demo, []).append(seg)
     sources = [(demos[name].rig, route_of(segs, demos[name].rig, goals)) for name, segs in by_demo.items()]
-    prior = load_prior(config.prior) if config.prior else None
     return fit_with_dagger(data, sources, lambda rig: visiting, config, progress, save, prior)
 
 
@@ -496,15 +522,16 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     source = None if prior is None else prior.training.get("source")
     rng = np.random.default_rng([config.seed, 0x5A4ED])
     every = max(1, config.every)
+    samples = crop_samples_for(config, prior)
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
-                                       config.seed, every, progress)
+                                       config.seed, every, progress, samples)
     data = data.extend(generated)
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)
     if prior is not None:
-        model = with_hypotheses(prior, config.hypotheses or prior.spec.hypotheses)
+        model = with_crop_samples(with_hypotheses(prior, config.hypotheses or prior.spec.hypotheses), samples)
     else:
-        model = new_model(train, config.width, config.seed, config.hypotheses or 1)
+        model = new_model(train, config.width, config.seed, config.hypotheses or 1, samples)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
                  progress, "shared model", config.clearance)
     rounds: list[dict] = []

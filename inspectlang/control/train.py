@@ -89,6 +89,10 @@ class TrainConfig:
     # path_loss); None: as many as the prior it starts from (1 from scratch). A one-path prior
     # asked for more is widened (control.shared.with_hypotheses).
     hypotheses: int | None = None
+    # Points per crop pixel side that the shared model's crops average (ModelSpec.crop_samples:
+    # 5 shows where an edge lies to 0.04 m). None: as the prior it starts from (control.ego.
+    # CROP_SAMPLES from scratch); a prior that read its crops another way is trained on these.
+    crop_samples: int | None = None
     # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
@@ -112,7 +116,7 @@ class TrainConfig:
 MODEL_KINDS = ("shared", "transition")
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
-                "dagger_epochs", "hypotheses")
+                "dagger_epochs", "hypotheses", "crop_samples")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
 PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals")
 
@@ -163,6 +167,10 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     if values.get("hypotheses") is not None and values["hypotheses"] > 8:
         raise UsageError(f"{name('hypotheses')} must be 1 to 8, not {values['hypotheses']}",
                          hint=f"e.g. {example('hypotheses', '3')}")
+    samples = values.get("crop_samples")
+    if samples is not None and (samples > 9 or samples % 2 == 0):
+        raise UsageError(f"{name('crop_samples')} must be an odd number from 1 to 9, not {samples}",
+                         hint=f"e.g. {example('crop_samples', '5')}")
     for key in PROBABILITIES:
         if values.get(key) is not None and not 0.0 <= values[key] <= 1.0:
             raise UsageError(f"{name(key)} is a probability from 0 to 1, not {values[key]:g}")

@@ -141,6 +141,77 @@ def as_top_view(source: "Rig | TopView | np.ndarray", resolution: float = 0.1) -
     return _remember(view) if not image.flags.writeable else view
 
 
+@dataclass(frozen=True, eq=False)
+class OccupancyView:
+    """What is solid on a deck (walls and obstacles), rasterised at ``resolution``: a bool image
+    padded with ``_MARGIN`` solid pixels on every side, in ``TopView``'s pixel convention. It
+    holds what ``control.controllers._occupied(top_view(rig, resolution).padded)`` holds, drawn
+    from the geometry inside each shape's bounding box, so a fine raster costs milliseconds."""
+
+    padded: np.ndarray  # (H + 2 * _MARGIN, W + 2 * _MARGIN) bool, read-only
+    resolution: float
+    height_m: float
+
+
+@functools.lru_cache(maxsize=64)
+def occupancy_view(rig: Rig, resolution: float) -> OccupancyView:
+    """The solid pixels of ``rig`` at ``resolution`` (cached per rig value and resolution)."""
+    if not resolution > 0:
+        raise SimulationError(f"resolution must be positive, not {resolution}")
+    rows, cols = math.ceil(rig.height / resolution - 1e-9), math.ceil(rig.width / resolution - 1e-9)
+    padded = np.ones((rows + 2 * _MARGIN, cols + 2 * _MARGIN), bool)
+    deck = padded[_MARGIN:_MARGIN + rows, _MARGIN:_MARGIN + cols]
+    deck[:] = False
+    shapes = [((o.x, o.y, o.dims[0]) if o.shape == "circle" else o.footprint()) for o in rig.obstacles]
+    for shape in shapes + list(rig.walls):
+        _paint_solid(deck, shape, rig.height, resolution)
+    padded.flags.writeable = False
+    return OccupancyView(padded, float(resolution), float(rig.height))
+
+
+@functools.lru_cache(maxsize=64)
+def coverage_view(rig: Rig, resolution: float, samples: int) -> OccupancyView:
+    """For every pixel of a raster ``samples`` times finer than ``resolution``, the share of the
+    square of side ``resolution`` centred on it that is solid, as uint8 0..255 (the square is
+    ``samples`` x ``samples`` of ``occupancy_view``'s pixels; ``samples`` odd, so it is centred).
+    A crop read from it at ``resolution`` shows where an edge lies to a fraction of a pixel."""
+    if samples < 1 or samples % 2 == 0:
+        raise SimulationError(f"samples must be an odd number, not {samples}")
+    fine = occupancy_view(rig, resolution / samples)
+    half = samples // 2
+    solid = np.pad(fine.padded, half, mode="edge").view(np.uint8)
+    rows, cols = fine.padded.shape
+    # A box sum as two running sums of shifted slices (at most samples^2 <= 225: uint8 holds it).
+    across = sum(solid[:, k:k + cols] for k in range(samples))
+    box = sum(across[k:k + rows] for k in range(samples))
+    points = samples * samples
+    share = ((box.astype(np.uint16) * 255 + points // 2) // points).astype(np.uint8)
+    share.flags.writeable = False
+    return OccupancyView(share, fine.resolution, fine.height_m)
+
+
+def _paint_solid(deck: np.ndarray, shape, height_m: float, resolution: float) -> None:
+    """Mark the pixels whose centres lie in ``shape`` (a convex polygon, or (x, y, r) a circle)."""
+    if len(shape) == 3 and np.isscalar(shape[0]):
+        x, y, r = shape
+        xs, ys = (x - r, x + r), (y - r, y + r)
+    else:
+        points = np.asarray(shape, float)
+        xs, ys = (points[:, 0].min(), points[:, 0].max()), (points[:, 1].min(), points[:, 1].max())
+    rows, cols = deck.shape
+    c0, c1 = max(0, math.floor(xs[0] / resolution)), min(cols, math.ceil(xs[1] / resolution) + 1)
+    r0 = max(0, math.floor((height_m - ys[1]) / resolution))
+    r1 = min(rows, math.ceil((height_m - ys[0]) / resolution) + 1)
+    if c0 >= c1 or r0 >= r1:
+        return
+    X, Y = np.meshgrid((np.arange(c0, c1) + 0.5) * resolution, height_m - (np.arange(r0, r1) + 0.5) * resolution)
+    if len(shape) == 3 and np.isscalar(shape[0]):
+        inside = (X - x) ** 2 + (Y - y) ** 2 <= r ** 2
+    else:
+        inside = _polygon_mask(shape, X, Y)
+    deck[r0:r1, c0:c1] |= inside
+
+
 def _polygon_mask(poly, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
     """Pixels whose centres lie inside a convex counter-clockwise polygon."""
     mask = np.ones(X.shape, bool)
@@ -215,10 +286,13 @@ def _crop_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 @functools.lru_cache(maxsize=8)
-def _pixel_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """The aligned crop's offsets in pixels, float32 (the gather below runs in float32)."""
+def _pixel_grid(size: int, resolution: float, view_resolution: float | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The aligned crop's offsets in pixels of a view at ``view_resolution`` (default: the
+    crop's), float32 (the gather below runs in float32)."""
     ahead, left = _crop_grid(size, resolution)
-    return (ahead / resolution).astype(np.float32), (left / resolution).astype(np.float32)
+    per = view_resolution or resolution
+    return (ahead / per).astype(np.float32), (left / per).astype(np.float32)
 
 
 def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
@@ -226,16 +300,19 @@ def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
     return view.padded.reshape(-1, 3).take(flat, axis=0).reshape(size, size, 3)
 
 
-def aligned_index(view: TopView, x, y, theta, size) -> np.ndarray:
+def aligned_index(view: TopView, x, y, theta, size, resolution: float | None = None) -> np.ndarray:
     """Flat indices into ``view.padded``'s pixels of the heading-up crop at (x, y, theta), row
-    by row: what ``crop(aligned=True)`` gathers, for other per-pixel layers of the same view."""
-    ahead, left = _pixel_grid(size, view.resolution)
+    by row: what ``crop(aligned=True)`` gathers, for other per-pixel layers of the same view.
+    ``resolution`` is the crop's metres per pixel (default: the view's; a finer view is read at
+    each crop pixel's centre)."""
+    crop_resolution = resolution or view.resolution
+    ahead, left = _pixel_grid(size, crop_resolution, view.resolution)
     c, s = np.float32(math.cos(theta)), np.float32(math.sin(theta))
     # Pixel coordinates in the padded image (+0.5 cancels: floor of the continuous position).
     col = (c * ahead - s * left) + np.float32(x / view.resolution + _MARGIN)
     row = np.float32((view.height_m - y) / view.resolution + _MARGIN) - (s * ahead + c * left)
     rows_p, cols_p = view.padded.shape[:2]
-    if size * 0.72 + 2 > _MARGIN:  # crops larger than the padding can reach past it
+    if size * crop_resolution / view.resolution * 0.72 + 2 > _MARGIN:  # reaches past the padding
         np.clip(row, 0, rows_p - 1, out=row)
         np.clip(col, 0, cols_p - 1, out=col)
     return row.astype(np.intp) * cols_p + col.astype(np.intp)
