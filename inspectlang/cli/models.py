@@ -43,7 +43,7 @@ def register(sub) -> None:
                         help="--shared: points per crop pixel side the model's crop averages (1: "
                              "each pixel's centre; an odd S: the share of each pixel that is "
                              "solid, from S x S points, so 5 shows where an edge lies to 0.04 m; "
-                             "default: as --start-from's, 5 from scratch)")
+                             "default: as --start-from's, 1 from scratch)")
     parser.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
                         help="--shared: a share P of the DAgger states with an obstacle in the "
                              "crop is also learnt with one such obstacle taken out of the layout "

@@ -33,9 +33,11 @@ from inspectlang.control.models import EGO_FEATURES, HORIZONS
 SOURCES = ("demonstrations", "generated", "dagger")
 CROP_SIZE = 40
 CROP_RESOLUTION = 0.2  # m per pixel
-# Points per pixel side a new model's crop averages (ModelSpec.crop_samples): 5 x 5 points of a
-# 0.04 m raster per 0.2 m pixel, so the crop shows where an edge lies to 0.04 m, not 0.2 m.
-CROP_SAMPLES = 5
+# Points per pixel side a new model's crop averages (ModelSpec.crop_samples). 1: each pixel's
+# centre. 5 (5 x 5 points of a 0.04 m raster per 0.2 m pixel) shows an edge to 0.04 m, but a
+# prior switched to it lost most of what its DAgger rounds had taught (docs/benchmarks.md,
+# thirteenth session), so it is an option.
+CROP_SAMPLES = 1
 GOAL_SCALE = 10.0  # m: goal distances are read as min(d, 10 m) / 10 m
 
 

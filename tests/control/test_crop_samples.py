@@ -93,7 +93,7 @@ def test_a_prior_continued_on_averaged_crops_reads_them_at_run_time(tmp_path):
     rig, pose = Rig.load("hard_clutter"), (6.0, 17.4, 0.3)
     seen, _ = _ego_input(model, rig, pose, (0.5, 0.0, 0.0), (10.0, 17.5))
     assert np.array_equal(seen * 255, ego_crops(rig, [pose], samples=5)[0].astype(np.float32))
-    # Left unsaid, a continued model keeps its prior's crops; from scratch it averages (5).
+    # Left unsaid, a continued model keeps its prior's crops.
     again = tmp_path / "again"
     shutil.copytree(tmp_path / "lib", again)
     train_library(again, TrainConfig(**{**SMALL, "prior": str(tuned / "models" / "shared.pt")}),
