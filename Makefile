@@ -42,6 +42,17 @@ models: $(STAMP)
 		--counterfactual-pick largest -o build/prior-largest
 	$(VENV)/bin/inspectlang models --shared --average build/prior-uniform/shared-prior.pt \
 		build/prior-largest/shared-prior.pt
+	# Two siblings from that average on denser layouts (--scatter 10: 10, 12 and 5 obstacles in
+	# turn), seeds 7 and 8; the shipped prior is their average (docs/benchmarks.md, thirteenth
+	# session: the same rounds at the old density made the held-out figures worse).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --epochs 4 --seed 7 --clearance 5 --counterfactuals 0.5 \
+		-o build/prior-dense7
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --epochs 4 --seed 8 --clearance 5 --counterfactuals 0.5 \
+		-o build/prior-dense8
+	$(VENV)/bin/inspectlang models --shared --average build/prior-dense7/shared-prior.pt \
+		build/prior-dense8/shared-prior.pt
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)

@@ -34,9 +34,9 @@ SOURCES = ("demonstrations", "generated", "dagger")
 CROP_SIZE = 40
 CROP_RESOLUTION = 0.2  # m per pixel
 # Points per pixel side a new model's crop averages (ModelSpec.crop_samples). 1: each pixel's
-# centre. 5 (5 x 5 points of a 0.04 m raster per 0.2 m pixel) shows an edge to 0.04 m, but a
-# prior switched to it lost most of what its DAgger rounds had taught (docs/benchmarks.md,
-# thirteenth session), so it is an option.
+# centre. 5 (5 x 5 points of a 0.04 m raster per 0.2 m pixel) shows an edge to 0.04 m; the
+# prior continued on it did no better than on plain crops (docs/benchmarks.md, thirteenth
+# session), so it is an option.
 CROP_SAMPLES = 1
 GOAL_SCALE = 10.0  # m: goal distances are read as min(d, 10 m) / 10 m
 
