@@ -141,9 +141,10 @@ class ModelSpec:
             problems.append("hypotheses must be an integer in 1..8")
         elif self.hypotheses > 1 and self.frame != "robot":
             problems.append("several hypotheses need a robot-centred network")
-        if not (isinstance(self.crop_samples, int) and 1 <= self.crop_samples <= 9 and self.crop_samples % 2):
+        samples = self.crop_samples
+        if not (isinstance(samples, int) and 1 <= samples <= 9 and samples % 2):
             problems.append("crop_samples must be an odd integer in 1..9")
-        elif self.crop_samples > 1 and self.frame != "robot":
+        elif samples > 1 and self.frame != "robot":
             problems.append("averaged crop pixels need a robot-centred network")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")

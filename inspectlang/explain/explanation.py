@@ -165,7 +165,8 @@ def render_crop(model, rig, pose) -> np.ndarray:
     if _robot_frame(model):
         from inspectlang.control.ego import ego_crops
 
-        occupancy = ego_crops(rig, [pose], model.spec.crop_size, _resolution(model), model.spec.crop_samples)[0]
+        occupancy = ego_crops(rig, [pose], model.spec.crop_size, _resolution(model),
+                              model.spec.crop_samples)[0]
         return np.moveaxis(occupancy, 0, -1).astype(np.float32) / 255.0
     from inspectlang.sim.sensors import crop
 

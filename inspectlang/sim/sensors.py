@@ -143,28 +143,33 @@ def as_top_view(source: "Rig | TopView | np.ndarray", resolution: float = 0.1) -
 
 @dataclass(frozen=True, eq=False)
 class OccupancyView:
-    """What is solid on a deck (walls and obstacles), rasterised at ``resolution``: a bool image
-    padded with ``_MARGIN`` solid pixels on every side, in ``TopView``'s pixel convention. It
-    holds what ``control.controllers._occupied(top_view(rig, resolution).padded)`` holds, drawn
-    from the geometry inside each shape's bounding box, so a fine raster costs milliseconds."""
+    """What is solid on a deck (walls and obstacles), rasterised at ``resolution`` and padded
+    with ``_MARGIN`` solid pixels on every side, in ``TopView``'s pixel convention: a bool image
+    (``occupancy_view``) or the solid share of each pixel's neighbourhood (``coverage_view``)."""
 
-    padded: np.ndarray  # (H + 2 * _MARGIN, W + 2 * _MARGIN) bool, read-only
+    padded: np.ndarray  # (H + 2 * _MARGIN, W + 2 * _MARGIN), bool or uint8 0..255, read-only
     resolution: float
     height_m: float
 
 
 @functools.lru_cache(maxsize=64)
 def occupancy_view(rig: Rig, resolution: float) -> OccupancyView:
-    """The solid pixels of ``rig`` at ``resolution`` (cached per rig value and resolution)."""
+    """The solid pixels of ``rig`` at ``resolution`` (cached per rig value and resolution): what
+    ``control.controllers._occupied(top_view(rig, resolution).padded)`` holds, drawn from the
+    geometry inside each shape's bounding box, so a fine raster costs milliseconds."""
     if not resolution > 0:
         raise SimulationError(f"resolution must be positive, not {resolution}")
     rows, cols = math.ceil(rig.height / resolution - 1e-9), math.ceil(rig.width / resolution - 1e-9)
     padded = np.ones((rows + 2 * _MARGIN, cols + 2 * _MARGIN), bool)
     deck = padded[_MARGIN:_MARGIN + rows, _MARGIN:_MARGIN + cols]
     deck[:] = False
-    shapes = [((o.x, o.y, o.dims[0]) if o.shape == "circle" else o.footprint()) for o in rig.obstacles]
-    for shape in shapes + list(rig.walls):
-        _paint_solid(deck, shape, rig.height, resolution)
+    for obstacle in rig.obstacles:
+        if obstacle.shape == "circle":
+            _paint_circle(deck, obstacle.x, obstacle.y, obstacle.dims[0], rig.height, resolution)
+        else:
+            _paint_polygon(deck, obstacle.footprint(), rig.height, resolution)
+    for wall in rig.walls:
+        _paint_polygon(deck, wall, rig.height, resolution)
     padded.flags.writeable = False
     return OccupancyView(padded, float(resolution), float(rig.height))
 
@@ -175,13 +180,13 @@ def coverage_view(rig: Rig, resolution: float, samples: int) -> OccupancyView:
     square of side ``resolution`` centred on it that is solid, as uint8 0..255 (the square is
     ``samples`` x ``samples`` of ``occupancy_view``'s pixels; ``samples`` odd, so it is centred).
     A crop read from it at ``resolution`` shows where an edge lies to a fraction of a pixel."""
-    if samples < 1 or samples % 2 == 0:
-        raise SimulationError(f"samples must be an odd number, not {samples}")
+    if not 1 <= samples <= 9 or samples % 2 == 0:
+        raise SimulationError(f"samples must be an odd number from 1 to 9, not {samples}")
     fine = occupancy_view(rig, resolution / samples)
     half = samples // 2
     solid = np.pad(fine.padded, half, mode="edge").view(np.uint8)
     rows, cols = fine.padded.shape
-    # A box sum as two running sums of shifted slices (at most samples^2 <= 225: uint8 holds it).
+    # A box sum as two running sums of shifted slices (at most 9 x 9 = 81 points: uint8 holds it).
     across = sum(solid[:, k:k + cols] for k in range(samples))
     box = sum(across[k:k + rows] for k in range(samples))
     points = samples * samples
@@ -190,26 +195,36 @@ def coverage_view(rig: Rig, resolution: float, samples: int) -> OccupancyView:
     return OccupancyView(share, fine.resolution, fine.height_m)
 
 
-def _paint_solid(deck: np.ndarray, shape, height_m: float, resolution: float) -> None:
-    """Mark the pixels whose centres lie in ``shape`` (a convex polygon, or (x, y, r) a circle)."""
-    if len(shape) == 3 and np.isscalar(shape[0]):
-        x, y, r = shape
-        xs, ys = (x - r, x + r), (y - r, y + r)
-    else:
-        points = np.asarray(shape, float)
-        xs, ys = (points[:, 0].min(), points[:, 0].max()), (points[:, 1].min(), points[:, 1].max())
+def _paint_circle(deck: np.ndarray, x: float, y: float, r: float, height_m: float, resolution: float) -> None:
+    """Mark the pixels whose centres lie in the circle (x, y, r)."""
+    window = _window(deck, (x - r, x + r), (y - r, y + r), height_m, resolution)
+    if window is not None:
+        (r0, r1, c0, c1), X, Y = window
+        deck[r0:r1, c0:c1] |= (X - x) ** 2 + (Y - y) ** 2 <= r ** 2
+
+
+def _paint_polygon(deck: np.ndarray, polygon, height_m: float, resolution: float) -> None:
+    """Mark the pixels whose centres lie in a convex counter-clockwise polygon."""
+    points = np.asarray(polygon, float)
+    window = _window(deck, (points[:, 0].min(), points[:, 0].max()),
+                     (points[:, 1].min(), points[:, 1].max()), height_m, resolution)
+    if window is not None:
+        (r0, r1, c0, c1), X, Y = window
+        deck[r0:r1, c0:c1] |= _polygon_mask(polygon, X, Y)
+
+
+def _window(deck: np.ndarray, xs, ys, height_m: float, resolution: float):
+    """The pixel rows and columns of ``deck`` that a box x in ``xs``, y in ``ys`` may cover, and
+    their centres' world coordinates X, Y; None when the box misses the deck."""
     rows, cols = deck.shape
     c0, c1 = max(0, math.floor(xs[0] / resolution)), min(cols, math.ceil(xs[1] / resolution) + 1)
     r0 = max(0, math.floor((height_m - ys[1]) / resolution))
     r1 = min(rows, math.ceil((height_m - ys[0]) / resolution) + 1)
     if c0 >= c1 or r0 >= r1:
-        return
-    X, Y = np.meshgrid((np.arange(c0, c1) + 0.5) * resolution, height_m - (np.arange(r0, r1) + 0.5) * resolution)
-    if len(shape) == 3 and np.isscalar(shape[0]):
-        inside = (X - x) ** 2 + (Y - y) ** 2 <= r ** 2
-    else:
-        inside = _polygon_mask(shape, X, Y)
-    deck[r0:r1, c0:c1] |= inside
+        return None
+    X, Y = np.meshgrid((np.arange(c0, c1) + 0.5) * resolution,
+                       height_m - (np.arange(r0, r1) + 0.5) * resolution)
+    return (r0, r1, c0, c1), X, Y
 
 
 def _polygon_mask(poly, X: np.ndarray, Y: np.ndarray) -> np.ndarray:
