@@ -84,28 +84,13 @@ def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESO
               samples: int = 1) -> np.ndarray:
     """Heading-up occupancy crops (N, 1, size, size), uint8 from 0 (free) to 255 (solid).
 
-    ``samples`` 1: each pixel is what is solid at its centre in ``sim.sensors.crop(aligned=True,
-    draw_robot=False)``, 0 or 255, gathered from the view's occupancy (computed once per view)
-    rather than classified from colours every time. ``samples`` S > 1 (odd): the share of the
-    pixel-sized square round each pixel's centre that is solid, counted on a raster S times
-    finer (``sim.sensors.coverage_view``: S x S points; the square is the deck's, north-up),
-    so the crop carries an edge's position within a pixel.
+    Each pixel is the share of the pixel-sized square round its centre that is solid, counted
+    on ``samples`` x ``samples`` points of a raster ``samples`` times finer
+    (``sim.sensors.coverage_view``; the square is the deck's, north-up). With ``samples`` 1 that
+    is what is solid at the pixel's centre, 0 or 255: the solid pixels of ``sim.sensors.crop(
+    aligned=True, draw_robot=False)``. With an odd ``samples`` > 1 the crop carries an edge's
+    position within a pixel. The raster is made once per scene; a crop is one gather.
     """
-    if samples > 1:
-        return _averaged_crops(scene, poses, size, resolution, samples)
-    from inspectlang.control.controllers import _view_occupancy
-    from inspectlang.sim.sensors import aligned_index, top_view
-
-    view = top_view(scene, resolution)
-    solid = _view_occupancy(view).reshape(-1)
-    out = np.empty((len(poses), 1, size, size), np.uint8)
-    for i, pose in enumerate(poses):
-        flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size)
-        out[i, 0] = solid.take(flat).reshape(size, size) * np.uint8(255)
-    return out
-
-
-def _averaged_crops(scene, poses, size: int, resolution: float, samples: int) -> np.ndarray:
     from inspectlang.sim.sensors import aligned_index, coverage_view
 
     view = coverage_view(scene, resolution, samples)

@@ -18,7 +18,7 @@ from inspectlang.errors import ModelError, UsageError
 from inspectlang.inference.build import build_library
 from inspectlang.sim.operator import record_demo
 from inspectlang.sim.rig import Obstacle, Rig
-from inspectlang.sim.sensors import coverage_view, occupancy_view, top_view
+from inspectlang.sim.sensors import coverage_view, crop, occupancy_view, top_view
 
 
 @pytest.mark.parametrize("name", ["default", "hard_clutter", "hard_weave"])
@@ -54,9 +54,11 @@ def test_an_averaged_crop_shows_a_barrel_move_by_less_than_a_pixel():
 
 
 def test_one_sample_is_the_plain_crop():
+    """With one sample a pixel is the solid pixels of the colour-rendered heading-up crop."""
     rig = Rig.load("hard_clutter")
-    poses = [(6.0, 17.4, 0.3), (3.0, 3.0, -2.0)]
-    assert (ego_crops(rig, poses, samples=1) == ego_crops(rig, poses)).all()
+    for pose in [(6.0, 17.4, 0.3), (3.0, 3.0, -2.0), (17.2, 2.6, 2.4)]:
+        plain = _occupied(crop(rig, pose, size=40, aligned=True, draw_robot=False, resolution=0.2))
+        assert (ego_crops(rig, [pose], samples=1)[0, 0] == plain.astype(np.uint8) * 255).all()
 
 
 def test_model_files_without_the_field_read_plain_crops_and_even_counts_are_refused():
