@@ -47,6 +47,10 @@ def register(sub) -> None:
     train.add_argument("--scatter", type=int, default=6, metavar="K",
                        help="shared model: obstacles scattered on the route of each generated "
                             "layout (default 6)")
+    train.add_argument("--layout-style", choices=("spread", "tight"), default="spread",
+                       help="shared model: where the scattered obstacles go: at least 2.5 m apart "
+                            "and 1.2 m clear of the areas (spread, default), or 1.7 m and 0.4 m "
+                            "(tight: clutter with one way through, obstacles beside the areas)")
     train.add_argument("--dagger-rounds", type=int, default=2, metavar="R",
                        help="shared model: rounds of DAgger on the generated layouts (default 2)")
     train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",
@@ -163,7 +167,7 @@ def _train(args) -> int:
                          position_noise=args.position_noise, erase_passed=args.erase_passed,
                          counterfactuals=args.counterfactuals, model=args.model,
                          generated=args.generated, scatter=args.scatter,
-                         dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                         layout_style=args.layout_style, dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=args.dagger_epochs,
                          clearance=_default(args.clearance, TrainConfig.clearance),
                          hypotheses=args.hypotheses)

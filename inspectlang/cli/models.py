@@ -28,6 +28,10 @@ def register(sub) -> None:
     parser.add_argument("--scatter", type=int, default=6, metavar="K",
                         help="--shared: obstacles scattered on the route of each generated layout "
                              "(K, K + 2 and K / 2 in turn; default 6)")
+    parser.add_argument("--layout-style", choices=("spread", "tight"), default="spread",
+                        help="--shared: where the scattered obstacles go: at least 2.5 m apart and "
+                             "1.2 m clear of the areas (spread, default), or 1.7 m and 0.4 m "
+                             "(tight: clutter with one way through, obstacles beside the areas)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
@@ -115,6 +119,7 @@ def _shared_prior(args, out: Path) -> int:
         raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds and "
                          "--scatter 0 or more")
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
+                         layout_style=args.layout_style,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
@@ -136,6 +141,7 @@ def _shared_prior(args, out: Path) -> int:
         f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
         + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
+        + (f" --layout-style {args.layout_style}" if args.layout_style != "spread" else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")

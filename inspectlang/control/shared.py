@@ -106,16 +106,18 @@ def _first_cover(route: list[str]) -> list[str]:
 
 
 def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, every: int,
-                    progress: bool, samples: int = 1) -> tuple[EgoPairs, list[Task]]:
+                    progress: bool, samples: int = 1, style: str = "spread"
+                    ) -> tuple[EgoPairs, list[Task]]:
     """Pairs from the scripted operator on ``count`` generated layouts, and a Task per layout.
 
     ``sources`` are (rig, route) pairs to generate from, in turn; ``goals_of(rig)`` gives the
     goals (name -> Goal) the recordings are labelled by (arrival in their radius), and the
-    transitions between them are what the layout's Task practises.
+    transitions between them are what the layout's Task practises. ``style`` names where the
+    obstacles go (``sim.scatter.STYLES``).
     """
     from inspectlang.control.dataset import arrival_segments
     from inspectlang.errors import SimulationError
-    from inspectlang.sim.scatter import record_scattered
+    from inspectlang.sim.scatter import STYLES, record_scattered
 
     pairs, tasks = EgoPairs.empty(), []
     sources = [(rig, route) for rig, route in sources if len(route) >= 2]
@@ -127,7 +129,7 @@ def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, ever
         count_here = (scatter, scatter + 2, max(1, scatter // 2))[i % 3]  # sparse to dense
         try:
             demo = record_scattered(rig, route, count_here, seed=seed * 100_003 + i,
-                                    keep_left=bool(i % 2))
+                                    keep_left=bool(i % 2), style=STYLES[style])
         except SimulationError:
             continue  # this draw left no drivable layout; the next one will do
         goals = goals_of(rig)
@@ -524,7 +526,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     every = max(1, config.every)
     samples = crop_samples_for(config, prior)
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
-                                       config.seed, every, progress, samples)
+                                       config.seed, every, progress, samples, config.layout_style)
     data = data.extend(generated)
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)

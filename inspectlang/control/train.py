@@ -76,6 +76,10 @@ class TrainConfig:
     # DAgger rounds with the scripted operator as the expert. 0 and 0: demonstrations only.
     generated: int = 16
     scatter: int = 6
+    # Where the scattered obstacles go (sim.scatter.STYLES): "spread" keeps them 2.5 m apart and
+    # 1.2 m clear of the areas; "tight" 1.7 m and 0.4 m (clutter with one way through, obstacles
+    # beside the areas).
+    layout_style: str = "spread"
     dagger_rounds: int = 2
     dagger_episodes: int = 40
     dagger_epochs: int = 6
@@ -104,6 +108,9 @@ class TrainConfig:
         if self.model not in MODEL_KINDS:
             raise UsageError(f"model must be one of {', '.join(map(repr, MODEL_KINDS))}, "
                              f"not {self.model!r}")
+        if self.layout_style not in LAYOUT_STYLES:
+            raise UsageError(f"layout_style must be one of {', '.join(map(repr, LAYOUT_STYLES))}, "
+                             f"not {self.layout_style!r}")
         if self.counterfactual_pick not in COUNTERFACTUAL_PICKS:
             raise UsageError(f"counterfactual_pick must be one of "
                              f"{', '.join(map(repr, COUNTERFACTUAL_PICKS))}, not {self.counterfactual_pick!r}")
@@ -114,6 +121,7 @@ class TrainConfig:
 
 
 MODEL_KINDS = ("shared", "transition")
+LAYOUT_STYLES = ("spread", "tight")  # sim.scatter.STYLES' names
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples")

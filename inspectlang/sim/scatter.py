@@ -37,6 +37,22 @@ class ScatterStyle:
     max_detour: float = 1.3  # a leg may grow to this many times its length on the bare rig
     tries: int = 60  # draws for each obstacle before giving up
 
+    @property
+    def tag(self) -> str:
+        """What a layout's name adds for this style: nothing for the default one, else the
+        spacing and margin that differ (``-sp1.7-am0.4``)."""
+        default = ScatterStyle()
+        return (f"-sp{self.spacing:g}" if self.spacing != default.spacing else "") + \
+            (f"-am{self.area_margin:g}" if self.area_margin != default.area_margin else "")
+
+
+# Layouts of the kind where the models alone failed most (docs/benchmarks.md, fourteenth
+# session): obstacle centres 1.7 m apart at the least, so that two barrels leave a 1 m gap for
+# the 0.67 m robot and a crate beside anything closes the way (one way through the clutter),
+# and obstacles up to 0.4 m beyond the areas, so that legs start and end beside them.
+TIGHT = ScatterStyle(spacing=1.7, area_margin=0.4)
+STYLES = {"spread": ScatterStyle(), "tight": TIGHT}  # by the name training settings use
+
 
 def scatter(rig: Rig, route, count: int, rng: np.random.Generator,
             style: ScatterStyle = ScatterStyle(), name: str | None = None) -> Rig:
@@ -69,7 +85,8 @@ def scatter(rig: Rig, route, count: int, rng: np.random.Generator,
     return replace(layout, name=name or f"{rig.name}-scattered")
 
 
-def scattered_rig(rig: Rig | str, route, count: int, seed: int, attempt: int = 0) -> Rig:
+def scattered_rig(rig: Rig | str, route, count: int, seed: int, attempt: int = 0,
+                  style: ScatterStyle = ScatterStyle()) -> Rig:
     """The layout a seeded recording with ``count`` scattered obstacles drives (the rig itself
     when ``count`` is 0). The draw's generator is derived from the seed (and the attempt, see
     ``record_scattered``), so the same seed gives the same layout while the operator's own
@@ -78,21 +95,21 @@ def scattered_rig(rig: Rig | str, route, count: int, seed: int, attempt: int = 0
     if not count:
         return rig
     return scatter(rig, route, count, np.random.default_rng([int(seed), SCATTER_STREAM, attempt]),
-                   name=f"{rig.name}-scatter{count}-s{seed}")
+                   style, name=f"{rig.name}-scatter{count}{style.tag}-s{seed}")
 
 
 def record_scattered(rig: Rig | str, route, count: int, seed: int = 0, *, attempts: int = 5,
-                     operator: str = "scripted", **options):
+                     operator: str = "scripted", style: ScatterStyle = ScatterStyle(), **options):
     """Record a demonstration on ``scattered_rig(rig, route, count, seed)``; ``options`` go to
     ``record_demo``. The planner's check cannot promise the operator gets through (it keeps
     its lane with keep_left, it wobbles); when it does not, the next layout drawn from the
     same seed is tried, up to ``attempts`` layouts, so a seed always names one outcome.
-    ``operator`` is who drives (``sim.human.OPERATORS``)."""
+    ``operator`` is who drives (``sim.human.OPERATORS``); ``style`` is where obstacles go."""
     from inspectlang.sim.human import record_with
 
     failure = None
     for attempt in range(attempts if count else 1):
-        layout = scattered_rig(rig, route, count, seed, attempt)
+        layout = scattered_rig(rig, route, count, seed, attempt, style)
         try:
             return record_with(operator, layout, route, seed=seed, **options)
         except SimulationError as err:

@@ -234,3 +234,19 @@ def test_models_average_writes_the_weight_average_of_shared_models(tmp_path, cap
     assert not (tmp_path / "bad").exists()
     assert main(["models", "--shared", "--average", str(tmp_path / "a.pt"), "-o", str(tmp_path / "bad")]) == 2
     assert "at least two models" in capsys.readouterr().err
+
+
+def test_generated_layouts_follow_the_layout_style_and_say_so():
+    from inspectlang.control.shared import Goal, generated_pairs
+    from inspectlang.sim.scatter import TIGHT
+
+    rig = Rig.load("default")
+    goals = {name: Goal(name, a.x, a.y, a.radius) for name, a in rig.areas.items()}
+    route = "1 2 3 4 1".split()
+    _, spread = generated_pairs([(rig, route)], lambda r: goals, 1, 4, 0, 8, False)
+    pairs, tight = generated_pairs([(rig, route)], lambda r: goals, 1, 4, 0, 8, False, style="tight")
+    assert len(pairs) > 0 and tight[0].transitions
+    assert "-sp1.7-am0.4-" in tight[0].layout.name and "-sp" not in spread[0].layout.name
+    placed = [o for o in tight[0].layout.obstacles if o.id not in {b.id for b in rig.obstacles}]
+    assert all(math.hypot(o.x - p.x, o.y - p.y) >= TIGHT.spacing
+               for i, o in enumerate(placed) for p in placed[:i])

@@ -12,7 +12,7 @@ from inspectlang.errors import SimulationError
 from inspectlang.sim.demo import Demonstration
 from inspectlang.sim.operator import Planner, record_demo
 from inspectlang.sim.rig import Rig
-from inspectlang.sim.scatter import ScatterStyle, scatter, scattered_rig
+from inspectlang.sim.scatter import TIGHT, ScatterStyle, scatter, scattered_rig
 
 ROUTE = "1 2 3 4 1"
 
@@ -64,6 +64,45 @@ def test_same_seed_same_layout_other_seed_other_layout():
     assert a == b and a.name == "mixed-scatter3-s1"
     assert scattered_rig("mixed", ROUTE, 3, seed=2).obstacles != a.obstacles
     assert scattered_rig("mixed", ROUTE, 0, seed=1) == Rig.load("mixed")
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 2**16), rig=st.sampled_from(["default", "south_barrels", "north_crates"]))
+def test_tight_layouts_pack_obstacles_closer_and_keep_the_route_drivable(seed, rig):
+    base = Rig.load(rig)
+    layout = scattered_rig(base, ROUTE, 8, seed=seed, style=TIGHT)
+    added = _added(base, layout)
+    assert len(added) == 8 and layout.name == f"{rig}-scatter8-sp1.7-am0.4-s{seed}"
+    layout.validate()
+    for i, o in enumerate(added):  # the style's spacing, from every obstacle placed before it
+        for other in list(base.obstacles) + added[:i]:
+            assert math.hypot(o.x - other.x, o.y - other.y) >= TIGHT.spacing
+    planner, position = Planner(layout), layout.start[:2]
+    for goal in ROUTE.split():  # raises if a leg is closed
+        planner.path(position, layout.goal_position(goal), goal)
+        position = layout.goal_position(goal)
+
+
+def _closest(base: Rig, style: ScatterStyle, seeds) -> tuple[float, float]:
+    """The least distance from a scattered obstacle to one placed before it, and to an area's
+    edge, over the layouts drawn with ``seeds``."""
+    pair, area_edge = math.inf, math.inf
+    for seed in seeds:
+        layout = scattered_rig(base, ROUTE, 10, seed=seed, style=style)
+        added = _added(base, layout)
+        for i, o in enumerate(added):
+            for other in list(base.obstacles) + added[:i]:
+                pair = min(pair, math.hypot(o.x - other.x, o.y - other.y))
+            for area in layout.areas.values():
+                area_edge = min(area_edge, math.hypot(o.x - area.x, o.y - area.y) - area.radius)
+    return pair, area_edge
+
+
+def test_the_tight_style_places_obstacles_the_spread_one_may_not():
+    base = Rig.load("south_barrels")
+    spread, tight = _closest(base, ScatterStyle(), range(4)), _closest(base, TIGHT, range(4))
+    assert spread[0] >= ScatterStyle().spacing > tight[0]  # closer together
+    assert tight[1] < spread[1]  # and nearer the areas
 
 
 def test_an_impossible_request_is_a_clear_error():
