@@ -73,7 +73,9 @@ def register(sub) -> None:
                             "models --shared` on layouts generated from the training rigs, "
                             "simulator data), a shared model file, or 'none' (from scratch)")
     train.add_argument("--width", type=int, default=1,
-                       help="multiply the network's filters and dense units (1 = the paper's shape)")
+                       help="multiply the network's filters and dense units (1 = the paper's "
+                            "shape); the shared model's filters only, and a narrower prior is "
+                            "widened to it, computing the same function at first")
     train.add_argument("--seed", type=int, default=0, help="default 0")
     train.add_argument("--max-pairs", type=int, default=None,
                        help="use at most this many pairs per transition (evenly thinned)")

@@ -38,7 +38,9 @@ def register(sub) -> None:
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")
     parser.add_argument("--width", type=int, default=1, metavar="W",
-                        help="--shared, from scratch: multiply the network's filters (default 1)")
+                        help="--shared: multiply the network's filters (default 1); a narrower "
+                             "--start-from model is widened to W, computing the same function at "
+                             "first")
     parser.add_argument("--hypotheses", type=int, default=None, metavar="K",
                         help="--shared: paths the model predicts, each with its probability (a "
                              "one-path --start-from model is widened; default: as many as "
@@ -126,9 +128,6 @@ def _shared_prior(args, out: Path) -> int:
                          hypotheses=args.hypotheses, width=args.width, crop_samples=args.crop_samples,
                          counterfactuals=args.counterfactuals,
                          counterfactual_pick=args.counterfactual_pick)
-    if args.start_from and args.width != 1:
-        raise UsageError("--width sets the shape of a model trained from scratch; --start-from "
-                         "keeps its model's", hint="leave out one of --width and --start-from")
     start = None
     if args.start_from:
         from inspectlang.control.shared import load_prior

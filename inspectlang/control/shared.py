@@ -373,6 +373,60 @@ def with_crop_samples(model: BehaviourModel, samples: int) -> BehaviourModel:
     return BehaviourModel(spec, model.net, dict(model.training))
 
 
+# Relative size of the noise that sets a widened network's copied filters apart: copies that
+# stayed equal would get equal gradients and never learn anything the original did not.
+WIDEN_NOISE = 0.001
+
+
+def with_width(model: BehaviourModel, width: int, seed: int = 0, noise: float = WIDEN_NOISE
+               ) -> BehaviourModel:
+    """A copy of a robot-centred shared model with ``width`` times the base filters per
+    convolution, computing (nearly) the same function (Net2WiderNet, Chen et al. 2016).
+
+    Every new filter copies one of the old ones (in turn), and the next layer reads each copy
+    with its weight divided by the number of copies, so the sum is unchanged; the copies' input
+    weights then get ``noise`` relative noise so that training can set them apart.
+    A model as wide already, or wider, is returned as it is.
+    """
+    from dataclasses import replace
+
+    from inspectlang.control.models import network_for
+
+    if width <= model.spec.width:
+        return model
+    if model.spec.frame != "robot":
+        raise ModelError("only the robot-centred shared model can be widened",
+                         hint="train the paper's world-frame models with --width from scratch")
+    spec = replace(model.spec, width=width)
+    wider = BehaviourModel(spec, network_for(spec), dict(model.training))
+    old, new = model.net.state_dict(), wider.net.state_dict()
+    generator = torch.Generator().manual_seed(int(seed))
+    convolutions = [name[:-len(".weight")] for name in old
+                    if name.startswith("features.") and name.endswith(".weight")]
+    source = torch.arange(old[f"{convolutions[0]}.weight"].shape[1])  # the crop's channels
+    copies = torch.ones(len(source))
+    for name in convolutions:
+        weight, bias = old[f"{name}.weight"], old[f"{name}.bias"]
+        chosen = torch.arange(new[f"{name}.weight"].shape[0]) % len(weight)  # old filter of each new
+        widened = weight[chosen][:, source] / copies[None, :, None, None]
+        jitter = torch.randn(widened.shape, generator=generator) * noise * weight.std()
+        new[f"{name}.weight"] = widened + jitter * (torch.arange(len(chosen)) >= len(weight))[:, None, None, None]
+        new[f"{name}.bias"] = bias[chosen]
+        source, copies = chosen, torch.bincount(chosen, minlength=len(weight)).to(weight.dtype)[chosen]
+    # The flattened features are channel-major: each old channel's cells, read once per copy.
+    join = old["join.0.weight"]
+    cells = (join.shape[1] - len(spec.state_features)) // len(weight)
+    columns = (source[:, None] * cells + torch.arange(cells)[None]).reshape(-1)
+    scale = copies.repeat_interleave(cells)
+    new["join.0.weight"] = torch.cat([join[:, columns] / scale[None], join[:, len(weight) * cells:]], dim=1)
+    for name, value in old.items():
+        if not name.startswith("features.") and name != "join.0.weight":
+            new[name] = value
+    wider.net.load_state_dict(new)
+    wider.net.eval()
+    return wider
+
+
 def with_hypotheses(model: BehaviourModel, hypotheses: int) -> BehaviourModel:
     """A copy of a one-path shared model that predicts ``hypotheses`` paths: the same features,
     every hypothesis starting as the one path bent apart (``SPREAD``), equally probable."""
@@ -531,7 +585,8 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)
     if prior is not None:
-        model = with_crop_samples(with_hypotheses(prior, config.hypotheses or prior.spec.hypotheses), samples)
+        model = with_crop_samples(with_hypotheses(with_width(prior, config.width, config.seed),
+                                                  config.hypotheses or prior.spec.hypotheses), samples)
     else:
         model = new_model(train, config.width, config.seed, config.hypotheses or 1, samples)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,

@@ -40,7 +40,10 @@ class TrainConfig:
     batch_size: int = 64
     learning_rate: float = 1e-3
     patience: int = 6  # epochs without a better validation loss before stopping
-    width: int = 1  # 1 = the paper's network; larger multiplies filters and dense units
+    # 1 = the paper's network; larger multiplies filters and dense units (the shared model's
+    # filters only; a narrower prior is widened to it, control.shared.with_width, a wider one
+    # keeps its own width).
+    width: int = 1
     seed: int = 0
     augment: bool = True
     max_pairs: int | None = None  # cap per transition (evenly thinned), for quick runs
