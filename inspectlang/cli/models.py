@@ -34,6 +34,10 @@ def register(sub) -> None:
                              "(tight: clutter with one way through, obstacles beside the areas)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
+    parser.add_argument("--dagger-chain", type=float, default=0.0, metavar="C",
+                        help="--shared: a share C of the DAgger episodes that arrive are followed by "
+                             "one that drives on from there, still moving, as a program's next leg "
+                             "does (default 0)")
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")
@@ -121,7 +125,7 @@ def _shared_prior(args, out: Path) -> int:
         raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds and "
                          "--scatter 0 or more")
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
-                         layout_style=args.layout_style,
+                         layout_style=args.layout_style, dagger_chain=args.dagger_chain,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
@@ -141,6 +145,7 @@ def _shared_prior(args, out: Path) -> int:
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
         + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
         + (f" --layout-style {args.layout_style}" if args.layout_style != "spread" else "")
+        + (f" --dagger-chain {args.dagger_chain:g}" if args.dagger_chain else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")

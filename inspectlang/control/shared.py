@@ -40,6 +40,12 @@ from inspectlang.library import ORIGIN
 MODEL_FILE = "models/shared.pt"
 VALIDATION_EVERY = 8  # every 8th demonstration and generated layout is held out for validation
 DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate control`
+# How far from the start goal's centre a DAgger episode may begin, as a share of its radius. A
+# program's next leg starts where the robot entered the last goal's radius, at its edge; half
+# the radius never showed the model those starts, and half the failed held-out runs of the
+# models alone were stuck leaving an area beside an obstacle (docs/benchmarks.md, fourteenth
+# session).
+DAGGER_START_REACH = 1.0
 
 
 @dataclass(frozen=True)
@@ -157,13 +163,15 @@ class Task:
 
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
-                 every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform"
-                 ) -> tuple[EgoPairs, dict]:
+                 every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
+                 chain: float = 0.0) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
-    layout (``counterfactual_pairs``; ``pick`` says which). Returns the pairs and how the episodes
-    ended (and how many counterfactual pairs were made)."""
+    layout (``counterfactual_pairs``; ``pick`` says which). With ``chain`` C > 0, an episode that
+    arrived is followed, with probability C, by one that drives on from there to a goal a
+    transition of the layout leads to, as the next leg of a program does (still moving).
+    Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -173,22 +181,32 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     tasks = [t for t in tasks if t.transitions]
     if not tasks:
         return pairs, outcomes
+    sim = task = b = None  # the episode before, when the next one runs on from its arrival
     for k in tqdm(range(episodes), desc="DAgger", unit="episode", disable=not progress, leave=False):
-        task = tasks[int(rng.integers(len(tasks)))]
-        layout = task.layout
-        a, b = task.transitions[int(rng.integers(len(task.transitions)))]
-        start, goal = task.goals[a], task.goals[b]
-        expert = expert_for(layout, (goal.x, goal.y))
-        angle, offset = rng.uniform(0, 2 * math.pi), rng.uniform(0, 0.5 * start.radius)
-        pose0 = (start.x + offset * math.cos(angle), start.y + offset * math.sin(angle),
-                 rng.uniform(-math.pi, math.pi))
-        if not expert.reachable_from(pose0[:2]):
-            continue
-        sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0, actuation_noise=DAGGER_NOISE)
+        onward = [t for t in task.transitions if t[0] == b] if sim is not None else []
+        if chain > 0 and onward and rng.random() < chain:
+            # A program's next leg starts where the last one arrived, still moving.
+            a, b = onward[int(rng.integers(len(onward)))]
+            goal = task.goals[b]
+            expert = expert_for(layout, (goal.x, goal.y))
+        else:
+            task = tasks[int(rng.integers(len(tasks)))]
+            layout = task.layout
+            a, b = task.transitions[int(rng.integers(len(task.transitions)))]
+            goal = task.goals[b]
+            expert = expert_for(layout, (goal.x, goal.y))
+            pose0 = dagger_start(task.goals[a], rng)
+            if not expert.reachable_from(pose0[:2]):
+                sim = None
+                continue
+            sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
+                            actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
                                     seed=int(rng.integers(2**31)))
-        poses, velocities, outcome = _drive(sim, controller)
+        poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT)
         outcomes[outcome] += 1
+        if outcome != "arrived":
+            sim = None
         # A state the model drove into a corner (no clear cell within 1 m) has no expert label.
         steps = np.array([i for i in range(0, len(poses), every) if expert.reachable_from(poses[i, :2])],
                          dtype=int)
@@ -207,6 +225,14 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             outcomes["counterfactual_pairs"] = outcomes.get("counterfactual_pairs", 0) + len(extra)
             pairs = pairs.extend(extra)
     return pairs, outcomes
+
+
+def dagger_start(start: Goal, rng: np.random.Generator) -> tuple[float, float, float]:
+    """Where a DAgger episode from ``start`` begins: anywhere within ``DAGGER_START_REACH`` of
+    its radius, facing any way (as a program's leg begins wherever the last one arrived)."""
+    angle, offset = rng.uniform(0, 2 * math.pi), rng.uniform(0, DAGGER_START_REACH * start.radius)
+    return (start.x + offset * math.cos(angle), start.y + offset * math.sin(angle),
+            rng.uniform(-math.pi, math.pi))
 
 
 def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, velocities: np.ndarray,
@@ -288,12 +314,15 @@ def _obstacles_in_crop(layout, pose) -> list[str]:
     return found
 
 
-def _drive(sim, controller, limit: float = 60.0, stuck_after: float = 8.0):
+EPISODE_LIMIT = 60.0  # s of simulated time a DAgger episode may take
+
+
+def _drive(sim, controller, limit: float = EPISODE_LIMIT, stuck_after: float = 8.0):
     """Run one controller until it arrives, touches something, stalls or runs out of time."""
     from inspectlang.control.controllers import Observation
 
     poses, velocities = [], []
-    anchor, anchor_time = sim.pose[:2], 0.0
+    anchor, anchor_time = sim.pose[:2], sim.time
     while sim.time < limit:
         pose, velocity = tuple(sim.pose), tuple(sim.velocity)
         poses.append(pose)
@@ -598,7 +627,8 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
     for r in range(config.dagger_rounds):
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
-                                       config.counterfactuals, config.counterfactual_pick)
+                                       config.counterfactuals, config.counterfactual_pick,
+                                       config.dagger_chain)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -86,6 +86,9 @@ class TrainConfig:
     dagger_rounds: int = 2
     dagger_episodes: int = 40
     dagger_epochs: int = 6
+    # Share of the DAgger episodes that arrived followed by one driving on from there, still
+    # moving, to a next goal (control.shared.dagger_pairs' ``chain``): a program's legs run on.
+    dagger_chain: float = 0.0
     every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
     # Weight of the shared model's clearance term (control.clearance): predicted points closer
     # to anything solid in the crop than the operator's 0.8 m, and than the label's own point,
@@ -129,7 +132,7 @@ COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_p
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
-PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals")
+PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals", "dagger_chain")
 
 
 def _as_field(name: str) -> str:
