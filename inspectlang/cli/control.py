@@ -47,10 +47,11 @@ def register(sub) -> None:
     train.add_argument("--scatter", type=int, default=6, metavar="K",
                        help="shared model: obstacles scattered on the route of each generated "
                             "layout (default 6)")
-    train.add_argument("--layout-style", choices=("spread", "tight"), default="spread",
+    train.add_argument("--layout-style", choices=("spread", "near", "tight"), default="spread",
                        help="shared model: where the scattered obstacles go: at least 2.5 m apart "
-                            "and 1.2 m clear of the areas (spread, default), or 1.7 m and 0.4 m "
-                            "(tight: clutter with one way through, obstacles beside the areas)")
+                            "and 1.2 m clear of the areas (spread, default), 2.5 m and 0.4 m (near: "
+                            "obstacles beside the areas), or 1.7 m and 0.4 m (tight: clutter "
+                            "with one way through, and beside the areas)")
     train.add_argument("--dagger-rounds", type=int, default=2, metavar="R",
                        help="shared model: rounds of DAgger on the generated layouts (default 2)")
     train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",

@@ -28,10 +28,11 @@ def register(sub) -> None:
     parser.add_argument("--scatter", type=int, default=6, metavar="K",
                         help="--shared: obstacles scattered on the route of each generated layout "
                              "(K, K + 2 and K / 2 in turn; default 6)")
-    parser.add_argument("--layout-style", choices=("spread", "tight"), default="spread",
+    parser.add_argument("--layout-style", choices=("spread", "near", "tight"), default="spread",
                         help="--shared: where the scattered obstacles go: at least 2.5 m apart and "
-                             "1.2 m clear of the areas (spread, default), or 1.7 m and 0.4 m "
-                             "(tight: clutter with one way through, obstacles beside the areas)")
+                             "1.2 m clear of the areas (spread, default), 2.5 m and 0.4 m (near: "
+                             "obstacles beside the areas), or 1.7 m and 0.4 m (tight: clutter "
+                             "with one way through, and beside the areas)")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.add_argument("--dagger-chain", type=float, default=0.0, metavar="C",

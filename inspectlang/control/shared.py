@@ -41,11 +41,10 @@ MODEL_FILE = "models/shared.pt"
 VALIDATION_EVERY = 8  # every 8th demonstration and generated layout is held out for validation
 DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate control`
 # How far from the start goal's centre a DAgger episode may begin, as a share of its radius. A
-# program's next leg starts where the robot entered the last goal's radius, at its edge; half
-# the radius never showed the model those starts, and half the failed held-out runs of the
-# models alone were stuck leaving an area beside an obstacle (docs/benchmarks.md, fourteenth
-# session).
-DAGGER_START_REACH = 1.0
+# program's next leg starts where the robot entered the last goal's radius, at its edge, but
+# starting DAgger episodes anywhere up to the edge (1.0) completed no more held-out runs than
+# half the radius does (docs/benchmarks.md, fourteenth session).
+DAGGER_START_REACH = 0.5
 
 
 @dataclass(frozen=True)

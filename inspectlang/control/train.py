@@ -80,8 +80,8 @@ class TrainConfig:
     generated: int = 16
     scatter: int = 6
     # Where the scattered obstacles go (sim.scatter.STYLES): "spread" keeps them 2.5 m apart and
-    # 1.2 m clear of the areas; "tight" 1.7 m and 0.4 m (clutter with one way through, obstacles
-    # beside the areas).
+    # 1.2 m clear of the areas; "near" 2.5 m and 0.4 m (obstacles beside the areas); "tight"
+    # 1.7 m and 0.4 m (clutter with one way through, and beside the areas).
     layout_style: str = "spread"
     dagger_rounds: int = 2
     dagger_episodes: int = 40
@@ -127,7 +127,7 @@ class TrainConfig:
 
 
 MODEL_KINDS = ("shared", "transition")
-LAYOUT_STYLES = ("spread", "tight")  # sim.scatter.STYLES' names
+LAYOUT_STYLES = ("spread", "near", "tight")  # sim.scatter.STYLES' names
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples")

@@ -51,7 +51,9 @@ class ScatterStyle:
 # the 0.67 m robot and a crate beside anything closes the way (one way through the clutter),
 # and obstacles up to 0.4 m beyond the areas, so that legs start and end beside them.
 TIGHT = ScatterStyle(spacing=1.7, area_margin=0.4)
-STYLES = {"spread": ScatterStyle(), "tight": TIGHT}  # by the name training settings use
+# The default spacing, but obstacles up to 0.4 m beyond the areas.
+NEAR = ScatterStyle(area_margin=0.4)
+STYLES = {"spread": ScatterStyle(), "tight": TIGHT, "near": NEAR}  # by the names training uses
 
 
 def scatter(rig: Rig, route, count: int, rng: np.random.Generator,

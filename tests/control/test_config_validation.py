@@ -21,7 +21,7 @@ from inspectlang.interpreter import Limits
     ({"counterfactuals": 1.5}, "counterfactuals is a probability from 0 to 1"),
     ({"max_pairs": 0}, "max_pairs must be at least 1"),
     ({"model": "paper"}, "model must be one of 'shared', 'transition'"),
-    ({"layout_style": "dense"}, "layout_style must be one of 'spread', 'tight'"),
+    ({"layout_style": "dense"}, "layout_style must be one of 'spread', 'near', 'tight'"),
 ])
 def test_train_config_refuses_what_train_refuses(settings, says):
     with pytest.raises(UsageError, match=says):

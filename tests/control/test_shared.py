@@ -252,15 +252,13 @@ def test_generated_layouts_follow_the_layout_style_and_say_so():
                for i, o in enumerate(placed) for p in placed[:i])
 
 
-def test_dagger_episodes_start_anywhere_in_the_start_goal_as_a_program_leg_does():
-    from inspectlang.control.shared import Goal, dagger_start
+def test_dagger_episodes_start_within_the_start_goal_facing_any_way():
+    from inspectlang.control.shared import DAGGER_START_REACH, Goal, dagger_start
 
     start, rng = Goal("3", 17.5, 17.5, 1.2), np.random.default_rng(0)
     poses = np.array([dagger_start(start, rng) for _ in range(2000)])
     offsets = np.hypot(poses[:, 0] - start.x, poses[:, 1] - start.y)
-    assert offsets.max() <= start.radius
-    # A leg of a program begins where the robot entered the last goal's radius: at its edge.
-    assert (offsets > 0.9 * start.radius).mean() > 0.05
+    assert offsets.max() <= DAGGER_START_REACH * start.radius
+    assert offsets.max() > 0.9 * DAGGER_START_REACH * start.radius
     assert np.ptp(poses[:, 2]) > 1.9 * math.pi  # facing any way
-    again = np.array([dagger_start(start, np.random.default_rng(0)) for _ in range(1)])
-    assert np.array_equal(again[0], poses[0])  # seeded
+    assert np.array_equal(dagger_start(start, np.random.default_rng(0)), poses[0])  # seeded
