@@ -163,14 +163,15 @@ class Task:
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
                  every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
-                 chain: float = 0.0) -> tuple[EgoPairs, dict]:
+                 chain: float = 0.0, contacts: int = 1) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
     layout (``counterfactual_pairs``; ``pick`` says which). With ``chain`` C > 0, an episode that
     arrived is followed, with probability C, by one that drives on from there to a goal a
-    transition of the layout leads to, as the next leg of a program does (still moving).
-    Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
+    transition of the layout leads to, as the next leg of a program does (still moving). An
+    episode ends at its ``contacts``-th contact: with more than 1, the states after touching
+    something, where a run gets stuck, are labelled too. Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -202,8 +203,12 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
                                     seed=int(rng.integers(2**31)))
-        poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT)
+        touched = sim.collisions
+        poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
+                                            contacts=touched + contacts)
         outcomes[outcome] += 1
+        if sim.collisions > touched and outcome != "collided":
+            outcomes["touched"] = outcomes.get("touched", 0) + 1
         if outcome != "arrived":
             sim = None
         # A state the model drove into a corner (no clear cell within 1 m) has no expert label.
@@ -316,8 +321,9 @@ def _obstacles_in_crop(layout, pose) -> list[str]:
 EPISODE_LIMIT = 60.0  # s of simulated time a DAgger episode may take
 
 
-def _drive(sim, controller, limit: float = EPISODE_LIMIT, stuck_after: float = 8.0):
-    """Run one controller until it arrives, touches something, stalls or runs out of time."""
+def _drive(sim, controller, limit: float = EPISODE_LIMIT, stuck_after: float = 8.0, contacts: int = 1):
+    """Run one controller until it arrives, touches something ``contacts`` times, stalls or runs
+    out of time."""
     from inspectlang.control.controllers import Observation
 
     poses, velocities = [], []
@@ -330,7 +336,7 @@ def _drive(sim, controller, limit: float = EPISODE_LIMIT, stuck_after: float = 8
         if controller.done:
             return np.array(poses), np.array(velocities), "arrived"
         sim.step(command)
-        if sim.collisions:
+        if sim.collisions >= contacts:
             return np.array(poses), np.array(velocities), "collided"
         if math.dist(sim.pose[:2], anchor) > 0.3:
             anchor, anchor_time = sim.pose[:2], sim.time
@@ -627,7 +633,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     for r in range(config.dagger_rounds):
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
                                        config.counterfactuals, config.counterfactual_pick,
-                                       config.dagger_chain)
+                                       config.dagger_chain, config.dagger_contacts)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -89,6 +89,9 @@ class TrainConfig:
     # Share of the DAgger episodes that arrived followed by one driving on from there, still
     # moving, to a next goal (control.shared.dagger_pairs' ``chain``): a program's legs run on.
     dagger_chain: float = 0.0
+    # Contacts that end a DAgger episode (1: the first). More let the model drive on after
+    # touching something, so the expert labels the states where a run gets stuck as well.
+    dagger_contacts: int = 1
     every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
     # Weight of the shared model's clearance term (control.clearance): predicted points closer
     # to anything solid in the crop than the operator's 0.8 m, and than the label's own point,
@@ -130,7 +133,7 @@ MODEL_KINDS = ("shared", "transition")
 LAYOUT_STYLES = ("spread", "near", "tight")  # sim.scatter.STYLES' names
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
-                "dagger_epochs", "hypotheses", "crop_samples")
+                "dagger_epochs", "hypotheses", "crop_samples", "dagger_contacts")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
 PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals", "dagger_chain")
 

@@ -262,3 +262,41 @@ def test_dagger_episodes_start_within_the_start_goal_facing_any_way():
     assert offsets.max() > 0.9 * DAGGER_START_REACH * start.radius
     assert np.ptp(poses[:, 2]) > 1.9 * math.pi  # facing any way
     assert np.array_equal(dagger_start(start, np.random.default_rng(0)), poses[0])  # seeded
+
+
+class _Ahead:
+    """Drives straight ahead at full speed, whatever is there."""
+
+    done = False
+
+    def act(self, observation):
+        return 1.0, 0.0
+
+
+def test_a_dagger_episode_may_drive_on_after_a_contact_so_its_stuck_states_are_labelled():
+    from inspectlang.control.shared import _drive
+    from inspectlang.sim.physics import Simulator
+
+    rig = Rig.load("default")
+    start = (rig.start[0], rig.start[1], math.pi)  # facing the west wall, 2 m away or less
+    first = _drive(Simulator(rig, seed=0, start=start), _Ahead(), limit=20.0)
+    later = _drive(Simulator(rig, seed=0, start=start), _Ahead(), limit=20.0, contacts=3)
+    assert first[2] == "collided" and later[2] == "stuck"
+    assert len(later[0]) > len(first[0]) + 50  # the seconds pressed against the wall
+    assert np.array_equal(later[0][:len(first[0])], first[0])
+
+
+def test_chained_dagger_episodes_drive_on_from_where_the_last_arrived():
+    from inspectlang.control.shared import Goal, dagger_pairs, generated_pairs, load_prior
+
+    rig = Rig.load("default")
+    goals = {name: Goal(name, a.x, a.y, a.radius) for name, a in rig.areas.items()}
+    _, tasks = generated_pairs([(rig, "1 2 3 4 1".split())], lambda r: goals, 1, 2, 0, 8, False)
+    model = load_prior("shipped")
+    pairs, outcomes = dagger_pairs(model, tasks, np.random.default_rng(0), 3, 8, False, chain=1.0)
+    assert outcomes["arrived"] == 3
+    # Each leg after the first starts where the one before ended, moving: its first state's
+    # speed (an EGO feature) is well above standing.
+    starts = [np.flatnonzero(pairs.group == g)[0] for g in np.unique(pairs.group)]
+    speeds = pairs.states[starts, 0]
+    assert speeds[0] < 0.05 and (speeds[1:] > 0.2).all()
