@@ -39,6 +39,10 @@ def register(sub) -> None:
                         help="--shared: a share C of the DAgger episodes that arrive are followed by "
                              "one that drives on from there, still moving, as a program's next leg "
                              "does (default 0)")
+    parser.add_argument("--dagger-start-reach", type=float, default=0.5, metavar="R",
+                        help="--shared: how far from its start goal's centre a DAgger episode may "
+                             "begin, as a share of the goal's radius (1: up to the edge, where a "
+                             "program's legs start; default 0.5)")
     parser.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
                         help="--shared: contacts that end a DAgger episode; more than 1 labels the "
                              "states after touching something too, where runs get stuck (default 1)")
@@ -130,7 +134,7 @@ def _shared_prior(args, out: Path) -> int:
                          "--scatter 0 or more")
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
                          layout_style=args.layout_style, dagger_chain=args.dagger_chain,
-                         dagger_contacts=args.dagger_contacts,
+                         dagger_contacts=args.dagger_contacts, dagger_start_reach=args.dagger_start_reach,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
@@ -152,6 +156,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --layout-style {args.layout_style}" if args.layout_style != "spread" else "")
         + (f" --dagger-chain {args.dagger_chain:g}" if args.dagger_chain else "")
         + (f" --dagger-contacts {args.dagger_contacts}" if args.dagger_contacts != 1 else "")
+        + (f" --dagger-start-reach {args.dagger_start_reach:g}" if args.dagger_start_reach != 0.5 else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")

@@ -41,9 +41,9 @@ MODEL_FILE = "models/shared.pt"
 VALIDATION_EVERY = 8  # every 8th demonstration and generated layout is held out for validation
 DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate control`
 # How far from the start goal's centre a DAgger episode may begin, as a share of its radius. A
-# program's next leg starts where the robot entered the last goal's radius, at its edge, but
-# starting DAgger episodes anywhere up to the edge (1.0) completed no more held-out runs than
-# half the radius does (docs/benchmarks.md, fourteenth session).
+# program's next leg starts where the robot entered the last goal's radius, at its edge, but a
+# prior continued with DAgger episodes starting anywhere up to the edge (1.0) completed fewer
+# held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
 
 
@@ -163,7 +163,8 @@ class Task:
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
                  every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
-                 chain: float = 0.0, contacts: int = 1) -> tuple[EgoPairs, dict]:
+                 chain: float = 0.0, contacts: int = 1, reach: float = DAGGER_START_REACH
+                 ) -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
@@ -171,7 +172,8 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     arrived is followed, with probability C, by one that drives on from there to a goal a
     transition of the layout leads to, as the next leg of a program does (still moving). An
     episode ends at its ``contacts``-th contact: with more than 1, the states after touching
-    something, where a run gets stuck, are labelled too. Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
+    something, where a run gets stuck, are labelled too. A fresh episode starts within ``reach``
+    of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -195,7 +197,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             a, b = task.transitions[int(rng.integers(len(task.transitions)))]
             goal = task.goals[b]
             expert = expert_for(layout, (goal.x, goal.y))
-            pose0 = dagger_start(task.goals[a], rng)
+            pose0 = dagger_start(task.goals[a], rng, reach)
             if not expert.reachable_from(pose0[:2]):
                 sim = None
                 continue
@@ -231,10 +233,11 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     return pairs, outcomes
 
 
-def dagger_start(start: Goal, rng: np.random.Generator) -> tuple[float, float, float]:
-    """Where a DAgger episode from ``start`` begins: anywhere within ``DAGGER_START_REACH`` of
-    its radius, facing any way (as a program's leg begins wherever the last one arrived)."""
-    angle, offset = rng.uniform(0, 2 * math.pi), rng.uniform(0, DAGGER_START_REACH * start.radius)
+def dagger_start(start: Goal, rng: np.random.Generator, reach: float = DAGGER_START_REACH
+                 ) -> tuple[float, float, float]:
+    """Where a DAgger episode from ``start`` begins: anywhere within ``reach`` of its radius
+    (``DAGGER_START_REACH`` by default), facing any way."""
+    angle, offset = rng.uniform(0, 2 * math.pi), rng.uniform(0, reach * start.radius)
     return (start.x + offset * math.cos(angle), start.y + offset * math.sin(angle),
             rng.uniform(-math.pi, math.pi))
 
@@ -633,7 +636,8 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     for r in range(config.dagger_rounds):
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
                                        config.counterfactuals, config.counterfactual_pick,
-                                       config.dagger_chain, config.dagger_contacts)
+                                       config.dagger_chain, config.dagger_contacts,
+                                       config.dagger_start_reach)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -92,6 +92,9 @@ class TrainConfig:
     # Contacts that end a DAgger episode (1: the first). More let the model drive on after
     # touching something, so the expert labels the states where a run gets stuck as well.
     dagger_contacts: int = 1
+    # How far from its start goal's centre a DAgger episode may begin, as a share of the goal's
+    # radius (control.shared.DAGGER_START_REACH; 1 reaches the edge, where a program's legs start).
+    dagger_start_reach: float = 0.5
     every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
     # Weight of the shared model's clearance term (control.clearance): predicted points closer
     # to anything solid in the crop than the operator's 0.8 m, and than the label's own point,
@@ -135,7 +138,8 @@ COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_p
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples", "dagger_contacts")
 AT_LEAST_ZERO = ("seed", "generated", "scatter", "dagger_rounds")
-PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals", "dagger_chain")
+PROBABILITIES = ("wall_cutout", "erase_passed", "counterfactuals", "dagger_chain",
+                 "dagger_start_reach")
 
 
 def _as_field(name: str) -> str:

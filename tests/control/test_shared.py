@@ -11,6 +11,7 @@ from hypothesis import strategies as st
 from inspectlang.control.ego import ego_crops, ego_features, to_robot, to_world
 from inspectlang.control.models import BehaviourModel
 from inspectlang.control.train import TrainConfig, train_library
+from inspectlang.errors import UsageError
 from inspectlang.inference.build import build_library
 from inspectlang.library import Library
 from inspectlang.sim.operator import record_demo
@@ -300,3 +301,13 @@ def test_chained_dagger_episodes_drive_on_from_where_the_last_arrived():
     starts = [np.flatnonzero(pairs.group == g)[0] for g in np.unique(pairs.group)]
     speeds = pairs.states[starts, 0]
     assert speeds[0] < 0.05 and (speeds[1:] > 0.2).all()
+
+
+def test_the_start_reach_is_a_setting_and_a_reach_of_one_meets_the_edge():
+    from inspectlang.control.shared import Goal, dagger_start
+
+    start, rng = Goal("1", 2.5, 2.5, 1.0), np.random.default_rng(1)
+    offsets = [math.hypot(x - 2.5, y - 2.5) for x, y, _ in (dagger_start(start, rng, 1.0) for _ in range(500))]
+    assert max(offsets) <= 1.0 and max(offsets) > 0.95
+    with pytest.raises(UsageError, match="dagger_start_reach is a probability"):
+        TrainConfig(dagger_start_reach=1.5)
