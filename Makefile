@@ -53,6 +53,17 @@ models: $(STAMP)
 		-o build/prior-dense8
 	$(VENV)/bin/inspectlang models --shared --average build/prior-dense7/shared-prior.pt \
 		build/prior-dense8/shared-prior.pt
+	# Two siblings from that average whose DAgger episodes drive on after touching something (up
+	# to 5 contacts), so the states where runs got stuck are labelled too; seeds 21 and 22, averaged
+	# (docs/benchmarks.md, fourteenth session).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --dagger-contacts 5 --epochs 4 --seed 21 --clearance 5 \
+		--counterfactuals 0.5 -o build/prior-contact21
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --dagger-contacts 5 --epochs 4 --seed 22 --clearance 5 \
+		--counterfactuals 0.5 -o build/prior-contact22
+	$(VENV)/bin/inspectlang models --shared --average build/prior-contact21/shared-prior.pt \
+		build/prior-contact22/shared-prior.pt
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)
