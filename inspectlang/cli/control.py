@@ -56,6 +56,9 @@ def register(sub) -> None:
                        help="shared model: rounds of DAgger on the generated layouts (default 2)")
     train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",
                        help="shared model: transitions the model drives per DAgger round (default 40)")
+    train.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
+                       help="shared model: contacts that end a DAgger episode; more than 1 labels "
+                            "the states after touching something too, where runs get stuck (default 1)")
     train.add_argument("--dagger-epochs", type=int, default=6, metavar="N",
                        help="shared model: epochs after each DAgger round (default 6)")
     train.add_argument("--epochs", type=int, default=None,
@@ -170,7 +173,8 @@ def _train(args) -> int:
                          position_noise=args.position_noise, erase_passed=args.erase_passed,
                          counterfactuals=args.counterfactuals, model=args.model,
                          generated=args.generated, scatter=args.scatter,
-                         layout_style=args.layout_style, dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
+                         layout_style=args.layout_style, dagger_contacts=args.dagger_contacts,
+                         dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=args.dagger_epochs,
                          clearance=_default(args.clearance, TrainConfig.clearance),
                          hypotheses=args.hypotheses)
