@@ -173,7 +173,9 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     transition of the layout leads to, as the next leg of a program does (still moving). An
     episode ends at its ``contacts``-th contact: with more than 1, the states after touching
     something, where a run gets stuck, are labelled too. A fresh episode starts within ``reach``
-    of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended (and how many counterfactual pairs were made)."""
+    of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended
+    (with how many counterfactual pairs were made, and how many episodes drove on after a
+    contact)."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.ego import ego_crops, ego_features, to_robot
     from inspectlang.sim.expert import expert_for

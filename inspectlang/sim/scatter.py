@@ -46,10 +46,10 @@ class ScatterStyle:
             (f"-am{self.area_margin:g}" if self.area_margin != default.area_margin else "")
 
 
-# Layouts of the kind where the models alone failed most (docs/benchmarks.md, fourteenth
-# session): obstacle centres 1.7 m apart at the least, so that two barrels leave a 1 m gap for
-# the 0.67 m robot and a crate beside anything closes the way (one way through the clutter),
-# and obstacles up to 0.4 m beyond the areas, so that legs start and end beside them.
+# Clutter with one way through: obstacle centres 1.7 m apart at the least, so that two barrels
+# leave a 1 m gap for the 0.67 m robot and a crate beside anything closes the way, and obstacles
+# up to 0.4 m beyond the areas, so that legs start and end beside them. Continuing the prior on
+# such layouts made the held-out clutter worse (docs/benchmarks.md, fourteenth session).
 TIGHT = ScatterStyle(spacing=1.7, area_margin=0.4)
 # The default spacing, but obstacles up to 0.4 m beyond the areas.
 NEAR = ScatterStyle(area_margin=0.4)
