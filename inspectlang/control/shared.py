@@ -134,7 +134,7 @@ def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, ever
         count_here = (scatter, scatter + 2, max(1, scatter // 2))[i % 3]  # sparse to dense
         try:
             demo = record_scattered(rig, route, count_here, seed=seed * 100_003 + i,
-                                    keep_left=bool(i % 2), style=STYLES[style])
+                                    keep_left=bool(i % 2), scatter_style=STYLES[style])
         except SimulationError:
             continue  # this draw left no drivable layout; the next one will do
         goals = goals_of(rig)

@@ -101,17 +101,19 @@ def scattered_rig(rig: Rig | str, route, count: int, seed: int, attempt: int = 0
 
 
 def record_scattered(rig: Rig | str, route, count: int, seed: int = 0, *, attempts: int = 5,
-                     operator: str = "scripted", style: ScatterStyle = ScatterStyle(), **options):
+                     operator: str = "scripted", scatter_style: ScatterStyle = ScatterStyle(),
+                     **options):
     """Record a demonstration on ``scattered_rig(rig, route, count, seed)``; ``options`` go to
     ``record_demo``. The planner's check cannot promise the operator gets through (it keeps
     its lane with keep_left, it wobbles); when it does not, the next layout drawn from the
     same seed is tried, up to ``attempts`` layouts, so a seed always names one outcome.
-    ``operator`` is who drives (``sim.human.OPERATORS``); ``style`` is where obstacles go."""
+    ``operator`` is who drives (``sim.human.OPERATORS``); ``scatter_style`` is where obstacles go
+    (``style`` in ``options`` is the operator's own)."""
     from inspectlang.sim.human import record_with
 
     failure = None
     for attempt in range(attempts if count else 1):
-        layout = scattered_rig(rig, route, count, seed, attempt, style)
+        layout = scattered_rig(rig, route, count, seed, attempt, scatter_style)
         try:
             return record_with(operator, layout, route, seed=seed, **options)
         except SimulationError as err:

@@ -145,3 +145,13 @@ def test_a_layout_the_operator_cannot_finish_is_redrawn_from_the_same_seed(monke
     with pytest.raises(SimulationError, match="on each of 5 layouts with 2 obstacles") as err:
         record_scattered("default", "1 2", 2, seed=4, time_limit=0.5)
     assert "fewer" in err.value.hint
+
+
+def test_a_scatter_style_and_an_operator_style_go_each_their_own_way():
+    from inspectlang.sim.operator import OperatorStyle
+    from inspectlang.sim.scatter import record_scattered
+
+    style = OperatorStyle(hesitation_clear=1.5)
+    demo = record_scattered("default", "1 2", 2, seed=3, scatter_style=TIGHT, style=style)
+    assert demo.rig == scattered_rig("default", "1 2", 2, seed=3, style=TIGHT)
+    assert np.array_equal(demo.pose, record_demo(demo.rig, "1 2", seed=3, style=style).pose)

@@ -52,8 +52,11 @@ def test_second_quick_tour_reruns_nothing(quick_tour):
     again = tour(out, TourConfig.quick(), echo=lines.append)
     assert all(again["cached"].values())
     assert again["stages"] == json.loads(json.dumps(first["stages"], default=str))
-    # the times shown are the ones measured when the stages ran, marked cached
-    assert again["seconds"] == first["seconds"] and all(s > 0 for s in again["seconds"].values())
+    # the times shown are the ones measured when the stages ran, marked cached (a stage may
+    # take under the 0.01 s they are rounded to on a fast machine: induction does)
+    assert again["seconds"] == first["seconds"]
+    assert all(s is not None and s >= 0 for s in again["seconds"].values())
+    assert sum(again["seconds"].values()) > 0
     assert again["machine"] == first["machine"] and again["measured_on"] == {}
     assert all(f"(cached, measured {first['seconds'][name]:.1f} s)" in line
                for name, line in zip(STAGE_NAMES, lines))
