@@ -18,6 +18,26 @@ CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour 
                    "the planner straight at the goal with the obstacle term")
 
 
+# Mirrors inspectlang.control.train.LAYOUT_STYLES (not imported, for the same reason).
+LAYOUT_STYLES = ("spread", "near", "tight")
+
+
+def add_layout_style(parser, scope: str) -> None:
+    """``--layout-style``, as `train` and `models --shared` take it (``scope`` begins the help)."""
+    parser.add_argument("--layout-style", choices=LAYOUT_STYLES, default="spread",
+                        help=f"{scope}: where the scattered obstacles go: at least 2.5 m apart and "
+                             "1.2 m clear of the areas (spread, default), 2.5 m and 0.4 m (near: "
+                             "obstacles beside the areas), or 1.7 m and 0.4 m (tight: clutter "
+                             "with one way through, and beside the areas)")
+
+
+def add_dagger_contacts(parser, scope: str) -> None:
+    """``--dagger-contacts``, as `train` and `models --shared` take it."""
+    parser.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
+                        help=f"{scope}: contacts that end a DAgger episode; more than 1 labels the "
+                             "states after touching something too, where runs get stuck (default 1)")
+
+
 def register(sub) -> None:
     """Add `train` and `run` to the command line's subcommands."""
     train = sub.add_parser(
@@ -47,18 +67,12 @@ def register(sub) -> None:
     train.add_argument("--scatter", type=int, default=6, metavar="K",
                        help="shared model: obstacles scattered on the route of each generated "
                             "layout (default 6)")
-    train.add_argument("--layout-style", choices=("spread", "near", "tight"), default="spread",
-                       help="shared model: where the scattered obstacles go: at least 2.5 m apart "
-                            "and 1.2 m clear of the areas (spread, default), 2.5 m and 0.4 m (near: "
-                            "obstacles beside the areas), or 1.7 m and 0.4 m (tight: clutter "
-                            "with one way through, and beside the areas)")
+    add_layout_style(train, "shared model")
     train.add_argument("--dagger-rounds", type=int, default=2, metavar="R",
                        help="shared model: rounds of DAgger on the generated layouts (default 2)")
     train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",
                        help="shared model: transitions the model drives per DAgger round (default 40)")
-    train.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
-                       help="shared model: contacts that end a DAgger episode; more than 1 labels "
-                            "the states after touching something too, where runs get stuck (default 1)")
+    add_dagger_contacts(train, "shared model")
     train.add_argument("--dagger-epochs", type=int, default=6, metavar="N",
                        help="shared model: epochs after each DAgger round (default 6)")
     train.add_argument("--epochs", type=int, default=None,

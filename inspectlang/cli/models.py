@@ -7,6 +7,8 @@ from pathlib import Path
 
 def register(sub) -> None:
     """Add `inspectlang models` to the CLI's subcommands."""
+    from inspectlang.cli.control import add_dagger_contacts, add_layout_style
+
     parser = sub.add_parser(
         "models",
         help="train the shipped attribution network from the training layouts (make models)",
@@ -28,11 +30,7 @@ def register(sub) -> None:
     parser.add_argument("--scatter", type=int, default=6, metavar="K",
                         help="--shared: obstacles scattered on the route of each generated layout "
                              "(K, K + 2 and K / 2 in turn; default 6)")
-    parser.add_argument("--layout-style", choices=("spread", "near", "tight"), default="spread",
-                        help="--shared: where the scattered obstacles go: at least 2.5 m apart and "
-                             "1.2 m clear of the areas (spread, default), 2.5 m and 0.4 m (near: "
-                             "obstacles beside the areas), or 1.7 m and 0.4 m (tight: clutter "
-                             "with one way through, and beside the areas)")
+    add_layout_style(parser, "--shared")
     parser.add_argument("--dagger-rounds", type=int, default=3, help="--shared: default 3")
     parser.add_argument("--dagger-episodes", type=int, default=100, help="--shared: default 100")
     parser.add_argument("--dagger-chain", type=float, default=0.0, metavar="C",
@@ -43,9 +41,7 @@ def register(sub) -> None:
                         help="--shared: how far from its start goal's centre a DAgger episode may "
                              "begin, as a share of the goal's radius (1: up to the edge, where a "
                              "program's legs start; default 0.5)")
-    parser.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
-                        help="--shared: contacts that end a DAgger episode; more than 1 labels the "
-                             "states after touching something too, where runs get stuck (default 1)")
+    add_dagger_contacts(parser, "--shared")
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")

@@ -188,17 +188,16 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     sim = task = b = None  # the episode before, when the next one runs on from its arrival
     for k in tqdm(range(episodes), desc="DAgger", unit="episode", disable=not progress, leave=False):
         onward = [t for t in task.transitions if t[0] == b] if sim is not None else []
-        if chain > 0 and onward and rng.random() < chain:
-            # A program's next leg starts where the last one arrived, still moving.
-            a, b = onward[int(rng.integers(len(onward)))]
-            goal = task.goals[b]
-            expert = expert_for(layout, (goal.x, goal.y))
-        else:
+        # A program's next leg starts where the last one arrived, still moving.
+        running_on = chain > 0 and onward and rng.random() < chain
+        if not running_on:
             task = tasks[int(rng.integers(len(tasks)))]
-            layout = task.layout
-            a, b = task.transitions[int(rng.integers(len(task.transitions)))]
-            goal = task.goals[b]
-            expert = expert_for(layout, (goal.x, goal.y))
+        layout = task.layout
+        choices = onward if running_on else task.transitions
+        a, b = choices[int(rng.integers(len(choices)))]
+        goal = task.goals[b]
+        expert = expert_for(layout, (goal.x, goal.y))
+        if not running_on:
             pose0 = dagger_start(task.goals[a], rng, reach)
             if not expert.reachable_from(pose0[:2]):
                 sim = None

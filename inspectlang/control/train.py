@@ -23,6 +23,7 @@ from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_pass
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
+from inspectlang.sim.scatter import STYLES
 from inspectlang.fileio import atomic_path
 
 MODELS_DIR = "models"
@@ -133,7 +134,7 @@ class TrainConfig:
 
 
 MODEL_KINDS = ("shared", "transition")
-LAYOUT_STYLES = ("spread", "near", "tight")  # sim.scatter.STYLES' names
+LAYOUT_STYLES = tuple(STYLES)
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples", "dagger_contacts")

@@ -53,7 +53,7 @@ class ScatterStyle:
 TIGHT = ScatterStyle(spacing=1.7, area_margin=0.4)
 # The default spacing, but obstacles up to 0.4 m beyond the areas.
 NEAR = ScatterStyle(area_margin=0.4)
-STYLES = {"spread": ScatterStyle(), "tight": TIGHT, "near": NEAR}  # by the names training uses
+STYLES = {"spread": ScatterStyle(), "near": NEAR, "tight": TIGHT}  # by the names training uses
 
 
 def scatter(rig: Rig, route, count: int, rng: np.random.Generator,
