@@ -58,6 +58,11 @@ def register(sub) -> None:
                              "each pixel's centre; an odd S: the share of each pixel that is "
                              "solid, from S x S points, so 5 shows where an edge lies to 0.04 m; "
                              "default: as --start-from's, 1 from scratch)")
+    parser.add_argument("--crop-shift", type=float, default=None, metavar="M",
+                        help="--shared: metres the model's crop's centre lies ahead of the robot, so "
+                             "it sees further ahead than behind (1.6: 5.6 m ahead, 2.4 m behind; "
+                             "a --start-from model moves by whole 1.6 m cells; default: as "
+                             "--start-from's, 0 from scratch)")
     parser.add_argument("--counterfactuals", type=float, default=0.0, metavar="P",
                         help="--shared: a share P of the DAgger states with an obstacle in the "
                              "crop is also learnt with one such obstacle taken out of the layout "
@@ -135,7 +140,7 @@ def _shared_prior(args, out: Path) -> int:
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
                          hypotheses=args.hypotheses, width=args.width, crop_samples=args.crop_samples,
-                         counterfactuals=args.counterfactuals,
+                         crop_shift=args.crop_shift, counterfactuals=args.counterfactuals,
                          counterfactual_pick=args.counterfactual_pick)
     start = None
     if args.start_from:
@@ -157,6 +162,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")
         + (f" --crop-samples {args.crop_samples}" if args.crop_samples else "")
+        + (f" --crop-shift {args.crop_shift:g}" if args.crop_shift is not None else "")
         + (f" --counterfactuals {args.counterfactuals:g}" if args.counterfactuals else "")
         + (" --counterfactual-pick largest" if args.counterfactual_pick == "largest" else "")
         + (" --start-from PREVIOUS" if start is not None else ""))

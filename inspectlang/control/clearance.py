@@ -80,16 +80,18 @@ def path_points(offsets: torch.Tensor, between: int = INTERPOLATE) -> torch.Tens
     return points.reshape(len(offsets), -1, 2)
 
 
-def sample(fields: torch.Tensor, points: torch.Tensor, resolution: float) -> tuple[torch.Tensor, torch.Tensor]:
+def sample(fields: torch.Tensor, points: torch.Tensor, resolution: float, shift: float = 0.0
+           ) -> tuple[torch.Tensor, torch.Tensor]:
     """The fields (B, S, S) read bilinearly at (B, P, 2) robot-frame points (ahead, left, m), and
     whether each point lies inside the crop (B, P) bool.
 
-    Pixel (i, j) of a heading-up crop shows the point ahead (S//2 - i) * resolution and left
-    (S//2 - j) * resolution of the robot (``sim.sensors._crop_grid``).
+    Pixel (i, j) of a heading-up crop whose centre lies ``shift`` m ahead of the robot shows the
+    point ahead shift + (S//2 - i) * resolution and left (S//2 - j) * resolution of the robot
+    (``sim.sensors._crop_grid``).
     """
     size = fields.shape[-1]
     half = size // 2
-    row = half - points[..., 0] / resolution
+    row = half - (points[..., 0] - shift) / resolution
     col = half - points[..., 1] / resolution
     grid = torch.stack([col, row], dim=-1) / (size - 1) * 2 - 1  # x = column, y = row
     values = F.grid_sample(fields[:, None].float(), grid[:, None], mode="bilinear",
@@ -99,14 +101,15 @@ def sample(fields: torch.Tensor, points: torch.Tensor, resolution: float) -> tup
 
 
 def clearance_penalty(predicted: torch.Tensor, labels: torch.Tensor, fields: torch.Tensor,
-                      resolution: float, margin: float = MARGIN) -> torch.Tensor:
+                      resolution: float, margin: float = MARGIN, shift: float = 0.0) -> torch.Tensor:
     """Mean over the batch of the summed squared shortfall (m^2) of the predicted path's
     clearance, per point: below min(margin, the label's clearance at the same place along its
-    path). ``predicted`` and ``labels`` are (B, H, 2) robot-frame offsets in metres."""
+    path). ``predicted`` and ``labels`` are (B, H, 2) robot-frame offsets in metres; ``shift``
+    is the crop's (``sample``)."""
     points = path_points(predicted)
     with torch.no_grad():
-        label_clearance, label_inside = sample(fields, path_points(labels), resolution)
+        label_clearance, label_inside = sample(fields, path_points(labels), resolution, shift)
         wanted = torch.clamp(label_clearance, max=margin)
-    clearance, inside = sample(fields, points, resolution)
+    clearance, inside = sample(fields, points, resolution, shift)
     shortfall = torch.relu(wanted - clearance) * (inside & label_inside)
     return (shortfall ** 2).sum(dim=1).mean()

@@ -80,8 +80,37 @@ def to_world(offsets: np.ndarray, theta: float) -> np.ndarray:
     return offsets @ np.array([[c, s], [-s, c]])
 
 
+@dataclass(frozen=True)
+class EgoView:
+    """How a robot-centred model's crop is rendered: ``size`` px a side at ``resolution`` m per
+    pixel, ``samples`` points per pixel side averaged (``ModelSpec.crop_samples``), its centre
+    ``shift`` m ahead of the robot (``ModelSpec.crop_shift``). Training renders its pairs and
+    the controllers and explanations render what the model sees through the same view."""
+
+    size: int = CROP_SIZE
+    resolution: float = CROP_RESOLUTION
+    samples: int = 1
+    shift: float = 0.0
+
+    @classmethod
+    def of(cls, spec) -> "EgoView":
+        """The view a robot-centred model's spec reads."""
+        return cls(spec.crop_size, spec.crop_resolution or CROP_RESOLUTION, spec.crop_samples,
+                   spec.crop_shift)
+
+    def crops(self, scene, poses) -> np.ndarray:
+        """``ego_crops`` of ``poses`` through this view."""
+        return ego_crops(scene, poses, self.size, self.resolution, self.samples, self.shift)
+
+    @property
+    def reach(self) -> tuple[float, float]:
+        """(metres the crop shows ahead of the robot, metres behind it)."""
+        half = self.size * self.resolution / 2
+        return half + self.shift, half - self.shift
+
+
 def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESOLUTION,
-              samples: int = 1) -> np.ndarray:
+              samples: int = 1, shift: float = 0.0) -> np.ndarray:
     """Heading-up occupancy crops (N, 1, size, size), uint8 from 0 (free) to 255 (solid).
 
     Each pixel is the share of the pixel-sized square round its centre that is solid, counted
@@ -89,7 +118,8 @@ def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESO
     (``sim.sensors.coverage_view``; the square is the deck's, north-up). With ``samples`` 1 that
     is what is solid at the pixel's centre, 0 or 255: the solid pixels of ``sim.sensors.crop(
     aligned=True, draw_robot=False)``. With an odd ``samples`` > 1 the crop carries an edge's
-    position within a pixel. The raster is made once per scene; a crop is one gather.
+    position within a pixel. ``shift`` puts the crop's centre that many metres ahead of the
+    robot. The raster is made once per scene; a crop is one gather.
     """
     from inspectlang.sim.sensors import aligned_index, coverage_view
 
@@ -97,7 +127,8 @@ def ego_crops(scene, poses, size: int = CROP_SIZE, resolution: float = CROP_RESO
     share = view.padded.reshape(-1)
     out = np.empty((len(poses), 1, size, size), np.uint8)
     for i, pose in enumerate(poses):
-        flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size, resolution)
+        flat = aligned_index(view, float(pose[0]), float(pose[1]), float(pose[2]), size, resolution,
+                             shift)
         out[i, 0] = share.take(flat).reshape(size, size)
     return out
 
@@ -116,9 +147,7 @@ def predict_world_hypotheses(model, scene, pose, velocity, goal) -> tuple[np.nda
 
 
 def _ego_input(model, scene, pose, velocity, goal):
-    spec = model.spec
-    crop = ego_crops(scene, [pose], spec.crop_size, spec.crop_resolution or CROP_RESOLUTION,
-                     spec.crop_samples)
+    crop = EgoView.of(model.spec).crops(scene, [pose])
     return crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal)
 
 
@@ -168,8 +197,7 @@ class EgoPairs:
 
 
 def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str, group: int,
-                  every: int = 1, horizons=HORIZONS, size: int = CROP_SIZE,
-                  resolution: float = CROP_RESOLUTION, samples: int = 1) -> EgoPairs:
+                  every: int = 1, horizons=HORIZONS, view: EgoView = EgoView()) -> EgoPairs:
     """Pairs from steps [start, end) of a recorded path driving to ``goal``; horizons past the
     end take the position at the end (once at the goal the next controller takes over).
 
@@ -183,7 +211,7 @@ def stretch_pairs(scene, pose, velocity, start: int, end: int, goal, source: str
     start = first_motion(velocity, start, end)
     offsets = future_offsets(pose[:, :2], start, end, tuple(horizons))[::every]
     steps = np.arange(start, end)[::every]
-    return EgoPairs(ego_crops(scene, pose[steps], size, resolution, samples),
+    return EgoPairs(view.crops(scene, pose[steps]),
                     ego_features(pose[steps], velocity[steps], goal),
                     to_robot(offsets, pose[steps, 2]),
                     np.full(len(steps), SOURCES.index(source), np.int8),

@@ -74,6 +74,9 @@ class ModelSpec:
     # S times finer, so a pixel an obstacle half covers reads half solid and an edge's position
     # shows to a fraction of a pixel. Model files written before the field read 1.
     crop_samples: int = 1
+    # Metres the robot-centred crop's centre lies ahead of the robot (control.ego.EgoView): a
+    # shifted crop sees further ahead than behind for the same pixels. Older files read 0.
+    crop_shift: float = 0.0
 
     def __post_init__(self):
         for name in ("transition", "horizons", "state_features", "state_mean", "state_std"):
@@ -146,6 +149,11 @@ class ModelSpec:
             problems.append("crop_samples must be an odd integer in 1..9")
         elif samples > 1 and self.frame != "robot":
             problems.append("averaged crop pixels need a robot-centred network")
+        shift, half = self.crop_shift, self.crop_size * (self.crop_resolution or 0.1) / 2
+        if not (isinstance(shift, (int, float)) and math.isfinite(shift) and 0 <= shift < half):
+            problems.append("crop_shift must be at least 0 m and under half the crop's side")
+        elif shift and self.frame != "robot":
+            problems.append("a shifted crop needs a robot-centred network")
         if len(self.state_mean) != n or len(self.state_std) != n:
             problems.append("state normalisation does not match the state features")
         if any(not math.isfinite(s) or s <= 0 for s in self.state_std):

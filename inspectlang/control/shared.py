@@ -23,7 +23,7 @@ from __future__ import annotations
 import copy
 import math
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -32,7 +32,8 @@ from tqdm import tqdm
 
 from inspectlang.artefacts import segments as segments_file
 from inspectlang.control.clearance import clearance_penalty, signed_fields
-from inspectlang.control.ego import CROP_RESOLUTION, CROP_SAMPLES, CROP_SIZE, SOURCES, EgoPairs, stretch_pairs
+from inspectlang.control.ego import (CROP_RESOLUTION, CROP_SAMPLES, CROP_SIZE, SOURCES, EgoPairs, EgoView,
+                                     stretch_pairs)
 from inspectlang.control.models import EGO_FEATURES, HORIZONS, SHARED, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
@@ -58,9 +59,9 @@ class Goal:
 
 
 def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], every: int,
-                        samples: int = 1) -> EgoPairs:
+                        view: EgoView = EgoView()) -> EgoPairs:
     """Pairs from every labelled stretch of the user's demonstrations (to a known goal), their
-    crops averaged over ``samples`` points per pixel side (``ModelSpec.crop_samples``)."""
+    crops rendered through ``view``."""
     pairs = EgoPairs.empty()
     names = list(dict.fromkeys(s.demo for s in segments))
     for seg in segments:
@@ -75,7 +76,7 @@ def demonstration_pairs(root: Path, segments, demos, goals: dict[str, Goal], eve
                              hint="rebuild the library with `inspectlang library build`")
         pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, seg.start, seg.end,
                                            (goal.x, goal.y), "demonstrations", names.index(seg.demo),
-                                           every, samples=samples))
+                                           every, view=view))
     return pairs
 
 
@@ -111,7 +112,7 @@ def _first_cover(route: list[str]) -> list[str]:
 
 
 def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, every: int,
-                    progress: bool, samples: int = 1, style: str = "spread"
+                    progress: bool, view: EgoView = EgoView(), style: str = "spread"
                     ) -> tuple[EgoPairs, list[Task]]:
     """Pairs from the scripted operator on ``count`` generated layouts, and a Task per layout.
 
@@ -147,7 +148,7 @@ def generated_pairs(sources, goals_of, count: int, scatter: int, seed: int, ever
             goal = goals[b]
             pairs = pairs.extend(stretch_pairs(demo.rig, demo.pose, demo.velocity, start, end,
                                                (goal.x, goal.y), "generated", 1000 + i, every,
-                                               samples=samples))
+                                               view=view))
         tasks.append(Task(demo.rig, goals, tuple(dict.fromkeys(found))))
     return pairs, tasks
 
@@ -177,7 +178,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     (with how many counterfactual pairs were made, and how many episodes drove on after a
     contact)."""
     from inspectlang.control.controllers import MPPIController, Target
-    from inspectlang.control.ego import ego_crops, ego_features, to_robot
+    from inspectlang.control.ego import ego_features, to_robot
     from inspectlang.sim.expert import expert_for
     from inspectlang.sim.physics import Simulator
 
@@ -185,6 +186,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     tasks = [t for t in tasks if t.transitions]
     if not tasks:
         return pairs, outcomes
+    view = EgoView.of(model.spec)
     sim = task = b = None  # the episode before, when the next one runs on from its arrival
     for k in tqdm(range(episodes), desc="DAgger", unit="episode", disable=not progress, leave=False):
         onward = [t for t in task.transitions if t[0] == b] if sim is not None else []
@@ -221,14 +223,14 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             continue
         labels = np.stack([expert.future(poses[i], velocities[i], HORIZONS) for i in steps])
         offsets = labels - poses[steps, None, :2]
-        pairs = pairs.extend(EgoPairs(ego_crops(layout, poses[steps], samples=model.spec.crop_samples),
+        pairs = pairs.extend(EgoPairs(view.crops(layout, poses[steps]),
                                       ego_features(poses[steps], velocities[steps], (goal.x, goal.y)),
                                       to_robot(offsets, poses[steps, 2]),
                                       np.full(len(steps), SOURCES.index("dagger"), np.int8),
                                       np.full(len(steps), 2000 + k, np.int32)))
         if counterfactuals > 0:
             extra = counterfactual_pairs(layout, (goal.x, goal.y), poses[steps], velocities[steps],
-                                         counterfactuals, rng, 2000 + k, pick, model.spec.crop_samples)
+                                         counterfactuals, rng, 2000 + k, pick, view)
             outcomes["counterfactual_pairs"] = outcomes.get("counterfactual_pairs", 0) + len(extra)
             pairs = pairs.extend(extra)
     return pairs, outcomes
@@ -245,7 +247,7 @@ def dagger_start(start: Goal, rng: np.random.Generator, reach: float = DAGGER_ST
 
 def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, velocities: np.ndarray,
                          share: float, rng: np.random.Generator, group: int, pick: str = "uniform",
-                         samples: int = 1) -> EgoPairs:
+                         view: EgoView = EgoView()) -> EgoPairs:
     """For a ``share`` of the states with an obstacle in the model's crop: one of those obstacles
     taken out of ``layout``, the crop rendered without it and the expert's label on the edited
     layout. The model then learns, in the very form an explanation asks it (``explain`` by
@@ -253,14 +255,14 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     of them; "largest" the one whose removal moves the expert's path most (mean over the
     horizons), the operator's own top obstacle. One expert per removed obstacle serves every
     state of the stretch."""
-    from inspectlang.control.ego import ego_crops, ego_features, to_robot
+    from inspectlang.control.ego import ego_features, to_robot
     from inspectlang.control.train import COUNTERFACTUAL_PICKS
 
     if pick not in COUNTERFACTUAL_PICKS:
         raise ValueError(f"pick must be one of {COUNTERFACTUAL_PICKS}, not {pick!r}")
     chosen: list[tuple[int, list[str]]] = []  # (state, the obstacles it may be learnt without)
     for i, pose in enumerate(poses):
-        near = _obstacles_in_crop(layout, pose)
+        near = _obstacles_in_crop(layout, pose, view)
         if near and rng.random() < share:
             chosen.append((i, [near[int(rng.integers(len(near)))]] if pick == "uniform" else near))
     future = _futures_without(layout, goal, poses, velocities, chosen)
@@ -275,7 +277,7 @@ def counterfactual_pairs(layout, goal: tuple[float, float], poses: np.ndarray, v
     for ident, rows in by_obstacle.items():
         edited = layout.without_obstacle(ident)
         labels = np.stack([future[i, ident] for i in rows])
-        out = out.extend(EgoPairs(ego_crops(edited, poses[rows], samples=samples),
+        out = out.extend(EgoPairs(view.crops(edited, poses[rows]),
                                   ego_features(poses[rows], velocities[rows], goal),
                                   to_robot(labels - poses[rows, None, :2], poses[rows, 2]),
                                   np.full(len(rows), SOURCES.index("dagger"), np.int8),
@@ -309,14 +311,14 @@ def _largest_moves(layout, goal, poses, velocities, chosen, future) -> dict[int,
     return picks
 
 
-def _obstacles_in_crop(layout, pose) -> list[str]:
+def _obstacles_in_crop(layout, pose, view: EgoView = EgoView()) -> list[str]:
     """Ids of the obstacles whose footprint may reach the robot-centred crop at ``pose``."""
-    half = CROP_SIZE * CROP_RESOLUTION / 2
+    half = view.size * view.resolution / 2
     c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
     found = []
     for o in layout.obstacles:
         dx, dy = o.x - float(pose[0]), o.y - float(pose[1])
-        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        ahead, left = c * dx + s * dy - view.shift, -s * dx + c * dy
         if max(abs(ahead), abs(left)) <= half + o.radius:
             found.append(o.id)
     return found
@@ -353,16 +355,17 @@ def _drive(sim, controller, limit: float = EPISODE_LIMIT, stuck_after: float = 8
 
 
 def new_model(pairs: EgoPairs, width: int, seed: int, hypotheses: int = 1,
-              samples: int = CROP_SAMPLES) -> BehaviourModel:
-    """A fresh shared model whose normalisation comes from ``pairs`` (crops averaged over
-    ``samples`` points per pixel side)."""
+              view: EgoView = EgoView(samples=CROP_SAMPLES)) -> BehaviourModel:
+    """A fresh shared model whose normalisation comes from ``pairs``, reading crops through
+    ``view``."""
     std = np.maximum(pairs.states.std(0), 1e-3)
     scale = float(np.sqrt((pairs.targets ** 2).mean())) if len(pairs) else 1.0
-    spec = ModelSpec(transition=SHARED, crop_size=CROP_SIZE, channels=1, width=width,
+    spec = ModelSpec(transition=SHARED, crop_size=view.size, channels=1, width=width,
                      horizons=HORIZONS, state_features=EGO_FEATURES,
                      state_mean=tuple(map(float, pairs.states.mean(0))), state_std=tuple(map(float, std)),
-                     target_scale=max(scale, 0.1), crop_resolution=CROP_RESOLUTION, frame="robot",
-                     shared=True, hypotheses=hypotheses, crop_samples=samples)
+                     target_scale=max(scale, 0.1), crop_resolution=view.resolution, frame="robot",
+                     shared=True, hypotheses=hypotheses, crop_samples=view.samples,
+                     crop_shift=view.shift)
     model = BehaviourModel.new(spec, seed=seed)
     if hypotheses > 1:
         with torch.no_grad():
@@ -391,24 +394,67 @@ def _spread(spec: ModelSpec) -> torch.Tensor:
     return offsets.reshape(-1)
 
 
-def crop_samples_for(config, prior: BehaviourModel | None) -> int:
-    """The crop averaging (``ModelSpec.crop_samples``) a training run renders its pairs with:
-    ``config.crop_samples`` when given, else the prior's (``CROP_SAMPLES`` from scratch)."""
+def view_for(config, prior: BehaviourModel | None) -> EgoView:
+    """The crop a training run renders its pairs with: the prior's (the default crop from
+    scratch), with ``config.crop_samples`` (``ModelSpec.crop_samples``) and ``config.crop_shift``
+    (``ModelSpec.crop_shift``) in its place where given."""
+    view = EgoView.of(prior.spec) if prior is not None else EgoView(CROP_SIZE, CROP_RESOLUTION,
+                                                                   CROP_SAMPLES)
     if config.crop_samples:
-        return config.crop_samples
-    return prior.spec.crop_samples if prior is not None else CROP_SAMPLES
+        view = replace(view, samples=config.crop_samples)
+    if config.crop_shift is not None:
+        view = replace(view, shift=float(config.crop_shift))
+    return view
 
 
 def with_crop_samples(model: BehaviourModel, samples: int) -> BehaviourModel:
     """A copy of ``model`` that reads crops averaged over ``samples`` points per pixel side,
     with the same weights: training on such crops then adapts it (a solid pixel still reads
     255 and a free one 0; only pixels on an edge read between)."""
-    from dataclasses import replace
 
     if model.spec.crop_samples == samples:
         return model
     spec = replace(model.spec, crop_samples=samples)
     return BehaviourModel(spec, model.net, dict(model.training))
+
+
+def with_crop_shift(model: BehaviourModel, shift: float) -> BehaviourModel:
+    """A copy of a robot-centred shared model whose crop's centre lies ``shift`` m ahead of the
+    robot, reading what it still sees as it did.
+
+    The convolutions (stride 2, three times) map each 8 x 8 px block of the crop to one cell of
+    the features the dense layers read, so a crop moved ahead by a whole number of cells moves
+    the same features that many rows down. The first dense layer's weights move with them: a
+    cell keeps the weights it had where it showed the same ground, the rows that newly show
+    ground ahead start at zero (the model ignores them until training teaches it to read them)
+    and the rows that fell off behind are dropped. Training on shifted crops then adapts it.
+    """
+    if math.isclose(model.spec.crop_shift, shift, abs_tol=1e-9):
+        return model
+    if model.spec.frame != "robot":
+        raise ModelError("only the robot-centred shared model reads a shifted crop",
+                         hint="leave --crop-shift out for the paper's world-frame models")
+    join = model.net.join[0].weight.detach()
+    channels = [m for m in model.net.features if isinstance(m, torch.nn.Conv2d)][-1].out_channels
+    cells = (join.shape[1] - len(model.spec.state_features)) // channels
+    side = math.isqrt(cells)
+    cell = model.spec.crop_size * (model.spec.crop_resolution or CROP_RESOLUTION) / side  # m per cell
+    rows = (shift - model.spec.crop_shift) / cell
+    if not math.isclose(rows, round(rows), abs_tol=1e-6) or abs(round(rows)) >= side:
+        raise UsageError(f"a crop shift of {shift:g} m moves this model's crop by {rows:.2f} "
+                         f"of its {cell:g} m feature cells; it can only move by whole cells",
+                         hint=f"use a multiple of {cell:g} m, e.g. --crop-shift {cell:g}")
+    k = round(rows)
+    grid = join[:, :cells * channels].reshape(len(join), channels, side, side)
+    moved = torch.zeros_like(grid)
+    if k >= 0:
+        moved[:, :, k:] = grid[:, :, :side - k]
+    else:
+        moved[:, :, :side + k] = grid[:, :, -k:]
+    net = copy.deepcopy(model.net)
+    with torch.no_grad():
+        net.join[0].weight[:, :cells * channels] = moved.reshape(len(join), -1)
+    return BehaviourModel(replace(model.spec, crop_shift=float(shift)), net, dict(model.training))
 
 
 # Relative size of the noise that sets a widened network's copied filters apart: copies that
@@ -426,7 +472,6 @@ def with_width(model: BehaviourModel, width: int, seed: int = 0, noise: float = 
     weights then get ``noise`` relative noise so that training can set them apart.
     A model as wide already, or wider, is returned as it is.
     """
-    from dataclasses import replace
 
     from inspectlang.control.models import network_for
 
@@ -468,7 +513,6 @@ def with_width(model: BehaviourModel, width: int, seed: int = 0, noise: float = 
 def with_hypotheses(model: BehaviourModel, hypotheses: int) -> BehaviourModel:
     """A copy of a one-path shared model that predicts ``hypotheses`` paths: the same features,
     every hypothesis starting as the one path bent apart (``SPREAD``), equally probable."""
-    from dataclasses import replace
 
     from inspectlang.control.models import network_for
 
@@ -513,7 +557,8 @@ def path_loss(model: BehaviourModel, predicted: torch.Tensor, targets: torch.Ten
         shape = (len(predicted) * k, -1, 2)
         loss = loss + clearance / scale ** 2 * clearance_penalty(
             paths.reshape(shape) * scale, targets.repeat_interleave(k, dim=0).view(shape) * scale,
-            fields.repeat_interleave(k, dim=0) if k > 1 else fields, model.spec.crop_resolution or CROP_RESOLUTION)
+            fields.repeat_interleave(k, dim=0) if k > 1 else fields,
+            model.spec.crop_resolution or CROP_RESOLUTION, shift=model.spec.crop_shift)
     return loss
 
 
@@ -593,7 +638,7 @@ def _train_shared(root, library, segments, demos, config, progress, save):
     goals = {name: Goal(name, g.x, g.y, g.radius) for name, g in library.goals.items()}
     prior = load_prior(config.prior) if config.prior else None
     data = demonstration_pairs(root, segments, demos, goals, max(1, config.every),
-                               crop_samples_for(config, prior))
+                               view_for(config, prior))
     if not len(data):
         raise ModelError("no labelled demonstration step drives to a goal of the library",
                          file=str(segments_file.path(root)),
@@ -616,17 +661,18 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     source = None if prior is None else prior.training.get("source")
     rng = np.random.default_rng([config.seed, 0x5A4ED])
     every = max(1, config.every)
-    samples = crop_samples_for(config, prior)
+    view = view_for(config, prior)
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
-                                       config.seed, every, progress, samples, config.layout_style)
+                                       config.seed, every, progress, view, config.layout_style)
     data = data.extend(generated)
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)
     if prior is not None:
-        model = with_crop_samples(with_hypotheses(with_width(prior, config.width, config.seed),
-                                                  config.hypotheses or prior.spec.hypotheses), samples)
+        model = with_hypotheses(with_width(prior, config.width, config.seed),
+                                config.hypotheses or prior.spec.hypotheses)
+        model = with_crop_shift(with_crop_samples(model, view.samples), view.shift)
     else:
-        model = new_model(train, config.width, config.seed, config.hypotheses or 1, samples)
+        model = new_model(train, config.width, config.seed, config.hypotheses or 1, view)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
                  progress, "shared model", config.clearance)
     rounds: list[dict] = []

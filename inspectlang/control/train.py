@@ -110,6 +110,10 @@ class TrainConfig:
     # 5 shows where an edge lies to 0.04 m). None: as the prior it starts from (control.ego.
     # CROP_SAMPLES from scratch); a prior that read its crops another way is trained on these.
     crop_samples: int | None = None
+    # Metres the shared model's crop's centre lies ahead of the robot (ModelSpec.crop_shift: 1.6
+    # shows 5.6 m ahead and 2.4 m behind for 4 and 4). None: as the prior it starts from (0 from
+    # scratch); a prior is moved by whole 1.6 m feature cells (control.shared.with_crop_shift).
+    crop_shift: float | None = None
     # Where the shared model starts: "shipped" (stdlib/models/shared-prior.pt, pretrained by
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
@@ -189,6 +193,10 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     if values.get("hypotheses") is not None and values["hypotheses"] > 8:
         raise UsageError(f"{name('hypotheses')} must be 1 to 8, not {values['hypotheses']}",
                          hint=f"e.g. {example('hypotheses', '3')}")
+    shift = values.get("crop_shift")
+    if shift is not None and not (math.isfinite(shift) and 0 <= shift < 4):
+        raise UsageError(f"{name('crop_shift')} must be from 0 m to under 4 m (half the crop), "
+                         f"not {shift:g}", hint=f"e.g. {example('crop_shift', '1.6')}")
     samples = values.get("crop_samples")
     if samples is not None and (samples > 9 or samples % 2 == 0):
         raise UsageError(f"{name('crop_samples')} must be an odd number from 1 to 9, not {samples}",

@@ -147,7 +147,7 @@ def _north_up_heat(model, pose, heat: np.ndarray, frame: "CropFrame") -> np.ndar
     dx, dy = X - float(pose[0]), Y - float(pose[1])
     c, s = math.cos(float(pose[2])), math.sin(float(pose[2]))
     res, half = _resolution(model), heat.shape[0] // 2
-    rows = np.floor(half - (c * dx + s * dy) / res + 0.5).astype(int)
+    rows = np.floor(half - (c * dx + s * dy - model.spec.crop_shift) / res + 0.5).astype(int)
     cols = np.floor(half - (-s * dx + c * dy) / res + 0.5).astype(int)
     inside = (rows >= 0) & (rows < heat.shape[0]) & (cols >= 0) & (cols < heat.shape[1])
     out = np.zeros(X.shape)
@@ -163,10 +163,9 @@ def render_crop(model, rig, pose) -> np.ndarray:
     """The crop the model sees at ``pose`` on ``rig`` (as the controllers and training render it):
     (H, W, 3) class colours, or (H, W, 1) occupancy in [0, 1] for a robot-centred model."""
     if _robot_frame(model):
-        from inspectlang.control.ego import ego_crops
+        from inspectlang.control.ego import EgoView
 
-        occupancy = ego_crops(rig, [pose], model.spec.crop_size, _resolution(model),
-                              model.spec.crop_samples)[0]
+        occupancy = EgoView.of(model.spec).crops(rig, [pose])[0]
         return np.moveaxis(occupancy, 0, -1).astype(np.float32) / 255.0
     from inspectlang.sim.sensors import crop
 
@@ -183,8 +182,11 @@ def display_frame(model, rig, pose) -> tuple[np.ndarray, "CropFrame"]:
     if not _robot_frame(model):
         return (render_crop(model, rig, pose),
                 CropFrame.of(rig, pose, model.spec.crop_size, _resolution(model)))
-    return (crop(rig, pose, size=DISPLAY_SIZE, resolution=DEFAULT_RESOLUTION),
-            CropFrame.of(rig, pose, DISPLAY_SIZE, DEFAULT_RESOLUTION))
+    # Wide enough to hold all a shifted crop sees ahead (control.ego.EgoView.reach).
+    reach = model.spec.crop_size * _resolution(model) / 2 + model.spec.crop_shift
+    size = max(DISPLAY_SIZE, 2 * math.ceil(reach / DEFAULT_RESOLUTION))
+    return (crop(rig, pose, size=size, resolution=DEFAULT_RESOLUTION),
+            CropFrame.of(rig, pose, size, DEFAULT_RESOLUTION))
 
 
 def predict(model, rig, pose, velocity, goal=None) -> np.ndarray:

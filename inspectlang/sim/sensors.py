@@ -291,21 +291,22 @@ def _paint_robot(out, view: TopView, x, y, theta, row, col, half) -> None:
 
 
 @functools.lru_cache(maxsize=8)
-def _crop_grid(size: int, resolution: float) -> tuple[np.ndarray, np.ndarray]:
-    """Metres ahead and to the left of the robot for each pixel of an aligned crop (flat)."""
+def _crop_grid(size: int, resolution: float, shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Metres ahead and to the left of the robot for each pixel of an aligned crop (flat) whose
+    centre lies ``shift`` metres ahead of the robot."""
     half = size // 2
     idx = np.arange(size)
-    ahead = (half - idx)[:, None] * resolution * np.ones((1, size))
+    ahead = (half - idx)[:, None] * resolution * np.ones((1, size)) + shift
     left = np.ones((size, 1)) * (half - idx)[None, :] * resolution
     return ahead.ravel(), left.ravel()
 
 
 @functools.lru_cache(maxsize=8)
-def _pixel_grid(size: int, resolution: float, view_resolution: float | None = None
-                ) -> tuple[np.ndarray, np.ndarray]:
+def _pixel_grid(size: int, resolution: float, view_resolution: float | None = None,
+                shift: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """The aligned crop's offsets in pixels of a view at ``view_resolution`` (default: the
     crop's), float32 (the gather below runs in float32)."""
-    ahead, left = _crop_grid(size, resolution)
+    ahead, left = _crop_grid(size, resolution, shift)
     per = view_resolution or resolution
     return (ahead / per).astype(np.float32), (left / per).astype(np.float32)
 
@@ -315,19 +316,21 @@ def _aligned_crop(view: TopView, x, y, theta, size) -> np.ndarray:
     return view.padded.reshape(-1, 3).take(flat, axis=0).reshape(size, size, 3)
 
 
-def aligned_index(view: TopView, x, y, theta, size, resolution: float | None = None) -> np.ndarray:
+def aligned_index(view: TopView, x, y, theta, size, resolution: float | None = None,
+                  shift: float = 0.0) -> np.ndarray:
     """Flat indices into ``view.padded``'s pixels of the heading-up crop at (x, y, theta), row
     by row: what ``crop(aligned=True)`` gathers, for other per-pixel layers of the same view.
     ``resolution`` is the crop's metres per pixel (default: the view's; a finer view is read at
-    each crop pixel's centre)."""
+    each crop pixel's centre). ``shift`` puts the crop's centre that many metres ahead of the
+    robot (a crop that sees further ahead than behind)."""
     crop_resolution = resolution or view.resolution
-    ahead, left = _pixel_grid(size, crop_resolution, view.resolution)
+    ahead, left = _pixel_grid(size, crop_resolution, view.resolution, float(shift))
     c, s = np.float32(math.cos(theta)), np.float32(math.sin(theta))
     # Pixel coordinates in the padded image (+0.5 cancels: floor of the continuous position).
     col = (c * ahead - s * left) + np.float32(x / view.resolution + _MARGIN)
     row = np.float32((view.height_m - y) / view.resolution + _MARGIN) - (s * ahead + c * left)
     rows_p, cols_p = view.padded.shape[:2]
-    if size * crop_resolution / view.resolution * 0.72 + 2 > _MARGIN:  # reaches past the padding
+    if (size * crop_resolution * 0.72 + abs(shift)) / view.resolution + 2 > _MARGIN:  # past the padding
         np.clip(row, 0, rows_p - 1, out=row)
         np.clip(col, 0, cols_p - 1, out=col)
     return row.astype(np.intp) * cols_p + col.astype(np.intp)
