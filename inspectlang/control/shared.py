@@ -662,16 +662,17 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     rng = np.random.default_rng([config.seed, 0x5A4ED])
     every = max(1, config.every)
     view = view_for(config, prior)
+    model = None
+    if prior is not None:  # first, so that a setting the prior cannot take fails before the data
+        model = with_hypotheses(with_width(prior, config.width, config.seed),
+                                config.hypotheses or prior.spec.hypotheses)
+        model = with_crop_shift(with_crop_samples(model, view.samples), view.shift)
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
                                        config.seed, every, progress, view, config.layout_style)
     data = data.extend(generated)
     val_mask = held_out(data)
     val, train = data.subset(val_mask), data.subset(~val_mask)
-    if prior is not None:
-        model = with_hypotheses(with_width(prior, config.width, config.seed),
-                                config.hypotheses or prior.spec.hypotheses)
-        model = with_crop_shift(with_crop_samples(model, view.samples), view.shift)
-    else:
+    if model is None:
         model = new_model(train, config.width, config.seed, config.hypotheses or 1, view)
     losses = fit(model, train, config.epochs, config.batch_size, config.learning_rate, rng,
                  progress, "shared model", config.clearance)

@@ -132,3 +132,25 @@ def test_a_prior_continued_on_a_shifted_crop_reads_it_at_run_time_and_explains_w
     train_library(again, TrainConfig(**{**SMALL, "prior": str(tuned / "models" / "shared.pt")}),
                   progress=False)
     assert BehaviourModel.load(again / "models" / "shared.pt").spec.crop_shift == pytest.approx(CELL)
+
+
+def test_models_refuses_a_shift_of_part_of_a_cell_before_it_generates_anything(tmp_path, capsys):
+    from inspectlang.cli import main
+
+    out = tmp_path / "prior"
+    assert main(["models", "--shared", "--start-from", "shipped", "--crop-shift", "1", "--layouts", "1",
+                 "-q", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "whole cells" in err and "--crop-shift 1.6" in err and "Traceback" not in err
+    assert not out.exists()
+
+
+def test_models_continues_a_prior_on_a_shifted_crop(tmp_path):
+    from inspectlang.cli import main
+
+    assert main(["models", "--shared", "--start-from", "shipped", "--crop-shift", "1.6", "--layouts", "1",
+                 "--scatter", "2", "--dagger-rounds", "0", "--epochs", "1", "-q",
+                 "-o", str(tmp_path)]) == 0
+    meta = json.loads((tmp_path / "shared-prior.json").read_text())
+    assert meta["spec"]["crop_shift"] == CELL
+    assert meta["training"]["command"].endswith("--crop-shift 1.6 --start-from PREVIOUS")
