@@ -64,6 +64,19 @@ models: $(STAMP)
 		--counterfactuals 0.5 -o build/prior-contact22
 	$(VENV)/bin/inspectlang models --shared --average build/prior-contact21/shared-prior.pt \
 		build/prior-contact22/shared-prior.pt
+	# Two siblings from that average on a crop shifted 1.6 m ahead (5.6 m ahead, 2.4 m behind),
+	# seeds 23 and 24, averaged; the shipped prior is that average and the prior it started from,
+	# moved onto the same crop, averaged (docs/benchmarks.md, fifteenth session).
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --dagger-contacts 5 --epochs 4 --seed 23 --clearance 5 \
+		--counterfactuals 0.5 --crop-shift 1.6 -o build/prior-shift23
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --dagger-contacts 5 --epochs 4 --seed 24 --clearance 5 \
+		--counterfactuals 0.5 --crop-shift 1.6 -o build/prior-shift24
+	$(VENV)/bin/inspectlang models --shared --average build/prior-shift23/shared-prior.pt \
+		build/prior-shift24/shared-prior.pt -o build/prior-shift
+	$(VENV)/bin/inspectlang models --shared --average build/prior-shift/shared-prior.pt shipped \
+		--crop-shift 1.6
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)

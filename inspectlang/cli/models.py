@@ -72,7 +72,8 @@ def register(sub) -> None:
                              "crop (default), or the one whose removal moves the expert's path most")
     parser.add_argument("--average", nargs="+", default=None, metavar="PT",
                         help="--shared: instead of training, write the weight average of these shared "
-                             "models (continued from one prior; 'shipped' names the package's)")
+                             "models (continued from one prior; 'shipped' names the package's); "
+                             "with --crop-shift, each is first moved onto that crop")
     parser.add_argument("--start-from", default=None, metavar="PT",
                         help="--shared: continue from this shared model ('shipped': the package's "
                              "prior; more DAgger rounds on new layouts) instead of starting from "
@@ -128,7 +129,7 @@ def _shared_prior(args, out: Path) -> int:
     from inspectlang.errors import UsageError
 
     if args.average:
-        return _average(args.average, out / PRIOR_FILE)
+        return _average(args.average, out / PRIOR_FILE, args.crop_shift)
 
     if min(args.layouts, args.dagger_episodes) < 1 or min(args.dagger_rounds, args.scatter) < 0:
         raise UsageError("--layouts and --dagger-episodes must be at least 1, --dagger-rounds and "
@@ -175,15 +176,19 @@ def _shared_prior(args, out: Path) -> int:
     return 0
 
 
-def _average(sources: list[str], path: Path) -> int:
-    """`models --shared --average A B ...`: the weight average of shared models, as the prior."""
-    from inspectlang.control.shared import average_models, load_prior
+def _average(sources: list[str], path: Path, shift: float | None = None) -> int:
+    """`models --shared --average A B ...`: the weight average of shared models, as the prior;
+    with ``shift``, each moved onto a crop shifted that far ahead first (``with_crop_shift``)."""
+    from inspectlang.control.shared import average_models, load_prior, with_crop_shift
 
     models = [load_prior(source) for source in sources]  # read all before writing over one
+    commands = [m.training.get("command", source) for m, source in zip(models, sources)]
+    if shift is not None:
+        models = [with_crop_shift(m, shift) for m in models]
     model = average_models(models, sources)
-    model.training["command"] = " + ".join(f"({m.training.get('command', source)})"
-                                           for m, source in zip(models, sources)) + \
-        " && inspectlang models --shared --average " + " ".join(sources)
+    model.training["command"] = " + ".join(f"({command})" for command in commands) + \
+        " && inspectlang models --shared --average " + " ".join(sources) + \
+        (f" --crop-shift {shift:g}" if shift is not None else "")
     model.save(path)
     print(f"wrote {path} (the weight average of {len(models)} models)")
     return 0

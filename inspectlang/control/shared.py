@@ -741,9 +741,15 @@ def average_models(models: list[BehaviourModel], sources: list[str]) -> Behaviou
         raise UsageError("averaging needs at least two models", hint="give two or more PT files")
     first = models[0]
     for model, source in zip(models[1:], sources[1:]):
-        if model.spec != first.spec:
-            raise ModelError("the models to average differ in shape, inputs or scaling", file=source,
-                             hint="average only models continued from one prior (--start-from)")
+        if model.spec == first.spec:
+            continue
+        if replace(model.spec, crop_shift=first.spec.crop_shift) == first.spec:
+            raise ModelError(f"the models to average differ in shape, inputs or scaling: this one's "
+                             f"crop is shifted {model.spec.crop_shift:g} m, the first's "
+                             f"{first.spec.crop_shift:g} m", file=source,
+                             hint="move them onto one crop first: add --crop-shift M")
+        raise ModelError("the models to average differ in shape, inputs or scaling", file=source,
+                         hint="average only models continued from one prior (--start-from)")
     states = [m.net.state_dict() for m in models]
     mean = {name: (sum(s[name].double() for s in states) / len(states)).to(value.dtype)
             if value.is_floating_point() else value for name, value in states[0].items()}

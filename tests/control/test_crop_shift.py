@@ -65,7 +65,7 @@ def test_the_clearance_term_reads_the_shifted_crop_where_its_pixels_are():
 
 
 def test_a_prior_moved_onto_a_shifted_crop_computes_the_same_features_where_it_sees_the_same():
-    prior = load_prior("shipped")
+    prior = with_crop_shift(load_prior("shipped"), 0.0)  # a centred crop, whatever ships
     moved = with_crop_shift(prior, CELL)
     assert moved.spec.crop_shift == pytest.approx(CELL) and prior.spec.crop_shift == 0
     rig, rng = Rig.load("hard_clutter"), np.random.default_rng(3)
@@ -154,3 +154,24 @@ def test_models_continues_a_prior_on_a_shifted_crop(tmp_path):
     meta = json.loads((tmp_path / "shared-prior.json").read_text())
     assert meta["spec"]["crop_shift"] == CELL
     assert meta["training"]["command"].endswith("--crop-shift 1.6 --start-from PREVIOUS")
+
+
+def test_average_moves_every_model_onto_the_crop_shift_asked_for_first(tmp_path, capsys):
+    from inspectlang.cli import main
+
+    shipped = load_prior("shipped")
+    moved = with_crop_shift(shipped, CELL if shipped.spec.crop_shift == 0 else 0.0)
+    moved.save(tmp_path / "moved.pt")
+    out = tmp_path / "avg"
+    assert main(["models", "--shared", "--average", str(tmp_path / "moved.pt"), "shipped", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "differ in shape, inputs or scaling" in err and "add --crop-shift M" in err and not out.exists()
+    shift = moved.spec.crop_shift
+    assert main(["models", "--shared", "--average", str(tmp_path / "moved.pt"), "shipped",
+                 "--crop-shift", f"{shift:g}", "-o", str(out)]) == 0
+    averaged = BehaviourModel.load(out / "shared-prior.pt")
+    assert averaged.spec.crop_shift == pytest.approx(shift)
+    for name, value in averaged.net.state_dict().items():  # the average of a model and itself
+        torch.testing.assert_close(value, moved.net.state_dict()[name])
+    meta = json.loads((out / "shared-prior.json").read_text())
+    assert meta["training"]["command"].endswith(f"--crop-shift {shift:g}")
