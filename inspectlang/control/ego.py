@@ -1,9 +1,10 @@
 """The robot-centred, goal-conditioned behaviour model shared by every transition, and its data.
 
 One network sees a heading-up crop (``sim.sensors.crop(aligned=True)``, 40 x 40 px at 0.2 m,
-so 4 m ahead and either side, or further ahead than behind with a shift: ``EgoView``), reduced to one channel of what is solid (walls and obstacles
-alike: a barrel and a wall corner block the same way), and the goal in the robot's frame, and
-predicts where the robot will be 1-5 s later, ahead/left of it. An obstacle ahead looks the same in every hall, and every obstacle
+so 4 m ahead and either side, or further ahead than behind with a shift: ``EgoView``), reduced
+to one channel of what is solid (walls and obstacles alike: a barrel and a wall corner block
+the same way), and the goal in the robot's frame, and predicts where the robot will be 1-5 s
+later, ahead/left of it. An obstacle ahead looks the same in every hall, and every obstacle
 encounter of every transition teaches the same skill. The per-transition labels still choose
 the goal, so the ambiguity the paper warns of (the same crop, different ways) stays resolved.
 

@@ -182,9 +182,10 @@ def display_frame(model, rig, pose) -> tuple[np.ndarray, "CropFrame"]:
     if not _robot_frame(model):
         return (render_crop(model, rig, pose),
                 CropFrame.of(rig, pose, model.spec.crop_size, _resolution(model)))
-    # Wide enough to hold all a shifted crop sees ahead (control.ego.EgoView.reach).
-    reach = model.spec.crop_size * _resolution(model) / 2 + model.spec.crop_shift
-    size = max(DISPLAY_SIZE, 2 * math.ceil(reach / DEFAULT_RESOLUTION))
+    from inspectlang.control.ego import EgoView
+
+    ahead, _ = EgoView.of(model.spec).reach  # wide enough to hold all a shifted crop sees ahead
+    size = max(DISPLAY_SIZE, 2 * math.ceil(ahead / DEFAULT_RESOLUTION - 1e-9))
     return (crop(rig, pose, size=size, resolution=DEFAULT_RESOLUTION),
             CropFrame.of(rig, pose, size, DEFAULT_RESOLUTION))
 
