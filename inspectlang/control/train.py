@@ -20,6 +20,7 @@ from inspectlang.artefacts.segments import load_segments
 from inspectlang.artefacts.sidecar import training_fingerprint
 from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed,
                                          split_validation, transitions_in, wall_cutout)
+from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
@@ -193,10 +194,10 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     if values.get("hypotheses") is not None and values["hypotheses"] > 8:
         raise UsageError(f"{name('hypotheses')} must be 1 to 8, not {values['hypotheses']}",
                          hint=f"e.g. {example('hypotheses', '3')}")
-    shift = values.get("crop_shift")
-    if shift is not None and not (math.isfinite(shift) and 0 <= shift < 4):
-        raise UsageError(f"{name('crop_shift')} must be from 0 m to under 4 m (half the crop), "
-                         f"not {shift:g}", hint=f"e.g. {example('crop_shift', '1.6')}")
+    shift, half = values.get("crop_shift"), CROP_SIZE * CROP_RESOLUTION / 2
+    if shift is not None and not (math.isfinite(shift) and 0 <= shift < half):
+        raise UsageError(f"{name('crop_shift')} must be from 0 m to under {half:g} m (half the "
+                         f"crop), not {shift:g}", hint=f"e.g. {example('crop_shift', '1.6')}")
     samples = values.get("crop_samples")
     if samples is not None and (samples > 9 or samples % 2 == 0):
         raise UsageError(f"{name('crop_samples')} must be an odd number from 1 to 9, not {samples}",
