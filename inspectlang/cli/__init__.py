@@ -78,10 +78,35 @@ def build_parser(only: tuple[str, ...] | None = None) -> argparse.ArgumentParser
     return parser
 
 
+TERMINATED_STATUS = 143  # 128 + SIGTERM, as a shell reports a process it ended
+_terminated = False
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM (``kill``, a job scheduler, a container stopping), taken as Ctrl-C is: what
+    finished is kept and every worker process is stopped. Without it Python dies at once and
+    a pool's workers run on, orphaned, to the end of their tasks."""
+
+
+def stop_on_sigterm() -> None:
+    """Raise :class:`Terminated` in the main thread on SIGTERM (once: a second one, during the
+    clean-up, is ignored so the clean-up finishes)."""
+    import signal
+
+    def handler(signum, frame):
+        global _terminated
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        _terminated = True
+        raise Terminated
+
+    signal.signal(signal.SIGTERM, handler)
+
+
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``) and return the exit status; an
-    InspectError is printed, Ctrl-C is 130. Run as the process's own (no ``argv``), the short
-    commands of FREEZE_AT_EXIT end by freezing the garbage collector's objects."""
+    InspectError is printed, Ctrl-C is 130. Run as the process's own (no ``argv``), SIGTERM
+    stops it as Ctrl-C does, with status 143, and the short commands of FREEZE_AT_EXIT end
+    by freezing the garbage collector's objects."""
     own_command_line = argv is None
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(_module_for(argv))
@@ -90,6 +115,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help(sys.stderr)
         return 2
     line_buffer_when_piped()
+    if own_command_line:
+        stop_on_sigterm()
     progress.set_quiet(getattr(args, "quiet", False))
     progress.silence_other_bars()
     try:
@@ -97,11 +124,16 @@ def main(argv: list[str] | None = None) -> int:
     except InspectError as err:
         print(err, file=sys.stderr)
         status = err.exit_code
+    except Terminated:
+        print("inspectlang: terminated", file=sys.stderr)
+        return TERMINATED_STATUS
     except KeyboardInterrupt:
         print("inspectlang: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    if _terminated and status == 130:  # a command that kept what finished and said so
+        status = TERMINATED_STATUS
     if own_command_line and args.command in FREEZE_AT_EXIT:
         import gc
 

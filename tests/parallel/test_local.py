@@ -364,3 +364,48 @@ def test_ctrl_c_is_not_left_ignored_when_putting_its_handler_back_raises():
     finally:
         signal.signal = real
     assert signal.getsignal(signal.SIGINT) is before and len(calls) == 3
+
+
+@LINUX
+@pytest.mark.timeout(120)
+def test_sigterm_to_the_command_alone_stops_its_workers_and_keeps_what_finished(tiny, tmp_path):
+    """`kill PID` (SIGTERM to the main process only, as a job scheduler sends) killed the command
+    at once and left its worker processes running their tasks, orphaned. It now stops as
+    Ctrl-C does: the finished runs are kept, the workers are stopped, and the status is 143."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    library, program = tiny
+    out = tmp_path / "out"
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "inspectlang", "evaluate", "control", "--library", str(library),
+         "--programs", str(program), "--rigs", "default", "--seeds", "400",
+         "--controllers", "proportional", "--workers", "2", "--no-progress", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+        start_new_session=True)
+    try:
+        runs = out / "runs.jsonl"
+        deadline = time.monotonic() + 60
+        while not (runs.is_file() and runs.read_text().count("\n") >= 2):
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.2)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=30)
+        deadline = time.monotonic() + 5
+        while _session_processes(proc.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert proc.returncode == 143 and "Traceback" not in err, err
+        assert _session_processes(proc.pid) == []
+        kept = [json.loads(line) for line in runs.read_text().splitlines()]
+        assert 2 <= len(kept) < 400 and len({r["seed"] for r in kept}) == len(kept)
+    finally:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+        proc.wait()
