@@ -123,6 +123,10 @@ def _shared_training(s) -> str:
     prior = (f" It started from the pretrained prior <code>{html.escape(shared['prior'])}</code>, "
              "itself trained on layouts generated from the training rigs (simulator data)."
              if shared.get("prior") else "")
+    if shared.get("prior") and shared.get("kept_prior"):
+        prior += (f" {shared['kept_prior']:.0%} of the weights written are the prior's and the "
+                  "rest the fine-tuned ones (WiSE-FT), which keeps more of what the prior knew "
+                  "of other decks.")
     error = shared.get("val_error_m") or {}
     rows = [[name, count, "yes" if name != "demonstrations" else "no"] for name, count in pairs.items()]
     rounds = "; ".join(", ".join(f"{k} {v}" for k, v in r.items()) for r in shared.get("dagger") or [])

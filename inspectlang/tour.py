@@ -373,7 +373,9 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
             return (f"one shared behaviour model for {len(s['transitions'])} transitions in "
                     f"{s['seconds']} s: {pairs['demonstrations']} pairs from the demonstrations, "
                     f"{pairs['generated'] + pairs['dagger']} simulator-generated"
-                    + (f", fine-tuned from {shared['prior']}" if shared.get("prior") else ""))
+                    + (f", fine-tuned from {shared['prior']}" if shared.get("prior") else "")
+                    + (f" and {shared['kept_prior']:.0%} of its weights kept"
+                       if shared.get("prior") and shared.get("kept_prior") else ""))
         return f"{plural(len(s['transitions']), 'behaviour model')} in {s['seconds']} s"
     if name == "run":
         return " / ".join(f"{c}: {'completed' if s[c]['completed'] else 'failed'}, "

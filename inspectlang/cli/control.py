@@ -90,6 +90,11 @@ def register(sub) -> None:
                             "'shipped': stdlib/models/shared-prior.pt, pretrained by `inspectlang "
                             "models --shared` on layouts generated from the training rigs, "
                             "simulator data), a shared model file, or 'none' (from scratch)")
+    train.add_argument("--keep-prior", type=float, default=None, metavar="K",
+                       help="shared model: share of the prior's weights in the model written, "
+                            "the rest the fine-tuned ones (WiSE-FT; default 0.75: fine-tuned "
+                            "alone, the models completed fewer runs on held-out decks; 0: the "
+                            "fine-tuned weights alone). Nothing with --prior none")
     train.add_argument("--width", type=int, default=1,
                        help="multiply the network's filters and dense units (1 = the paper's "
                             "shape); the shared model's filters only, and a narrower prior is "
@@ -191,6 +196,7 @@ def _train(args) -> int:
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=args.dagger_epochs,
                          clearance=_default(args.clearance, TrainConfig.clearance),
+                         keep_prior=_default(args.keep_prior, TrainConfig.keep_prior),
                          hypotheses=args.hypotheses)
     try:
         report = train_library(args.library, config, transitions=transitions, force=args.force,
@@ -241,6 +247,8 @@ def shared_report_line(shared, served: int) -> str:
         note = f" (yours; the prior it started from, {shared.prior}, is simulator data)"
     else:
         note = " (your demonstrations only)"
+    if shared.prior and shared.kept_prior:
+        note += f", {shared.kept_prior:.0%} of the weights written the prior's"
     return (f"shared model: {sum(shared.pairs.values())} pairs: {sources}{note}{held}, "
             f"{shared.seconds:.1f} s -> {shared.model}, serving {plural(served, 'transition')}")
 

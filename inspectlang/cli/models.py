@@ -142,7 +142,8 @@ def _shared_prior(args, out: Path) -> int:
                          learning_rate=2e-3, clearance=args.clearance,
                          hypotheses=args.hypotheses, width=args.width, crop_samples=args.crop_samples,
                          crop_shift=args.crop_shift, counterfactuals=args.counterfactuals,
-                         counterfactual_pick=args.counterfactual_pick)
+                         counterfactual_pick=args.counterfactual_pick,
+                         keep_prior=0.0)  # a --start-from model is continued, not blended
     start = None
     if args.start_from:
         from inspectlang.control.shared import load_prior

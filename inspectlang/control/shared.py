@@ -12,7 +12,9 @@ by default:
    ``train_prior``: the same recipe on the training rigs alone); then ``config.dagger_rounds`` rounds of DAgger: the model drives every
    transition on fresh generated layouts through the planner with no obstacle term (exactly
    ``mpc-raw``), the scripted operator labels the states it reached (``sim.expert``), and the
-   model is trained further on everything gathered so far.
+   model is trained further on everything gathered so far;
+4. with ``config.keep_prior = k > 0`` (and a prior): the weights written are ``k`` of the
+   prior's and ``1 - k`` of the fine-tuned ones (``blend_toward``, WiSE-FT).
 
 The model is written after the first fit and after every round (atomically), so Ctrl-C keeps
 the last finished stage. Its JSON lists the pairs from each source.
@@ -621,6 +623,7 @@ class SharedReport:
     val_error_m: dict | None
     dagger: list  # per round: how the episodes ended
     prior: str | None = None  # the model training started from (simulator data), if any
+    kept_prior: float = 0.0  # share of the prior's weights in the model written (blend_toward)
 
 
 def train_shared(root: Path, library, segments, demos, config, progress: bool = True,
@@ -662,11 +665,22 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     rng = np.random.default_rng([config.seed, 0x5A4ED])
     every = max(1, config.every)
     view = view_for(config, prior)
-    model = None
+    model = start = None
     if prior is not None:  # first, so that a setting the prior cannot take fails before the data
         model = with_hypotheses(with_width(prior, config.width, config.seed),
                                 config.hypotheses or prior.spec.hypotheses)
         model = with_crop_shift(with_crop_samples(model, view.samples), view.shift)
+        if config.keep_prior:  # a copy: the model trained may be the prior object itself
+            start = copy.deepcopy(model.net.state_dict())
+
+    def finished(model):  # what is written after a stage: the blend with the prior, if asked
+        if start is None:
+            return model
+        blended = blend_toward(model, start, config.keep_prior)
+        blended.training = {**model.training, "kept_prior": config.keep_prior,
+                            "val_error_m": validation_error(blended, val),
+                            "val_error_m_before_blend": model.training.get("val_error_m")}
+        return blended
     generated, tasks = generated_pairs(sources, goals_of, config.generated, config.scatter,
                                        config.seed, every, progress, view, config.layout_style)
     data = data.extend(generated)
@@ -679,7 +693,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
     rounds: list[dict] = []
     _stamp(model, data, val, losses, rounds, started, config, tasks, source)
     if save is not None:
-        save(model)
+        save(finished(model))
     practice = [t for i, t in enumerate(tasks) if i % VALIDATION_EVERY != VALIDATION_EVERY - 1] or tasks
     for r in range(config.dagger_rounds):
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
@@ -693,10 +707,29 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
                       config.clearance)
         _stamp(model, data, val, losses, rounds, started, config, tasks, source)
         if save is not None:
-            save(model)
+            save(finished(model))
+    model = finished(model)
     report = SharedReport(MODEL_FILE, data.counts(), round(time.perf_counter() - started, 3),
-                          model.training.get("val_error_m"), rounds, source)
+                          model.training.get("val_error_m"), rounds, source,
+                          config.keep_prior if start is not None else 0.0)
     return model, report
+
+
+def blend_toward(model: BehaviourModel, start: dict, share: float) -> BehaviourModel:
+    """A copy of ``model`` whose weights are ``share`` of ``start``'s (a state dict of the same
+    network: the prior fine-tuning began from) and ``1 - share`` of its own: WiSE-FT (Wortsman
+    et al., "Robust fine-tuning of zero-shot models", 2022).
+
+    Fine-tuning on a user's few demonstrations, all on one deck, pulls the prior toward that
+    deck; the blend keeps what the prior knew of obstacles on other decks, and the fine-tuned
+    share what the demonstrations add (``TrainConfig.keep_prior`` has the figures).
+    """
+    own = model.net.state_dict()
+    mixed = {name: (share * start[name].double() + (1 - share) * value.double()).to(value.dtype)
+             if value.is_floating_point() else value for name, value in own.items()}
+    out = copy.deepcopy(model)
+    out.net.load_state_dict(mixed)
+    return out
 
 
 # --- the shipped prior ------------------------------------------------------------------------

@@ -119,6 +119,12 @@ class TrainConfig:
     # `inspectlang models --shared` on layouts generated from the training rigs: simulator
     # data), a path to another shared model, or None to start from scratch.
     prior: str | None = "shipped"
+    # Share of the prior's weights in the shared model written, the rest the fine-tuned ones
+    # (control.shared.blend_toward, WiSE-FT); 0 keeps the fine-tuned weights alone. Nothing
+    # without a prior. The tour's library at 0.75 completed 300 of 318 held-out runs with the
+    # models alone, against 287 fine-tuned alone, 289 at 0.5 and 290 for the prior untouched
+    # (docs/benchmarks.md, sixteenth session).
+    keep_prior: float = 0.75
 
     def __post_init__(self):
         object.__setattr__(self, "features", tuple(self.features))
@@ -205,6 +211,10 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     for key in PROBABILITIES:
         if values.get(key) is not None and not 0.0 <= values[key] <= 1.0:
             raise UsageError(f"{name(key)} is a probability from 0 to 1, not {values[key]:g}")
+    kept = values.get("keep_prior")
+    if kept is not None and not 0.0 <= kept <= 1.0:
+        raise UsageError(f"{name('keep_prior')} is a share of the weights from 0 to 1, not {kept:g}",
+                         hint=f"e.g. {example('keep_prior', '0.5')} (the default)")
     if values.get("max_pairs") is not None and values["max_pairs"] < 1:
         raise UsageError(f"{name('max_pairs')} must be at least 1, not {values['max_pairs']}",
                          hint="leave it out to use every pair")

@@ -22,6 +22,7 @@ from inspectlang.cli import main
     (["--counterfactuals", "-0.1"], "--counterfactuals is a probability from 0 to 1, not -0.1"),
     (["--position-noise", "-1"], "--position-noise must be 0 or a positive number, not -1"),
     (["--max-pairs", "0"], "--max-pairs must be at least 1, not 0"),
+    (["--keep-prior", "1.5"], "--keep-prior is a share of the weights from 0 to 1, not 1.5"),
 ])
 def test_train_rejects_out_of_range_flags_before_touching_the_library(tmp_path, capsys, flags, says):
     assert main(["train", str(tmp_path / "nowhere"), *flags]) == 2

@@ -20,6 +20,7 @@ from inspectlang.interpreter import Limits
     ({"position_noise": -0.5}, "position_noise must be 0 or a positive number"),
     ({"counterfactuals": 1.5}, "counterfactuals is a probability from 0 to 1"),
     ({"max_pairs": 0}, "max_pairs must be at least 1"),
+    ({"keep_prior": -0.1}, "keep_prior is a share of the weights from 0 to 1"),
     ({"model": "paper"}, "model must be one of 'shared', 'transition'"),
     ({"layout_style": "dense"}, "layout_style must be one of 'spread', 'near', 'tight'"),
 ])

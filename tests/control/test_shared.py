@@ -311,3 +311,67 @@ def test_the_start_reach_is_a_setting_and_a_reach_of_one_meets_the_edge():
     assert max(offsets) <= 1.0 and max(offsets) > 0.95
     with pytest.raises(UsageError, match="dagger_start_reach is a probability"):
         TrainConfig(dagger_start_reach=1.5)
+
+
+def test_blending_toward_the_prior_mixes_the_weights_and_changes_neither_model():
+    from inspectlang.control.shared import blend_toward
+
+    a = BehaviourModel.load(_shipped())
+    b = BehaviourModel.load(_shipped())
+    for value in b.net.state_dict().values():
+        if value.is_floating_point():
+            value.add_(1.0)
+    start = {name: value.clone() for name, value in a.net.state_dict().items()}
+    before = {name: value.clone() for name, value in b.net.state_dict().items()}
+    for share in (0.0, 0.25, 1.0):
+        mixed = blend_toward(b, start, share).net.state_dict()
+        for name, value in mixed.items():
+            want = share * start[name].double() + (1 - share) * before[name].double()
+            np.testing.assert_allclose(value.double().numpy(), want.numpy(), atol=1e-6)
+    assert all((b.net.state_dict()[n] == before[n]).all() for n in before)  # b untouched
+    assert all((a.net.state_dict()[n] == start[n]).all() for n in start)
+
+
+def _shipped():
+    from inspectlang.control.shared import shipped_prior_path
+
+    return shipped_prior_path()
+
+
+def test_fine_tuning_writes_the_share_of_the_prior_asked_for(library, tmp_path):
+    """keep_prior=0.5 writes the midpoint of the prior and the model that keep_prior=0 writes
+    (the same training under the seed: the blend is of what is saved, not of what DAgger drives),
+    says so in the JSON and the report, and leaves the prior's file as it was."""
+    import hashlib
+
+    first = _copy(library, tmp_path, "first")
+    train_library(first, TrainConfig(**SMALL), progress=False)
+    prior_file = first / "models" / "shared.pt"
+    digest = hashlib.sha256(prior_file.read_bytes()).hexdigest()
+    written, reports = {}, {}
+    for share in (0.0, 0.5):
+        lib = _copy(library, tmp_path, f"keep{share}")
+        config = TrainConfig(**{**SMALL, "prior": str(prior_file), "keep_prior": share})
+        reports[share] = train_library(lib, config, progress=False).shared
+        written[share] = BehaviourModel.load(lib / "models" / "shared.pt")
+    prior = BehaviourModel.load(prior_file).net.state_dict()
+    tuned = written[0.0].net.state_dict()
+    for name, value in written[0.5].net.state_dict().items():
+        want = 0.5 * prior[name].double() + 0.5 * tuned[name].double()
+        np.testing.assert_allclose(value.double().numpy(), want.numpy(), atol=1e-6)
+    assert any(not np.allclose(prior[n], tuned[n]) for n in prior)  # fine-tuning did change it
+    assert written[0.5].training["kept_prior"] == 0.5 == reports[0.5].kept_prior
+    assert "kept_prior" not in written[0.0].training and reports[0.0].kept_prior == 0.0
+    assert hashlib.sha256(prior_file.read_bytes()).hexdigest() == digest
+
+
+def test_the_report_line_says_how_much_of_the_prior_was_kept():
+    from inspectlang.cli.control import shared_report_line
+    from inspectlang.control.shared import SharedReport
+
+    pairs = {"demonstrations": 10, "generated": 5, "dagger": 2}
+    kept = SharedReport("models/shared.pt", pairs, 1.0, None, [], "stdlib/models/shared-prior.pt", 0.75)
+    line = shared_report_line(kept, 4)
+    assert "started from stdlib/models/shared-prior.pt, 75% of the weights written the prior's" in line
+    alone = SharedReport("models/shared.pt", pairs, 1.0, None, [], None, 0.0)
+    assert "prior's" not in shared_report_line(alone, 4)
