@@ -125,8 +125,9 @@ def _shared_training(s) -> str:
              if shared.get("prior") else "")
     if shared.get("prior") and shared.get("kept_prior"):
         prior += (f" {shared['kept_prior']:.0%} of the weights written are the prior's and the "
-                  "rest the fine-tuned ones (WiSE-FT), which keeps more of what the prior knew "
-                  "of other decks.")
+                  "rest the fine-tuned ones (WiSE-FT, <code>train --keep-prior</code>: fine-tuned "
+                  "alone, the models completed fewer runs on held-out decks, as "
+                  "docs/benchmarks.md measures).")
     error = shared.get("val_error_m") or {}
     rows = [[name, count, "yes" if name != "demonstrations" else "no"] for name, count in pairs.items()]
     rounds = "; ".join(", ".join(f"{k} {v}" for k, v in r.items()) for r in shared.get("dagger") or [])

@@ -214,7 +214,7 @@ def check_settings(values: Mapping[str, Any], name: Callable[[str], str] = _as_f
     kept = values.get("keep_prior")
     if kept is not None and not 0.0 <= kept <= 1.0:
         raise UsageError(f"{name('keep_prior')} is a share of the weights from 0 to 1, not {kept:g}",
-                         hint=f"e.g. {example('keep_prior', '0.5')} (the default)")
+                         hint=f"e.g. {example('keep_prior', '0.75')} (the default)")
     if values.get("max_pairs") is not None and values["max_pairs"] < 1:
         raise UsageError(f"{name('max_pairs')} must be at least 1, not {values['max_pairs']}",
                          hint="leave it out to use every pair")

@@ -44,6 +44,15 @@ def test_quick_tour_runs_every_stage_and_reports_measured_tables(quick_tour):
     assert summary["stages"]["check"]["synthesised"]["errors"] == 0
     assert summary["stages"]["check"]["broken"]["errors"] >= 1
     assert len(lines) == len(STAGE_NAMES) + 1
+    # the model written keeps the default share of the prior, and the report and the line say so
+    from inspectlang.control.train import TrainConfig
+
+    kept = summary["stages"]["train"]["shared"]["kept_prior"]
+    assert kept == TrainConfig.keep_prior > 0
+    meta = json.loads((out / "train" / "library" / "models" / "shared.json").read_text())
+    assert meta["training"]["kept_prior"] == kept
+    assert f"{kept:.0%} of the weights written are the prior's" in html
+    assert any(f"{kept:.0%} of its weights kept" in line for line in lines)
 
 
 def test_second_quick_tour_reruns_nothing(quick_tour):
