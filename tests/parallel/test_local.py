@@ -219,16 +219,32 @@ def _interrupted_scenario(tmp_path, where: str, slow_worker: bool = False):
         except subprocess.TimeoutExpired:  # it hung, or a worker holds its output open
             out, err = "(hung)", ""
         took = time.monotonic() - started
-        deadline = time.monotonic() + 5  # multiprocessing's resource tracker ends once every
-        while _session_processes(proc.pid) and time.monotonic() < deadline:  # process using
-            time.sleep(0.1)  # it has, a moment after them
-        return proc.returncode, out, err, took, _session_processes(proc.pid)
+        return proc.returncode, out, err, took, _left_running(proc.pid)
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        proc.wait()
+        _kill_session(proc)
+
+
+def _left_running(session: int) -> list[str]:
+    """The session's processes still running 5 s on (multiprocessing's resource tracker ends
+    once every process using it has, a moment after them)."""
+    import time
+
+    deadline = time.monotonic() + 5
+    while _session_processes(session) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return _session_processes(session)
+
+
+def _kill_session(proc) -> None:
+    """Whatever of the test's process session is left, killed and reaped."""
+    import os
+    import signal
+
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
 
 
 def _session_processes(session: int) -> list[str]:
@@ -396,16 +412,9 @@ def test_sigterm_to_the_command_alone_stops_its_workers_and_keeps_what_finished(
             time.sleep(0.2)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=30)
-        deadline = time.monotonic() + 5
-        while _session_processes(proc.pid) and time.monotonic() < deadline:
-            time.sleep(0.1)
         assert proc.returncode == 143 and "Traceback" not in err, err
-        assert _session_processes(proc.pid) == []
+        assert _left_running(proc.pid) == []
         kept = [json.loads(line) for line in runs.read_text().splitlines()]
         assert 2 <= len(kept) < 400 and len({r["seed"] for r in kept}) == len(kept)
     finally:
-        try:
-            os.killpg(proc.pid, signal.SIGKILL)
-        except (ProcessLookupError, PermissionError):
-            pass
-        proc.wait()
+        _kill_session(proc)
