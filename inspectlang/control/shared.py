@@ -724,12 +724,17 @@ def blend_toward(model: BehaviourModel, start: dict, share: float) -> BehaviourM
     deck; the blend keeps what the prior knew of obstacles on other decks, and the fine-tuned
     share what the demonstrations add (``TrainConfig.keep_prior`` has the figures).
     """
-    own = model.net.state_dict()
-    mixed = {name: (share * start[name].double() + (1 - share) * value.double()).to(value.dtype)
-             if value.is_floating_point() else value for name, value in own.items()}
     out = copy.deepcopy(model)
-    out.net.load_state_dict(mixed)
+    out.net.load_state_dict(_weighted_mean([model.net.state_dict(), start], [1 - share, share]))
     return out
+
+
+def _weighted_mean(states: list[dict], weights: list[float]) -> dict:
+    """The weighted mean of state dicts of one network, in double precision; buffers that are
+    not floating point (counters) are the first's."""
+    total = sum(weights)
+    return {name: (sum(w * s[name].double() for w, s in zip(weights, states)) / total).to(value.dtype)
+            if value.is_floating_point() else value for name, value in states[0].items()}
 
 
 # --- the shipped prior ------------------------------------------------------------------------
@@ -783,11 +788,8 @@ def average_models(models: list[BehaviourModel], sources: list[str]) -> Behaviou
                              hint="move them onto one crop first: add --crop-shift M")
         raise ModelError("the models to average differ in shape, inputs or scaling", file=source,
                          hint="average only models continued from one prior (--start-from)")
-    states = [m.net.state_dict() for m in models]
-    mean = {name: (sum(s[name].double() for s in states) / len(states)).to(value.dtype)
-            if value.is_floating_point() else value for name, value in states[0].items()}
     out = copy.deepcopy(first)
-    out.net.load_state_dict(mean)
+    out.net.load_state_dict(_weighted_mean([m.net.state_dict() for m in models], [1] * len(models)))
     out.training = {"averaged": [{**m.training, "source": src} for m, src in zip(models, sources)]}
     return out
 
