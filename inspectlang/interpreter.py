@@ -35,13 +35,14 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # proportional: the baseline, straight at each goal; proportional-clear: the baseline with the
 # clearance constraint (what the learned path adds on top of it).
 # mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
-# mpc-raw: the same planner following the models alone; mpc-veto: pure pursuit of the models
+# mpc-raw: the same planner following the models alone; mpc-strict: mpc-raw that also follows a
+# predicted standstill instead of driving at the goal; mpc-veto: pure pursuit of the models
 # with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the models
 # alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
 # planner driving straight at the goal with the obstacle term.
-CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw", "proportional",
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw", "proportional",
                     "proportional-clear", "proportional-mppi")
-MODEL_KINDS = ("mpc", "mpc-raw", "mpc-veto", "pursuit-raw")
+MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw")
 
 
 class ControllerFault(RuntimeFault):
@@ -149,7 +150,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
 
     ``controller`` is "mpc" (behaviour models where the library has them,
     the proportional controller elsewhere), "mpc-raw" (the same without the
-    clearance constraint: the ablation), "proportional" (the baseline
+    clearance constraint: the ablation), "mpc-strict" (mpc-raw following a predicted
+    standstill too, not driving at the goal), "proportional" (the baseline
     everywhere), "proportional-clear" (the baseline with the clearance
     constraint) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
@@ -321,11 +323,11 @@ class Runner(Walker):
             raise ValueError(f"unknown controller kind {self.controller!r}")
         seed = (int(self.seed), len(self.events))  # the planner's draws: per stage, reproducible
         has_model = spec is not None and spec.model is not None
-        if self.controller in ("mpc", "mpc-raw") and has_model:
+        if self.controller in ("mpc", "mpc-raw", "mpc-strict") and has_model:
             from inspectlang.control.controllers import MPPIController
 
             made = MPPIController(target, self.model(transition), avoid=self.controller == "mpc",
-                                  seed=seed)
+                                  seed=seed, strict=self.controller == "mpc-strict")
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
             from inspectlang.control.controllers import MPCController

@@ -378,6 +378,12 @@ MPC_PREDICT_EVERY = 2
 # without (docs/benchmarks.md, tenth session). It is also the truer measure: recovery is the
 # one rule by which the planner overrules the models.
 RAW_RECOVER_AFTER = math.inf
+# `mpc-strict` drops the standstill rule as well (``MPPIConfig.standstill``): a predicted
+# standstill away from the goal then stands still instead of driving at the goal. On the denser
+# held-out sets, 176 of the 204 moments `mpc-raw` touched something came within a second of such
+# a prediction; without the rule the collisions fall to a quarter, fewer runs complete, and as
+# many complete without touching anything (docs/benchmarks.md, seventeenth session).
+STRICT_STANDSTILL = 0.0
 
 
 class MPPIController(Controller):
@@ -390,22 +396,30 @@ class MPPIController(Controller):
     of the occupied pixels of the north-up crop, progress to ``b`` and smoothness. Within the
     capture radius it drives at ``b`` itself.
 
-    ``avoid=False`` drops the collision term: the models alone (``mpc-raw``). ``model=None``
-    plans straight at ``b`` with the collision term (``proportional-mppi``, a baseline).
+    ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
+    too, a predicted standstill is followed rather than replaced by driving at ``b``
+    (``mpc-strict``). ``model=None`` plans straight at ``b`` with the collision term
+    (``proportional-mppi``, a baseline).
     """
 
     needs_crop = True
 
-    def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None):
+    def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None,
+                 strict: bool = False):
         super().__init__(target)
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
+        if strict and (avoid or model is None):
+            raise ValueError("strict is the models alone: it needs a model and avoid=False")
         self.model = model
         self.avoid = avoid
         self.config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
-                                  MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
+                                  MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER,
+                                             standstill=STRICT_STANDSTILL if strict else
+                                             MPPIConfig.standstill))
         self.planner = MPPI(self.config, seed)
-        self.kind = ("mpc" if avoid else "mpc-raw") if model is not None else "proportional-mppi"
+        self.kind = ("mpc" if avoid else "mpc-strict" if strict else "mpc-raw") \
+            if model is not None else "proportional-mppi"
         # The planner reads only the distance field round the robot, which it slices from the
         # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.

@@ -74,6 +74,16 @@ def test_three_goal_program_completes_in_order_with_the_models(trained):
     assert steps.mean() > 0.5  # the models predicted at (nearly) every step
 
 
+@pytest.mark.parametrize("kind", ["mpc-raw", "mpc-strict"])
+def test_the_models_alone_drive_each_leg_with_its_model(trained, kind):
+    library_dir, _ = trained
+    result = run(parse("execute(1)\nexecute(2)\n", filename="two.insp"), library_dir, "default",
+                 controller=kind)
+    started = [e for e in result.events if e["event"] == "controller_started"]
+    leg = next(e for e in started if (e["from"], e["to"]) == ("1", "2"))
+    assert leg["kind"] == kind and leg["model"] == "models/1-2.pt"
+
+
 def test_cli_run_writes_trace_and_picture(trained, tmp_path, capsys):
     library_dir, _ = trained
     program = tmp_path / "three.insp"

@@ -188,6 +188,35 @@ def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
     assert outcome == ("arrived" if avoid else "collided")
 
 
+@pytest.mark.parametrize("strict", [False, True])
+def test_mpc_strict_stands_where_the_model_predicts_standing_and_mpc_raw_drives_at_the_goal(strict):
+    """A model that predicts a standstill in front of a crate: mpc-raw's standstill rule drives at
+    the goal, into the crate; mpc-strict follows the model and stands (stuck, untouched)."""
+    from inspectlang.control.controllers import MPPIController, Target
+    from inspectlang.control.shared import _drive
+    from inspectlang.sim.physics import Simulator
+    from inspectlang.sim.rig import Obstacle, Rig
+
+    rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
+    sim = Simulator(rig, seed=0, start=(2.5, 6.6, math.pi / 2))
+    controller = MPPIController(Target("2", 2.5, 17.5, 1.0), _north_model(0.0), avoid=False,
+                                seed=0, strict=strict)
+    _, _, outcome = _drive(sim, controller, limit=30.0)
+    assert controller.kind == ("mpc-strict" if strict else "mpc-raw")
+    assert controller.config.recover_after == math.inf  # neither has recovery
+    assert outcome == ("stuck" if strict else "collided")
+    assert (sim.collisions == 0) == strict
+
+
+def test_strict_is_only_for_the_models_alone():
+    from inspectlang.control.controllers import MPPIController, Target
+
+    target = Target("2", 2.5, 17.5, 1.0)
+    for avoid, model in ((True, _north_model()), (False, None)):
+        with pytest.raises(ValueError, match="models alone"):
+            MPPIController(target, model, avoid=avoid, strict=True)
+
+
 def test_predicting_every_other_step_reuses_the_last_prediction_with_shorter_horizons():
     from inspectlang.control.controllers import MPPIController, Observation, Target
 
