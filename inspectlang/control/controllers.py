@@ -14,7 +14,7 @@ from __future__ import annotations
 import functools
 import math
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -413,10 +413,9 @@ class MPPIController(Controller):
             raise ValueError("strict is the models alone: it needs a model and avoid=False")
         self.model = model
         self.avoid = avoid
-        self.config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
-                                  MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER,
-                                             standstill=STRICT_STANDSTILL if strict else
-                                             MPPIConfig.standstill))
+        config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
+                            MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
+        self.config = replace(config, standstill=STRICT_STANDSTILL) if strict else config
         self.planner = MPPI(self.config, seed)
         self.kind = ("mpc" if avoid else "mpc-strict" if strict else "mpc-raw") \
             if model is not None else "proportional-mppi"

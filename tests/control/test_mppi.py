@@ -208,13 +208,17 @@ def test_mpc_strict_stands_where_the_model_predicts_standing_and_mpc_raw_drives_
     assert (sim.collisions == 0) == strict
 
 
-def test_strict_is_only_for_the_models_alone():
+def test_strict_is_only_for_the_models_alone_and_drops_the_rule_from_any_settings():
     from inspectlang.control.controllers import MPPIController, Target
 
     target = Target("2", 2.5, 17.5, 1.0)
     for avoid, model in ((True, _north_model()), (False, None)):
         with pytest.raises(ValueError, match="models alone"):
             MPPIController(target, model, avoid=avoid, strict=True)
+    given = MPPIConfig(samples=32, standstill=0.7)
+    strict = MPPIController(target, _north_model(), avoid=False, config=given, strict=True)
+    assert strict.config.standstill == 0.0 and strict.config.samples == 32
+    assert MPPIController(target, _north_model(), avoid=False, config=given).config is given
 
 
 def test_predicting_every_other_step_reuses_the_last_prediction_with_shorter_horizons():
