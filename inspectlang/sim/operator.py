@@ -25,7 +25,7 @@ import numpy as np
 from inspectlang.errors import SimulationError
 from inspectlang.sim.demo import Demonstration, Truth
 from inspectlang.sim.geometry import wrap_angle
-from inspectlang.sim.physics import CONTROL_DT, Action, Simulator, seeded_rng
+from inspectlang.sim.physics import CONTROL_DT, TURN_ACCELERATION, Action, Simulator, seeded_rng
 from inspectlang.sim.rig import Rig
 from inspectlang.sim.sensors import CLASS_COLOURS, render_top_view
 
@@ -131,6 +131,7 @@ def operator_future(demo: Demonstration, index: int, steps: Sequence[int], rig: 
     driver = _Driver(rig or demo.rig, goals, 0, keep_left, style, tuple(demo.pose[index]),
                      tuple(demo.velocity[index]))
     driver.stop_after = max(steps)
+    driver.end_turn_on_overshoot = True
     try:
         driver.wait(_pause_left(demo, index, previous, style))
         for goal in goals:
@@ -181,6 +182,22 @@ def _steady(recorded: dict) -> OperatorStyle:
     return replace(style, heading_noise=0.0, hesitation_rate=0.0, pause=(pause, pause))
 
 
+def replay_turn_done(error: float, side: float, omega: float, style: OperatorStyle) -> bool:
+    """Whether a noise-free replay of turn-then-go ends the turn it is in, short of ``turn_off``.
+
+    At the full turn rate the heading moves 0.1 rad a step, more than the ``turn_off`` band is
+    wide, and once the command stops the robot still turns for a step and while it brakes. So a
+    turn can end beyond the band, past ``turn_on`` on the other side, and the next turn the same
+    way back: a to-and-fro on the spot that the recorded operator's heading noise breaks and a
+    replay without noise never did (a quarter of the headings stood turning for good). A replay
+    ends the turn once the error left (``error``, rad; ``side`` the sign it had when the turn
+    began) is no more than the rotation still to come at ``omega`` rad/s, or has overshot.
+    """
+    omega = abs(omega)
+    still_to_turn = style.turn_off + omega * CONTROL_DT + omega ** 2 / (2 * TURN_ACCELERATION)
+    return abs(error) <= still_to_turn or error * side < 0
+
+
 class _Horizon(Exception):
     """Ends an ``operator_future`` rollout once it has driven the steps asked for."""
 
@@ -199,6 +216,10 @@ class _Driver:
         self.samples: list[tuple] = []
         self.arrivals: list[tuple[str, float]] = []
         self.turning = False
+        self.turn_side = 0.0  # the sign of the heading error the current turn set out to close
+        # operator_future: a turn ends once the error left is what the robot still turns while it
+        # stops turning, or where it overshoots (see ``_turn_done``).
+        self.end_turn_on_overshoot = False
         self.noise = 0.0
         self.busy_until = -1.0  # hesitating or pausing until this time
         self.stop_after: int | None = None  # operator_future: steps to drive, then stop
@@ -272,13 +293,19 @@ class _Driver:
             return Action.IDLE
         aim = follower.aim((x, y), style.lookahead)
         error = wrap_angle(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
-        if self.turning and abs(error) < style.turn_off:
+        if self.turning and (abs(error) < style.turn_off or self._turn_done(error)):
             self.turning = False
         elif not self.turning and abs(error) > style.turn_on:
-            self.turning = True
+            self.turning, self.turn_side = True, math.copysign(1.0, error)
         if self.turning:
             return Action.LEFT if error > 0 else Action.RIGHT
         return Action.FORWARD
+
+    def _turn_done(self, error: float) -> bool:
+        """For the noise-free replay only (``replay_turn_done``); the recording never ends a
+        turn early."""
+        return self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side,
+                                                               self.sim.velocity[2], self.style)
 
     def away_from_areas(self, x: float, y: float, clear: float) -> bool:
         """Whether (x, y) is more than ``clear`` m outside every area's rim (out in a hall)."""
