@@ -25,7 +25,7 @@ import numpy as np
 from inspectlang.errors import SimulationError
 from inspectlang.sim.demo import Demonstration, Truth
 from inspectlang.sim.geometry import wrap_angle
-from inspectlang.sim.physics import CONTROL_DT, TURN_ACCELERATION, Action, Simulator, seeded_rng
+from inspectlang.sim.physics import CONTROL_DT, Action, Simulator, seeded_rng
 from inspectlang.sim.rig import Rig
 from inspectlang.sim.sensors import CLASS_COLOURS, render_top_view
 
@@ -182,20 +182,20 @@ def _steady(recorded: dict) -> OperatorStyle:
     return replace(style, heading_noise=0.0, hesitation_rate=0.0, pause=(pause, pause))
 
 
-def replay_turn_done(error: float, side: float, omega: float, style: OperatorStyle) -> bool:
-    """Whether a noise-free replay of turn-then-go ends the turn it is in, short of ``turn_off``.
+def replay_turn_done(error: float, side: float) -> bool:
+    """Whether a noise-free replay of turn-then-go ends the turn it is in short of ``turn_off``:
+    where the heading error (``error``, rad) has changed sign from ``side``, the sign it had when
+    the turn began.
 
     At the full turn rate the heading moves 0.1 rad a step, more than the ``turn_off`` band is
-    wide, and once the command stops the robot still turns for a step and while it brakes. So a
-    turn can end beyond the band, past ``turn_on`` on the other side, and the next turn the same
-    way back: a to-and-fro on the spot that the recorded operator's heading noise breaks and a
-    replay without noise never did (a quarter of the headings stood turning for good). A replay
-    ends the turn once the error left (``error``, rad; ``side`` the sign it had when the turn
-    began) is no more than the rotation still to come at ``omega`` rad/s, or has overshot.
+    wide, so a turn can step over the band and swing back, to and fro on the spot. The recorded
+    operator's heading noise breaks that swing; a replay without noise could swing for good, and
+    from a quarter of the headings in a test hall it had barely moved after 8 s. Ending the turn
+    where it overshoots keeps the rest of turn-then-go as it is, braking overshoot and all, and
+    is the closest of the replays tried to the recordings (docs/benchmarks.md, seventeenth
+    session).
     """
-    omega = abs(omega)
-    still_to_turn = style.turn_off + omega * CONTROL_DT + omega ** 2 / (2 * TURN_ACCELERATION)
-    return abs(error) <= still_to_turn or error * side < 0
+    return error * side < 0
 
 
 class _Horizon(Exception):
@@ -217,8 +217,7 @@ class _Driver:
         self.arrivals: list[tuple[str, float]] = []
         self.turning = False
         self.turn_side = 0.0  # the sign of the heading error the current turn set out to close
-        # operator_future: a turn ends once the error left is what the robot still turns while it
-        # stops turning, or where it overshoots (see ``_turn_done``).
+        # operator_future: a turn also ends where it overshoots (``replay_turn_done``).
         self.end_turn_on_overshoot = False
         self.noise = 0.0
         self.busy_until = -1.0  # hesitating or pausing until this time
@@ -304,8 +303,7 @@ class _Driver:
     def _turn_done(self, error: float) -> bool:
         """For the noise-free replay only (``replay_turn_done``); the recording never ends a
         turn early."""
-        return self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side,
-                                                               self.sim.velocity[2], self.style)
+        return self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side)
 
     def away_from_areas(self, x: float, y: float, clear: float) -> bool:
         """Whether (x, y) is more than ``clear`` m outside every area's rim (out in a hall)."""

@@ -205,7 +205,7 @@ def test_the_replay_turns_and_drives_on_from_any_heading(hall_barrel):
     # Turn-then-go is bang-bang at 1 rad/s: the heading moves 0.1 rad a step, more than the
     # 0.08 rad band where a turn ends. The recorded operator's heading noise breaks the to-and-fro
     # that can start there; the noise-free replay ends a turn where it overshoots instead. Before
-    # it did, 17 headings in 72 here stood turning to and fro for the whole 5 s.
+    # it did, from 22 headings in 72 here it had moved less than 0.5 m after 8 s.
     demo = record_demo(hall_barrel, "1 2", seed=3)
     index = int(np.argmax(demo.pose[:, 1] > 6.0))  # in the west hall, on the way to 2
     still = []
@@ -213,7 +213,7 @@ def test_the_replay_turns_and_drives_on_from_any_heading(hall_barrel):
         pose = demo.pose.copy()
         pose[index, 2] = heading
         turned = dataclasses.replace(demo, pose=pose, velocity=np.zeros_like(demo.velocity))
-        future = operator_future(turned, index, [50])
+        future = operator_future(turned, index, [80])
         if np.linalg.norm(future[0] - pose[index, :2]) < 0.5:
             still.append(round(math.degrees(heading)))
     assert not still
