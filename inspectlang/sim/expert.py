@@ -93,6 +93,13 @@ class Expert:
             index += int(np.argmin((window[:, 0] - x) ** 2 + (window[:, 1] - y) ** 2))
             aim = path[min(len(path) - 1, index + ahead_cells)]
             error = math.remainder(math.atan2(aim[1] - y, aim[0] - x) - theta, math.tau)
+            # Known: without the operator's heading noise a turn here can step over the turn_off
+            # band and swing to and fro for good (from 17 headings of 72 on open floor the label
+            # stands still for 5 s); operator_future ends such a turn where it overshoots
+            # (operator.replay_turn_done). The shipped prior learnt from these labels, and
+            # correcting them in the tour's fine-tuning alone completed fewer runs, so they stay
+            # until a prior is retrained on corrected labels (docs/benchmarks.md, seventeenth
+            # session).
             if turning and abs(error) < style.turn_off:
                 turning = False
             elif not turning and abs(error) > style.turn_on:
