@@ -190,10 +190,10 @@ def replay_turn_done(error: float, side: float) -> bool:
     At the full turn rate the heading moves 0.1 rad a step, more than the ``turn_off`` band is
     wide, so a turn can step over the band and swing back, to and fro on the spot. The recorded
     operator's heading noise breaks that swing; a replay without noise could swing for good, and
-    from a quarter of the headings in a test hall it had barely moved after 8 s. Ending the turn
-    where it overshoots keeps the rest of turn-then-go as it is, braking overshoot and all, and
-    is the closest of the replays tried to the recordings (docs/benchmarks.md, seventeenth
-    session).
+    from almost a third of the headings in a test hall it had barely moved after 8 s. Ending
+    the turn where it overshoots keeps the rest of turn-then-go as it is, braking overshoot and
+    all, and is the closest of the replays tried to the recordings (docs/benchmarks.md,
+    seventeenth session).
     """
     return error * side < 0
 
