@@ -123,7 +123,7 @@ def _shared_training(s) -> str:
     prior = (f" It started from the pretrained prior <code>{html.escape(shared['prior'])}</code>, "
              "itself trained on layouts generated from the training rigs (simulator data)."
              if shared.get("prior") else "")
-    if shared.get("prior") and shared.get("kept_prior"):
+    if shared.get("kept_prior"):  # 0 without a prior
         prior += (f" {shared['kept_prior']:.0%} of the weights written are the prior's and the "
                   "rest the fine-tuned ones (WiSE-FT, <code>train --keep-prior</code>: fine-tuned "
                   "alone, the models completed fewer runs on held-out decks, as "

@@ -375,7 +375,7 @@ def _one_line(name: str, s: dict[str, Any]) -> str:
                     f"{pairs['generated'] + pairs['dagger']} simulator-generated"
                     + (f", fine-tuned from {shared['prior']}" if shared.get("prior") else "")
                     + (f" and {shared['kept_prior']:.0%} of its weights kept"
-                       if shared.get("prior") and shared.get("kept_prior") else ""))
+                       if shared.get("kept_prior") else ""))  # 0 without a prior
         return f"{plural(len(s['transitions']), 'behaviour model')} in {s['seconds']} s"
     if name == "run":
         return " / ".join(f"{c}: {'completed' if s[c]['completed'] else 'failed'}, "

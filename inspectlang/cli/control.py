@@ -249,7 +249,7 @@ def shared_report_line(shared, served: int) -> str:
         note = f" (yours; the prior it started from, {shared.prior}, is simulator data)"
     else:
         note = " (your demonstrations only)"
-    if shared.prior and shared.kept_prior:
+    if shared.kept_prior:  # 0 without a prior
         note += f", {shared.kept_prior:.0%} of the weights written the prior's"
     return (f"shared model: {sum(shared.pairs.values())} pairs: {sources}{note}{held}, "
             f"{shared.seconds:.1f} s -> {shared.model}, serving {plural(served, 'transition')}")

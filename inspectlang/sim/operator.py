@@ -292,18 +292,15 @@ class _Driver:
             return Action.IDLE
         aim = follower.aim((x, y), style.lookahead)
         error = wrap_angle(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
-        if self.turning and (abs(error) < style.turn_off or self._turn_done(error)):
+        # Only the noise-free replay ends a turn where it overshoots; the recording never does.
+        overshot = self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side)
+        if self.turning and (abs(error) < style.turn_off or overshot):
             self.turning = False
         elif not self.turning and abs(error) > style.turn_on:
             self.turning, self.turn_side = True, math.copysign(1.0, error)
         if self.turning:
             return Action.LEFT if error > 0 else Action.RIGHT
         return Action.FORWARD
-
-    def _turn_done(self, error: float) -> bool:
-        """For the noise-free replay only (``replay_turn_done``); the recording never ends a
-        turn early."""
-        return self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side)
 
     def away_from_areas(self, x: float, y: float, clear: float) -> bool:
         """Whether (x, y) is more than ``clear`` m outside every area's rim (out in a hall)."""
