@@ -77,6 +77,14 @@ models: $(STAMP)
 		build/prior-shift24/shared-prior.pt -o build/prior-shift
 	$(VENV)/bin/inspectlang models --shared --average build/prior-shift/shared-prior.pt shipped \
 		--crop-shift 1.6
+	# One continuation, seed 25, on the expert's corrected labels (a replayed turn ends where it
+	# overshoots, sim/expert.py), averaged with the prior it started from (docs/benchmarks.md,
+	# eighteenth session). The steps above labelled with the expert before that fix, so running
+	# the whole chain again today does not give the shipped prior byte for byte.
+	$(VENV)/bin/inspectlang models --shared --start-from shipped --layouts 40 --scatter 10 \
+		--dagger-rounds 2 --dagger-episodes 120 --dagger-contacts 5 --epochs 4 --seed 25 --clearance 5 \
+		--counterfactuals 0.5 -o build/prior-fix25
+	$(VENV)/bin/inspectlang models --shared --average build/prior-fix25/shared-prior.pt shipped
 
 bench: $(STAMP)
 	$(VENV)/bin/inspectlang tour -q  # bench_mppi reads the tour's library (cached: under a second)

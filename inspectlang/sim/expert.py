@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from inspectlang.sim.operator import GRID, OperatorStyle, Planner, _resample
+from inspectlang.sim.operator import GRID, OperatorStyle, Planner, _resample, replay_turn_done
 from inspectlang.sim.physics import (ACCELERATION, CONTROL_DT, MAX_SPEED, MAX_TURN,
                                      TURN_ACCELERATION)
 from inspectlang.sim.rig import Rig
@@ -72,8 +72,8 @@ class Expert:
 
         The operator's own turn-then-go (``operator._Driver.choose`` without its noise and
         hesitations: turn in place while the point ``lookahead`` ahead on the path is more than
-        ``turn_on`` off the heading, until under ``turn_off``; else drive forward), on the
-        robot's acceleration-limited model (``sim.physics``), at the control rate.
+        ``turn_on`` off the heading, until under ``turn_off`` or overshot; else drive forward),
+        on the robot's acceleration-limited model (``sim.physics``), at the control rate.
         """
         x, y, theta = (float(v) for v in pose[:3])
         path = self.path((x, y))
@@ -85,7 +85,7 @@ class Expert:
         w = float(velocity[2])
         dv, dw = ACCELERATION * CONTROL_DT, TURN_ACCELERATION * CONTROL_DT
         ahead_cells = int(round(style.lookahead / GRID))
-        index, turning = 0, False
+        index, turning, side = 0, False, 0.0
         out = np.empty((int(steps.max()) + 1, 2))
         out[0] = x, y
         for k in range(1, len(out)):
@@ -93,17 +93,13 @@ class Expert:
             index += int(np.argmin((window[:, 0] - x) ** 2 + (window[:, 1] - y) ** 2))
             aim = path[min(len(path) - 1, index + ahead_cells)]
             error = math.remainder(math.atan2(aim[1] - y, aim[0] - x) - theta, math.tau)
-            # Known: without the operator's heading noise a turn here can step over the turn_off
-            # band and swing to and fro for good (from 17 headings of 72 on open floor the label
-            # stands still for 5 s); operator_future ends such a turn where it overshoots
-            # (operator.replay_turn_done). The shipped prior learnt from these labels, and
-            # correcting them in the tour's fine-tuning alone completed fewer runs, so they stay
-            # until a prior is retrained on corrected labels (docs/benchmarks.md, seventeenth
-            # session).
-            if turning and abs(error) < style.turn_off:
+            # Without the operator's heading noise a turn can step over the turn_off band and
+            # swing to and fro for good (from 17 headings of 72 on open floor the label stood
+            # still for 5 s), so, like operator_future, a turn also ends where it overshoots.
+            if turning and (abs(error) < style.turn_off or replay_turn_done(error, side)):
                 turning = False
             elif not turning and abs(error) > style.turn_on:
-                turning = True
+                turning, side = True, math.copysign(1.0, error)
             if index >= len(path) - 1 and math.hypot(path[-1, 0] - x, path[-1, 1] - y) < 0.15:
                 command = (0.0, 0.0)  # at the end of the path: the goal
             elif turning:

@@ -46,3 +46,17 @@ def test_the_same_question_gets_the_same_answer():
     a = Expert(rig, rig.goal_position("2")).future((2.6, 4.0, 1.0), (0.2, 0.3, 0.1), [10, 50])
     b = Expert(rig, rig.goal_position("2")).future((2.6, 4.0, 1.0), (0.2, 0.3, 0.1), [10, 50])
     assert np.array_equal(a, b)
+
+
+def test_from_any_heading_the_label_gets_going_within_five_seconds():
+    # Without the operator's heading noise, turn-then-go could step over its turn_off band and
+    # swing to and fro on the spot for good; before the expert ended a turn where it overshoots,
+    # the 5 s label here stood still from 17 headings of 72: DAgger taught standing still.
+    rig = Rig.load("default")
+    expert = Expert(rig, rig.goal_position("2"))
+    still = []
+    for heading in np.linspace(-math.pi, math.pi, 72, endpoint=False):
+        future = expert.future((2.5, 5.0, heading), (0.0, 0.0, 0.0), [50])
+        if np.linalg.norm(future[0] - (2.5, 5.0)) < 0.5:
+            still.append(round(math.degrees(heading)))
+    assert not still
