@@ -3,8 +3,10 @@
 import math
 
 import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from inspectlang.sim.expert import Expert
+from inspectlang.sim.expert import Expert, expert_for
 from inspectlang.sim.operator import Planner
 from inspectlang.sim.rig import Obstacle, Rig
 
@@ -60,3 +62,23 @@ def test_from_any_heading_the_label_gets_going_within_five_seconds():
         if np.linalg.norm(future[0] - (2.5, 5.0)) < 0.5:
             still.append(round(math.degrees(heading)))
     assert not still
+
+
+@settings(max_examples=150, deadline=None)
+@given(rig_name=st.sampled_from(["default", "heldout_clutter", "hard_weave"]),
+       goal=st.sampled_from(["1", "2", "3", "4"]),
+       where=st.tuples(st.floats(0.02, 0.98), st.floats(0.02, 0.98)),
+       heading=st.floats(-math.pi, math.pi), speed=st.floats(0.0, 1.0), turn=st.floats(-1.0, 1.0))
+def test_from_any_state_on_clear_floor_away_from_the_goal_the_label_moves(rig_name, goal, where,
+                                                                           heading, speed, turn):
+    # The same on any deck, from any pose and velocity: a 5 s label that stands still would teach
+    # the model to hesitate. With the swinging replay, 356 of 1,547 such states stood still.
+    rig = Rig.load(rig_name)
+    target = rig.goal_position(goal)
+    xy = (where[0] * rig.width, where[1] * rig.height)
+    expert = expert_for(rig, tuple(target))
+    if not expert.reachable_from(xy) or math.dist(xy, target) < 3.0:
+        return
+    velocity = (speed * math.cos(heading), speed * math.sin(heading), turn)
+    future = expert.future((*xy, heading), velocity, [50])
+    assert np.linalg.norm(future[0] - xy) > 0.5
