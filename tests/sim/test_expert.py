@@ -3,7 +3,7 @@
 import math
 
 import numpy as np
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
 from inspectlang.sim.expert import Expert, expert_for
@@ -72,13 +72,13 @@ def test_from_any_heading_the_label_gets_going_within_five_seconds():
 def test_from_any_state_on_clear_floor_away_from_the_goal_the_label_moves(rig_name, goal, where,
                                                                            heading, speed, turn):
     # The same on any deck, from any pose and velocity: a 5 s label that stands still would teach
-    # the model to hesitate. With the swinging replay, 356 of 1,547 such states stood still.
+    # the model to hesitate. With the swinging replay, 356 of 1,547 such states on four decks stood
+    # still.
     rig = Rig.load(rig_name)
     target = rig.goal_position(goal)
     xy = (where[0] * rig.width, where[1] * rig.height)
     expert = expert_for(rig, tuple(target))
-    if not expert.reachable_from(xy) or math.dist(xy, target) < 3.0:
-        return
+    assume(expert.reachable_from(xy) and math.dist(xy, target) >= 3.0)
     velocity = (speed * math.cos(heading), speed * math.sin(heading), turn)
     future = expert.future((*xy, heading), velocity, [50])
     assert np.linalg.norm(future[0] - xy) > 0.5
