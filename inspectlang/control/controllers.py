@@ -417,8 +417,10 @@ class MPPIController(Controller):
                             MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
         self.config = replace(config, standstill=STRICT_STANDSTILL) if strict else config
         self.planner = MPPI(self.config, seed)
-        self.kind = ("mpc" if avoid else "mpc-strict" if strict else "mpc-raw") \
-            if model is not None else "proportional-mppi"
+        if model is None:
+            self.kind = "proportional-mppi"
+        else:
+            self.kind = "mpc" if avoid else ("mpc-strict" if strict else "mpc-raw")
         # The planner reads only the distance field round the robot, which it slices from the
         # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.

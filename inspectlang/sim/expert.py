@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from inspectlang.sim.operator import GRID, OperatorStyle, Planner, _resample, replay_turn_done
+from inspectlang.sim.operator import GRID, OperatorStyle, Planner, _resample, next_turn
 from inspectlang.sim.physics import (ACCELERATION, CONTROL_DT, MAX_SPEED, MAX_TURN,
                                      TURN_ACCELERATION)
 from inspectlang.sim.rig import Rig
@@ -93,13 +93,10 @@ class Expert:
             index += int(np.argmin((window[:, 0] - x) ** 2 + (window[:, 1] - y) ** 2))
             aim = path[min(len(path) - 1, index + ahead_cells)]
             error = math.remainder(math.atan2(aim[1] - y, aim[0] - x) - theta, math.tau)
-            # Without the operator's heading noise a turn can step over the turn_off band and
-            # swing to and fro for good (from 17 headings of 72 on open floor the label stood
-            # still for 5 s), so, like operator_future, a turn also ends where it overshoots.
-            if turning and (abs(error) < style.turn_off or replay_turn_done(error, side)):
-                turning = False
-            elif not turning and abs(error) > style.turn_on:
-                turning, side = True, math.copysign(1.0, error)
+            # A replay, like operator_future: without the operator's heading noise a turn that
+            # did not end where it overshoots could swing to and fro for good (from 17 headings
+            # of 72 on open floor the 5 s label stood still).
+            turning, side = next_turn(turning, side, error, style, replay=True)
             if index >= len(path) - 1 and math.hypot(path[-1, 0] - x, path[-1, 1] - y) < 0.15:
                 command = (0.0, 0.0)  # at the end of the path: the goal
             elif turning:

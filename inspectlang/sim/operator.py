@@ -131,7 +131,7 @@ def operator_future(demo: Demonstration, index: int, steps: Sequence[int], rig: 
     driver = _Driver(rig or demo.rig, goals, 0, keep_left, style, tuple(demo.pose[index]),
                      tuple(demo.velocity[index]))
     driver.stop_after = max(steps)
-    driver.end_turn_on_overshoot = True
+    driver.replay = True
     try:
         driver.wait(_pause_left(demo, index, previous, style))
         for goal in goals:
@@ -182,20 +182,26 @@ def _steady(recorded: dict) -> OperatorStyle:
     return replace(style, heading_noise=0.0, hesitation_rate=0.0, pause=(pause, pause))
 
 
-def replay_turn_done(error: float, side: float) -> bool:
-    """Whether a noise-free replay of turn-then-go ends the turn it is in short of ``turn_off``:
-    where the heading error (``error``, rad) has changed sign from ``side``, the sign it had when
-    the turn began.
+def next_turn(turning: bool, side: float, error: float, style: OperatorStyle,
+              replay: bool = False) -> tuple[bool, float]:
+    """Turn-then-go's hysteresis, one step: (turning, side) after a heading error of ``error``
+    rad. A turn starts over ``turn_on`` and ends under ``turn_off``; ``side`` is the sign of the
+    error the turn set out to close.
 
-    At the full turn rate the heading moves 0.1 rad a step, more than the ``turn_off`` band is
-    wide, so a turn can step over the band and swing back, to and fro on the spot. The recorded
-    operator's heading noise breaks that swing; a replay without noise could swing for good, and
-    from almost a third of the headings in a test hall it had barely moved after 8 s. Ending
-    the turn where it overshoots keeps the rest of turn-then-go as it is, braking overshoot and
-    all, and is the closest of the replays tried to the recordings (docs/benchmarks.md,
-    seventeenth session).
+    With ``replay`` (a noise-free replay: ``operator_future``, ``Expert``) a turn also ends where
+    the error has changed sign from ``side``. At the full turn rate the heading moves 0.1 rad a
+    step, more than the ``turn_off`` band is wide, so a turn can step over the band and swing
+    back, to and fro on the spot. The recorded operator's heading noise breaks that swing; a
+    replay without noise could swing for good, and from almost a third of the headings in a
+    test hall it had barely moved after 8 s. Ending the turn where it overshoots keeps the rest
+    of turn-then-go as it is, braking overshoot and all, and is the closest of the replays tried
+    to the recordings (docs/benchmarks.md, seventeenth session). Recordings never use it.
     """
-    return error * side < 0
+    if turning and (abs(error) < style.turn_off or (replay and error * side < 0)):
+        return False, side
+    if not turning and abs(error) > style.turn_on:
+        return True, math.copysign(1.0, error)
+    return turning, side
 
 
 class _Horizon(Exception):
@@ -217,8 +223,7 @@ class _Driver:
         self.arrivals: list[tuple[str, float]] = []
         self.turning = False
         self.turn_side = 0.0  # the sign of the heading error the current turn set out to close
-        # operator_future: a turn also ends where it overshoots (``replay_turn_done``).
-        self.end_turn_on_overshoot = False
+        self.replay = False  # operator_future: a turn also ends where it overshoots (next_turn)
         self.noise = 0.0
         self.busy_until = -1.0  # hesitating or pausing until this time
         self.stop_after: int | None = None  # operator_future: steps to drive, then stop
@@ -292,12 +297,8 @@ class _Driver:
             return Action.IDLE
         aim = follower.aim((x, y), style.lookahead)
         error = wrap_angle(math.atan2(aim[1] - y, aim[0] - x) - theta + self.noise)
-        # Only the noise-free replay ends a turn where it overshoots; the recording never does.
-        overshot = self.end_turn_on_overshoot and replay_turn_done(error, self.turn_side)
-        if self.turning and (abs(error) < style.turn_off or overshot):
-            self.turning = False
-        elif not self.turning and abs(error) > style.turn_on:
-            self.turning, self.turn_side = True, math.copysign(1.0, error)
+        self.turning, self.turn_side = next_turn(self.turning, self.turn_side, error, style,
+                                                 self.replay)
         if self.turning:
             return Action.LEFT if error > 0 else Action.RIGHT
         return Action.FORWARD
