@@ -36,13 +36,14 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # clearance constraint (what the learned path adds on top of it).
 # mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
 # mpc-raw: the same planner following the models alone; mpc-strict: mpc-raw that also follows a
-# predicted standstill instead of driving at the goal; mpc-veto: pure pursuit of the models
-# with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the models
-# alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
+# predicted standstill instead of driving at the goal; mpc-probe: mpc-raw that asks the models
+# the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure pursuit of
+# the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the
+# models alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
 # planner driving straight at the goal with the obstacle term.
-CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw", "proportional",
-                    "proportional-clear", "proportional-mppi")
-MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw")
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
+                    "proportional", "proportional-clear", "proportional-mppi")
+MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw")
 
 
 class ControllerFault(RuntimeFault):
@@ -151,7 +152,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     ``controller`` is "mpc" (behaviour models where the library has them,
     the proportional controller elsewhere), "mpc-raw" (the same without the
     clearance constraint: the ablation), "mpc-strict" (mpc-raw following a predicted
-    standstill too, not driving at the goal), "proportional" (the baseline
+    standstill too, not driving at the goal), "mpc-probe" (mpc-raw asking the models the way
+    out of a predicted standstill), "proportional" (the baseline
     everywhere), "proportional-clear" (the baseline with the clearance
     constraint) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
@@ -323,11 +325,12 @@ class Runner(Walker):
             raise ValueError(f"unknown controller kind {self.controller!r}")
         seed = (int(self.seed), len(self.events))  # the planner's draws: per stage, reproducible
         has_model = spec is not None and spec.model is not None
-        if self.controller in ("mpc", "mpc-raw", "mpc-strict") and has_model:
+        if self.controller in ("mpc", "mpc-raw", "mpc-strict", "mpc-probe") and has_model:
             from inspectlang.control.controllers import MPPIController
 
             made = MPPIController(target, self.model(transition), avoid=self.controller == "mpc",
-                                  seed=seed, strict=self.controller == "mpc-strict")
+                                  seed=seed, strict=self.controller == "mpc-strict",
+                                  probe=self.controller == "mpc-probe")
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
             from inspectlang.control.controllers import MPCController

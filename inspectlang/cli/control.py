@@ -7,13 +7,15 @@ import sys
 from inspectlang.parallel import add_options
 
 # Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
-CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw", "proportional",
-                      "proportional-clear", "proportional-mppi")
+CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
+                      "proportional", "proportional-clear", "proportional-mppi")
 CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour models' predicted "
                    "path, with the crop's obstacles in its cost (default); mpc-raw: the same "
                    "planner following the models alone, no obstacle term; mpc-strict: mpc-raw that "
                    "also stands still where the models predict standing still, instead of "
-                   "driving at the goal; mpc-veto: pure pursuit "
+                   "driving at the goal; mpc-probe: mpc-raw that, where the models predict standing "
+                   "still, asks them which way they would go had the robot faced elsewhere, and "
+                   "goes that way; mpc-veto: pure pursuit "
                    "of the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: "
                    "pure pursuit of the models alone; proportional: the baseline, straight at "
                    "the goal; proportional-clear: the baseline with the veto; proportional-mppi: "

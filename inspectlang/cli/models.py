@@ -149,10 +149,14 @@ def _shared_prior(args, out: Path) -> int:
         from inspectlang.control.shared import load_prior
 
         start = load_prior(args.start_from)
-    # The chain of commands that made the starting model, read before training replaces it.
-    earlier = (start.training.get("command", "") + " && ") if start is not None else ""
+    # The starting model's provenance, read before training replaces its record.
+    ancestry = None
+    if start is not None:
+        from inspectlang.control.shared import lineage
+
+        ancestry = lineage([start])
     model, report = train_prior(config, progress=not args.quiet, start=start)
-    model.training["command"] = earlier + (
+    model.training["command"] = (
         f"inspectlang models --shared --layouts {args.layouts} --dagger-rounds {args.dagger_rounds} "
         f"--dagger-episodes {args.dagger_episodes} --epochs {config.epochs} --seed {args.seed}"
         + (f" --scatter {args.scatter}" if args.scatter != 6 else "")
@@ -167,7 +171,9 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --crop-shift {args.crop_shift:g}" if args.crop_shift is not None else "")
         + (f" --counterfactuals {args.counterfactuals:g}" if args.counterfactuals else "")
         + (" --counterfactual-pick largest" if args.counterfactual_pick == "largest" else "")
-        + (" --start-from PREVIOUS" if start is not None else ""))
+        + (f" --start-from {args.start_from}" if start is not None else ""))
+    if ancestry is not None:
+        model.training["parents"], model.training["lineage"] = ancestry
     path = out / PRIOR_FILE
     model.save(path)
     error = report.val_error_m or {}
@@ -183,12 +189,10 @@ def _average(sources: list[str], path: Path, shift: float | None = None) -> int:
     from inspectlang.control.shared import average_models, load_prior, with_crop_shift
 
     models = [load_prior(source) for source in sources]  # read all before writing over one
-    commands = [m.training.get("command", source) for m, source in zip(models, sources)]
     if shift is not None:
         models = [with_crop_shift(m, shift) for m in models]
-    model = average_models(models, sources)
-    model.training["command"] = " + ".join(f"({command})" for command in commands) + \
-        " && inspectlang models --shared --average " + " ".join(sources) + \
+    model = average_models(models, sources)  # records each parent's provenance
+    model.training["command"] = "inspectlang models --shared --average " + " ".join(sources) + \
         (f" --crop-shift {shift:g}" if shift is not None else "")
     model.save(path)
     print(f"wrote {path} (the weight average of {len(models)} models)")

@@ -340,6 +340,60 @@ class HypothesisChoice:
         return paths[best]
 
 
+# The headings, relative to the robot's own, at which ``HeadingProbe`` asks the model: every
+# 30 degrees round but the one it faces.
+PROBE_TURNS = np.radians(np.arange(30, 360, 30))
+# The probed heading followed last is kept while its path gets within this many metres as near
+# the goal as the best one's: the way round the left of a crate and the way round its right
+# are often about as good, and flipping between them drives at the crate.
+PROBE_HYSTERESIS = 0.5
+# A reference ending nearer the robot than this (m) says "stand still" (``MPPIConfig.standstill``).
+PROBE_BELOW = 0.5
+PROBE_MEMORY = 2.0  # s: a heading probed longer ago than this is forgotten
+
+
+class HeadingProbe:
+    """The way out of a predicted standstill, asked of the model itself.
+
+    A robot-centred model that predicts standing still in front of an obstacle has most often
+    averaged going round it one way and the other. Had the robot faced either way round, the
+    same model would say which: so it is asked with the crop turned to each of ``PROBE_TURNS``,
+    and the path whose end comes nearest the goal is followed, delayed by the time the robot
+    needs to turn to it. No obstacle information but the model's own: the crop is what the
+    model reads anyway, turned.
+    """
+
+    def __init__(self, turns=PROBE_TURNS, hysteresis: float = PROBE_HYSTERESIS):
+        self.turns = np.asarray(turns, dtype=np.float64)
+        self.hysteresis = hysteresis
+        self.heading: float | None = None  # world heading of the path followed last
+        self.time = -math.inf  # when it was probed
+
+    def path(self, model, observation: Observation, goal, moving: float
+             ) -> tuple[np.ndarray, float] | None:
+        """(the path (H, 2, world) to follow, the turn in radians to face it), or None when no
+        probed heading's path moves at least ``moving`` metres and ends nearer the goal."""
+        from inspectlang.control.ego import predict_world_facing
+
+        pose = np.asarray(observation.pose, dtype=np.float64)
+        headings = pose[2] + self.turns
+        paths = predict_world_facing(model, observation.scene, pose, observation.velocity, goal,
+                                     headings)
+        ends = paths[:, -1]
+        gain = math.dist(pose[:2], goal) - np.linalg.norm(ends - np.asarray(goal, float), axis=1)
+        gain[np.linalg.norm(ends - pose[:2], axis=1) < moving] = -np.inf
+        best = int(np.argmax(gain))
+        if not gain[best] > 0:
+            self.heading = None
+            return None
+        if self.heading is not None and observation.time - self.time <= PROBE_MEMORY:
+            kept = int(np.argmin(np.abs(np.angle(np.exp(1j * (headings - self.heading))))))
+            if gain[kept] >= gain[best] - self.hysteresis:
+                best = kept
+        self.heading, self.time = float(headings[best]), observation.time
+        return paths[best], float(wrap_angle(self.turns[best]))
+
+
 def predict_points(model, observation: Observation, goal, choice: HypothesisChoice | None = None
                    ) -> np.ndarray:
     """The model's predicted positions (H, 2), world frame, from what the robot observes now.
@@ -405,12 +459,14 @@ class MPPIController(Controller):
     needs_crop = True
 
     def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None,
-                 strict: bool = False):
+                 strict: bool = False, probe: bool = False):
         super().__init__(target)
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
         if strict and (avoid or model is None):
             raise ValueError("strict is the models alone: it needs a model and avoid=False")
+        if probe and (model is None or model.spec.frame != "robot"):
+            raise ValueError("probe asks a robot-centred model: it needs one")
         self.model = model
         self.avoid = avoid
         config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
@@ -421,6 +477,9 @@ class MPPIController(Controller):
             self.kind = "proportional-mppi"
         else:
             self.kind = "mpc" if avoid else ("mpc-strict" if strict else "mpc-raw")
+        self.probe = HeadingProbe() if probe else None
+        if probe and not avoid and not strict:
+            self.kind = "mpc-probe"
         # The planner reads only the distance field round the robot, which it slices from the
         # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.
@@ -446,6 +505,8 @@ class MPPIController(Controller):
             if not self._recovering(pose, observation.time):
                 reference = reference_path(pose, self.predicted, horizons, self.config.horizon,
                                            self.config.dt)
+                if self.probe is not None:
+                    reference = self._probed(observation, pose, goal, reference)
         field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
@@ -456,6 +517,23 @@ class MPPIController(Controller):
         ahead = min(len(plan) - 1, max(0, int(round(1.0 / self.config.dt)) - 1))
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
+
+    def _probed(self, observation: Observation, pose, goal, reference: np.ndarray) -> np.ndarray:
+        """``reference``, or where it says "stand still" away from the goal, the path the model
+        predicts for a heading the robot could turn to (``HeadingProbe``), delayed by the turn."""
+        cfg = self.config
+        if (math.dist(reference[-1], pose[:2]) >= PROBE_BELOW
+                or math.dist(pose[:2], goal) <= cfg.capture * self.target.radius):
+            return reference
+        found = self.probe.path(self.model, observation, goal, PROBE_BELOW)
+        if found is None:
+            return reference
+        path, turn = found
+        delay = abs(turn) / MAX_TURN / CONTROL_DT  # control steps spent turning to face it
+        from inspectlang.control.mppi import reference_path
+
+        return reference_path(pose, path, np.asarray(self.model.spec.horizons) + delay,
+                              cfg.horizon, cfg.dt)
 
     def _predict(self, observation: Observation, goal) -> np.ndarray:
         """Refresh ``predicted`` every ``predict_every``-th step; the horizons (control steps from

@@ -147,6 +147,21 @@ def predict_world_hypotheses(model, scene, pose, velocity, goal) -> tuple[np.nda
     return np.asarray(pose[:2]) + to_world(offsets, float(pose[2])), probabilities
 
 
+def predict_world_facing(model, scene, pose, velocity, goal, headings) -> np.ndarray:
+    """What a robot-centred model predicts (K, H, 2 world positions) had the robot at ``pose``
+    faced each of ``headings`` (K,) instead: its crop turned with it, the goal and velocity
+    read in the turned frame (with several hypotheses, each heading's most probable path)."""
+    headings = np.asarray(headings, dtype=np.float64)
+    poses = np.column_stack([np.full(len(headings), float(pose[0])),
+                             np.full(len(headings), float(pose[1])), headings])
+    crops = EgoView.of(model.spec).crops(scene, poses).astype(np.float32) / 255.0
+    states = ego_features(poses, np.broadcast_to(np.asarray(velocity, np.float64), (len(poses), 3)), goal)
+    offsets = model.predict(crops, states)  # (K, H, 2) ahead/left of each turned robot
+    c, s = np.cos(headings)[:, None], np.sin(headings)[:, None]
+    ahead, left = offsets[..., 0], offsets[..., 1]
+    return np.asarray(pose[:2], np.float64) + np.stack([c * ahead - s * left, s * ahead + c * left], -1)
+
+
 def _ego_input(model, scene, pose, velocity, goal):
     crop = EgoView.of(model.spec).crops(scene, [pose])
     return crop[0].astype(np.float32) / 255.0, ego_feature_row(pose, velocity, goal)

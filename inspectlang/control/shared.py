@@ -23,6 +23,8 @@ the last finished stage. Its JSON lists the pairs from each source.
 from __future__ import annotations
 
 import copy
+import hashlib
+import json
 import math
 import time
 from dataclasses import dataclass, replace
@@ -790,8 +792,58 @@ def average_models(models: list[BehaviourModel], sources: list[str]) -> Behaviou
                          hint="average only models continued from one prior (--start-from)")
     out = copy.deepcopy(first)
     out.net.load_state_dict(_weighted_mean([m.net.state_dict() for m in models], [1] * len(models)))
-    out.training = {"averaged": [{**m.training, "source": src} for m, src in zip(models, sources)]}
+    parents, ancestors = lineage(models)
+    out.training = {"averaged": [{"source": src, "record": rid} for src, rid in zip(sources, parents)],
+                    "parents": parents, "lineage": ancestors}
     return out
+
+
+# --- provenance: every ancestor recorded once --------------------------------------------------
+#
+# A prior's JSON says how it was made: its own step (``command``, the stage's figures), the
+# records of the models it was made from (``parents``, by record id), and every ancestor's
+# record once (``lineage``, by id). Nesting each parent's whole record instead doubled the file
+# whenever a model was averaged with one of its own ancestors.
+
+
+def record_id(record: dict) -> str:
+    """A training record's identity: 16 hex digits of the sha256 of its canonical JSON."""
+    text = json.dumps(record, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def lineage(models: list[BehaviourModel]) -> tuple[list[str], dict[str, dict]]:
+    """(the record ids of ``models``, every record of them and their ancestors by id): the
+    provenance of a model made from ``models``."""
+    ancestors: dict[str, dict] = {}
+    parents = []
+    for model in models:
+        record = own_record(model.training, ancestors)
+        parents.append(record_id(record))
+        ancestors[parents[-1]] = record
+    return parents, ancestors
+
+
+def own_record(training: dict, ancestors: dict[str, dict]) -> dict:
+    """``training`` without its ancestors, which are added to ``ancestors`` by id, nor where it
+    was loaded from (``load_prior``'s ``source``, which the child records).
+
+    Reads the nested form that priors written before the lineage had: ``averaged`` holding each
+    parent's whole record, and a ``command`` holding the whole chain, of which an averaged
+    record keeps only its own step (its parents' records carry theirs)."""
+    record = {key: value for key, value in training.items() if key not in ("lineage", "source")}
+    ancestors.update(training.get("lineage", {}))
+    averaged = record.get("averaged")
+    if isinstance(averaged, list) and any(isinstance(e, dict) and "record" not in e for e in averaged):
+        entries = []
+        for entry in averaged:
+            parent = own_record(entry, ancestors)
+            ancestors[record_id(parent)] = parent
+            entries.append({"source": entry.get("source"), "record": record_id(parent)})
+        record["averaged"], record["parents"] = entries, [e["record"] for e in entries]
+        if isinstance(record.get("command"), str):
+            record["command"] = record["command"].rsplit(" && ", 1)[-1]
+    return record
 
 
 def train_prior(config, progress: bool = True, start: BehaviourModel | None = None

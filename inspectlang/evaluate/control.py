@@ -20,8 +20,8 @@ import numpy as np
 from inspectlang.evaluate.jobs import run_jobs
 
 CONTROLLERS = ("mpc", "mpc-raw", "proportional")  # the default set
-ORDER = ("mpc", "mpc-raw", "mpc-strict", "mpc-veto", "pursuit-raw", "proportional",
-         "proportional-clear", "proportional-mppi", "operator")  # how tables list them
+ORDER = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
+         "proportional", "proportional-clear", "proportional-mppi", "operator")  # how tables list them
 OPERATOR = "operator"  # the scripted operator driving the dry run's goals: the reference row
 DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)
 START_OFFSET = 0.5  # m: how far from the rig's start a jittered run may begin (inside area 1)

@@ -153,7 +153,7 @@ def test_models_continues_a_prior_on_a_shifted_crop(tmp_path):
                  "-o", str(tmp_path)]) == 0
     meta = json.loads((tmp_path / "shared-prior.json").read_text())
     assert meta["spec"]["crop_shift"] == CELL
-    assert meta["training"]["command"].endswith("--crop-shift 1.6 --start-from PREVIOUS")
+    assert meta["training"]["command"].endswith("--crop-shift 1.6 --start-from shipped")
 
 
 def test_average_moves_every_model_onto_the_crop_shift_asked_for_first(tmp_path, capsys):

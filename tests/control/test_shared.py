@@ -237,6 +237,47 @@ def test_models_average_writes_the_weight_average_of_shared_models(tmp_path, cap
     assert "at least two models" in capsys.readouterr().err
 
 
+def test_a_models_provenance_records_every_ancestor_once_by_id():
+    import copy
+
+    from inspectlang.control.shared import average_models, lineage, load_prior, own_record, record_id
+
+    root = load_prior("shipped")
+    root.training = {"command": "inspectlang models --shared --seed 0", "seconds": 1.0}
+    child = copy.deepcopy(root)
+    parents, ancestors = lineage([root])
+    child.training = {"command": "inspectlang models --shared --seed 1 --start-from root",
+                      "parents": parents, "lineage": ancestors}
+    first = average_models([child, root], ["child", "root"])
+    second = average_models([first, child], ["first", "child"])
+    ids = {name: record_id(own_record(m.training, {})) for name, m in
+           (("root", root), ("child", child), ("first", first))}
+    assert second.training["parents"] == [ids["first"], ids["child"]]
+    assert set(second.training["lineage"]) == set(ids.values())  # root once, though met thrice
+    assert second.training["lineage"][ids["child"]]["parents"] == [ids["root"]]
+    # Averaging with an ancestor again adds one record, where nesting doubled the file.
+    third = average_models([second, first], ["second", "first"])
+    assert len(json.dumps(third.training)) < len(json.dumps(second.training)) + 2_000
+
+
+def test_the_nested_provenance_of_earlier_priors_reads_as_the_flat_one():
+    from inspectlang.control.shared import own_record
+
+    nested = {"averaged": [{"command": "a", "seconds": 1.0, "source": "x.pt"},
+                           {"averaged": [{"command": "a", "seconds": 1.0, "source": "x.pt"},
+                                         {"command": "a && b", "source": "y.pt"}],
+                            "command": "(a) + (a && b) && average x y", "source": "z.pt"}],
+              "command": "(a) + ((a) + (a && b) && average x y) && average x z"}
+    ancestors = {}
+    record = own_record(nested, ancestors)
+    assert record["command"] == "average x z"
+    assert [e["source"] for e in record["averaged"]] == ["x.pt", "z.pt"]
+    assert len(ancestors) == 3  # x's record, met twice, once; y's; z's
+    assert all(isinstance(e, dict) and set(e) == {"source", "record"} for r in (record, *ancestors.values())
+               for e in r.get("averaged", []))
+    assert ancestors[record["parents"][1]]["command"] == "average x y"
+
+
 def test_generated_layouts_follow_the_layout_style_and_say_so():
     from inspectlang.control.shared import Goal, generated_pairs
     from inspectlang.sim.scatter import TIGHT

@@ -80,5 +80,6 @@ def test_models_continues_a_prior_widened(tmp_path, capsys):
                  "-o", str(tmp_path)]) == 0
     meta = json.loads((tmp_path / "shared-prior.json").read_text())
     assert meta["spec"]["width"] == 2
-    assert meta["training"]["command"].endswith("--width 2 --start-from PREVIOUS")
+    assert meta["training"]["command"].endswith("--width 2 --start-from shipped")
+    assert len(meta["training"]["parents"]) == 1 and meta["training"]["parents"][0] in meta["training"]["lineage"]
     assert BehaviourModel.load(tmp_path / "shared-prior.pt", ("1", "2")).spec.width == 2

@@ -1,0 +1,136 @@
+"""The heading probe: where the model predicts standing still, `mpc-probe` asks the same model
+what it would do had the robot faced elsewhere, and follows the best answer."""
+
+import math
+
+import numpy as np
+import pytest
+
+from inspectlang.control.controllers import (PROBE_TURNS, HeadingProbe, MPPIController, Observation,
+                                             Target)
+from inspectlang.control.ego import EgoView, predict_world, predict_world_facing
+from inspectlang.control.models import ModelSpec
+from inspectlang.sim.physics import Simulator
+from inspectlang.sim.rig import Obstacle, Rig
+
+START = (2.5, 5.4, math.pi / 2)  # facing north up the west hall of the default rig
+GOAL = (2.5, 17.5)
+
+
+class LookAhead:
+    """A stand-in robot-centred model that reads its crop: 0.8 m/s straight ahead while the band
+    1.6 m ahead and 0.6 m either side is clear and the goal is not behind; else standing still."""
+
+    def __init__(self):
+        self.spec = ModelSpec(transition=("*", "*"), crop_size=40, frame="robot", shared=True,
+                              crop_resolution=0.2)
+        self.asked = 0
+
+    def predict(self, crops, states):
+        self.asked += len(crops)
+        crops = np.asarray(crops, np.float32).reshape(len(crops), 40, 40)
+        clear = crops[:, 12:20, 17:24].max(axis=(1, 2)) < 0.5  # row 0 is ahead, the robot at 20
+        goes = clear & (np.asarray(states)[:, 2] > 0.0)  # the goal's bearing, ahead component
+        ahead = goes[:, None] * 0.08 * np.asarray(self.spec.horizons, float)
+        return np.stack([ahead, np.zeros_like(ahead)], -1)
+
+    def predict_one(self, crop, state):
+        return self.predict(crop[None], state[None])[0]
+
+
+def _scene(*obstacles):
+    rig = Rig.load("default")
+    for obstacle in obstacles:
+        rig = rig.with_obstacle(obstacle)
+    return Simulator(rig, seed=0, start=START).scene
+
+
+def _observe(scene, pose=START, time=0.0):
+    return Observation(time, pose, (0.0, 0.0, 0.0), None, scene)
+
+
+def test_facing_the_robots_own_heading_is_the_ordinary_prediction():
+    scene, model = _scene(), LookAhead()
+    pose = (2.5, 9.0, 1.2)
+    facing = predict_world_facing(model, scene, pose, (0.0, 0.0, 0.0), GOAL, [pose[2]])
+    assert np.allclose(facing[0], predict_world(model, scene, pose, (0.0, 0.0, 0.0), GOAL))
+
+
+def test_each_probed_heading_reads_its_own_turned_crop_and_goal():
+    scene, model = _scene(), LookAhead()
+    headings = START[2] + np.radians([0.0, 180.0])
+    paths = predict_world_facing(model, scene, START, (0.0, 0.0, 0.0), GOAL, headings)
+    # North: the open hall and the goal ahead, so it drives 4 m north. South: the goal is behind.
+    assert np.allclose(paths[0, -1], (2.5, 9.4), atol=1e-6)
+    assert np.allclose(paths[1, -1], START[:2])
+    assert model.asked == 2
+    crops = EgoView.of(model.spec).crops(scene, [(*START[:2], h) for h in headings])
+    assert not np.array_equal(crops[0], crops[1])
+
+
+def test_the_probe_follows_the_heading_whose_path_ends_nearest_the_goal():
+    # A crate 1.5 m north-east: the hall north is blocked, north-west (30 degrees left) is open.
+    scene = _scene(Obstacle.make("c", "crate", 3.2, 7.2))
+    probe = HeadingProbe()
+    path, turn = probe.path(LookAhead(), _observe(scene), GOAL, moving=0.5)
+    assert turn == pytest.approx(math.radians(30))
+    assert path[-1, 1] > START[1] + 3.0 and path[-1, 0] < START[0]
+    assert probe.heading == pytest.approx(START[2] + math.radians(30))
+
+
+def test_nothing_to_follow_where_no_probed_heading_moves_toward_the_goal():
+    # Boxed in by crates on every side but south, where the goal is behind.
+    scene = _scene(*(Obstacle.make(f"c{i}", "crate", x, y) for i, (x, y) in
+                     enumerate([(2.5, 6.6), (1.4, 5.9), (3.6, 5.9), (1.3, 4.9), (3.7, 4.9)])))
+    probe = HeadingProbe()
+    assert probe.path(LookAhead(), _observe(scene), GOAL, moving=0.5) is None
+    assert probe.heading is None
+
+
+def test_a_heading_nearly_as_good_as_the_best_is_kept_and_forgotten_after_a_while():
+    # A crate 1.4 m ahead: 60 degrees left and 60 degrees right are open and end equally near
+    # the goal, so the one followed is the one followed last, while it is remembered.
+    scene, model = _scene(Obstacle.make("c", "crate", 2.5, 6.8)), LookAhead()
+    for side in (1, -1):
+        probe = HeadingProbe()
+        probe.heading, probe.time = START[2] + side * math.radians(55), 0.0
+        _, turn = probe.path(model, _observe(scene, time=1.0), GOAL, moving=0.5)
+        assert turn == pytest.approx(side * math.radians(60))
+    probe = HeadingProbe()
+    probe.heading, probe.time = START[2] - math.radians(60), 0.0
+    _, turn = probe.path(model, _observe(scene, time=10.0), GOAL, moving=0.5)
+    assert turn == pytest.approx(math.radians(60))  # forgotten: a tie goes to the first probed
+
+
+def test_the_probe_is_only_asked_where_the_model_predicts_standing_away_from_the_goal():
+    model = LookAhead()
+    controller = MPPIController(Target("2", *GOAL, 1.0), model, avoid=False, seed=0, probe=True)
+    assert controller.kind == "mpc-probe"
+    controller.act(_observe(_scene()))
+    assert model.asked == 1  # the open hall: the model's own path is followed
+    blocked = _scene(Obstacle.make("c", "crate", 2.5, 6.8))
+    controller.act(_observe(blocked))
+    assert model.asked == 2 + len(PROBE_TURNS)
+
+
+def test_a_probed_path_is_delayed_by_the_turn_so_the_plan_turns_in_place_first():
+    scene = _scene(Obstacle.make("c", "crate", 3.2, 7.2))
+    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, probe=True)
+    v, w = controller.act(_observe(scene))
+    assert w > 0.5 and v < 0.3  # turning left, toward the open way, before driving
+    plain = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0)
+    plain.act(_observe(scene))
+    assert plain.plan_xy[-1, 0] > controller.plan_xy[-1, 0] + 0.5  # without: straight at the goal
+
+
+def test_probe_needs_a_robot_centred_model():
+    world = ModelSpec(transition=("1", "2"), channels=3)
+
+    class World(LookAhead):
+        spec = world
+
+    model = World()
+    model.spec = world
+    for kwargs in ({"model": None}, {"model": model}):
+        with pytest.raises(ValueError, match="robot-centred"):
+            MPPIController(Target("2", *GOAL, 1.0), avoid=False, probe=True, **kwargs)
