@@ -5,7 +5,8 @@
 Prints, for each controller, control steps per second and the multiple of real time (a step
 is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
 time of one `mpc` step goes (mean ms per step of each part; the model's share is per step, so
-it is halved when `mpc` asks the model every other step). ``--predict-every N`` overrides how
+it is halved when `mpc` asks the model every other step), and what one ask of
+`mpc-probe`'s heading probe costs beside one ordinary prediction. ``--predict-every N`` overrides how
 often `mpc` asks the model, for an A/B in one checkout. Each controller runs the program
 twice in the same process: the figures are the second run's, and "first run" is the wall time
 of the first, which also pays the process's one-off start-up (loading the compiled numba
@@ -30,7 +31,8 @@ def main() -> None:
     parser.add_argument("--rig", default="heldout_crossing")
     parser.add_argument("--steps", type=int, default=600)
     parser.add_argument("--controllers", nargs="+",
-                        default=["mpc", "mpc-raw", "mpc-veto", "proportional-clear", "proportional"])
+                        default=["mpc", "mpc-raw", "mpc-probe", "mpc-veto", "proportional-clear",
+                                 "proportional"])
     parser.add_argument("--predict-every", type=int, default=None, metavar="N",
                         help="mpc asks the model every N-th step (default: "
                              "controllers.MPC_PREDICT_EVERY)")
@@ -62,6 +64,37 @@ def main() -> None:
         print(f"| {controller} | {steps} | {wall:.2f} | {steps / wall:.0f} | "
               f"{steps * 0.1 / wall:.1f} | {outcome} | {runs[0]:.2f} |")
     profile(args)
+    probe_cost(args)
+
+
+def probe_cost(args, repeats: int = 200) -> None:
+    """ms per ordinary prediction and per heading probe (``HeadingProbe.path``: the model asked
+    with the crop turned to each of ``PROBE_TURNS``), at the rig's start."""
+    from inspectlang.control.controllers import PROBE_TURNS, HeadingProbe, Observation, predict_points
+    from inspectlang.control.models import BehaviourModel
+    from inspectlang.library import Library
+    from inspectlang.sim.physics import Simulator
+    from inspectlang.sim.rig import Rig
+
+    library = Library.load(args.library)
+    (a, b) = next(t for t, s in library.controllers.items() if s.model and t[0] != "origin")
+    model = BehaviourModel.load(library.model_path(a, b), (a, b))
+    if model.spec.frame != "robot":
+        return
+    goal, start = library.goals[b], library.goals[a]
+    sim = Simulator(Rig.load(args.rig), seed=0, start=(start.x, start.y, 0.0))
+    observation = Observation(0.0, tuple(sim.pose), (0.0, 0.0, 0.0), None, sim.scene)
+    timings = {}
+    for name, ask in (("one prediction", lambda: predict_points(model, observation, (goal.x, goal.y))),
+                      (f"one probe ({len(PROBE_TURNS)} headings)",
+                       lambda: HeadingProbe().path(model, observation, (goal.x, goal.y), 0.5))):
+        ask()
+        started = time.perf_counter()
+        for _ in range(repeats):
+            ask()
+        timings[name] = 1000 * (time.perf_counter() - started) / repeats
+    print("\n" + "; ".join(f"{name}: {ms:.2f} ms" for name, ms in timings.items())
+          + " (mpc-probe asks the probe only at steps whose prediction is a standstill)")
 
 
 def profile(args) -> None:

@@ -328,9 +328,11 @@ class Runner(Walker):
         if self.controller in ("mpc", "mpc-raw", "mpc-strict", "mpc-probe") and has_model:
             from inspectlang.control.controllers import MPPIController
 
-            made = MPPIController(target, self.model(transition), avoid=self.controller == "mpc",
-                                  seed=seed, strict=self.controller == "mpc-strict",
-                                  probe=self.controller == "mpc-probe")
+            model = self.model(transition)
+            # The probe turns a robot-centred crop; the paper's world-frame models run as mpc-raw.
+            made = MPPIController(target, model, avoid=self.controller == "mpc", seed=seed,
+                                  strict=self.controller == "mpc-strict",
+                                  probe=self.controller == "mpc-probe" and model.spec.frame == "robot")
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
             from inspectlang.control.controllers import MPCController

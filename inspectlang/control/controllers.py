@@ -347,7 +347,8 @@ PROBE_TURNS = np.radians(np.arange(30, 360, 30))
 # the goal as the best one's: the way round the left of a crate and the way round its right
 # are often about as good, and flipping between them drives at the crate.
 PROBE_HYSTERESIS = 0.5
-# A reference ending nearer the robot than this (m) says "stand still" (``MPPIConfig.standstill``).
+# A reference ending nearer the robot than this (m) says "stand still": the threshold of the
+# planner's own standstill rule (``MPPIConfig.standstill``), which `mpc-strict` sets to 0.
 PROBE_BELOW = 0.5
 PROBE_MEMORY = 2.0  # s: a heading probed longer ago than this is forgotten
 
@@ -521,6 +522,8 @@ class MPPIController(Controller):
     def _probed(self, observation: Observation, pose, goal, reference: np.ndarray) -> np.ndarray:
         """``reference``, or where it says "stand still" away from the goal, the path the model
         predicts for a heading the robot could turn to (``HeadingProbe``), delayed by the turn."""
+        from inspectlang.control.mppi import reference_path
+
         cfg = self.config
         if (math.dist(reference[-1], pose[:2]) >= PROBE_BELOW
                 or math.dist(pose[:2], goal) <= cfg.capture * self.target.radius):
@@ -530,8 +533,6 @@ class MPPIController(Controller):
             return reference
         path, turn = found
         delay = abs(turn) / MAX_TURN / CONTROL_DT  # control steps spent turning to face it
-        from inspectlang.control.mppi import reference_path
-
         return reference_path(pose, path, np.asarray(self.model.spec.horizons) + delay,
                               cfg.horizon, cfg.dt)
 

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from inspectlang.cli import main
+from inspectlang.control.models import BehaviourModel
 from inspectlang.control.train import TrainConfig, train_library
 from inspectlang.inference.build import build_library
 from inspectlang.interpreter import run
@@ -74,14 +75,18 @@ def test_three_goal_program_completes_in_order_with_the_models(trained):
     assert steps.mean() > 0.5  # the models predicted at (nearly) every step
 
 
-@pytest.mark.parametrize("kind", ["mpc-raw", "mpc-strict"])
+@pytest.mark.parametrize("kind", ["mpc-raw", "mpc-strict", "mpc-probe"])
 def test_the_models_alone_drive_each_leg_with_its_model(trained, kind):
     library_dir, _ = trained
     result = run(parse("execute(1)\nexecute(2)\n", filename="two.insp"), library_dir, "default",
                  controller=kind)
     started = [e for e in result.events if e["event"] == "controller_started"]
     leg = next(e for e in started if (e["from"], e["to"]) == ("1", "2"))
-    assert leg["kind"] == kind and leg["model"] == "models/1-2.pt"
+    relative = Library.load(library_dir).controllers[("1", "2")].model
+    # The probe needs a robot-centred model; a world-frame one runs as mpc-raw, and says so.
+    robot = BehaviourModel.load(library_dir / relative).spec.frame == "robot"
+    expected = "mpc-raw" if kind == "mpc-probe" and not robot else kind
+    assert leg["kind"] == expected and leg["model"] == "models/1-2.pt"
 
 
 def test_cli_run_writes_trace_and_picture(trained, tmp_path, capsys):
