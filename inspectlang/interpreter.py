@@ -36,8 +36,8 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # clearance constraint (what the learned path adds on top of it).
 # mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
 # mpc-raw: the same planner following the models alone; mpc-strict: mpc-raw that also follows a
-# predicted standstill instead of driving at the goal; mpc-probe: mpc-raw that asks the models
-# the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure pursuit of
+# predicted standstill instead of driving at the goal; mpc-probe: mpc-strict that asks the
+# models the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure pursuit of
 # the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the
 # models alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
 # planner driving straight at the goal with the obstacle term.
@@ -152,8 +152,8 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
     ``controller`` is "mpc" (behaviour models where the library has them,
     the proportional controller elsewhere), "mpc-raw" (the same without the
     clearance constraint: the ablation), "mpc-strict" (mpc-raw following a predicted
-    standstill too, not driving at the goal), "mpc-probe" (mpc-raw asking the models the way
-    out of a predicted standstill), "proportional" (the baseline
+    standstill too, not driving at the goal), "mpc-probe" (mpc-strict asking the models the
+    way out of a predicted standstill), "proportional" (the baseline
     everywhere), "proportional-clear" (the baseline with the clearance
     constraint) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
@@ -329,10 +329,12 @@ class Runner(Walker):
             from inspectlang.control.controllers import MPPIController
 
             model = self.model(transition)
-            # The probe turns a robot-centred crop; the paper's world-frame models run as mpc-raw.
+            # The probe turns a robot-centred crop; the paper's world-frame models, which it
+            # cannot ask, run as mpc-strict (what mpc-probe does where the probe finds no way).
+            probe = self.controller == "mpc-probe" and model.spec.frame == "robot"
             made = MPPIController(target, model, avoid=self.controller == "mpc", seed=seed,
-                                  strict=self.controller == "mpc-strict",
-                                  probe=self.controller == "mpc-probe" and model.spec.frame == "robot")
+                                  strict=self.controller in ("mpc-strict", "mpc-probe") and not probe,
+                                  probe=probe)
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
             from inspectlang.control.controllers import MPCController

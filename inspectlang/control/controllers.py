@@ -361,7 +361,8 @@ class HeadingProbe:
     same model would say which: so it is asked with the crop turned to each of ``PROBE_TURNS``,
     and the path whose end comes nearest the goal is followed, delayed by the time the robot
     needs to turn to it. No obstacle information but the model's own: the crop is what the
-    model reads anyway, turned.
+    model reads anyway, turned. Where no turned crop gives a way, the controller follows the
+    standstill (``MPPIController``: the probe replaces the planner's standstill rule).
     """
 
     def __init__(self, turns=PROBE_TURNS, hysteresis: float = PROBE_HYSTERESIS):
@@ -453,7 +454,8 @@ class MPPIController(Controller):
 
     ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
     too, a predicted standstill is followed rather than replaced by driving at ``b``
-    (``mpc-strict``). ``model=None`` plans straight at ``b`` with the collision term
+    (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
+    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. ``model=None`` plans straight at ``b`` with the collision term
     (``proportional-mppi``, a baseline).
     """
 
@@ -464,23 +466,25 @@ class MPPIController(Controller):
         super().__init__(target)
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
-        if strict and (avoid or model is None):
-            raise ValueError("strict is the models alone: it needs a model and avoid=False")
-        if probe and (model is None or model.spec.frame != "robot"):
+        if (strict or probe) and (avoid or model is None):
+            raise ValueError("strict and probe are the models alone: they need a model and avoid=False")
+        if probe and model.spec.frame != "robot":
             raise ValueError("probe asks a robot-centred model: it needs one")
         self.model = model
         self.avoid = avoid
         config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
                             MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
-        self.config = replace(config, standstill=STRICT_STANDSTILL) if strict else config
+        # The probe replaces the standstill rule, so that a probed path is followed even where
+        # its delayed end lies near the robot; where no probed heading gives a way it stands.
+        self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config
         self.planner = MPPI(self.config, seed)
+        self.probe = HeadingProbe() if probe else None
         if model is None:
             self.kind = "proportional-mppi"
+        elif avoid:
+            self.kind = "mpc"
         else:
-            self.kind = "mpc" if avoid else ("mpc-strict" if strict else "mpc-raw")
-        self.probe = HeadingProbe() if probe else None
-        if probe and not avoid and not strict:
-            self.kind = "mpc-probe"
+            self.kind = "mpc-probe" if probe else ("mpc-strict" if strict else "mpc-raw")
         # The planner reads only the distance field round the robot, which it slices from the
         # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.

@@ -83,9 +83,9 @@ def test_the_models_alone_drive_each_leg_with_its_model(trained, kind):
     started = [e for e in result.events if e["event"] == "controller_started"]
     leg = next(e for e in started if (e["from"], e["to"]) == ("1", "2"))
     relative = Library.load(library_dir).controllers[("1", "2")].model
-    # The probe needs a robot-centred model; a world-frame one runs as mpc-raw, and says so.
+    # The probe needs a robot-centred model; a world-frame one runs as mpc-strict, and says so.
     robot = BehaviourModel.load(library_dir / relative).spec.frame == "robot"
-    expected = "mpc-raw" if kind == "mpc-probe" and not robot else kind
+    expected = "mpc-strict" if kind == "mpc-probe" and not robot else kind
     assert leg["kind"] == expected and leg["model"] == "models/1-2.pt"
 
 

@@ -213,8 +213,9 @@ def test_strict_is_only_for_the_models_alone_and_drops_the_rule_from_any_setting
 
     target = Target("2", 2.5, 17.5, 1.0)
     for avoid, model in ((True, _north_model()), (False, None)):
-        with pytest.raises(ValueError, match="models alone"):
-            MPPIController(target, model, avoid=avoid, strict=True)
+        for option in ("strict", "probe"):
+            with pytest.raises(ValueError, match="models alone"):
+                MPPIController(target, model, avoid=avoid, **{option: True})
     given = MPPIConfig(samples=32, standstill=0.7)
     strict = MPPIController(target, _north_model(), avoid=False, config=given, strict=True)
     assert strict.config.standstill == 0.0 and strict.config.samples == 32

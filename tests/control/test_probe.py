@@ -123,14 +123,27 @@ def test_a_probed_path_is_delayed_by_the_turn_so_the_plan_turns_in_place_first()
     assert plain.plan_xy[-1, 0] > controller.plan_xy[-1, 0] + 0.5  # without: straight at the goal
 
 
-def test_probe_needs_a_robot_centred_model():
+def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_strict():
+    boxed = _scene(*(Obstacle.make(f"c{i}", "crate", x, y) for i, (x, y) in
+                     enumerate([(2.5, 6.6), (1.4, 5.9), (3.6, 5.9), (1.3, 4.9), (3.7, 4.9)])))
+    plans = {}
+    for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
+                          ("mpc-raw", {})):
+        controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, **options)
+        controller.act(_observe(boxed))
+        assert controller.kind == kind
+        plans[kind] = controller.plan_xy
+    assert np.array_equal(plans["mpc-probe"], plans["mpc-strict"])
+    assert np.abs(plans["mpc-probe"][-1] - START[:2]).max() < 0.3  # stands
+    assert plans["mpc-raw"][-1, 1] > START[1] + 1.0  # the standstill rule drives at the goal
+
+
+def test_probe_is_for_the_models_alone_with_a_robot_centred_model():
     world = ModelSpec(transition=("1", "2"), channels=3)
-
-    class World(LookAhead):
-        spec = world
-
-    model = World()
+    model = LookAhead()
     model.spec = world
-    for kwargs in ({"model": None}, {"model": model}):
-        with pytest.raises(ValueError, match="robot-centred"):
-            MPPIController(Target("2", *GOAL, 1.0), avoid=False, probe=True, **kwargs)
+    with pytest.raises(ValueError, match="robot-centred"):
+        MPPIController(Target("2", *GOAL, 1.0), model, avoid=False, probe=True)
+    for kwargs in ({"model": None, "avoid": False}, {"model": LookAhead(), "avoid": True}):
+        with pytest.raises(ValueError, match="models alone"):
+            MPPIController(Target("2", *GOAL, 1.0), probe=True, **kwargs)
