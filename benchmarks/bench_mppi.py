@@ -5,8 +5,8 @@
 Prints, for each controller, control steps per second and the multiple of real time (a step
 is 0.1 s of simulated time) on the synthesised program on `heldout_crossing`, then where the
 time of one `mpc` step goes (mean ms per step of each part; the model's share is per step, so
-it is halved when `mpc` asks the model every other step), and what one ask of
-`mpc-probe`'s heading probe costs beside one ordinary prediction. ``--predict-every N`` overrides how
+it is halved when `mpc` asks the model every other step), and what one ask of `mpc-probe`'s
+heading probe costs beside one ordinary prediction. ``--predict-every N`` overrides how
 often `mpc` asks the model, for an A/B in one checkout. Each controller runs the program
 twice in the same process: the figures are the second run's, and "first run" is the wall time
 of the first, which also pays the process's one-off start-up (loading the compiled numba

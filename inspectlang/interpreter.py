@@ -37,10 +37,10 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
 # mpc-raw: the same planner following the models alone; mpc-strict: mpc-raw that also follows a
 # predicted standstill instead of driving at the goal; mpc-probe: mpc-strict that asks the
-# models the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure pursuit of
-# the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure pursuit of the
-# models alone; proportional(-clear): the baseline, blind or with the veto; proportional-mppi: the
-# planner driving straight at the goal with the obstacle term.
+# models the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure
+# pursuit of the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure
+# pursuit of the models alone; proportional(-clear): the baseline, blind or with the veto;
+# proportional-mppi: the planner driving straight at the goal with the obstacle term.
 CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
                     "proportional", "proportional-clear", "proportional-mppi")
 MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw")
@@ -333,7 +333,7 @@ class Runner(Walker):
             # cannot ask, run as mpc-strict (what mpc-probe does where the probe finds no way).
             probe = self.controller == "mpc-probe" and model.spec.frame == "robot"
             made = MPPIController(target, model, avoid=self.controller == "mpc", seed=seed,
-                                  strict=self.controller in ("mpc-strict", "mpc-probe") and not probe,
+                                  strict=not probe and self.controller in ("mpc-strict", "mpc-probe"),
                                   probe=probe)
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:

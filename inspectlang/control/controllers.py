@@ -455,7 +455,8 @@ class MPPIController(Controller):
     ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
     too, a predicted standstill is followed rather than replaced by driving at ``b``
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
-    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. ``model=None`` plans straight at ``b`` with the collision term
+    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. ``model=None`` plans
+    straight at ``b`` with the collision term
     (``proportional-mppi``, a baseline).
     """
 
@@ -467,7 +468,8 @@ class MPPIController(Controller):
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
         if (strict or probe) and (avoid or model is None):
-            raise ValueError("strict and probe are the models alone: they need a model and avoid=False")
+            raise ValueError("strict and probe are the models alone: they need a model and "
+                             "avoid=False")
         if probe and model.spec.frame != "robot":
             raise ValueError("probe asks a robot-centred model: it needs one")
         self.model = model

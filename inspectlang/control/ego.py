@@ -155,11 +155,13 @@ def predict_world_facing(model, scene, pose, velocity, goal, headings) -> np.nda
     poses = np.column_stack([np.full(len(headings), float(pose[0])),
                              np.full(len(headings), float(pose[1])), headings])
     crops = EgoView.of(model.spec).crops(scene, poses).astype(np.float32) / 255.0
-    states = ego_features(poses, np.broadcast_to(np.asarray(velocity, np.float64), (len(poses), 3)), goal)
+    velocities = np.broadcast_to(np.asarray(velocity, np.float64), (len(poses), 3))
+    states = ego_features(poses, velocities, goal)
     offsets = model.predict(crops, states)  # (K, H, 2) ahead/left of each turned robot
     c, s = np.cos(headings)[:, None], np.sin(headings)[:, None]
     ahead, left = offsets[..., 0], offsets[..., 1]
-    return np.asarray(pose[:2], np.float64) + np.stack([c * ahead - s * left, s * ahead + c * left], -1)
+    world = np.stack([c * ahead - s * left, s * ahead + c * left], -1)
+    return np.asarray(pose[:2], np.float64) + world
 
 
 def _ego_input(model, scene, pose, velocity, goal):
