@@ -63,22 +63,20 @@ def main() -> None:
         outcome = "completed" if result.completed else result.fault.reason
         print(f"| {controller} | {steps} | {wall:.2f} | {steps / wall:.0f} | "
               f"{steps * 0.1 / wall:.1f} | {outcome} | {runs[0]:.2f} |")
-    profile(args)
-    probe_cost(args)
+    first = first_transition(args)
+    profile(args, first)
+    probe_cost(args, first)
 
 
-def probe_cost(args, repeats: int = 200) -> None:
+def probe_cost(args, first, repeats: int = 200) -> None:
     """ms per ordinary prediction and per heading probe (``HeadingProbe.path``: the model asked
-    with the crop turned to each of ``PROBE_TURNS``), at the rig's start."""
+    with the crop turned to each of ``PROBE_TURNS``), at the rig's start; ``first`` is
+    ``first_transition``'s answer."""
     from inspectlang.control.controllers import PROBE_TURNS, HeadingProbe, Observation, predict_points
-    from inspectlang.control.models import BehaviourModel
-    from inspectlang.library import Library
     from inspectlang.sim.physics import Simulator
     from inspectlang.sim.rig import Rig
 
-    library = Library.load(args.library)
-    (a, b) = next(t for t, s in library.controllers.items() if s.model and t[0] != "origin")
-    model = BehaviourModel.load(library.model_path(a, b), (a, b))
+    library, (a, b), model = first
     if model.spec.frame != "robot":
         return
     goal, start = library.goals[b], library.goals[a]
@@ -97,19 +95,26 @@ def probe_cost(args, repeats: int = 200) -> None:
           + " (mpc-probe asks the probe only at steps whose prediction is a standstill)")
 
 
-def profile(args) -> None:
-    """Time each part of an `mpc` step on the robot driving the first transition."""
+def first_transition(args):
+    """(the library, its first modelled transition (a, b), that transition's model)."""
+    from inspectlang.control.models import BehaviourModel
+    from inspectlang.library import Library
+
+    library = Library.load(args.library)
+    (a, b) = next(t for t, s in library.controllers.items() if s.model and t[0] != "origin")
+    return library, (a, b), BehaviourModel.load(library.model_path(a, b), (a, b))
+
+
+def profile(args, first) -> None:
+    """Time each part of an `mpc` step on the robot driving the first transition (``first``:
+    ``first_transition``'s answer)."""
     from inspectlang.control import mppi
     from inspectlang.control.controllers import (FIELD_WINDOW, MPPIController, Observation, Target,
                                                  field_window, predict_points)
-    from inspectlang.control.models import BehaviourModel
-    from inspectlang.library import Library
     from inspectlang.sim.physics import Simulator
     from inspectlang.sim.rig import Rig
 
-    library = Library.load(args.library)
-    (a, b), spec = next((t, s) for t, s in library.controllers.items() if s.model and t[0] != "origin")
-    model = BehaviourModel.load(library.model_path(a, b), (a, b))
+    library, (a, b), model = first
     goal, start = library.goals[b], library.goals[a]
     rig = Rig.load(args.rig)
     sim = Simulator(rig, seed=0, start=(start.x, start.y, 0.0))

@@ -389,7 +389,8 @@ class HeadingProbe:
             self.heading = None
             return None
         if self.heading is not None and observation.time - self.time <= PROBE_MEMORY:
-            kept = int(np.argmin(np.abs(np.angle(np.exp(1j * (headings - self.heading))))))
+            off = (headings - self.heading + math.pi) % (2 * math.pi) - math.pi  # wrap_angle, vectorised
+            kept = int(np.argmin(np.abs(off)))
             if gain[kept] >= gain[best] - self.hysteresis:
                 best = kept
         self.heading, self.time = float(headings[best]), observation.time

@@ -158,6 +158,7 @@ def predict_world_facing(model, scene, pose, velocity, goal, headings) -> np.nda
     velocities = np.broadcast_to(np.asarray(velocity, np.float64), (len(poses), 3))
     states = ego_features(poses, velocities, goal)
     offsets = model.predict(crops, states)  # (K, H, 2) ahead/left of each turned robot
+    # ``to_world`` for each heading at once (to_world takes one heading, for the control loop).
     c, s = np.cos(headings)[:, None], np.sin(headings)[:, None]
     ahead, left = offsets[..., 0], offsets[..., 1]
     world = np.stack([c * ahead - s * left, s * ahead + c * left], -1)

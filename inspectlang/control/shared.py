@@ -838,8 +838,9 @@ def own_record(training: dict, ancestors: dict[str, dict]) -> dict:
         entries = []
         for entry in averaged:
             parent = own_record(entry, ancestors)
-            ancestors[record_id(parent)] = parent
-            entries.append({"source": entry.get("source"), "record": record_id(parent)})
+            rid = record_id(parent)
+            ancestors[rid] = parent
+            entries.append({"source": entry.get("source"), "record": rid})
         record["averaged"], record["parents"] = entries, [e["record"] for e in entries]
         if isinstance(record.get("command"), str):
             record["command"] = record["command"].rsplit(" && ", 1)[-1]
