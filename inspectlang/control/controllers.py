@@ -374,7 +374,8 @@ class HeadingProbe:
     def path(self, model, observation: Observation, goal, moving: float
              ) -> tuple[np.ndarray, float] | None:
         """(the path (H, 2, world) to follow, the turn in radians to face it), or None when no
-        probed heading's path moves at least ``moving`` metres and ends nearer the goal."""
+        probed heading's path ends at least ``moving`` metres ahead of that heading and nearer
+        the goal."""
         from inspectlang.control.ego import predict_world_facing
 
         pose = np.asarray(observation.pose, dtype=np.float64)
@@ -383,7 +384,10 @@ class HeadingProbe:
                                      headings)
         ends = paths[:, -1]
         gain = math.dist(pose[:2], goal) - np.linalg.norm(ends - np.asarray(goal, float), axis=1)
-        gain[np.linalg.norm(ends - pose[:2], axis=1) < moving] = -np.inf
+        # Only a path that drives ahead of the heading it was asked for is a way out: one that
+        # ends behind it turns the robot round, back to where the model stood still.
+        facing = np.column_stack([np.cos(headings), np.sin(headings)])
+        gain[((ends - pose[:2]) * facing).sum(axis=1) < moving] = -np.inf
         best = int(np.argmax(gain))
         if not gain[best] > 0:
             self.heading = None
@@ -507,18 +511,18 @@ class MPPIController(Controller):
 
         pose = np.asarray(observation.pose, dtype=np.float64)
         goal = (self.target.x, self.target.y)
-        reference = None
+        reference = heading = None
         if self.model is not None:
             horizons = self._predict(observation, goal)
             if not self._recovering(pose, observation.time):
                 reference = reference_path(pose, self.predicted, horizons, self.config.horizon,
                                            self.config.dt)
                 if self.probe is not None:
-                    reference = self._probed(observation, pose, goal, reference)
+                    reference, heading = self._probed(observation, pose, goal, reference)
         field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)
-        v, w = self.planner.step(state, reference, goal, self.target.radius, field)
+        v, w = self.planner.step(state, reference, goal, self.target.radius, field, heading)
         self.plan_xy = self.planner.plan[:, :2]
         self.rollouts_xy = self.planner.rollouts[:, :, :2]
         plan = self.planner.plan  # the point the plan reaches in 1 s stands for "the aim"
@@ -526,22 +530,29 @@ class MPPIController(Controller):
         self.aim = (float(plan[ahead, 0]), float(plan[ahead, 1]))
         return v, w
 
-    def _probed(self, observation: Observation, pose, goal, reference: np.ndarray) -> np.ndarray:
-        """``reference``, or where it says "stand still" away from the goal, the path the model
-        predicts for a heading the robot could turn to (``HeadingProbe``), delayed by the turn."""
+    def _probed(self, observation: Observation, pose, goal, reference: np.ndarray
+                ) -> tuple[np.ndarray, np.ndarray | None]:
+        """(``reference``, no heading), or where it says "stand still" away from the goal, the
+        path the model predicts for a heading the robot could turn to (``HeadingProbe``),
+        delayed by the turn, with that heading wanted at the knots of the turn."""
         from inspectlang.control.mppi import reference_path
 
         cfg = self.config
         if (math.dist(reference[-1], pose[:2]) >= PROBE_BELOW
                 or math.dist(pose[:2], goal) <= cfg.capture * self.target.radius):
-            return reference
+            return reference, None
         found = self.probe.path(self.model, observation, goal, PROBE_BELOW)
         if found is None:
-            return reference
+            return reference, None
         path, turn = found
-        delay = abs(turn) / MAX_TURN / CONTROL_DT  # control steps spent turning to face it
-        return reference_path(pose, path, np.asarray(self.model.spec.horizons) + delay,
-                              cfg.horizon, cfg.dt)
+        seconds = abs(turn) / MAX_TURN  # spent turning to face it
+        delayed = reference_path(pose, path, np.asarray(self.model.spec.horizons)
+                                 + seconds / CONTROL_DT, cfg.horizon, cfg.dt)
+        # The delayed path stands still while the robot turns, which tracking alone cannot tell
+        # from waiting: the heading is wanted at every knot of the turn and the one after it.
+        knots = np.arange(1, cfg.horizon + 1) * cfg.dt
+        heading = np.where(knots <= seconds + cfg.dt, self.probe.heading, np.nan)
+        return delayed, heading
 
     def _predict(self, observation: Observation, goal) -> np.ndarray:
         """Refresh ``predicted`` every ``predict_every``-th step; the horizons (control steps from

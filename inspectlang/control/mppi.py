@@ -69,6 +69,10 @@ class CostWeights:
     smoothness: float = 0.5
     # Mean squared turn rate (rad/s)^2: turn only when it helps.
     effort: float = 0.02
+    # Squared heading error (rad^2), summed over the knots where a heading is wanted and divided
+    # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``; the probe's
+    # way out of a standstill). A reference that waits while the robot turns cannot say it.
+    heading: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -436,6 +440,7 @@ class _NoField:
 
 _NO_FIELD = _NoField()
 _NO_ARC = np.zeros(1)  # what the cost kernel reads for the arc length when it tracks by time
+_NO_HEADING = np.zeros(1)  # what it reads for the wanted headings when there are none
 
 
 class MPPI:
@@ -450,17 +455,18 @@ class MPPI:
         self.costs: np.ndarray | None = None
 
     def step(self, state, reference: np.ndarray | None, goal, goal_radius: float,
-             field: DistanceField | None) -> tuple[float, float]:
+             field: DistanceField | None, heading: np.ndarray | None = None) -> tuple[float, float]:
         """One receding-horizon step from ``state`` (x, y, theta, v, omega): the command to apply.
 
         ``reference`` (T, 2) is the path to track (None: drive at the goal), ``field`` the
-        occupied pixels' distance field (None: no collision term).
+        occupied pixels' distance field (None: no collision term), ``heading`` (T,) the world
+        heading wanted at each knot while tracking, NaN where none (None: none at all).
         """
         cfg = self.config
         state = np.asarray(state, float)
         candidates = self._sample(state, goal)
         poses = rollout(state, candidates, cfg.dt)
-        cost = self._cost(state, poses, candidates, reference, goal, goal_radius, field)
+        cost = self._cost(state, poses, candidates, reference, goal, goal_radius, field, heading)
         best = cost.min()
         weights = np.exp(-(cost - best) / cfg.temperature)
         weights /= weights.sum()
@@ -485,7 +491,8 @@ class MPPI:
         return _candidates_kernel(self.mean, noise, max(1, cfg.smoothing), np.asarray(cfg.noise, float),
                                   fixed, np.array([MIN_SPEED, MAX_SPEED, MAX_TURN]))
 
-    def _cost(self, state, poses, controls, reference, goal, goal_radius, field) -> np.ndarray:
+    def _cost(self, state, poses, controls, reference, goal, goal_radius, field,
+              heading=None) -> np.ndarray:
         """(N,) cost of each rollout (the terms of ``CostWeights``, in one fused kernel)."""
         cfg, w = self.config, self.config.weights
         goal = np.asarray(goal, float)
@@ -497,7 +504,9 @@ class MPPI:
                           w.progress if tracking else 1.0,  # progress: the goal's pull
                           0.0 if tracking else 0.1,  # "and get there soon", near the goal
                           w.smoothness, w.effort, goal_radius, state[3], state[4],
-                          -1.0 if w.lag is None else w.lag])
+                          -1.0 if w.lag is None else w.lag,
+                          w.heading if tracking and heading is not None else 0.0])
+        wanted = _NO_HEADING if heading is None else np.ascontiguousarray(heading, np.float64)
         # The reference as a polyline from the robot, with the arc length at each of its points.
         path = np.zeros((poses.shape[1] + 1, 2))
         path[0] = state[:2]
@@ -510,7 +519,7 @@ class MPPI:
         field = field if checked else _NO_FIELD
         return _cost_kernel(poses, controls, path, arc, goal, terms, field.field, OUTLINE, field.pose,
                             field.resolution, field.size // 2, field.aligned, float(field.beyond),
-                            collision)
+                            collision, wanted)
 
 
 _CONTOUR_WINDOW = 6  # segments either side of knot t's own searched for the nearest point
@@ -538,12 +547,14 @@ def _contour_error(x, y, path, arc, t, lag):
 
 @njit(cache=True)
 def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin, res, half,
-                 aligned, beyond, collision):
+                 aligned, beyond, collision, wanted):
     """Every term of ``MPPI._cost`` for every rollout, in one pass (``collision_cost`` too, at
     every ``check_every``-th knot from the first). ``path`` is the reference as a polyline from
-    the robot (knot t's reference point is ``path[t + 1]``), ``arc`` its arc length."""
-    tracking, progress, soon, smoothness, effort, radius, v0, w0, lag = (
-        terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7], terms[8])
+    the robot (knot t's reference point is ``path[t + 1]``), ``arc`` its arc length, ``wanted``
+    the heading wanted at each knot (NaN: none; read only with a heading weight)."""
+    tracking, progress, soon, smoothness, effort, radius, v0, w0, lag, facing = (
+        terms[0], terms[1], terms[2], terms[3], terms[4], terms[5], terms[6], terms[7], terms[8],
+        terms[9])
     scrape, contact, safe, touch, every = (collision[0], collision[1], collision[2], collision[3],
                                            int(collision[4]))
     n, steps = poses.shape[0], poses.shape[1]
@@ -566,7 +577,7 @@ def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin
                     hits += scrape * (safe - gap) ** 2
                 if gap < touch:
                     hits += contact
-        track = left_sum = jerk = turn = 0.0
+        track = left_sum = jerk = turn = head = 0.0
         arrived = False
         left = 0.0
         pv, pw = v0, w0
@@ -577,6 +588,10 @@ def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin
                     track += (x - path[t + 1, 0]) ** 2 + (y - path[t + 1, 1]) ** 2
                 else:
                     track += _contour_error(x, y, path, arc, t, lag)
+            if facing != 0.0 and not math.isnan(wanted[t]):
+                off = poses[i, t, 2] - wanted[t]
+                off -= 2.0 * math.pi * math.floor((off + math.pi) / (2.0 * math.pi))
+                head += off * off
             left = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
             left_sum += left
             arrived = arrived or left <= radius  # once inside the radius the controller stops
@@ -587,4 +602,6 @@ def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin
         remaining = 0.0 if arrived else left
         out[i] = (tracking * track / steps + progress * remaining + soon * left_sum / steps
                   + hits + smoothness * jerk / steps + effort * turn / steps)
+        if facing != 0.0:  # added only when wanted, so that every other cost is as it was
+            out[i] += facing * head / steps
     return out

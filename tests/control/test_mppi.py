@@ -275,7 +275,7 @@ def test_distance_field_is_the_exact_euclidean_distance_to_the_nearest_occupied_
     assert np.allclose(field.field, expected, atol=1e-5)
 
 
-def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, config):
+def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, config, heading=None):
     """MPPI's cost written term by term from CostWeights' documentation, in plain numpy."""
     w = config.weights
     near = math.dist(state[:2], goal) <= config.capture * radius
@@ -283,6 +283,9 @@ def _cost_by_the_docs(state, poses, controls, reference, goal, radius, field, co
         reference = None
     tracking = reference is not None and not near
     cost = np.zeros(len(poses))
+    if tracking and heading is not None:
+        off = np.angle(np.exp(1j * (poses[..., 2] - heading[None])))  # wrapped to [-pi, pi]
+        cost += w.heading * np.nansum(off ** 2, axis=1) / poses.shape[1]
     if tracking and w.lag is None:
         cost += w.tracking * ((poses[..., :2] - reference[None]) ** 2).sum(-1).mean(1)
     elif tracking:
@@ -338,6 +341,45 @@ def test_the_planners_cost_is_the_sum_of_its_documented_terms(with_reference, wi
     assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
     if with_field:
         assert want.max() > 50  # some rollouts do hit the box: the collision term is exercised
+
+
+@pytest.mark.parametrize("near", [False, True])
+def test_a_wanted_heading_adds_the_documented_term_only_at_its_knots_and_only_while_tracking(near):
+    config = MPPIConfig(standstill=0.0)  # as under the probe, which wants headings
+    planner = MPPI(config, seed=4)
+    state = np.array([5.0, 5.0, 0.3, 0.0, 0.0])
+    goal = (5.5, 5.3) if near else (12.0, 8.0)
+    controls = planner._sample(state, goal)
+    poses = rollout(state, controls, config.dt)
+    reference = np.tile(state[:2], (config.horizon, 1))  # waits while the robot turns
+    heading = np.full(config.horizon, np.nan)
+    heading[:12] = 0.3 + 2.8  # turn about 160 degrees first
+    got = planner._cost(state, poses, controls, reference, goal, 1.0, None, heading)
+    want = _cost_by_the_docs(state, poses, controls, reference, goal, 1.0, None, config, heading)
+    assert np.allclose(got, want, rtol=1e-9, atol=1e-9)
+    plain = planner._cost(state, poses, controls, reference, goal, 1.0, None)
+    assert np.array_equal(got, plain) == near  # near the goal the goal rules, not the heading
+    none_wanted = planner._cost(state, poses, controls, reference, goal, 1.0, None,
+                                np.full(config.horizon, np.nan))
+    assert np.allclose(none_wanted, plain, rtol=0, atol=1e-12)
+
+
+def test_a_reference_that_waits_with_a_heading_wanted_turns_the_robot_in_place_to_it():
+    config = MPPIConfig(standstill=0.0, recover_after=math.inf)
+    state = np.array([5.0, 5.0, 0.0, 0.0, 0.0])
+    reference = np.tile(state[:2], (config.horizon, 1))
+    heading = np.where(np.arange(config.horizon) < 16, math.radians(150), np.nan)
+    turns = {}
+    for wanted in (None, heading):
+        planner = MPPI(config, seed=0)
+        x = state.copy()
+        for _ in range(20):  # 2 s
+            v, w = planner.step(x, reference, (20.0, 5.0), 1.0, None, wanted)
+            x = np.concatenate([rollout(x, np.array([[[v, w]]]), 0.1)[0, 0], [v, w]])
+        turns[wanted is None] = (x[2], math.dist(x[:2], state[:2]))
+    assert turns[True][0] == pytest.approx(0.0, abs=0.3)  # waits, facing as it was
+    assert turns[False][0] > math.radians(90)  # turning left toward 150 degrees
+    assert turns[False][1] < 0.3  # in place
 
 
 @pytest.mark.parametrize("lag", [0.0, 0.3, 1.0])

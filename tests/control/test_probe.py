@@ -10,6 +10,7 @@ from inspectlang.control.controllers import (PROBE_TURNS, HeadingProbe, MPPICont
                                              Target)
 from inspectlang.control.ego import EgoView, predict_world, predict_world_facing
 from inspectlang.control.models import ModelSpec
+from inspectlang.control.mppi import reference_path
 from inspectlang.sim.physics import Simulator
 from inspectlang.sim.rig import Obstacle, Rig
 
@@ -87,6 +88,26 @@ def test_nothing_to_follow_where_no_probed_heading_moves_toward_the_goal():
     assert probe.heading is None
 
 
+class TurnsRound(LookAhead):
+    """A stand-in that stands still facing the goal and, facing away, predicts going back toward
+    it (a path behind its own heading: it would turn round to where it stood still)."""
+
+    def predict(self, crops, states):
+        self.asked += len(crops)
+        behind = np.asarray(states)[:, 2] < 0.0
+        back = -0.03 * behind[:, None] * np.asarray(self.spec.horizons, float)  # 1.5 m in 5 s
+        return np.stack([back, np.zeros_like(back)], -1)
+
+
+def test_a_probed_path_that_ends_behind_its_own_heading_is_no_way_out():
+    probe = HeadingProbe()
+    paths = predict_world_facing(TurnsRound(), _scene(), START, (0.0, 0.0, 0.0), GOAL,
+                                 START[2] + probe.turns)
+    nearer = np.linalg.norm(paths[:, -1] - GOAL, axis=1) < math.dist(START[:2], GOAL) - 0.5
+    assert nearer.sum() == 5  # those facing 120-240 degrees round end nearer the goal, behind
+    assert probe.path(TurnsRound(), _observe(_scene()), GOAL, moving=0.5) is None
+
+
 def test_a_heading_nearly_as_good_as_the_best_is_kept_and_forgotten_after_a_while():
     # A crate 1.4 m ahead: 60 degrees left and 60 degrees right are open and end equally near
     # the goal, so the one followed is the one followed last, while it is remembered.
@@ -121,6 +142,27 @@ def test_a_probed_path_is_delayed_by_the_turn_so_the_plan_turns_in_place_first()
     plain = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0)
     plain.act(_observe(scene))
     assert plain.plan_xy[-1, 0] > controller.plan_xy[-1, 0] + 0.5  # without: straight at the goal
+
+
+def test_the_probed_heading_is_wanted_at_the_knots_of_the_turn_and_not_after():
+    scene = _scene(Obstacle.make("c", "crate", 3.2, 7.2))
+    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, probe=True)
+
+    def probed(observation):
+        controller._predict(observation, GOAL)
+        own = reference_path(START, controller.predicted, controller.model.spec.horizons,
+                             controller.config.horizon, controller.config.dt)
+        return controller._probed(observation, np.asarray(START), GOAL, own)
+
+    delayed, heading = probed(_observe(scene))
+    turn = math.radians(30)  # 0.52 s at 1 rad/s: knots 0.2 and 0.4 s, and the one after
+    assert np.allclose(heading[:3], START[2] + turn)
+    assert np.isnan(heading[3:]).all()
+    # The delayed path hardly moves while the robot turns: the model's first point, 0.8 m
+    # ahead after 1 s, is reached 1.52 s from now.
+    assert np.linalg.norm(delayed[:2] - START[:2], axis=1).max() < 0.25
+    _, none = probed(_observe(_scene()))
+    assert none is None  # the model's own path moves: nothing probed, no heading wanted
 
 
 def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_strict():
