@@ -20,7 +20,9 @@ The cost of a rollout (``CostWeights``; every weight documented there):
 * **progress** to the goal: the distance left at the end of the horizon,
   dominant once the goal is within the capture radius;
 * **smoothness** and **effort**: changes of the command between steps, and
-  turning.
+  turning;
+* **heading**, only where one is wanted at some knots (``MPPI.step``'s ``heading``: the
+  probe's "turn to face this way first"), the squared heading error there.
 
 ``collision=0`` gives the planner with no obstacle information (the ``mpc-raw``
 ablation: it follows the models' predictions and nothing else).
@@ -72,7 +74,9 @@ class CostWeights:
     # Squared heading error (rad^2), summed over the knots where a heading is wanted and divided
     # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``; the probe's
     # way out of a standstill). A reference that waits while the robot turns cannot say it.
-    heading: float = 1.0
+    # 0.1 and 0.3 had about 50 contacts on the denser held-out sets, 1.0 and 3.0 about 70, with
+    # as many runs completed (docs/benchmarks.md, twentieth session).
+    heading: float = 0.3
 
 
 @dataclass(frozen=True)
@@ -507,6 +511,10 @@ class MPPI:
                           -1.0 if w.lag is None else w.lag,
                           w.heading if tracking and heading is not None else 0.0])
         wanted = _NO_HEADING if heading is None else np.ascontiguousarray(heading, np.float64)
+        if heading is not None and wanted.shape != (poses.shape[1],):
+            # The kernel reads one per knot, unchecked: a short array would read past its end.
+            raise ValueError(f"heading needs one value per knot ({poses.shape[1]}), "
+                             f"got shape {wanted.shape}")
         # The reference as a polyline from the robot, with the arc length at each of its points.
         path = np.zeros((poses.shape[1] + 1, 2))
         path[0] = state[:2]

@@ -362,6 +362,8 @@ def test_a_wanted_heading_adds_the_documented_term_only_at_its_knots_and_only_wh
     none_wanted = planner._cost(state, poses, controls, reference, goal, 1.0, None,
                                 np.full(config.horizon, np.nan))
     assert np.allclose(none_wanted, plain, rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="one value per knot"):
+        planner._cost(state, poses, controls, reference, goal, 1.0, None, heading[:5])
 
 
 def test_a_reference_that_waits_with_a_heading_wanted_turns_the_robot_in_place_to_it():
