@@ -366,6 +366,28 @@ def test_a_wanted_heading_adds_the_documented_term_only_at_its_knots_and_only_wh
         planner._cost(state, poses, controls, reference, goal, 1.0, None, heading[:5])
 
 
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-10.0, 10.0), st.integers(1, 25), st.integers(0, 2 ** 16))
+def test_the_heading_term_is_the_wrapped_error_and_the_same_a_turn_apart(wanted, knots, seed):
+    config = MPPIConfig(standstill=0.0)
+    planner = MPPI(config, seed=seed)
+    state = np.array([5.0, 5.0, 0.3, 0.2, -0.4])
+    controls = planner._sample(state, (12.0, 8.0))
+    poses = rollout(state, controls, config.dt)
+    reference = reference_path(state[:2], np.array([[5.8, 5.2], [6.5, 5.6], [7.2, 6.0],
+                                                     [8.0, 6.3], [8.8, 6.6]]),
+                               (10, 20, 30, 40, 50), config.horizon, config.dt)
+    heading = np.where(np.arange(config.horizon) < knots, wanted, np.nan)
+    plain = planner._cost(state, poses, controls, reference, (12.0, 8.0), 1.0, None)
+    got = planner._cost(state, poses, controls, reference, (12.0, 8.0), 1.0, None, heading)
+    turned = planner._cost(state, poses, controls, reference, (12.0, 8.0), 1.0, None,
+                           heading + 2 * math.pi)
+    off = np.angle(np.exp(1j * (poses[:, :knots, 2] - wanted)))
+    assert np.allclose(got - plain, config.weights.heading * (off ** 2).sum(1) / config.horizon,
+                       rtol=1e-9, atol=1e-9)
+    assert np.allclose(turned, got, rtol=1e-9, atol=1e-9)
+
+
 def test_a_reference_that_waits_with_a_heading_wanted_turns_the_robot_in_place_to_it():
     config = MPPIConfig(standstill=0.0, recover_after=math.inf)
     state = np.array([5.0, 5.0, 0.0, 0.0, 0.0])
