@@ -384,6 +384,12 @@ _MOVES = np.array([(0.0, MAX_SPEED, 0.0)] + [(a, 0.6, 0.0) for a in DETOURS]
                   + [(a, 0.6, 1.0) for a in BACKED_DETOURS])
 
 
+@njit(cache=True, inline="always")
+def _wrap(angle):
+    """``angle`` wrapped to [-pi, pi), inside the kernels."""
+    return angle - 2.0 * math.pi * math.floor((angle + math.pi) / (2.0 * math.pi))
+
+
 @njit(cache=True)
 def _turn_then_go_kernel(out, bearing, moves, dt, max_turn, reverse):
     """Controls that turn in place to face the goal turned by ``offset`` rad, then drive straight
@@ -391,8 +397,7 @@ def _turn_then_go_kernel(out, bearing, moves, dt, max_turn, reverse):
     ``out``; the goal lies ``bearing`` rad off the robot's heading."""
     for m in range(moves.shape[0]):
         offset, speed, back = moves[m, 0], moves[m, 1], moves[m, 2]
-        error = bearing + offset
-        error = error - 2 * math.pi * math.floor((error + math.pi) / (2 * math.pi))
+        error = _wrap(bearing + offset)
         turn_end = back + abs(error) / max_turn
         for k in range(out.shape[1]):
             t = k * dt
@@ -597,8 +602,7 @@ def _cost_kernel(poses, controls, path, arc, goal, terms, field, outline, origin
                 else:
                     track += _contour_error(x, y, path, arc, t, lag)
             if facing != 0.0 and not math.isnan(wanted[t]):
-                off = poses[i, t, 2] - wanted[t]
-                off -= 2.0 * math.pi * math.floor((off + math.pi) / (2.0 * math.pi))
+                off = _wrap(poses[i, t, 2] - wanted[t])
                 head += off * off
             left = math.sqrt((x - goal[0]) ** 2 + (y - goal[1]) ** 2)
             left_sum += left
