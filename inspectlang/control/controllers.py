@@ -445,6 +445,13 @@ RAW_RECOVER_AFTER = math.inf
 # a prediction; without the rule the collisions fall to a quarter, fewer runs complete, and as
 # many complete without touching anything (docs/benchmarks.md, seventeenth session).
 STRICT_STANDSTILL = 0.0
+# `mpc-probe` also wants the robot to face along the model's own path, wherever it moves faster
+# than this (m/s; the heading term, ``CostWeights.heading``): tracking positions alone let the
+# plan cut round a barrier's end sideways-on. On the denser held-out sets, seeds 0-7, the runs
+# completed without any contact rose from 342 to 361 of 384 and the contacts fell from 51 to 33
+# (docs/benchmarks.md, twenty-first session). A path that backs up slowly, under the robot's
+# 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted knots, measured.
+PATH_HEADING_SPEED = 0.2
 
 
 class MPPIController(Controller):
@@ -460,9 +467,10 @@ class MPPIController(Controller):
     ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
     too, a predicted standstill is followed rather than replaced by driving at ``b``
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
-    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. ``model=None`` plans
-    straight at ``b`` with the collision term
-    (``proportional-mppi``, a baseline).
+    (``HeadingProbe``, ``mpc-probe``), and followed where it has none; away from a standstill
+    the robot is then also wanted facing along the model's path (``PATH_HEADING_SPEED``).
+    ``model=None`` plans straight at ``b`` with the collision term (``proportional-mppi``, a
+    baseline).
     """
 
     needs_crop = True
@@ -507,7 +515,7 @@ class MPPIController(Controller):
     def command(self, observation: Observation) -> tuple[float, float]:
         """Re-plan over the horizon (tracking the model's predicted path, when there is a model)
         and return the plan's first command."""
-        from inspectlang.control.mppi import reference_path
+        from inspectlang.control.mppi import path_heading, reference_path
 
         pose = np.asarray(observation.pose, dtype=np.float64)
         goal = (self.target.x, self.target.y)
@@ -519,6 +527,8 @@ class MPPIController(Controller):
                                            self.config.dt)
                 if self.probe is not None:
                     reference, heading = self._probed(observation, pose, goal, reference)
+                    if heading is None:  # the model's own path: face along it where it moves
+                        heading = path_heading(pose, reference, self.config.dt, PATH_HEADING_SPEED)
         field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)

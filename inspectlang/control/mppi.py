@@ -72,8 +72,10 @@ class CostWeights:
     # Mean squared turn rate (rad/s)^2: turn only when it helps.
     effort: float = 0.02
     # Squared heading error (rad^2), summed over the knots where a heading is wanted and divided
-    # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``; the probe's
-    # way out of a standstill). A reference that waits while the robot turns cannot say it.
+    # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``: under
+    # `mpc-probe`, the probe's way out of a standstill, and elsewhere the way the model's own
+    # path runs). A reference of positions alone cannot say it: one that waits while the robot
+    # turns reads as waiting, and one that runs sideways is cut across.
     # 0.1 and 0.3 had about 50 contacts on the denser held-out sets, 1.0 and 3.0 about 70, with
     # as many runs completed (docs/benchmarks.md, twentieth session).
     heading: float = 0.3
@@ -356,6 +358,15 @@ def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: fl
     points = np.vstack([np.asarray(position, float)[None, :2], predicted])
     t = np.arange(1, steps + 1, dtype=float) * dt
     return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
+
+
+def path_heading(position, reference: np.ndarray, dt: float, moving: float) -> np.ndarray:
+    """(T,) the direction (rad) of each knot's step along ``reference`` (T, 2), the path from the
+    robot's ``position`` through knots ``dt`` s apart: the way a robot that follows it faces.
+    NaN where the step is slower than ``moving`` m/s, which says too little about which way."""
+    steps = np.diff(np.vstack([np.asarray(position, float)[None, :2], reference]), axis=0)
+    fast = np.hypot(steps[:, 0], steps[:, 1]) > moving * dt
+    return np.where(fast, np.arctan2(steps[:, 1], steps[:, 0]), np.nan)
 
 
 # Detours the noise around a warm start rarely finds once the robot stands in front of something

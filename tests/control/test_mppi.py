@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 from inspectlang.control.mppi import (MPPI, OUTLINE, CostWeights, DistanceField, MPPIConfig,
-                                      collision_cost, footprint_distance, reference_path, rollout)
+                                      collision_cost, footprint_distance, path_heading,
+                                      reference_path, rollout)
 
 RES = 0.1
 
@@ -404,6 +405,36 @@ def test_a_reference_that_waits_with_a_heading_wanted_turns_the_robot_in_place_t
     assert turns[True][0] == pytest.approx(0.0, abs=0.3)  # waits, facing as it was
     assert turns[False][0] > math.radians(90)  # turning left toward 150 degrees
     assert turns[False][1] < 0.3  # in place
+
+
+def test_a_paths_heading_is_the_way_each_step_goes_and_none_where_it_stands():
+    # East at 1 m/s for 0.4 s, then north at 0.5 m/s, then standing, then west at 0.1 m/s.
+    reference = np.array([[5.2, 5.0], [5.4, 5.0], [5.4, 5.1], [5.4, 5.2], [5.4, 5.2], [5.38, 5.2]])
+    heading = path_heading((5.0, 5.0, 2.0), reference, dt=0.2, moving=0.2)
+    assert heading[:4] == pytest.approx([0.0, 0.0, math.pi / 2, math.pi / 2])
+    assert np.isnan(heading[4:]).all()  # still, then too slow to say which way it faces
+    assert path_heading((5.0, 5.0), reference, dt=0.2, moving=0.05)[5] == pytest.approx(math.pi)
+
+
+@settings(max_examples=60, deadline=None)
+@given(arrays(np.float64, (6, 2), elements=st.floats(-3.0, 3.0)), st.floats(-math.pi, math.pi),
+       st.floats(-5.0, 5.0), st.floats(-5.0, 5.0))
+def test_a_paths_heading_turns_and_moves_with_the_path(steps, angle, dx, dy):
+    """Turning the path about the robot turns every heading by as much; moving it changes none."""
+    start = np.array([1.0, 2.0])
+    reference = start + np.cumsum(steps, axis=0)
+    c, s = math.cos(angle), math.sin(angle)
+    turned = start + (reference - start) @ np.array([[c, s], [-s, c]])
+    plain = path_heading(start, reference, 0.2, 0.2)
+    moved = path_heading(start + (dx, dy), reference + (dx, dy), 0.2, 0.2)
+    rotated = path_heading(start, turned, 0.2, 0.2)
+    length = np.hypot(steps[:, 0], steps[:, 1])
+    clear = np.abs(length - 0.04) > 1e-6  # steps on the 0.2 m/s threshold itself go either way
+    for headings in (plain, moved, rotated):
+        assert np.array_equal(np.isnan(headings)[clear], (length <= 0.04)[clear])
+    fast = (length > 0.04) & clear
+    assert np.allclose(np.angle(np.exp(1j * (moved[fast] - plain[fast]))), 0.0, atol=1e-6)
+    assert np.allclose(np.angle(np.exp(1j * (rotated[fast] - plain[fast] - angle))), 0.0, atol=1e-6)
 
 
 @pytest.mark.parametrize("lag", [0.0, 0.3, 1.0])
