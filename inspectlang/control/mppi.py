@@ -360,13 +360,16 @@ def reference_path(position, predicted: np.ndarray, horizons, steps: int, dt: fl
     return np.column_stack([np.interp(t, knots, points[:, 0]), np.interp(t, knots, points[:, 1])])
 
 
-def path_heading(position, reference: np.ndarray, dt: float, moving: float) -> np.ndarray:
+def path_heading(position, reference: np.ndarray, dt: float, moving: float,
+                 within: float = math.inf) -> np.ndarray:
     """(T,) the direction (rad) of each knot's step along ``reference`` (T, 2), the path from the
     robot's ``position`` through knots ``dt`` s apart: the way a robot that follows it faces.
-    NaN where the step is slower than ``moving`` m/s, which says too little about which way."""
+    NaN where the step is slower than ``moving`` m/s, which says too little about which way,
+    and at the knots more than ``within`` s ahead."""
     steps = np.diff(np.vstack([np.asarray(position, float)[None, :2], reference]), axis=0)
     fast = np.hypot(steps[:, 0], steps[:, 1]) > moving * dt
-    return np.where(fast, np.arctan2(steps[:, 1], steps[:, 0]), np.nan)
+    soon = np.arange(1, len(steps) + 1) * dt <= within + 1e-9  # 3 * 0.2 is 0.6000000000000001
+    return np.where(fast & soon, np.arctan2(steps[:, 1], steps[:, 0]), np.nan)
 
 
 # Detours the noise around a warm start rarely finds once the robot stands in front of something

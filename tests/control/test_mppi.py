@@ -414,6 +414,8 @@ def test_a_paths_heading_is_the_way_each_step_goes_and_none_where_it_stands():
     assert heading[:4] == pytest.approx([0.0, 0.0, math.pi / 2, math.pi / 2])
     assert np.isnan(heading[4:]).all()  # still, then too slow to say which way it faces
     assert path_heading((5.0, 5.0), reference, dt=0.2, moving=0.05)[5] == pytest.approx(math.pi)
+    soon = path_heading((5.0, 5.0), reference, dt=0.2, moving=0.2, within=0.6)
+    assert soon[:3] == pytest.approx(heading[:3]) and np.isnan(soon[3:]).all()  # the first 0.6 s
 
 
 @settings(max_examples=60, deadline=None)

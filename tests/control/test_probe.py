@@ -174,8 +174,9 @@ def test_away_from_a_standstill_the_robot_is_wanted_facing_along_the_models_own_
         controller.planner.step = lambda *args, step=step, kind=kind: (
             wanted.__setitem__(kind, args[5]) or step(*args))
         controller.act(_observe(_scene()))
-    # The model's path runs north up the open hall at 0.8 m/s: face north at every knot.
-    assert wanted["mpc-probe"] == pytest.approx(np.full(25, START[2]))
+    # The model's path runs north up the open hall at 0.8 m/s: face north over its first second.
+    assert wanted["mpc-probe"][:5] == pytest.approx(np.full(5, START[2]))
+    assert np.isnan(wanted["mpc-probe"][5:]).all()
     assert wanted["mpc-strict"] is None and wanted["mpc-raw"] is None  # their costs as before
 
 
