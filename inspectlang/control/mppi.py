@@ -22,7 +22,8 @@ The cost of a rollout (``CostWeights``; every weight documented there):
 * **smoothness** and **effort**: changes of the command between steps, and
   turning;
 * **heading**, only where one is wanted at some knots (``MPPI.step``'s ``heading``: the
-  probe's "turn to face this way first"), the squared heading error there.
+  probe's "turn to face this way first", or the way the model's path runs, ``path_heading``),
+  the squared heading error there.
 
 ``collision=0`` gives the planner with no obstacle information (the ``mpc-raw``
 ablation: it follows the models' predictions and nothing else).
