@@ -24,9 +24,12 @@ A task whose worker dies runs again whole.
 
 Ctrl-C (or any exception, or closing the iterator) stops the map at once: worker processes
 are stopped (local) or the tasks still running cancelled (ray), and whatever was yielded
-before is the caller's to keep. Use it as ``with closing(imap(...)) as results`` so that an
-exception raised in the caller's loop stops the workers too. An exception raised by ``fn``
-is raised here, as itself.
+before is the caller's to keep. Inside the pool's own code (a submit, a wait) Ctrl-C and
+SIGTERM are held back and taken as that returns, at most ``POLL`` s later: raised there,
+they could leave a lock held that the pool's thread, and Python's exit, wait on for ever.
+Use it as ``with closing(imap(...)) as results`` so that an exception raised in the
+caller's loop stops the workers too. An exception raised by ``fn`` is raised here, as
+itself.
 """
 
 from __future__ import annotations
@@ -173,24 +176,39 @@ def _in_processes(fn, inputs, workers: int, worker_init, chunk) -> Iterator[tupl
                                        initargs=(worker_init,), mp_context=context)
         futures = {}
         for first, items in tasks:
-            if len(context.processes) < slots:  # this submit may start a worker
-                with _workers_starting():
-                    futures[pool.submit(run_chunk, fn, items)] = first
-            else:
+            may_start_a_worker = len(context.processes) < slots
+            with _workers_starting() if may_start_a_worker else _interrupts_deferred():
                 futures[pool.submit(run_chunk, fn, items)] = first
         pending = set(futures)
         while pending:
-            done, pending = wait(pending, return_when=FIRST_COMPLETED)
-            for future in sorted(done, key=futures.get):
-                results = future.result()  # re-raises the worker's exception
+            with _interrupts_deferred():
+                done, pending = wait(pending, timeout=POLL, return_when=FIRST_COMPLETED)
+                outcomes = _outcomes(done, futures)
+            for first, results, error in outcomes:
+                if error is not None:
+                    raise error  # the worker's exception, as itself
                 for offset, result in enumerate(results):
-                    yield futures[future] + offset, result
+                    yield first + offset, result
         finished = True
     finally:
         if finished:
-            pool.shutdown(wait=True)
+            with _interrupts_deferred():
+                pool.shutdown(wait=True)
         elif pool is not None:
             _stop_surely(pool, context)
+
+
+POLL = 0.1  # seconds the pool waits at a time, so that a Ctrl-C held back is taken this soon
+
+
+def _outcomes(done, futures) -> list[tuple[int, list, BaseException | None]]:
+    """``(index of the first input, results, exception)`` of each finished task, in input
+    order, read in one go (reading a future takes its lock: see :func:`_interrupts_deferred`)."""
+    outcomes = []
+    for future in sorted(done, key=futures.get):
+        error = future.exception()
+        outcomes.append((futures[future], [] if error else future.result(), error))
+    return outcomes
 
 
 def _local_init(worker_init) -> None:
@@ -223,28 +241,48 @@ def _spawn_context():
 
 @contextmanager
 def _workers_starting():
-    """Around a step that may start a worker process. Ctrl-C is held back and raised when the
-    step ends: cut short, the step would leave a worker running that the pool does not know
-    of, which nothing stops (or which Python waits for at exit, for ever). And the worker
-    starts with SIGINT blocked, until its init ignores it (``_local_init``): a terminal's
-    Ctrl-C reaches the whole process group, a worker still starting up included."""
+    """Around a step that may start a worker process. Ctrl-C and SIGTERM are held back and
+    taken when the step ends (:func:`_interrupts_deferred`): cut short, the step would leave a
+    worker running that the pool does not know of, which nothing stops (or which Python waits
+    for at exit, for ever). And the worker starts with SIGINT blocked, until its init ignores
+    it (``_local_init``): a terminal's Ctrl-C reaches the whole process group, a worker still
+    starting up included."""
+    with _interrupts_deferred():
+        with _sigint_blocked():  # on leaving, a pending Ctrl-C comes (and is held back)
+            yield
+
+
+DEFERRED_SIGNALS = ("SIGINT", "SIGTERM")
+
+
+@contextmanager
+def _interrupts_deferred():
+    """Ctrl-C and SIGTERM held back in the block and taken as it ends, however it ends. Their
+    Python handlers raise (KeyboardInterrupt; the command line's Terminated) wherever the main
+    thread is. Raised inside the pool's own code, between its taking a future's lock and its
+    letting go, that leaves the lock held: the pool's manager thread waits on it for ever, and
+    so does Python's exit, which joins that thread. Only handlers written in Python are held
+    back; a signal left to the system's default is not Python's to hold."""
     import signal
     import threading
 
-    if threading.current_thread() is not threading.main_thread() \
-            or signal.getsignal(signal.SIGINT) is None:  # not raised here; or not Python's to set
-        with _sigint_blocked():
-            yield
+    if threading.current_thread() is not threading.main_thread():  # not raised here
+        yield
         return
-    pressed = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: pressed.append(signum))
+    noted: list = []
+    previous: dict = {}
     try:
-        with _sigint_blocked():  # on leaving, a pending Ctrl-C comes (and is noted)
-            yield
+        for name in DEFERRED_SIGNALS:
+            signum = getattr(signal, name, None)
+            if signum is not None and callable(signal.getsignal(signum)):
+                previous[signum] = signal.getsignal(signum)
+                signal.signal(signum, lambda number, frame: noted.append(number))
+        yield
     finally:
-        _put_back(previous)  # runs a Ctrl-C still pending (noted) first
-    if pressed:
-        signal.raise_signal(signal.SIGINT)  # as if pressed now: KeyboardInterrupt, as a rule
+        for signum, handler in previous.items():
+            _put_back(handler, signum)  # runs a signal still pending (noted) first
+        for signum in dict.fromkeys(noted):
+            signal.raise_signal(signum)  # as if it came now: its handler raises, as a rule
 
 
 @contextmanager
@@ -336,16 +374,18 @@ def interrupts_ignored():
         _put_back(previous)
 
 
-def _put_back(handler) -> None:
-    """SIGINT's handler set back to ``handler``. ``signal.signal`` first runs the handlers of
-    signals pending, and when one raises (a test's timeout, say) it sets nothing: set it then
-    all the same, and let that exception go on, or Ctrl-C stays ignored for good."""
+def _put_back(handler, signum=None) -> None:
+    """The handler of ``signum`` (default SIGINT) set back to ``handler``. ``signal.signal``
+    first runs the handlers of signals pending, and when one raises (a test's timeout, say) it
+    sets nothing: set it then all the same, and let that exception go on, or the signal stays
+    ignored (or held back) for good."""
     import signal
 
+    signum = signal.SIGINT if signum is None else signum
     try:
-        signal.signal(signal.SIGINT, handler)
+        signal.signal(signum, handler)
     except BaseException:
-        signal.signal(signal.SIGINT, handler)  # the handler that raised has run
+        signal.signal(signum, handler)  # the handler that raised has run
         raise
 
 

@@ -418,3 +418,90 @@ def test_sigterm_to_the_command_alone_stops_its_workers_and_keeps_what_finished(
         assert 2 <= len(kept) < 400 and len({r["seed"] for r in kept}) == len(kept)
     finally:
         _kill_session(proc)
+
+
+_CUT_SHORT = """\
+import multiprocessing, signal, sys, time
+from concurrent.futures import _base
+from inspectlang import parallel
+
+if __name__ == "__main__":
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+    def terminated(signum, frame):  # as the command line's own handler does
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, terminated)
+    enter, calls = _base._AcquireFutures.__enter__, []
+
+    def enter_cut_short(self):  # the signal comes with one future's lock taken, the rest not
+        calls.append(self)
+        if len(calls) != 2:
+            return enter(self)
+        futures = iter(self.futures)
+        next(futures)._condition.acquire()
+        signal.raise_signal(signal.{signal_name})
+        for future in futures:
+            future._condition.acquire()
+
+    _base._AcquireFutures.__enter__ = enter_cut_short
+    try:
+        for _ in parallel.imap(time.sleep, [0.3] * 12, workers=2):
+            pass
+    except KeyboardInterrupt:
+        print("interrupted", len(multiprocessing.active_children()), flush=True)
+        sys.exit(130)
+"""
+
+
+@LINUX
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("signal_name", ["SIGINT", "SIGTERM"])
+def test_a_signal_inside_the_pools_own_locking_is_taken_after_it(tmp_path, signal_name):
+    """Ctrl-C or SIGTERM raised while the pool's wait held one future's lock and not yet the
+    others left that lock held for good. The pool's manager thread then waited on it for ever,
+    and so did Python's exit, which joins that thread: the command printed its table and hung
+    (CI caught it, one run in about forty). Both signals are now held back inside the pool's
+    code and taken as it returns."""
+    import os
+    import subprocess
+    import sys
+    import time
+    from pathlib import Path
+
+    script = tmp_path / "cut_short.py"
+    script.write_text(_CUT_SHORT.format(signal_name=signal_name), encoding="utf-8")
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[2])}
+    proc = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env, start_new_session=True)
+    try:
+        started = time.monotonic()
+        try:
+            out, err = proc.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            out, err = "(hung)", ""
+        assert (proc.returncode, out.split()) == (130, ["interrupted", "0"]), (out, err)
+        assert "Traceback" not in err and time.monotonic() - started < 20, err
+        assert _left_running(proc.pid) == []
+    finally:
+        _kill_session(proc)
+
+
+def test_a_signal_held_back_is_taken_as_the_block_ends_and_handlers_are_put_back():
+    import signal
+
+    before = signal.getsignal(signal.SIGINT)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        reached = []
+        with pytest.raises(KeyboardInterrupt):
+            with parallel._interrupts_deferred():
+                signal.raise_signal(signal.SIGINT)
+                reached.append("the rest of the block")
+        assert reached == ["the rest of the block"]
+        assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+        with parallel._interrupts_deferred():  # nothing came: nothing is raised
+            pass
+    finally:
+        signal.signal(signal.SIGINT, before)
