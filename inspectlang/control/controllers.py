@@ -455,6 +455,12 @@ STRICT_STANDSTILL = 0.0
 # knots over 5 s, measured.
 PATH_HEADING_SPEED = 0.2
 PATH_HEADING_FOR = 1.0
+# `mpc-probe` plans with twice the rollouts of the other planners (``MPPIConfig.samples``). With
+# 80, the plan (the weighted mean of the rollouts) still came 0.1-0.4 m nearer the obstacle than
+# the model's own path before most contacts on the denser held-out sets; with 160 it keeps to
+# the path, and those sets' contacts fell from 31 to 8 in 384 runs, at half the speed (still
+# over 50x real time; docs/benchmarks.md, twenty-second session).
+PROBE_SAMPLES = 160
 
 
 class MPPIController(Controller):
@@ -472,7 +478,7 @@ class MPPIController(Controller):
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
     (``HeadingProbe``, ``mpc-probe``), and followed where it has none; away from a standstill
     the robot is then also wanted facing along the model's path for its first second
-    (``PATH_HEADING_FOR``).
+    (``PATH_HEADING_FOR``), and the plan samples ``PROBE_SAMPLES`` rollouts, not 80.
     ``model=None`` plans straight at ``b`` with the collision term (``proportional-mppi``, a
     baseline).
     """
@@ -491,8 +497,10 @@ class MPPIController(Controller):
             raise ValueError("probe asks a robot-centred model: it needs one")
         self.model = model
         self.avoid = avoid
-        config = config or (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
-                            MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER))
+        if config is None:
+            config = (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
+                      MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER,
+                                 samples=PROBE_SAMPLES if probe else MPPIConfig.samples))
         # The probe replaces the standstill rule, so that a probed path is followed even where
         # its delayed end lies near the robot; where no probed heading gives a way it stands.
         self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config
