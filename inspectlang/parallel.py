@@ -279,8 +279,7 @@ def _interrupts_deferred():
                 signal.signal(signum, lambda number, frame: noted.append(number))
         yield
     finally:
-        for signum, handler in previous.items():
-            _put_back(handler, signum)  # runs a signal still pending (noted) first
+        _put_back_all(previous)  # runs a signal still pending (noted) first
         for signum in dict.fromkeys(noted):
             signal.raise_signal(signum)  # as if it came now: its handler raises, as a rule
 
@@ -372,6 +371,19 @@ def interrupts_ignored():
         yield
     finally:
         _put_back(previous)
+
+
+def _put_back_all(handlers: dict) -> None:
+    """Every signal's handler set back (``{signum: handler}``), even where putting one back
+    raises; the first exception raised then goes on once all are back."""
+    error = None
+    for signum, handler in handlers.items():
+        try:
+            _put_back(handler, signum)
+        except BaseException as raised:  # noqa: BLE001 (re-raised below)
+            error = error or raised
+    if error is not None:
+        raise error
 
 
 def _put_back(handler, signum=None) -> None:

@@ -505,3 +505,30 @@ def test_a_signal_held_back_is_taken_as_the_block_ends_and_handlers_are_put_back
             pass
     finally:
         signal.signal(signal.SIGINT, before)
+
+
+def test_every_held_back_signal_is_put_back_even_when_putting_one_back_raises():
+    import signal
+
+    real, calls = signal.signal, []
+
+    def signal_with_a_pending_handler_raising(signum, handler):
+        calls.append(signum)
+        if len(calls) == 3:  # putting the first handler back
+            raise RuntimeError("a pending signal's handler raised")
+        return real(signum, handler)
+
+    before = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
+    mine = {signal.SIGINT: signal.default_int_handler, signal.SIGTERM: lambda *_: None}
+    for signum, handler in mine.items():
+        real(signum, handler)
+    signal.signal = signal_with_a_pending_handler_raising
+    try:
+        with pytest.raises(RuntimeError, match="pending"):
+            with parallel._interrupts_deferred():
+                pass
+        assert {s: signal.getsignal(s) for s in mine} == mine
+    finally:
+        signal.signal = real
+        for signum, handler in before.items():
+            signal.signal(signum, handler)
