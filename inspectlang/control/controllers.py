@@ -455,12 +455,14 @@ STRICT_STANDSTILL = 0.0
 # knots over 5 s, measured.
 PATH_HEADING_SPEED = 0.2
 PATH_HEADING_FOR = 1.0
-# `mpc-probe` plans with twice the rollouts of the other planners (``MPPIConfig.samples``). With
-# 80, the plan (the weighted mean of the rollouts) still came 0.1-0.4 m nearer the obstacle than
-# the model's own path before most contacts on the denser held-out sets; with 160 it keeps to
-# the path, and those sets' contacts fell from 31 to 8 in 384 runs, at half the speed (still
-# over 50x real time; docs/benchmarks.md, twenty-second session).
-PROBE_SAMPLES = 160
+# The models alone (`mpc-raw`, `mpc-strict`, `mpc-probe`) plan with twice the rollouts of `mpc`
+# (``MPPIConfig.samples``). With 80, the plan (the weighted mean of the rollouts) came 0.1 m or
+# more nearer the obstacle than the model's own path before most contacts on the denser
+# held-out sets; with 160 it keeps to the path. On the 672 runs of the held-out sets the contacts
+# fell from 205 to 136 under `mpc-raw` and from 32 to 11 under `mpc-probe`, at about half the
+# speed (docs/benchmarks.md, twenty-second session). `mpc` keeps 80: its obstacle term keeps
+# the plan clear anyway (80 did as well as 128, ``MPPIConfig.samples``).
+MODELS_ALONE_SAMPLES = 160
 
 
 class MPPIController(Controller):
@@ -478,7 +480,7 @@ class MPPIController(Controller):
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
     (``HeadingProbe``, ``mpc-probe``), and followed where it has none; away from a standstill
     the robot is then also wanted facing along the model's path for its first second
-    (``PATH_HEADING_FOR``), and the plan samples ``PROBE_SAMPLES`` rollouts, not 80.
+    (``PATH_HEADING_FOR``). The models alone sample ``MODELS_ALONE_SAMPLES`` rollouts, not 80.
     ``model=None`` plans straight at ``b`` with the collision term (``proportional-mppi``, a
     baseline).
     """
@@ -500,7 +502,7 @@ class MPPIController(Controller):
         if config is None:
             config = (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
                       MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER,
-                                 samples=PROBE_SAMPLES if probe else MPPIConfig.samples))
+                                 samples=MODELS_ALONE_SAMPLES))
         # The probe replaces the standstill rule, so that a probed path is followed even where
         # its delayed end lies near the robot; where no probed heading gives a way it stands.
         self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config

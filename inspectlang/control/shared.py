@@ -50,6 +50,10 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 # prior continued with DAgger episodes starting anywhere up to the edge (1.0) completed fewer
 # held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
+# DAgger drives `mpc-raw`'s planner with the 80 rollouts every shipped prior was trained with.
+# `evaluate control` now plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES),
+# which would double the cost of every episode; training with it is not measured yet.
+DAGGER_SAMPLES = 80
 
 
 @dataclass(frozen=True)
@@ -181,11 +185,13 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended
     (with how many counterfactual pairs were made, and how many episodes drove on after a
     contact)."""
-    from inspectlang.control.controllers import MPPIController, Target
+    from inspectlang.control.controllers import RAW_RECOVER_AFTER, MPPIController, Target
     from inspectlang.control.ego import ego_features, to_robot
+    from inspectlang.control.mppi import MPPIConfig
     from inspectlang.sim.expert import expert_for
     from inspectlang.sim.physics import Simulator
 
+    planner = MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER, samples=DAGGER_SAMPLES)
     pairs, outcomes = EgoPairs.empty(), {"arrived": 0, "collided": 0, "stuck": 0, "timeout": 0}
     tasks = [t for t in tasks if t.transitions]
     if not tasks:
@@ -211,7 +217,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                    seed=int(rng.integers(2**31)))
+                                    seed=int(rng.integers(2**31)), config=planner)
         touched = sim.collisions
         poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
                                             contacts=touched + contacts)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from inspectlang.control.controllers import (PROBE_SAMPLES, PROBE_TURNS, HeadingProbe,
+from inspectlang.control.controllers import (MODELS_ALONE_SAMPLES, PROBE_TURNS, HeadingProbe,
                                              MPPIController, Observation, Target)
 from inspectlang.control.ego import EgoView, predict_world, predict_world_facing
 from inspectlang.control.models import ModelSpec
@@ -184,28 +184,27 @@ def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_stric
     boxed = _scene(*(Obstacle.make(f"c{i}", "crate", x, y) for i, (x, y) in
                      enumerate([(2.5, 6.6), (1.4, 5.9), (3.6, 5.9), (1.3, 4.9), (3.7, 4.9)])))
     plans = {}
-    as_many_rollouts = MPPIConfig(predict_every=1, recover_after=math.inf, samples=PROBE_SAMPLES)
-    for kind, options in (("mpc-probe", {"probe": True}),
-                          ("mpc-strict", {"strict": True, "config": as_many_rollouts}),
+    for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
                           ("mpc-raw", {})):
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, **options)
         controller.act(_observe(boxed))
         assert controller.kind == kind
         plans[kind] = controller.plan_xy
-    assert np.array_equal(plans["mpc-probe"], plans["mpc-strict"])  # with the same rollouts
+    assert np.array_equal(plans["mpc-probe"], plans["mpc-strict"])
     # stands, but for a creep that the goal's pull buys in 5 s (the crates are 1.2 m ahead)
     assert np.abs(plans["mpc-probe"][-1] - START[:2]).max() < 0.4
     assert plans["mpc-raw"][-1, 1] > START[1] + 1.0  # the standstill rule drives at the goal
 
 
-def test_mpc_probe_plans_with_more_rollouts_and_the_others_as_before():
+def test_the_models_alone_plan_with_more_rollouts_than_mpc():
     samples = {}
     for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
                           ("mpc-raw", {}), ("mpc", {"avoid": True})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         samples[kind] = controller.planner.config.samples
-    assert samples == {"mpc-probe": PROBE_SAMPLES, "mpc-strict": 80, "mpc-raw": 80, "mpc": 80}
+    alone = MODELS_ALONE_SAMPLES
+    assert samples == {"mpc-probe": alone, "mpc-strict": alone, "mpc-raw": alone, "mpc": 80}
     chosen = MPPIConfig(predict_every=1, samples=40)  # a config given is taken as it is
     controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, probe=True,
                                 config=chosen)
