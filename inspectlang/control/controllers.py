@@ -459,9 +459,9 @@ PATH_HEADING_FOR = 1.0
 # (``MPPIConfig.samples``). With 80, the plan (the weighted mean of the rollouts) came 0.1 m or
 # more nearer the obstacle than the model's own path before most contacts on the denser
 # held-out sets; with 160 it keeps to the path. On the 672 runs of the held-out sets the contacts
-# fell from 205 to 136 under `mpc-raw` and from 32 to 11 under `mpc-probe`, at about half the
-# speed (docs/benchmarks.md, twenty-second session). `mpc` keeps 80: its obstacle term keeps
-# the plan clear anyway (80 did as well as 128, ``MPPIConfig.samples``).
+# fell from 205 to 136 under `mpc-raw` and from 32 to 11 under `mpc-probe`, for about a fifth
+# more time a step (docs/benchmarks.md, twenty-second session). `mpc` keeps 80: its obstacle
+# term keeps the plan clear anyway (80 did as well as 128, ``MPPIConfig.samples``).
 MODELS_ALONE_SAMPLES = 160
 
 

@@ -51,8 +51,8 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 # held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
 # DAgger drives `mpc-raw`'s planner with the 80 rollouts every shipped prior was trained with.
-# `evaluate control` now plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES),
-# which would double the cost of every episode; training with it is not measured yet.
+# `evaluate control` now plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES);
+# training under that planner, whose states DAgger would then label, is not measured yet.
 DAGGER_SAMPLES = 80
 
 
