@@ -274,8 +274,9 @@ def _interrupts_deferred():
     try:
         for name in DEFERRED_SIGNALS:
             signum = getattr(signal, name, None)
-            if signum is not None and callable(signal.getsignal(signum)):
-                previous[signum] = signal.getsignal(signum)
+            handler = signal.getsignal(signum) if signum is not None else None
+            if callable(handler):
+                previous[signum] = handler
                 signal.signal(signum, lambda number, frame: noted.append(number))
         yield
     finally:

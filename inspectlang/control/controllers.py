@@ -465,6 +465,14 @@ PATH_HEADING_FOR = 1.0
 MODELS_ALONE_SAMPLES = 160
 
 
+def models_alone_config(samples: int = MODELS_ALONE_SAMPLES):
+    """The planner's settings for the models alone (``avoid=False``): the model asked every
+    step, no recovery, ``samples`` rollouts."""
+    from inspectlang.control.mppi import MPPIConfig
+
+    return MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER, samples=samples)
+
+
 class MPPIController(Controller):
     """Receding-horizon control (MPPI, ``control.mppi``) toward the model's predicted path.
 
@@ -500,9 +508,7 @@ class MPPIController(Controller):
         self.model = model
         self.avoid = avoid
         if config is None:
-            config = (MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else
-                      MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER,
-                                 samples=MODELS_ALONE_SAMPLES))
+            config = MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else models_alone_config()
         # The probe replaces the standstill rule, so that a probed path is followed even where
         # its delayed end lies near the robot; where no probed heading gives a way it stands.
         self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config

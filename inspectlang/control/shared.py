@@ -185,13 +185,12 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended
     (with how many counterfactual pairs were made, and how many episodes drove on after a
     contact)."""
-    from inspectlang.control.controllers import RAW_RECOVER_AFTER, MPPIController, Target
+    from inspectlang.control.controllers import MPPIController, Target, models_alone_config
     from inspectlang.control.ego import ego_features, to_robot
-    from inspectlang.control.mppi import MPPIConfig
     from inspectlang.sim.expert import expert_for
     from inspectlang.sim.physics import Simulator
 
-    planner = MPPIConfig(predict_every=1, recover_after=RAW_RECOVER_AFTER, samples=DAGGER_SAMPLES)
+    planner = models_alone_config(DAGGER_SAMPLES)
     pairs, outcomes = EgoPairs.empty(), {"arrived": 0, "collided": 0, "stuck": 0, "timeout": 0}
     tasks = [t for t in tasks if t.transitions]
     if not tasks:
