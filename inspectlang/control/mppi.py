@@ -91,7 +91,11 @@ class MPPIConfig:
     # Rollouts per step, the 15 fixed candidates among them (all 15 if fewer). 80 completed the
     # held-out evaluation as 128 did (90 of 90 runs each, no contact) in 80 % of the time a plan.
     samples: int = 80
-    temperature: float = 0.05  # in cost units; smaller follows the best rollout more greedily
+    # In cost units; smaller follows the best rollout more greedily. Under `mpc-raw` on the denser
+    # held-out sets 0.05 had 135 contacts in 384 runs; 0.02 had 238, 0.4 had 305 (and 49 fewer
+    # runs completed), and 0.15 had 113 with as many completed: no clear gain (docs/benchmarks.md,
+    # twenty-third session).
+    temperature: float = 0.05
     noise: tuple[float, float] = (0.35, 0.6)  # std of the sampled (v, omega) perturbations
     smoothing: int = 5  # steps of the moving average the noise is smoothed with
     check_every: int = 2  # collision checked at every n-th knot of a rollout (every 0.4 s)

@@ -50,9 +50,11 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 # prior continued with DAgger episodes starting anywhere up to the edge (1.0) completed fewer
 # held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
-# DAgger drives `mpc-raw`'s planner with the 80 rollouts every shipped prior was trained with.
-# `evaluate control` now plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES);
-# training under that planner, whose states DAgger would then label, is not measured yet.
+# DAgger drives `mpc-raw`'s planner with the 80 rollouts every shipped prior was trained with,
+# though `evaluate control` plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES).
+# DAgger with 160, labelling the states of the planner the models now run under, gained nothing:
+# `train`'s defaults then had 136 contacts on the held-out sets' 672 runs against 117, and the
+# tour's settings 128 against 136 (docs/benchmarks.md, twenty-third session).
 DAGGER_SAMPLES = 80
 
 
