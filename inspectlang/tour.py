@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from inspectlang import __version__
+from inspectlang.control.train import SHARED_BATCH, SHARED_EPOCHS, TrainConfig
 from inspectlang.errors import InspectError, UsageError
 from inspectlang.fileio import write_atomic
 from inspectlang.progress import showing
@@ -36,14 +37,18 @@ class TourConfig:
     demo_rigs: tuple[str, ...] = ("default", "west_barrels", "south_barrels", "north_crates", "east_barrier")
     heldout_rig: str = "heldout_clutter"
     particles: int = 2000
-    # The shared behaviour model (docs/control.md): fine-tuned from the shipped prior on the
-    # demonstrations, layouts generated from theirs, and one round of DAgger.
-    epochs: int = 3
-    generated: int = 6
-    dagger_rounds: int = 1
-    dagger_episodes: int = 24
-    dagger_epochs: int = 2
-    prior: str | None = "shipped"
+    # The shared behaviour model (docs/control.md), as `train` makes it with its default flags:
+    # fine-tuned from the shipped prior on the demonstrations, layouts generated from theirs and
+    # DAgger rounds, so that the tour's models are the default path's, byte for byte. Smaller
+    # settings (3 epochs, 6 layouts, one round of 24 episodes) halved the training time but
+    # agreed with the operator's counterfactual on 84.8 % of the explained frames, against
+    # 85.4 % (docs/benchmarks.md, twenty-fourth session).
+    epochs: int = SHARED_EPOCHS
+    generated: int = TrainConfig.generated
+    dagger_rounds: int = TrainConfig.dagger_rounds
+    dagger_episodes: int = TrainConfig.dagger_episodes
+    dagger_epochs: int = TrainConfig.dagger_epochs
+    prior: str | None = TrainConfig.prior
     seed: int = 0
 
     @classmethod
@@ -136,7 +141,7 @@ def _check(ctx: StageContext) -> dict[str, Any]:
 
 
 def _train(ctx: StageContext) -> dict[str, Any]:
-    from inspectlang.control.train import FINE_TUNE_RATE, TrainConfig, train_library
+    from inspectlang.control.train import FINE_TUNE_RATE, train_library
 
     library_dir = ctx.folder / "library"
     if library_dir.exists():
@@ -145,7 +150,7 @@ def _train(ctx: StageContext) -> dict[str, Any]:
     p = ctx.params
     config = replace(TrainConfig(), epochs=p["epochs"], seed=p["seed"], generated=p["generated"],
                      dagger_rounds=p["dagger_rounds"], dagger_episodes=p["dagger_episodes"],
-                     dagger_epochs=p["dagger_epochs"], prior=p["prior"], batch_size=128,
+                     dagger_epochs=p["dagger_epochs"], prior=p["prior"], batch_size=SHARED_BATCH,
                      learning_rate=FINE_TUNE_RATE if p["prior"] else 2e-3)
     started = time.perf_counter()
     report = train_library(library_dir, config, progress=showing())

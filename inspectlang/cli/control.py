@@ -179,7 +179,8 @@ def register(sub) -> None:
 
 
 def _train(args) -> int:
-    from inspectlang.control.train import TrainConfig, check_seam, train_library
+    from inspectlang.control.train import (SHARED_BATCH, SHARED_EPOCHS, TrainConfig, check_seam,
+                                           train_library)
     from inspectlang.errors import UsageError
     from inspectlang.progress import showing
 
@@ -187,8 +188,8 @@ def _train(args) -> int:
     check_seam(args.model, args.workers, args.backend, args.address)
     transitions = [_transition(t) for t in args.transition] if args.transition else None
     shared = args.model == "shared"
-    config = TrainConfig(epochs=_default(args.epochs, 12 if shared else 40),
-                         batch_size=_default(args.batch_size, 128 if shared else 64),
+    config = TrainConfig(epochs=_default(args.epochs, SHARED_EPOCHS if shared else 40),
+                         batch_size=_default(args.batch_size, SHARED_BATCH if shared else 64),
                          learning_rate=_default(args.learning_rate, _rate(shared, args.prior)),
                          patience=args.patience, prior=None if args.prior == "none" else args.prior,
                          width=args.width, seed=args.seed, max_pairs=args.max_pairs,

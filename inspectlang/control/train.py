@@ -32,6 +32,9 @@ MIN_PAIRS = 20  # fewer labelled steps than this teach nothing; the controller s
 
 
 FINE_TUNE_RATE = 2e-4  # Adam's step when the shared model starts from a prior (cli train, tour)
+SHARED_EPOCHS = 12  # the shared model's first fit (cli train and the tour; TrainConfig.epochs is
+# the per-transition models' most epochs)
+SHARED_BATCH = 128  # the shared model's batch (cli train and the tour)
 
 
 @dataclass(frozen=True)

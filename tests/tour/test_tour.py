@@ -185,3 +185,17 @@ def test_unusable_output_folder_is_a_usage_error(bad, tmp_path, capsys):
     assert main(["tour", "--quick", "--out", str(target)]) == 2
     err = capsys.readouterr().err
     assert str(target) in err and "hint:" in err and "Traceback" not in err
+
+
+def test_the_full_tour_trains_as_train_does_with_its_default_flags():
+    # The tour's library is the default path's (issue 15, goal 3): the sizes `inspectlang train
+    # LIB` takes when given no flags are the ones the full tour trains with.
+    from inspectlang.cli import build_parser
+    from inspectlang.control.train import SHARED_EPOCHS
+
+    args = build_parser().parse_args(["train", "lib"])
+    config = TourConfig()
+    assert args.model == "shared" and args.epochs is None and config.epochs == SHARED_EPOCHS
+    for name in ("generated", "dagger_rounds", "dagger_episodes", "dagger_epochs"):
+        assert getattr(config, name) == getattr(args, name), name
+    assert args.prior == config.prior == "shipped"
