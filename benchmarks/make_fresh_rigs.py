@@ -29,6 +29,10 @@ HELD_OUT = ("heldout_crossing", "hard_halls", "hard_keepleft_inner", "heldout_cl
 SETS = {
     "fresh4": (HELD_OUT + ("heldout_clutter", "hard_weave", "hard_mixed"),
                (5, 4, 6, 5, 4, 6, 5, 4, 6, 5, 4, 6), 9400),
+    # fresh5 (twenty-fourth session): the same recipe, new seeds, written with fresh4 and kept
+    # unrun until a choice guided by fresh4 was made, to check it.
+    "fresh5": (HELD_OUT + ("heldout_crossing", "hard_halls", "hard_keepleft_inner"),
+               (4, 6, 5, 4, 6, 5, 4, 6, 5, 4, 6, 5), 9500),
 }
 
 
