@@ -445,14 +445,18 @@ RAW_RECOVER_AFTER = math.inf
 # a prediction; without the rule the collisions fall to a quarter, fewer runs complete, and as
 # many complete without touching anything (docs/benchmarks.md, seventeenth session).
 STRICT_STANDSTILL = 0.0
-# `mpc-probe` also wants the robot to face along the model's own path over its first
-# ``PATH_HEADING_FOR`` s, wherever it moves faster than ``PATH_HEADING_SPEED`` m/s (the heading
-# term, ``CostWeights.heading``): tracking positions alone let the plan cut round a barrier's end
-# sideways-on. Wanted over the whole 5 s, a bending path turned the robot early in tight turns
-# and its corners swung into the barriers (`hard_weave`, `fresh3_05`); over the first second it
-# faces the way the path runs now (docs/benchmarks.md, twenty-first session). A path that backs
-# up slowly, under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted
-# knots over 5 s, measured.
+# The models alone (`mpc-raw`, `mpc-strict`, `mpc-probe`) also want the robot to face along the
+# model's own path over its first ``PATH_HEADING_FOR`` s, wherever it moves faster than
+# ``PATH_HEADING_SPEED`` m/s (the heading term, ``CostWeights.heading``): tracking positions alone
+# let the plan cut round a barrier's end sideways-on. Wanted over the whole 5 s, a bending path
+# turned the robot early in tight turns and its corners swung into the barriers (`hard_weave`,
+# `fresh3_05`); over the first second it faces the way the path runs now (docs/benchmarks.md,
+# twenty-first session, `mpc-probe`). Under `mpc-raw`, with the default path's library, the
+# denser held-out sets' contacts fell from 109 to 87 in 384 runs, and `fresh_*` went from 106 of
+# 108 runs with 8 contacts to 108 with none (twenty-fourth session). The heading is read off the
+# model's own prediction, so it adds no obstacle information. A path that backs up slowly,
+# under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted knots over
+# 5 s, measured.
 PATH_HEADING_SPEED = 0.2
 PATH_HEADING_FOR = 1.0
 # The models alone (`mpc-raw`, `mpc-strict`, `mpc-probe`) plan with twice the rollouts of `mpc`
@@ -486,9 +490,10 @@ class MPPIController(Controller):
     ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
     too, a predicted standstill is followed rather than replaced by driving at ``b``
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
-    (``HeadingProbe``, ``mpc-probe``), and followed where it has none; away from a standstill
-    the robot is then also wanted facing along the model's path for its first second
-    (``PATH_HEADING_FOR``). The models alone sample ``MODELS_ALONE_SAMPLES`` rollouts, not 80.
+    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. Wherever the models
+    alone follow the model's own path, the robot is also wanted facing along it for its first
+    second (``PATH_HEADING_FOR``). The models alone sample ``MODELS_ALONE_SAMPLES`` rollouts,
+    not 80.
     ``model=None`` plans straight at ``b`` with the collision term (``proportional-mppi``, a
     baseline).
     """
@@ -547,9 +552,9 @@ class MPPIController(Controller):
                                            self.config.dt)
                 if self.probe is not None:
                     reference, heading = self._probed(observation, pose, goal, reference)
-                    if heading is None:  # the model's own path: face along it where it moves
-                        heading = path_heading(pose, reference, self.config.dt, PATH_HEADING_SPEED,
-                                               PATH_HEADING_FOR)
+                if heading is None and not self.avoid:  # the model's own path: face along it
+                    heading = path_heading(pose, reference, self.config.dt, PATH_HEADING_SPEED,
+                                           PATH_HEADING_FOR)
         field = self._field_near(observation, pose) if self.avoid else None
         vx, vy, omega = observation.velocity
         state = (pose[0], pose[1], pose[2], vx * math.cos(pose[2]) + vy * math.sin(pose[2]), omega)

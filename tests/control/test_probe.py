@@ -165,19 +165,21 @@ def test_the_probed_heading_is_wanted_at_the_knots_of_the_turn_and_not_after():
     assert none is None  # the model's own path moves: nothing probed, no heading wanted
 
 
-def test_away_from_a_standstill_the_robot_is_wanted_facing_along_the_models_own_path():
+def test_away_from_a_standstill_the_models_alone_are_wanted_facing_along_the_models_own_path():
     wanted = {}
     for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {})):
-        controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, **options)
+                          ("mpc-raw", {}), ("mpc", {"avoid": True})):
+        options = {"avoid": False, **options}
+        controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         step = controller.planner.step
         controller.planner.step = lambda *args, step=step, kind=kind: (
             wanted.__setitem__(kind, args[5]) or step(*args))
         controller.act(_observe(_scene()))
     # The model's path runs north up the open hall at 0.8 m/s: face north over its first second.
-    assert wanted["mpc-probe"][:5] == pytest.approx(np.full(5, START[2]))
-    assert np.isnan(wanted["mpc-probe"][5:]).all()
-    assert wanted["mpc-strict"] is None and wanted["mpc-raw"] is None  # their costs as before
+    for kind in ("mpc-probe", "mpc-strict", "mpc-raw"):
+        assert wanted[kind][:5] == pytest.approx(np.full(5, START[2])), kind
+        assert np.isnan(wanted[kind][5:]).all(), kind
+    assert wanted["mpc"] is None  # its obstacle term keeps the plan clear: its cost as before
 
 
 def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_strict():
