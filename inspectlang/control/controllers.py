@@ -492,8 +492,8 @@ class MPPIController(Controller):
     (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
     (``HeadingProbe``, ``mpc-probe``), and followed where it has none. Wherever the models
     alone follow the model's own path, the robot is also wanted facing along it for its first
-    second (``PATH_HEADING_FOR``). The models alone sample ``MODELS_ALONE_SAMPLES`` rollouts,
-    not 80.
+    second (``PATH_HEADING_FOR``; ``face_path=False``: not, as DAgger drives). The models alone
+    sample ``MODELS_ALONE_SAMPLES`` rollouts, not 80.
     ``model=None`` plans straight at ``b`` with the collision term (``proportional-mppi``, a
     baseline).
     """
@@ -501,7 +501,7 @@ class MPPIController(Controller):
     needs_crop = True
 
     def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None,
-                 strict: bool = False, probe: bool = False):
+                 strict: bool = False, probe: bool = False, face_path: bool = True):
         super().__init__(target)
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
@@ -519,6 +519,9 @@ class MPPIController(Controller):
         self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config
         self.planner = MPPI(self.config, seed)
         self.probe = HeadingProbe() if probe else None
+        # The models alone face along the model's path (``PATH_HEADING_FOR``); DAgger drives
+        # `mpc-raw` without it, as every shipped prior was trained (``shared.DAGGER_SAMPLES``).
+        self.face_path = face_path and not avoid
         if model is None:
             self.kind = "proportional-mppi"
         elif avoid:
@@ -552,7 +555,7 @@ class MPPIController(Controller):
                                            self.config.dt)
                 if self.probe is not None:
                     reference, heading = self._probed(observation, pose, goal, reference)
-                if heading is None and not self.avoid:  # the model's own path: face along it
+                if heading is None and self.face_path:  # the model's own path: face along it
                     heading = path_heading(pose, reference, self.config.dt, PATH_HEADING_SPEED,
                                            PATH_HEADING_FOR)
         field = self._field_near(observation, pose) if self.avoid else None

@@ -50,8 +50,10 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 # prior continued with DAgger episodes starting anywhere up to the edge (1.0) completed fewer
 # held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
-# DAgger drives `mpc-raw`'s planner with the 80 rollouts every shipped prior was trained with,
-# though `evaluate control` plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES).
+# DAgger drives `mpc-raw`'s planner as every shipped prior was trained with it: 80 rollouts,
+# and no heading along the model's path (``MPPIController``'s ``face_path``), though `evaluate
+# control` plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES) and that heading
+# (twenty-fourth session), so that `train` makes the models it made before.
 # DAgger with 160, labelling the states of the planner the models now run under, gained nothing:
 # `train`'s defaults then had 136 contacts on the held-out sets' 672 runs against 117, and the
 # tour's settings 128 against 136 (docs/benchmarks.md, twenty-third session).
@@ -218,7 +220,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                    seed=int(rng.integers(2**31)), config=planner)
+                                    seed=int(rng.integers(2**31)), config=planner, face_path=False)
         touched = sim.collisions
         poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
                                             contacts=touched + contacts)

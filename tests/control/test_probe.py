@@ -168,7 +168,8 @@ def test_the_probed_heading_is_wanted_at_the_knots_of_the_turn_and_not_after():
 def test_away_from_a_standstill_the_models_alone_are_wanted_facing_along_the_models_own_path():
     wanted = {}
     for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {}), ("mpc", {"avoid": True})):
+                          ("mpc-raw", {}), ("mpc", {"avoid": True}),
+                          ("dagger", {"face_path": False})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         step = controller.planner.step
@@ -180,6 +181,8 @@ def test_away_from_a_standstill_the_models_alone_are_wanted_facing_along_the_mod
         assert wanted[kind][:5] == pytest.approx(np.full(5, START[2])), kind
         assert np.isnan(wanted[kind][5:]).all(), kind
     assert wanted["mpc"] is None  # its obstacle term keeps the plan clear: its cost as before
+    # DAgger drives `mpc-raw` as every shipped prior was trained, so `train` makes the same models
+    assert wanted["dagger"] is None
 
 
 def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_strict():
@@ -201,7 +204,8 @@ def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_stric
 def test_the_models_alone_plan_with_more_rollouts_than_mpc():
     samples = {}
     for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {}), ("mpc", {"avoid": True})):
+                          ("mpc-raw", {}), ("mpc", {"avoid": True}),
+                          ("dagger", {"face_path": False})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         samples[kind] = controller.planner.config.samples
