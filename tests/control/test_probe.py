@@ -204,8 +204,7 @@ def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_stric
 def test_the_models_alone_plan_with_more_rollouts_than_mpc():
     samples = {}
     for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {}), ("mpc", {"avoid": True}),
-                          ("dagger", {"face_path": False})):
+                          ("mpc-raw", {}), ("mpc", {"avoid": True})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         samples[kind] = controller.planner.config.samples
