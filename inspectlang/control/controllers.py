@@ -451,10 +451,10 @@ STRICT_STANDSTILL = 0.0
 # let the plan cut round a barrier's end sideways-on. Wanted over the whole 5 s, a bending path
 # turned the robot early in tight turns and its corners swung into the barriers (`hard_weave`,
 # `fresh3_05`); over the first second it faces the way the path runs now (docs/benchmarks.md,
-# twenty-first session, `mpc-probe`). Under `mpc-raw`, with the default path's library, the
-# denser held-out sets' contacts fell from 109 to 87 in 384 runs, and `fresh_*` went from 106 of
-# 108 runs with 8 contacts to 108 with none (twenty-fourth session). The heading is read off the
-# model's own prediction, so it adds no obstacle information. A path that backs up slowly,
+# twenty-first session, `mpc-probe`). Under `mpc-raw`, with the default path's library, 1,344
+# runs on six held-out sets touched something 176 times against 218 and completed as many
+# (1,309 against 1,308); `mpc-strict` did no better (twenty-fourth session). The heading is read
+# off the model's own prediction, so it adds no obstacle information. A path that backs up slowly,
 # under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted knots over
 # 5 s, measured.
 PATH_HEADING_SPEED = 0.2
