@@ -12,7 +12,6 @@ that it checks a choice instead of guiding one.
 from __future__ import annotations
 
 import argparse
-import math
 from dataclasses import replace
 from pathlib import Path
 
@@ -52,27 +51,14 @@ def write_set(name: str, folder: Path) -> list[Path]:
     return written
 
 
-def picture(paths: list[Path], out: Path, columns: int = 4) -> None:
+def picture(paths: list[Path], out: Path) -> None:
     """Every layout with the scripted operator's keep-left drive of the ring (seed 0) on it."""
-    from inspectlang.fileio import atomic_path
-    from inspectlang.plots.deck import draw_deck, draw_path  # selects matplotlib's Agg backend
-    from inspectlang.sim.operator import record_demo
-
     import matplotlib.pyplot as plt
+    from render_hard_rigs import panels  # this folder's; selects matplotlib's Agg backend
 
-    rows = math.ceil(len(paths) / columns)
-    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 4.4 * rows), squeeze=False)
-    for ax, path in zip(axes.flat, paths):
-        rig = Rig.load(str(path))
-        draw_deck(ax, rig)
-        demo = record_demo(rig, RING, seed=0, keep_left=True)
-        draw_path(ax, demo.xy, demo.t, linewidth=1.2)
-        ax.set_title(f"{path.stem} ({len(rig.obstacles)} obstacles)", fontsize=10)
-        ax.set_xlabel("")
-        ax.set_ylabel("")
-        ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(paths):]:
-        ax.axis("off")
+    from inspectlang.fileio import atomic_path
+
+    fig = panels([(path.stem, Rig.load(str(path))) for path in paths], route=RING)
     fig.suptitle(f"Fresh held-out layouts (evaluation only), with the scripted operator's "
                  f"keep-left drive of \"{RING}\" (seed 0)", fontsize=12)
     fig.tight_layout()

@@ -32,22 +32,28 @@ def hard_rigs() -> list[str]:
     return sorted(names, key=lambda n: (ORDER.index(n) if n in ORDER else len(ORDER), n))
 
 
-def render(out: Path, paths: bool = True) -> Path:
-    names = hard_rigs()
-    rows = math.ceil(len(names) / COLUMNS)
-    fig, axes = plt.subplots(rows, COLUMNS, figsize=(4.2 * COLUMNS, 4.4 * rows), squeeze=False)
-    for ax, name in zip(axes.flat, names):
-        rig = Rig.load(name)
+def panels(named_rigs: list[tuple[str, Rig]], paths: bool = True, route: str = ROUTE,
+           columns: int = COLUMNS):
+    """A figure with one deck per (title, rig), each with the operator's keep-left drive of
+    ``route`` (seed 0) unless not ``paths`` (also used by make_fresh_rigs.py)."""
+    rows = math.ceil(len(named_rigs) / columns)
+    fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 4.4 * rows), squeeze=False)
+    for ax, (name, rig) in zip(axes.flat, named_rigs):
         draw_deck(ax, rig)
         if paths:
-            demo = record_demo(rig, ROUTE, seed=0, keep_left=True)
+            demo = record_demo(rig, route, seed=0, keep_left=True)
             draw_path(ax, demo.xy, demo.t, linewidth=1.2)
         ax.set_title(f"{name} ({len(rig.obstacles)} obstacles)", fontsize=10)
         ax.set_xlabel("")
         ax.set_ylabel("")
         ax.tick_params(labelsize=7)
-    for ax in list(axes.flat)[len(names):]:
+    for ax in list(axes.flat)[len(named_rigs):]:
         ax.axis("off")
+    return fig
+
+
+def render(out: Path, paths: bool = True) -> Path:
+    fig = panels([(name, Rig.load(name)) for name in hard_rigs()], paths)
     note = (f"scripted operator, --keep-left, route \"{ROUTE}\", seed 0 (path coloured by time)"
             if paths else "")
     fig.suptitle("Harder held-out layouts (split = heldout, evaluation only)\n" + note, fontsize=12)
