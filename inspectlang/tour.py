@@ -42,7 +42,7 @@ class TourConfig:
     # DAgger rounds, so that the tour's models are the default path's, byte for byte. Smaller
     # settings (3 epochs, 6 layouts, one round of 24 episodes) halved the training time but
     # agreed with the operator's counterfactual on 84.8 % of the explained frames, against
-    # 85.4 % (docs/benchmarks.md, twenty-fourth session).
+    # 85.4 % (docs/benchmarks.md, twenty-third and twenty-fourth sessions).
     epochs: int = SHARED_EPOCHS
     generated: int = TrainConfig.generated
     dagger_rounds: int = TrainConfig.dagger_rounds

@@ -75,8 +75,9 @@ class CostWeights:
     # Squared heading error (rad^2), summed over the knots where a heading is wanted and divided
     # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``: under
     # `mpc-probe`, the probe's way out of a standstill, and under the models alone elsewhere
-    # the way the model's own path runs). A reference of positions alone cannot say it: one that waits while the robot
-    # turns reads as waiting, and one that runs sideways is cut across.
+    # the way the model's own path runs). A reference of positions alone cannot say it: one
+    # that waits while the robot turns reads as waiting, and one that runs sideways is cut
+    # across.
     # 0.1 and 0.3 had about 50 contacts on the denser held-out sets, 1.0 and 3.0 about 70, with
     # as many runs completed (docs/benchmarks.md, twentieth session).
     heading: float = 0.3
