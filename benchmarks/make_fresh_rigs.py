@@ -15,7 +15,7 @@ import argparse
 from dataclasses import replace
 from pathlib import Path
 
-from inspectlang.fileio import write_atomic
+from inspectlang.fileio import atomic_path, write_atomic
 from inspectlang.sim.rig import Rig
 from inspectlang.sim.scatter import scattered_rig
 
@@ -24,7 +24,8 @@ HELD_OUT = ("heldout_crossing", "hard_halls", "hard_keepleft_inner", "heldout_cl
             "hard_mixed", "hard_keepleft_outer", "hard_weave", "hard_approach", "hard_clutter")
 
 # name: (bases, obstacle counts, first seed). fresh4 (twenty-fourth session): the density of
-# fresh_* (4-6 scattered, 8-12 in all), on every held-out base.
+# fresh_* (4-6 scattered; 7-19 obstacles in all, the most on hard_clutter), on every held-out
+# base.
 SETS = {
     "fresh4": (HELD_OUT + ("heldout_clutter", "hard_weave", "hard_mixed"),
                (5, 4, 6, 5, 4, 6, 5, 4, 6, 5, 4, 6), 9400),
@@ -55,8 +56,6 @@ def picture(paths: list[Path], out: Path) -> None:
     """Every layout with the scripted operator's keep-left drive of the ring (seed 0) on it."""
     import matplotlib.pyplot as plt
     from render_hard_rigs import panels  # this folder's; selects matplotlib's Agg backend
-
-    from inspectlang.fileio import atomic_path
 
     fig = panels([(path.stem, Rig.load(str(path))) for path in paths], route=RING)
     fig.suptitle(f"Fresh held-out layouts (evaluation only), with the scripted operator's "

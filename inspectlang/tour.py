@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from inspectlang import __version__
-from inspectlang.control.train import SHARED_BATCH, SHARED_EPOCHS, TrainConfig
+from inspectlang.control.sizes import (DAGGER_EPISODES, DAGGER_EPOCHS, DAGGER_ROUNDS, GENERATED,
+                                       SHARED_BATCH, SHARED_EPOCHS)
 from inspectlang.errors import InspectError, UsageError
 from inspectlang.fileio import write_atomic
 from inspectlang.progress import showing
@@ -44,11 +45,11 @@ class TourConfig:
     # agreed with the operator's counterfactual on 84.8 % of the explained frames, against
     # 85.4 % (docs/benchmarks.md, twenty-third and twenty-fourth sessions).
     epochs: int = SHARED_EPOCHS
-    generated: int = TrainConfig.generated
-    dagger_rounds: int = TrainConfig.dagger_rounds
-    dagger_episodes: int = TrainConfig.dagger_episodes
-    dagger_epochs: int = TrainConfig.dagger_epochs
-    prior: str | None = TrainConfig.prior
+    generated: int = GENERATED
+    dagger_rounds: int = DAGGER_ROUNDS
+    dagger_episodes: int = DAGGER_EPISODES
+    dagger_epochs: int = DAGGER_EPOCHS
+    prior: str | None = "shipped"
     seed: int = 0
 
     @classmethod
@@ -141,7 +142,7 @@ def _check(ctx: StageContext) -> dict[str, Any]:
 
 
 def _train(ctx: StageContext) -> dict[str, Any]:
-    from inspectlang.control.train import FINE_TUNE_RATE, train_library
+    from inspectlang.control.train import FINE_TUNE_RATE, TrainConfig, train_library
 
     library_dir = ctx.folder / "library"
     if library_dir.exists():

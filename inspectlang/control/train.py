@@ -22,6 +22,8 @@ from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_pass
                                          split_validation, transitions_in, wall_cutout)
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
+from inspectlang.control.sizes import (DAGGER_EPISODES, DAGGER_EPOCHS, DAGGER_ROUNDS, GENERATED,
+                                       SHARED_BATCH, SHARED_EPOCHS)
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
 from inspectlang.sim.scatter import STYLES
@@ -32,9 +34,6 @@ MIN_PAIRS = 20  # fewer labelled steps than this teach nothing; the controller s
 
 
 FINE_TUNE_RATE = 2e-4  # Adam's step when the shared model starts from a prior (cli train, tour)
-SHARED_EPOCHS = 12  # the shared model's first fit (cli train and the tour; TrainConfig.epochs is
-# the per-transition models' most epochs)
-SHARED_BATCH = 128  # the shared model's batch (cli train and the tour)
 
 
 @dataclass(frozen=True)
@@ -82,15 +81,15 @@ class TrainConfig:
     # The shared model's data beyond the user's demonstrations (simulator-generated, reported
     # apart): layouts generated from the demonstrations' own, obstacles scattered on each, and
     # DAgger rounds with the scripted operator as the expert. 0 and 0: demonstrations only.
-    generated: int = 16
+    generated: int = GENERATED
     scatter: int = 6
     # Where the scattered obstacles go (sim.scatter.STYLES): "spread" keeps them 2.5 m apart and
     # 1.2 m clear of the areas; "near" 2.5 m and 0.4 m (obstacles beside the areas); "tight"
     # 1.7 m and 0.4 m (clutter with one way through, and beside the areas).
     layout_style: str = "spread"
-    dagger_rounds: int = 2
-    dagger_episodes: int = 40
-    dagger_epochs: int = 6
+    dagger_rounds: int = DAGGER_ROUNDS
+    dagger_episodes: int = DAGGER_EPISODES
+    dagger_epochs: int = DAGGER_EPOCHS
     # Share of the DAgger episodes that arrived followed by one driving on from there, still
     # moving, to a next goal (control.shared.dagger_pairs' ``chain``): a program's legs run on.
     dagger_chain: float = 0.0
