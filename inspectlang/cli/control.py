@@ -179,8 +179,8 @@ def register(sub) -> None:
 
 
 def _train(args) -> int:
-    from inspectlang.control.train import (SHARED_BATCH, SHARED_EPOCHS, TrainConfig, check_seam,
-                                           train_library)
+    from inspectlang.control.sizes import SHARED_BATCH, SHARED_EPOCHS
+    from inspectlang.control.train import TrainConfig, check_seam, train_library
     from inspectlang.errors import UsageError
     from inspectlang.progress import showing
 

@@ -22,8 +22,7 @@ from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_pass
                                          split_validation, transitions_in, wall_cutout)
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE
 from inspectlang.control.models import DEFAULT_FEATURES, STATE_FEATURES, BehaviourModel, ModelSpec
-from inspectlang.control.sizes import (DAGGER_EPISODES, DAGGER_EPOCHS, DAGGER_ROUNDS, GENERATED,
-                                       SHARED_BATCH, SHARED_EPOCHS)
+from inspectlang.control.sizes import DAGGER_EPISODES, DAGGER_EPOCHS, DAGGER_ROUNDS, GENERATED
 from inspectlang.errors import ModelError, UsageError
 from inspectlang.library import ORIGIN
 from inspectlang.sim.scatter import STYLES

@@ -191,7 +191,7 @@ def test_the_full_tour_trains_as_train_does_with_its_default_flags():
     # The tour's library is the default path's (issue 15, goal 3): the sizes `inspectlang train
     # LIB` takes when given no flags are the ones the full tour trains with.
     from inspectlang.cli import build_parser
-    from inspectlang.control.train import SHARED_EPOCHS
+    from inspectlang.control.sizes import SHARED_EPOCHS
 
     args = build_parser().parse_args(["train", "lib"])
     config = TourConfig()
