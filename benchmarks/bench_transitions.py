@@ -3,8 +3,8 @@
     .venv/bin/python benchmarks/bench_transitions.py [--model shipped|PATH] [--rigs R,R,...]
         [--seed 11] [--repeat 2]
 
-Every ring transition (1 2 3 4 1 4 3 2 1) of each rig is driven by `mpc-raw`, the model
-alone through the planner with no obstacle term, from the start area's centre with a random
+Every ring transition (1 2 3 4 1 4 3 2 1) of each rig is driven by `mpc-goal` (`mpc-raw` until
+the twenty-fifth session), the model alone through the planner with no obstacle term, from the start area's centre with a random
 heading (drawn from ``--seed``), wheel noise 0.1, until it arrives, touches something, stalls
 (8 s without moving 0.3 m) or 90 s pass (``control.shared._drive``, what DAgger runs). Prints
 one line per episode, then the episodes arrived per rig and in all. docs/benchmarks.md
@@ -48,7 +48,7 @@ def main() -> None:
             heading = rng.uniform(-math.pi, math.pi)
             sim = Simulator(rig, seed=1, start=(start.x, start.y, heading), actuation_noise=0.1)
             controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                        seed=2)
+                                        seed=2, standstill="goal")
             poses, _, outcome = _drive(sim, controller, limit=90)
             episodes[name] += 1
             arrived[name] += outcome == "arrived"

@@ -33,6 +33,11 @@ SETS = {
     # unrun until a choice guided by fresh4 was made, to check it.
     "fresh5": (HELD_OUT + ("heldout_crossing", "hard_halls", "hard_keepleft_inner"),
                (4, 6, 5, 4, 6, 5, 4, 6, 5, 4, 6, 5), 9500),
+    # fresh6 (twenty-fifth session): denser, as fresh3_* is (6-8 scattered), the held-out bases
+    # in reverse order; written before any model ran on it, to check the choice of standstill
+    # rule for `mpc-raw` (docs/benchmarks.md, twenty-fifth session).
+    "fresh6": (tuple(reversed(HELD_OUT)) + ("hard_clutter", "hard_keepleft_outer", "heldout_crossing"),
+               (6, 7, 8, 6, 7, 8, 6, 7, 8, 6, 7, 8), 9600),
 }
 
 

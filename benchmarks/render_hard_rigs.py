@@ -13,6 +13,7 @@ import argparse
 import math
 from pathlib import Path
 
+from inspectlang.errors import SimulationError
 from inspectlang.fileio import atomic_path
 from inspectlang.plots.deck import draw_deck, draw_path  # selects matplotlib's Agg backend
 from inspectlang.sim.operator import record_demo
@@ -40,10 +41,14 @@ def panels(named_rigs: list[tuple[str, Rig]], paths: bool = True, route: str = R
     fig, axes = plt.subplots(rows, columns, figsize=(4.2 * columns, 4.4 * rows), squeeze=False)
     for ax, (name, rig) in zip(axes.flat, named_rigs):
         draw_deck(ax, rig)
+        lane = ""
         if paths:
-            demo = record_demo(rig, route, seed=0, keep_left=True)
+            try:
+                demo = record_demo(rig, route, seed=0, keep_left=True)
+            except SimulationError:  # a keep-left waypoint lies under an obstacle: the plain drive
+                demo, lane = record_demo(rig, route, seed=0), ", no keep-left way: plain drive"
             draw_path(ax, demo.xy, demo.t, linewidth=1.2)
-        ax.set_title(f"{name} ({len(rig.obstacles)} obstacles)", fontsize=10)
+        ax.set_title(f"{name} ({len(rig.obstacles)} obstacles{lane})", fontsize=10)
         ax.set_xlabel("")
         ax.set_ylabel("")
         ax.tick_params(labelsize=7)

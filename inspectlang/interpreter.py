@@ -35,15 +35,19 @@ COLLISION_BUDGET = 5  # contacts allowed before the run is stopped
 # proportional: the baseline, straight at each goal; proportional-clear: the baseline with the
 # clearance constraint (what the learned path adds on top of it).
 # mpc: the models' path + receding-horizon control with the crop's obstacles (MPPI);
-# mpc-raw: the same planner following the models alone; mpc-strict: mpc-raw that also follows a
-# predicted standstill instead of driving at the goal; mpc-probe: mpc-strict that asks the
-# models the way out of a predicted standstill (controllers.HeadingProbe); mpc-veto: pure
+# mpc-raw: the same planner following the models alone, which asks them the way out of a
+# predicted standstill (controllers.HeadingProbe; mpc-probe is another name for it); mpc-strict:
+# the models alone standing still there; mpc-goal: driving at the goal there (mpc-raw until
+# the twenty-fifth session, as DAgger drives); mpc-veto: pure
 # pursuit of the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: pure
 # pursuit of the models alone; proportional(-clear): the baseline, blind or with the veto;
 # proportional-mppi: the planner driving straight at the goal with the obstacle term.
-CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
-                    "proportional", "proportional-clear", "proportional-mppi")
-MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw")
+CONTROLLER_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-goal", "mpc-probe", "mpc-veto",
+                    "pursuit-raw", "proportional", "proportional-clear", "proportional-mppi")
+MODEL_KINDS = ("mpc", "mpc-raw", "mpc-strict", "mpc-goal", "mpc-probe", "mpc-veto", "pursuit-raw")
+# The models alone under the planner, by the standstill rule each follows
+# (``controllers.STANDSTILL_RULES``).
+MODELS_ALONE = {"mpc-raw": "probe", "mpc-probe": "probe", "mpc-strict": "stand", "mpc-goal": "goal"}
 
 
 class ControllerFault(RuntimeFault):
@@ -151,9 +155,10 @@ def run(program: Program | str, library, rig, controller: str | ControllerFactor
 
     ``controller`` is "mpc" (behaviour models where the library has them,
     the proportional controller elsewhere), "mpc-raw" (the same without the
-    clearance constraint: the ablation), "mpc-strict" (mpc-raw following a predicted
-    standstill too, not driving at the goal), "mpc-probe" (mpc-strict asking the models the
-    way out of a predicted standstill), "proportional" (the baseline
+    clearance constraint, the models alone, asking the models the way out where they predict
+    standing still; "mpc-probe" is another name for it), "mpc-strict" (the models alone
+    standing still there), "mpc-goal" (the models alone driving at the goal there),
+    "proportional" (the baseline
     everywhere), "proportional-clear" (the baseline with the clearance
     constraint) or a factory ``(transition, target, library) -> Controller``.
     ``library`` and ``rig`` may be objects or paths/names. Refuses (CheckError)
@@ -325,16 +330,11 @@ class Runner(Walker):
             raise ValueError(f"unknown controller kind {self.controller!r}")
         seed = (int(self.seed), len(self.events))  # the planner's draws: per stage, reproducible
         has_model = spec is not None and spec.model is not None
-        if self.controller in ("mpc", "mpc-raw", "mpc-strict", "mpc-probe") and has_model:
+        if (self.controller == "mpc" or self.controller in MODELS_ALONE) and has_model:
             from inspectlang.control.controllers import MPPIController
 
-            model = self.model(transition)
-            # The probe turns a robot-centred crop; the paper's world-frame models, which it
-            # cannot ask, run as mpc-strict (what mpc-probe does where the probe finds no way).
-            probe = self.controller == "mpc-probe" and model.spec.frame == "robot"
-            made = MPPIController(target, model, avoid=self.controller == "mpc", seed=seed,
-                                  strict=not probe and self.controller in ("mpc-strict", "mpc-probe"),
-                                  probe=probe)
+            made = MPPIController(target, self.model(transition), avoid=self.controller == "mpc",
+                                  seed=seed, standstill=MODELS_ALONE.get(self.controller))
             return made, made.kind, limit
         if self.controller in ("mpc-veto", "pursuit-raw") and has_model:
             from inspectlang.control.controllers import MPCController

@@ -7,15 +7,16 @@ import sys
 from inspectlang.parallel import add_options
 
 # Mirrors inspectlang.interpreter.CONTROLLER_KINDS (not imported: the CLI starts without numpy).
-CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
-                      "proportional", "proportional-clear", "proportional-mppi")
+CONTROLLER_CHOICES = ("mpc", "mpc-raw", "mpc-strict", "mpc-goal", "mpc-probe", "mpc-veto",
+                      "pursuit-raw", "proportional", "proportional-clear", "proportional-mppi")
 CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour models' predicted "
                    "path, with the crop's obstacles in its cost (default); mpc-raw: the same "
-                   "planner following the models alone, no obstacle term; mpc-strict: mpc-raw that "
-                   "also stands still where the models predict standing still, instead of "
-                   "driving at the goal; mpc-probe: the models alone that, where they predict "
-                   "standing still, ask them which way they would go had the robot faced "
-                   "elsewhere, and go that way (standing still where no way is found); mpc-veto: "
+                   "planner following the models alone, no obstacle term; where they predict "
+                   "standing still it asks them which way they would go had the robot faced "
+                   "elsewhere, and goes that way (standing still where no way is found; "
+                   "mpc-probe is another name for it); mpc-strict: the models alone standing "
+                   "still there; mpc-goal: the models alone driving at the goal there (mpc-raw "
+                   "until the twenty-fifth session); mpc-veto: "
                    "pure pursuit "
                    "of the models with the aim vetoed by the crop (the earlier mpc); pursuit-raw: "
                    "pure pursuit of the models alone; proportional: the baseline, straight at "

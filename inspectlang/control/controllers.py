@@ -432,38 +432,49 @@ def predict_points(model, observation: Observation, goal, choice: HypothesisChoi
 # `mpc-raw`, the measure of the models alone, asks every step: with nothing else to steer by, a
 # reference 0.1 s old cost it about 5 of 90 runs (docs/benchmarks.md, ninth session).
 MPC_PREDICT_EVERY = 2
-# `mpc-raw` has no recovery (``MPPIConfig.recover_after``): recovery drives at the goal for 3 s
+# The models alone have no recovery (``MPPIConfig.recover_after``): recovery drives at the goal for 3 s
 # after a stall, which with the collision term finds a detour but without it, as here, drives
 # straight into the obstacle the model was slowing down for. On the 9 held-out rigs, whole
 # programs, one library: 74 % completed and 0.97 collisions per run with it, 83 % and 0.77
 # without (docs/benchmarks.md, tenth session). It is also the truer measure: recovery is the
 # one rule by which the planner overrules the models.
 RAW_RECOVER_AFTER = math.inf
-# `mpc-strict` drops the standstill rule as well (``MPPIConfig.standstill``): a predicted
+# `mpc-strict` drops the planner's standstill rule (``MPPIConfig.standstill``): a predicted
 # standstill away from the goal then stands still instead of driving at the goal. On the denser
-# held-out sets, 176 of the 204 moments `mpc-raw` touched something came within a second of such
-# a prediction; without the rule the collisions fall to a quarter, fewer runs complete, and as
-# many complete without touching anything (docs/benchmarks.md, seventeenth session).
+# held-out sets, 176 of the 204 moments the goal rule (then `mpc-raw`, now `mpc-goal`) touched
+# something came within a second of such a prediction; without the rule the collisions fall to a
+# quarter, fewer runs complete, and as many complete without touching anything
+# (docs/benchmarks.md, seventeenth session).
 STRICT_STANDSTILL = 0.0
-# The models alone (`mpc-raw`, `mpc-strict`, `mpc-probe`) also want the robot to face along the
+# What the models alone do where the model predicts standing still away from the goal, and the
+# controller each rule makes. `mpc-raw` asks the model the way out ("probe", ``HeadingProbe``):
+# until the twenty-fifth session it drove at the goal instead ("goal", now `mpc-goal`), a rule
+# that overrules the model with the straight line to the goal. On `fresh6_*`, twelve denser
+# layouts written before any model ran on them (192 runs, the default path's library), the
+# probe completed 173 runs with 47 contacts against the goal rule's 140 with 199; over the six
+# earlier held-out sets it touched things a tenth as often for as many runs completed
+# (docs/benchmarks.md, twenty-fifth session). `mpc-probe` names the same controller as
+# `mpc-raw`, so that earlier commands still run.
+STANDSTILL_RULES = {"probe": "mpc-raw", "stand": "mpc-strict", "goal": "mpc-goal"}
+# The models alone (`mpc-raw`, `mpc-strict`, `mpc-goal`) also want the robot to face along the
 # model's own path over its first ``PATH_HEADING_FOR`` s, wherever it moves faster than
 # ``PATH_HEADING_SPEED`` m/s (the heading term, ``CostWeights.heading``): tracking positions alone
 # let the plan cut round a barrier's end sideways-on. Wanted over the whole 5 s, a bending path
 # turned the robot early in tight turns and its corners swung into the barriers (`hard_weave`,
 # `fresh3_05`); over the first second it faces the way the path runs now (docs/benchmarks.md,
-# twenty-first session, `mpc-probe`). Under `mpc-raw`, with the default path's library, 1,344
-# runs on six held-out sets touched something 176 times against 218 and completed as many
-# (1,309 against 1,308); `mpc-strict` did no better (twenty-fourth session). The heading is read
+# twenty-first session, `mpc-raw`'s probe). Under the goal rule (`mpc-goal`), with the default
+# path's library, 1,344 runs on six held-out sets touched something 176 times against 218 and
+# completed as many (1,309 against 1,308); `mpc-strict` did no better (twenty-fourth session). The heading is read
 # off the model's own prediction, so it adds no obstacle information. A path that backs up slowly,
 # under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted knots over
 # 5 s, measured.
 PATH_HEADING_SPEED = 0.2
 PATH_HEADING_FOR = 1.0
-# The models alone (`mpc-raw`, `mpc-strict`, `mpc-probe`) plan with twice the rollouts of `mpc`
+# The models alone (`mpc-raw`, `mpc-strict`, `mpc-goal`) plan with twice the rollouts of `mpc`
 # (``MPPIConfig.samples``). With 80, the plan (the weighted mean of the rollouts) came 0.1 m or
 # more nearer the obstacle than the model's own path before most contacts on the denser
 # held-out sets; with 160 it keeps to the path. On the 672 runs of the held-out sets the contacts
-# fell from 205 to 136 under `mpc-raw` and from 32 to 11 under `mpc-probe`, for about a fifth
+# fell from 205 to 136 under the goal rule and from 32 to 11 under the probe, for about a fifth
 # more time a step (docs/benchmarks.md, twenty-second session). `mpc` keeps 80: its obstacle
 # term keeps the plan clear anyway (80 did as well as 128, ``MPPIConfig.samples``).
 MODELS_ALONE_SAMPLES = 160
@@ -487,10 +498,12 @@ class MPPIController(Controller):
     of the occupied pixels of the north-up crop, progress to ``b`` and smoothness. Within the
     capture radius it drives at ``b`` itself.
 
-    ``avoid=False`` drops the collision term: the models alone (``mpc-raw``); with ``strict``
-    too, a predicted standstill is followed rather than replaced by driving at ``b``
-    (``mpc-strict``); with ``probe``, the model is asked the way out of it instead
-    (``HeadingProbe``, ``mpc-probe``), and followed where it has none. Wherever the models
+    ``avoid=False`` drops the collision term: the models alone. ``standstill`` says what they do
+    where the model predicts standing still away from ``b`` (``STANDSTILL_RULES``): "probe"
+    (``mpc-raw``, the default) asks the model the way out (``HeadingProbe``) and stands where
+    it has none, or where the model is the paper's world-frame one, which cannot be asked;
+    "stand" (``mpc-strict``) stands; "goal" (``mpc-goal``, which DAgger drives) drives at
+    ``b`` (``MPPIConfig.standstill``). Wherever the models
     alone follow the model's own path, the robot is also wanted facing along it for its first
     second (``PATH_HEADING_FOR``; ``face_path=False``: not, as DAgger drives). The models alone
     sample ``MODELS_ALONE_SAMPLES`` rollouts, not 80.
@@ -501,33 +514,37 @@ class MPPIController(Controller):
     needs_crop = True
 
     def __init__(self, target: Target, model=None, avoid: bool = True, seed: int = 0, config=None,
-                 strict: bool = False, probe: bool = False, face_path: bool = True):
+                 standstill: str | None = None, face_path: bool = True):
         super().__init__(target)
         from inspectlang.control.mppi import MPPI, MPPIConfig
 
-        if (strict or probe) and (avoid or model is None):
-            raise ValueError("strict and probe are the models alone: they need a model and "
+        if standstill is not None and (avoid or model is None):
+            raise ValueError("a standstill rule is the models alone's: it needs a model and "
                              "avoid=False")
-        if probe and model.spec.frame != "robot":
-            raise ValueError("probe asks a robot-centred model: it needs one")
+        if standstill is not None and standstill not in STANDSTILL_RULES:
+            raise ValueError(f"unknown standstill rule {standstill!r}: one of "
+                             f"{', '.join(STANDSTILL_RULES)}")
         self.model = model
         self.avoid = avoid
         if config is None:
             config = MPPIConfig(predict_every=MPC_PREDICT_EVERY) if avoid else models_alone_config()
-        # The probe replaces the standstill rule, so that a probed path is followed even where
-        # its delayed end lies near the robot; where no probed heading gives a way it stands.
-        self.config = replace(config, standstill=STRICT_STANDSTILL) if strict or probe else config
+        self.standstill = None if avoid or model is None else standstill or "probe"
+        # The probe replaces the planner's standstill rule, so that a probed path is followed
+        # even where its delayed end lies near the robot; where no probed heading gives a way,
+        # or the model cannot be asked (world frame), it stands, as "stand" does.
+        probe = self.standstill == "probe" and model.spec.frame == "robot"
+        if self.standstill in ("probe", "stand"):
+            config = replace(config, standstill=STRICT_STANDSTILL)
+        self.config = config
         self.planner = MPPI(self.config, seed)
         self.probe = HeadingProbe() if probe else None
         # The models alone face along the model's path (``PATH_HEADING_FOR``); DAgger drives
-        # `mpc-raw` without it, as every shipped prior was trained (``shared.DAGGER_SAMPLES``).
+        # `mpc-goal` without it, as every shipped prior was trained (``shared.DAGGER_SAMPLES``).
         self.face_path = face_path and not avoid
         if model is None:
             self.kind = "proportional-mppi"
-        elif avoid:
-            self.kind = "mpc"
         else:
-            self.kind = "mpc-probe" if probe else ("mpc-strict" if strict else "mpc-raw")
+            self.kind = "mpc" if avoid else STANDSTILL_RULES[self.standstill]
         # The planner reads only the distance field round the robot, which it slices from the
         # scene's (``field_window``); only the paper's world-frame network reads the
         # class-coloured crop, with the robot painted in.

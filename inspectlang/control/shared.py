@@ -10,8 +10,8 @@ by default:
    the user's demonstrations;
 3. a first fit, from the weights of ``config.prior`` when given (the shipped prior by default,
    ``train_prior``: the same recipe on the training rigs alone); then ``config.dagger_rounds`` rounds of DAgger: the model drives every
-   transition on fresh generated layouts through the planner with no obstacle term (exactly
-   ``mpc-raw``), the scripted operator labels the states it reached (``sim.expert``), and the
+   transition on fresh generated layouts through the planner with no obstacle term (as
+   ``mpc-goal`` drives: `mpc-raw` until the twenty-fifth session), the scripted operator labels the states it reached (``sim.expert``), and the
    model is trained further on everything gathered so far;
 4. with ``config.keep_prior = k > 0`` (and a prior): the weights written are ``k`` of the
    prior's and ``1 - k`` of the fine-tuned ones (``blend_toward``, WiSE-FT).
@@ -50,10 +50,11 @@ DAGGER_NOISE = 0.1  # wheel-speed noise of the DAgger rollouts, as in `evaluate 
 # prior continued with DAgger episodes starting anywhere up to the edge (1.0) completed fewer
 # held-out runs (81 of 90 against 88; docs/benchmarks.md, fourteenth session).
 DAGGER_START_REACH = 0.5
-# DAgger drives `mpc-raw`'s planner as every shipped prior was trained with it: 80 rollouts,
-# and no heading along the model's path (``MPPIController``'s ``face_path``), though `evaluate
-# control` plans the models alone with 160 (controllers.MODELS_ALONE_SAMPLES) and that heading
-# (twenty-fourth session), so that `train` makes the models it made before.
+# DAgger drives the planner as every shipped prior was trained with it: 80 rollouts, no heading
+# along the model's path (``MPPIController``'s ``face_path``), and the goal rule where the model
+# predicts a standstill (`mpc-goal`), though `evaluate control` plans the models alone with 160
+# (controllers.MODELS_ALONE_SAMPLES), that heading (twenty-fourth session) and, under `mpc-raw`,
+# the heading probe (twenty-fifth), so that `train` makes the models it made before.
 # DAgger with 160, labelling the states of the planner the models now run under, gained nothing:
 # `train`'s defaults then had 136 contacts on the held-out sets' 672 runs against 117, and the
 # tour's settings 128 against 136 (docs/benchmarks.md, twenty-third session).
@@ -178,7 +179,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                  every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
                  chain: float = 0.0, contacts: int = 1, reach: float = DAGGER_START_REACH
                  ) -> tuple[EgoPairs, dict]:
-    """Let ``model`` drive (``mpc-raw``) ``episodes`` transitions drawn from ``tasks``; the expert
+    """Let ``model`` drive (as ``mpc-goal`` does) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
     layout (``counterfactual_pairs``; ``pick`` says which). With ``chain`` C > 0, an episode that
@@ -220,7 +221,8 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                    seed=int(rng.integers(2**31)), config=planner, face_path=False)
+                                    seed=int(rng.integers(2**31)), config=planner, standstill="goal",
+                                    face_path=False)
         touched = sim.collisions
         poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
                                             contacts=touched + contacts)

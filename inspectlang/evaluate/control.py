@@ -20,7 +20,7 @@ import numpy as np
 from inspectlang.evaluate.jobs import run_jobs
 
 CONTROLLERS = ("mpc", "mpc-raw", "proportional")  # the default set
-ORDER = ("mpc", "mpc-raw", "mpc-strict", "mpc-probe", "mpc-veto", "pursuit-raw",
+ORDER = ("mpc", "mpc-raw", "mpc-strict", "mpc-goal", "mpc-probe", "mpc-veto", "pursuit-raw",
          "proportional", "proportional-clear", "proportional-mppi", "operator")  # how tables list them
 OPERATOR = "operator"  # the scripted operator driving the dry run's goals: the reference row
 DEFAULT_NOISE = 0.1  # wheel-speed noise so that seeds differ (the simulator is exact without it)

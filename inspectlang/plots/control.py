@@ -205,7 +205,7 @@ def plot_evaluation(evaluation, path) -> Path:
 
 
 EVALUATION_COLOURS = {"mpc": ACTUAL, "mpc-raw": "#ff9896", "mpc-strict": "#8c564b",
-                      "mpc-probe": "#e377c2",
+                      "mpc-goal": "#bcbd22", "mpc-probe": "#e377c2",
                       "mpc-veto": "#9467bd", "pursuit-raw": "#c5b0d5", "proportional": BASELINE,
                       "proportional-clear": "#aec7e8", "proportional-mppi": "#17becf",
                       "operator": "#2ca02c"}

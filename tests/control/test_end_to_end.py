@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 from inspectlang.cli import main
-from inspectlang.control.models import BehaviourModel
 from inspectlang.control.train import TrainConfig, train_library
 from inspectlang.inference.build import build_library
 from inspectlang.interpreter import run
@@ -75,17 +74,15 @@ def test_three_goal_program_completes_in_order_with_the_models(trained):
     assert steps.mean() > 0.5  # the models predicted at (nearly) every step
 
 
-@pytest.mark.parametrize("kind", ["mpc-raw", "mpc-strict", "mpc-probe"])
+@pytest.mark.parametrize("kind", ["mpc-raw", "mpc-strict", "mpc-goal", "mpc-probe"])
 def test_the_models_alone_drive_each_leg_with_its_model(trained, kind):
     library_dir, _ = trained
     result = run(parse("execute(1)\nexecute(2)\n", filename="two.insp"), library_dir, "default",
                  controller=kind)
     started = [e for e in result.events if e["event"] == "controller_started"]
     leg = next(e for e in started if (e["from"], e["to"]) == ("1", "2"))
-    relative = Library.load(library_dir).controllers[("1", "2")].model
-    # The probe needs a robot-centred model; a world-frame one runs as mpc-strict, and says so.
-    robot = BehaviourModel.load(library_dir / relative).spec.frame == "robot"
-    expected = "mpc-strict" if kind == "mpc-probe" and not robot else kind
+    # mpc-probe is another name for mpc-raw, and the trace says mpc-raw.
+    expected = "mpc-raw" if kind == "mpc-probe" else kind
     assert leg["kind"] == expected and leg["model"] == "models/1-2.pt"
 
 

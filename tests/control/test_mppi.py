@@ -189,10 +189,11 @@ def test_mpc_goes_round_a_crate_the_model_ignores_and_mpc_raw_does_not(avoid):
     assert outcome == ("arrived" if avoid else "collided")
 
 
-@pytest.mark.parametrize("strict", [False, True])
-def test_mpc_strict_stands_where_the_model_predicts_standing_and_mpc_raw_drives_at_the_goal(strict):
-    """A model that predicts a standstill in front of a crate: mpc-raw's standstill rule drives at
-    the goal, into the crate; mpc-strict follows the model and stands (stuck, untouched)."""
+@pytest.mark.parametrize("rule", ["goal", "stand", "probe"])
+def test_where_the_model_predicts_standing_mpc_goal_drives_at_the_goal_and_the_others_stand(rule):
+    """A model that predicts a standstill in front of a crate: mpc-goal's standstill rule drives
+    at the goal, into the crate; mpc-strict follows the model and stands (stuck, untouched), and
+    so does mpc-raw with a world-frame model, which its probe cannot ask."""
     from inspectlang.control.controllers import MPPIController, Target
     from inspectlang.control.shared import _drive
     from inspectlang.sim.physics import Simulator
@@ -201,26 +202,30 @@ def test_mpc_strict_stands_where_the_model_predicts_standing_and_mpc_raw_drives_
     rig = Rig.load("default").with_obstacle(Obstacle.make("c", "crate", 2.5, 8.0))
     sim = Simulator(rig, seed=0, start=(2.5, 6.6, math.pi / 2))
     controller = MPPIController(Target("2", 2.5, 17.5, 1.0), _north_model(0.0), avoid=False,
-                                seed=0, strict=strict)
+                                seed=0, standstill=rule)
     _, _, outcome = _drive(sim, controller, limit=30.0)
-    assert controller.kind == ("mpc-strict" if strict else "mpc-raw")
-    assert controller.config.recover_after == math.inf  # neither has recovery
-    assert outcome == ("stuck" if strict else "collided")
-    assert (sim.collisions == 0) == strict
+    assert controller.kind == {"goal": "mpc-goal", "stand": "mpc-strict", "probe": "mpc-raw"}[rule]
+    assert controller.config.recover_after == math.inf  # none has recovery
+    assert outcome == ("collided" if rule == "goal" else "stuck")
+    assert (sim.collisions == 0) == (rule != "goal")
 
 
-def test_strict_is_only_for_the_models_alone_and_drops_the_rule_from_any_settings():
+def test_a_standstill_rule_is_only_for_the_models_alone_and_the_probe_and_stand_drop_the_goal_rule():
     from inspectlang.control.controllers import MPPIController, Target
 
     target = Target("2", 2.5, 17.5, 1.0)
     for avoid, model in ((True, _north_model()), (False, None)):
-        for option in ("strict", "probe"):
+        for rule in ("stand", "probe", "goal"):
             with pytest.raises(ValueError, match="models alone"):
-                MPPIController(target, model, avoid=avoid, **{option: True})
+                MPPIController(target, model, avoid=avoid, standstill=rule)
+    with pytest.raises(ValueError, match="unknown standstill rule 'drift'"):
+        MPPIController(target, _north_model(), avoid=False, standstill="drift")
     given = MPPIConfig(samples=32, standstill=0.7)
-    strict = MPPIController(target, _north_model(), avoid=False, config=given, strict=True)
-    assert strict.config.standstill == 0.0 and strict.config.samples == 32
-    assert MPPIController(target, _north_model(), avoid=False, config=given).config is given
+    for rule in ("stand", "probe", None):  # None: the models alone's default, the probe
+        dropped = MPPIController(target, _north_model(), avoid=False, config=given, standstill=rule)
+        assert dropped.config.standstill == 0.0 and dropped.config.samples == 32
+    kept = MPPIController(target, _north_model(), avoid=False, config=given, standstill="goal")
+    assert kept.config is given and kept.kind == "mpc-goal"
 
 
 def test_predicting_every_other_step_reuses_the_last_prediction_with_shorter_horizons():

@@ -1,5 +1,5 @@
-"""The heading probe: where the model predicts standing still, `mpc-probe` asks the same model
-what it would do had the robot faced elsewhere, and follows the best answer."""
+"""The heading probe: where the model predicts standing still, `mpc-raw` (the models alone) asks
+the same model what it would do had the robot faced elsewhere, and follows the best answer."""
 
 import math
 
@@ -125,8 +125,8 @@ def test_a_heading_nearly_as_good_as_the_best_is_kept_and_forgotten_after_a_whil
 
 def test_the_probe_is_only_asked_where_the_model_predicts_standing_away_from_the_goal():
     model = LookAhead()
-    controller = MPPIController(Target("2", *GOAL, 1.0), model, avoid=False, seed=0, probe=True)
-    assert controller.kind == "mpc-probe"
+    controller = MPPIController(Target("2", *GOAL, 1.0), model, avoid=False, seed=0)
+    assert controller.kind == "mpc-raw"
     controller.act(_observe(_scene()))
     assert model.asked == 1  # the open hall: the model's own path is followed
     blocked = _scene(Obstacle.make("c", "crate", 2.5, 6.8))
@@ -136,17 +136,18 @@ def test_the_probe_is_only_asked_where_the_model_predicts_standing_away_from_the
 
 def test_a_probed_path_is_delayed_by_the_turn_so_the_plan_turns_in_place_first():
     scene = _scene(Obstacle.make("c", "crate", 3.2, 7.2))
-    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, probe=True)
+    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0)
     v, w = controller.act(_observe(scene))
     assert w > 0.5 and v < 0.3  # turning left, toward the open way, before driving
-    plain = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0)
+    plain = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0,
+                           standstill="goal")
     plain.act(_observe(scene))
-    assert plain.plan_xy[-1, 0] > controller.plan_xy[-1, 0] + 0.5  # without: straight at the goal
+    assert plain.plan_xy[-1, 0] > controller.plan_xy[-1, 0] + 0.5  # mpc-goal: straight at the goal
 
 
 def test_the_probed_heading_is_wanted_at_the_knots_of_the_turn_and_not_after():
     scene = _scene(Obstacle.make("c", "crate", 3.2, 7.2))
-    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, probe=True)
+    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0)
 
     def probed(observation):
         controller._predict(observation, GOAL)
@@ -167,9 +168,9 @@ def test_the_probed_heading_is_wanted_at_the_knots_of_the_turn_and_not_after():
 
 def test_away_from_a_standstill_the_models_alone_are_wanted_facing_along_the_models_own_path():
     wanted = {}
-    for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {}), ("mpc", {"avoid": True}),
-                          ("dagger", {"face_path": False})):
+    for kind, options in (("mpc-raw", {}), ("mpc-strict", {"standstill": "stand"}),
+                          ("mpc-goal", {"standstill": "goal"}), ("mpc", {"avoid": True}),
+                          ("dagger", {"standstill": "goal", "face_path": False})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         step = controller.planner.step
@@ -177,11 +178,11 @@ def test_away_from_a_standstill_the_models_alone_are_wanted_facing_along_the_mod
             wanted.__setitem__(kind, args[5]) or step(*args))
         controller.act(_observe(_scene()))
     # The model's path runs north up the open hall at 0.8 m/s: face north over its first second.
-    for kind in ("mpc-probe", "mpc-strict", "mpc-raw"):
+    for kind in ("mpc-raw", "mpc-strict", "mpc-goal"):
         assert wanted[kind][:5] == pytest.approx(np.full(5, START[2])), kind
         assert np.isnan(wanted[kind][5:]).all(), kind
     assert wanted["mpc"] is None  # its obstacle term keeps the plan clear: its cost as before
-    # DAgger drives `mpc-raw` as every shipped prior was trained, so `train` makes the same models
+    # DAgger drives `mpc-goal` as every shipped prior was trained, so `train` makes the same models
     assert wanted["dagger"] is None
 
 
@@ -189,39 +190,39 @@ def test_where_no_probed_heading_gives_a_way_the_robot_stands_as_under_mpc_stric
     boxed = _scene(*(Obstacle.make(f"c{i}", "crate", x, y) for i, (x, y) in
                      enumerate([(2.5, 6.6), (1.4, 5.9), (3.6, 5.9), (1.3, 4.9), (3.7, 4.9)])))
     plans = {}
-    for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {})):
+    for kind, options in (("mpc-raw", {}), ("mpc-strict", {"standstill": "stand"}),
+                          ("mpc-goal", {"standstill": "goal"})):
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, seed=0, **options)
         controller.act(_observe(boxed))
         assert controller.kind == kind
         plans[kind] = controller.plan_xy
-    assert np.array_equal(plans["mpc-probe"], plans["mpc-strict"])
+    assert np.array_equal(plans["mpc-raw"], plans["mpc-strict"])
     # stands, but for a creep that the goal's pull buys in 5 s (the crates are 1.2 m ahead)
-    assert np.abs(plans["mpc-probe"][-1] - START[:2]).max() < 0.4
-    assert plans["mpc-raw"][-1, 1] > START[1] + 1.0  # the standstill rule drives at the goal
+    assert np.abs(plans["mpc-raw"][-1] - START[:2]).max() < 0.4
+    assert plans["mpc-goal"][-1, 1] > START[1] + 1.0  # the goal rule drives at the goal
 
 
 def test_the_models_alone_plan_with_more_rollouts_than_mpc():
     samples = {}
-    for kind, options in (("mpc-probe", {"probe": True}), ("mpc-strict", {"strict": True}),
-                          ("mpc-raw", {}), ("mpc", {"avoid": True})):
+    for kind, options in (("mpc-raw", {}), ("mpc-strict", {"standstill": "stand"}),
+                          ("mpc-goal", {"standstill": "goal"}), ("mpc", {"avoid": True})):
         options = {"avoid": False, **options}
         controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), seed=0, **options)
         samples[kind] = controller.planner.config.samples
     alone = MODELS_ALONE_SAMPLES
-    assert samples == {"mpc-probe": alone, "mpc-strict": alone, "mpc-raw": alone, "mpc": 80}
+    assert samples == {"mpc-raw": alone, "mpc-strict": alone, "mpc-goal": alone, "mpc": 80}
     chosen = MPPIConfig(predict_every=1, samples=40)  # a config given is taken as it is
-    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, probe=True,
-                                config=chosen)
+    controller = MPPIController(Target("2", *GOAL, 1.0), LookAhead(), avoid=False, config=chosen)
     assert controller.planner.config.samples == 40
 
 
-def test_probe_is_for_the_models_alone_with_a_robot_centred_model():
+def test_a_world_frame_model_cannot_be_asked_so_mpc_raw_stands_where_it_predicts_standing():
     world = ModelSpec(transition=("1", "2"), channels=3)
     model = LookAhead()
     model.spec = world
-    with pytest.raises(ValueError, match="robot-centred"):
-        MPPIController(Target("2", *GOAL, 1.0), model, avoid=False, probe=True)
+    controller = MPPIController(Target("2", *GOAL, 1.0), model, avoid=False)
+    assert controller.kind == "mpc-raw" and controller.probe is None
+    assert controller.config.standstill == 0.0  # as mpc-strict: no goal rule either
     for kwargs in ({"model": None, "avoid": False}, {"model": LookAhead(), "avoid": True}):
         with pytest.raises(ValueError, match="models alone"):
-            MPPIController(Target("2", *GOAL, 1.0), probe=True, **kwargs)
+            MPPIController(Target("2", *GOAL, 1.0), standstill="probe", **kwargs)
