@@ -38,6 +38,10 @@ SETS = {
     # rule for `mpc-raw` (docs/benchmarks.md, twenty-fifth session).
     "fresh6": (tuple(reversed(HELD_OUT)) + ("hard_clutter", "hard_keepleft_outer", "heldout_crossing"),
                (6, 7, 8, 6, 7, 8, 6, 7, 8, 6, 7, 8), 9600),
+    # fresh7 (twenty-fifth session): fresh6_*'s recipe, new seeds, the bases in turn from the
+    # middle; written with nothing run on it, to check a choice that fresh6_* guides.
+    "fresh7": (HELD_OUT[4:] + HELD_OUT[:4] + ("hard_weave", "heldout_clutter", "hard_approach"),
+               (7, 8, 6, 7, 8, 6, 7, 8, 6, 7, 8, 6), 9700),
 }
 
 

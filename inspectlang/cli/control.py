@@ -24,8 +24,10 @@ CONTROLLER_HELP = ("mpc: receding-horizon control (MPPI) tracking the behaviour 
                    "the planner straight at the goal with the obstacle term")
 
 
-# Mirrors inspectlang.control.train.LAYOUT_STYLES (not imported, for the same reason).
+# Mirror inspectlang.control.train.LAYOUT_STYLES and DAGGER_STANDSTILLS (not imported, for the
+# same reason).
 LAYOUT_STYLES = ("spread", "near", "tight")
+DAGGER_STANDSTILLS = ("goal", "probe", "stand")
 
 
 def add_layout_style(parser, scope: str) -> None:
@@ -42,6 +44,15 @@ def add_dagger_contacts(parser, scope: str) -> None:
     parser.add_argument("--dagger-contacts", type=int, default=1, metavar="N",
                         help=f"{scope}: contacts that end a DAgger episode; more than 1 labels the "
                              "states after touching something too, where runs get stuck (default 1)")
+
+
+def add_dagger_standstill(parser, scope: str) -> None:
+    """``--dagger-standstill``, as `train` and `models --shared` take it."""
+    parser.add_argument("--dagger-standstill", choices=DAGGER_STANDSTILLS, default="goal",
+                        help=f"{scope}: what the model does in a DAgger episode where it predicts "
+                             "standing still away from the goal: drive at the goal (goal, as "
+                             "mpc-goal does; default), ask the model the way out (probe, as "
+                             "mpc-raw does) or stand (stand)")
 
 
 def register(sub) -> None:
@@ -79,6 +90,7 @@ def register(sub) -> None:
     train.add_argument("--dagger-episodes", type=int, default=40, metavar="E",
                        help="shared model: transitions the model drives per DAgger round (default 40)")
     add_dagger_contacts(train, "shared model")
+    add_dagger_standstill(train, "shared model")
     train.add_argument("--dagger-epochs", type=int, default=6, metavar="N",
                        help="shared model: epochs after each DAgger round (default 6)")
     train.add_argument("--epochs", type=int, default=None,
@@ -200,6 +212,7 @@ def _train(args) -> int:
                          counterfactuals=args.counterfactuals, model=args.model,
                          generated=args.generated, scatter=args.scatter,
                          layout_style=args.layout_style, dagger_contacts=args.dagger_contacts,
+                         dagger_standstill=args.dagger_standstill,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=args.dagger_epochs,
                          clearance=_default(args.clearance, TrainConfig.clearance),

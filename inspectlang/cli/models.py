@@ -7,7 +7,7 @@ from pathlib import Path
 
 def register(sub) -> None:
     """Add `inspectlang models` to the CLI's subcommands."""
-    from inspectlang.cli.control import add_dagger_contacts, add_layout_style
+    from inspectlang.cli.control import add_dagger_contacts, add_dagger_standstill, add_layout_style
 
     parser = sub.add_parser(
         "models",
@@ -42,6 +42,7 @@ def register(sub) -> None:
                              "begin, as a share of the goal's radius (1: up to the edge, where a "
                              "program's legs start; default 0.5)")
     add_dagger_contacts(parser, "--shared")
+    add_dagger_standstill(parser, "--shared")
     parser.add_argument("--clearance", type=float, default=0.0, metavar="W",
                         help="--shared: weight of the clearance term of the loss (predicted paths "
                              "keep the operator's 0.8 m from what is solid in the crop; default 0)")
@@ -137,6 +138,7 @@ def _shared_prior(args, out: Path) -> int:
     config = TrainConfig(epochs=min(args.epochs, 12), generated=args.layouts, scatter=args.scatter,
                          layout_style=args.layout_style, dagger_chain=args.dagger_chain,
                          dagger_contacts=args.dagger_contacts, dagger_start_reach=args.dagger_start_reach,
+                         dagger_standstill=args.dagger_standstill,
                          dagger_rounds=args.dagger_rounds, dagger_episodes=args.dagger_episodes,
                          dagger_epochs=4, seed=args.seed, prior=None, batch_size=128,
                          learning_rate=2e-3, clearance=args.clearance,
@@ -164,6 +166,7 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --dagger-chain {args.dagger_chain:g}" if args.dagger_chain else "")
         + (f" --dagger-contacts {args.dagger_contacts}" if args.dagger_contacts != 1 else "")
         + (f" --dagger-start-reach {args.dagger_start_reach:g}" if args.dagger_start_reach != 0.5 else "")
+        + (f" --dagger-standstill {args.dagger_standstill}" if args.dagger_standstill != "goal" else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")

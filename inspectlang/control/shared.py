@@ -177,8 +177,8 @@ class Task:
 
 def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Generator, episodes: int,
                  every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
-                 chain: float = 0.0, contacts: int = 1, reach: float = DAGGER_START_REACH
-                 ) -> tuple[EgoPairs, dict]:
+                 chain: float = 0.0, contacts: int = 1, reach: float = DAGGER_START_REACH,
+                 standstill: str = "goal") -> tuple[EgoPairs, dict]:
     """Let ``model`` drive (as ``mpc-goal`` does) ``episodes`` transitions drawn from ``tasks``; the expert
     labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
     states with an obstacle in the crop is also learnt with one such obstacle taken out of the
@@ -187,7 +187,9 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
     transition of the layout leads to, as the next leg of a program does (still moving). An
     episode ends at its ``contacts``-th contact: with more than 1, the states after touching
     something, where a run gets stuck, are labelled too. A fresh episode starts within ``reach``
-    of its start goal's radius (``dagger_start``). Returns the pairs and how the episodes ended
+    of its start goal's radius (``dagger_start``). Where the model predicts standing still away
+    from the goal, ``standstill`` says what it does (``controllers.STANDSTILL_RULES``: "goal",
+    as every shipped prior was trained, or "probe", as `mpc-raw` drives). Returns the pairs and how the episodes ended
     (with how many counterfactual pairs were made, and how many episodes drove on after a
     contact)."""
     from inspectlang.control.controllers import MPPIController, Target, models_alone_config
@@ -221,7 +223,7 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                    seed=int(rng.integers(2**31)), config=planner, standstill="goal",
+                                    seed=int(rng.integers(2**31)), config=planner, standstill=standstill,
                                     face_path=False)
         touched = sim.collisions
         poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
@@ -712,7 +714,7 @@ def fit_with_dagger(data: EgoPairs, sources, goals_of, config, progress: bool, s
         extra, outcomes = dagger_pairs(model, practice, rng, config.dagger_episodes, every, progress,
                                        config.counterfactuals, config.counterfactual_pick,
                                        config.dagger_chain, config.dagger_contacts,
-                                       config.dagger_start_reach)
+                                       config.dagger_start_reach, config.dagger_standstill)
         rounds.append(outcomes)
         train, data = train.extend(extra), data.extend(extra)
         losses += fit(model, train, config.dagger_epochs, config.batch_size,

@@ -98,6 +98,10 @@ class TrainConfig:
     # How far from its start goal's centre a DAgger episode may begin, as a share of the goal's
     # radius (control.shared.DAGGER_START_REACH; 1 reaches the edge, where a program's legs start).
     dagger_start_reach: float = 0.5
+    # What the model does in DAgger where it predicts standing still away from the goal
+    # (controllers.STANDSTILL_RULES): "goal" drives at it, as every shipped prior was trained
+    # (`mpc-goal`); "probe" asks the model the way out, as `mpc-raw` drives; "stand" stands.
+    dagger_standstill: str = "goal"
     every: int = 3  # the shared model takes every n-th recorded step (neighbours say the same)
     # Weight of the shared model's clearance term (control.clearance): predicted points closer
     # to anything solid in the crop than the operator's 0.8 m, and than the label's own point,
@@ -136,6 +140,9 @@ class TrainConfig:
         if self.layout_style not in LAYOUT_STYLES:
             raise UsageError(f"layout_style must be one of {', '.join(map(repr, LAYOUT_STYLES))}, "
                              f"not {self.layout_style!r}")
+        if self.dagger_standstill not in DAGGER_STANDSTILLS:
+            raise UsageError(f"dagger_standstill must be one of "
+                             f"{', '.join(map(repr, DAGGER_STANDSTILLS))}, not {self.dagger_standstill!r}")
         if self.counterfactual_pick not in COUNTERFACTUAL_PICKS:
             raise UsageError(f"counterfactual_pick must be one of "
                              f"{', '.join(map(repr, COUNTERFACTUAL_PICKS))}, not {self.counterfactual_pick!r}")
@@ -147,6 +154,7 @@ class TrainConfig:
 
 MODEL_KINDS = ("shared", "transition")
 LAYOUT_STYLES = tuple(STYLES)
+DAGGER_STANDSTILLS = ("goal", "probe", "stand")  # controllers.STANDSTILL_RULES, without torch
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples", "dagger_contacts")

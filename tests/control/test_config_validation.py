@@ -23,6 +23,7 @@ from inspectlang.interpreter import Limits
     ({"keep_prior": -0.1}, "keep_prior is a share of the weights from 0 to 1"),
     ({"model": "paper"}, "model must be one of 'shared', 'transition'"),
     ({"layout_style": "dense"}, "layout_style must be one of 'spread', 'near', 'tight'"),
+    ({"dagger_standstill": "drift"}, "dagger_standstill must be one of 'goal', 'probe', 'stand'"),
 ])
 def test_train_config_refuses_what_train_refuses(settings, says):
     with pytest.raises(UsageError, match=says):

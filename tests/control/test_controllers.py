@@ -116,3 +116,12 @@ def test_cli_offers_every_controller_kind():
     from inspectlang.interpreter import CONTROLLER_KINDS
 
     assert control.CONTROLLER_CHOICES == _eval_control.CONTROLLER_CHOICES == CONTROLLER_KINDS
+
+
+def test_cli_offers_every_standstill_rule_for_dagger():
+    from inspectlang.cli import control
+    from inspectlang.control.controllers import STANDSTILL_RULES
+    from inspectlang.control.train import DAGGER_STANDSTILLS
+
+    assert control.DAGGER_STANDSTILLS == DAGGER_STANDSTILLS
+    assert set(DAGGER_STANDSTILLS) == set(STANDSTILL_RULES)

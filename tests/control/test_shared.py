@@ -344,6 +344,28 @@ def test_chained_dagger_episodes_drive_on_from_where_the_last_arrived():
     assert speeds[0] < 0.05 and (speeds[1:] > 0.2).all()
 
 
+@pytest.mark.parametrize("standstill, kind", [(None, "mpc-goal"), ("probe", "mpc-raw")])
+def test_dagger_drives_the_goal_rule_unless_told_to_drive_as_mpc_raw(monkeypatch, standstill, kind):
+    from inspectlang.control import controllers
+    from inspectlang.control.shared import Goal, dagger_pairs, generated_pairs, load_prior
+
+    kinds = []
+
+    class Spy(controllers.MPPIController):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            kinds.append((self.kind, self.face_path, self.config.samples))
+
+    monkeypatch.setattr(controllers, "MPPIController", Spy)
+    rig = Rig.load("default")
+    goals = {name: Goal(name, a.x, a.y, a.radius) for name, a in rig.areas.items()}
+    _, tasks = generated_pairs([(rig, "1 2 3".split())], lambda r: goals, 1, 2, 0, 8, False)
+    options = {} if standstill is None else {"standstill": standstill}
+    dagger_pairs(load_prior("shipped"), tasks, np.random.default_rng(0), 2, 8, False, **options)
+    # 80 rollouts and no heading along the path either way: as every shipped prior was trained
+    assert kinds and set(kinds) == {(kind, False, 80)}
+
+
 def test_the_start_reach_is_a_setting_and_a_reach_of_one_meets_the_edge():
     from inspectlang.control.shared import Goal, dagger_start
 
