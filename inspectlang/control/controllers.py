@@ -423,8 +423,11 @@ def predict_points(model, observation: Observation, goal, choice: HypothesisChoi
 
     if observation.crop is None:
         raise ValueError("the model needs observations with a crop")
+    from inspectlang.control.models import one_thread
+
     state = state_features(pose[None], velocity[None])
-    return pose[:2] + model.predict(observation.crop[None], state)[0]
+    with one_thread():  # the same run on any machine
+        return pose[:2] + model.predict(observation.crop[None], state)[0]
 
 
 # `mpc` asks the model every other step (5 Hz) and re-plans every step: on the held-out rigs it

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from inspectlang.control.models import EGO_FEATURES, HORIZONS
+from inspectlang.control.models import EGO_FEATURES, HORIZONS, one_thread
 
 SOURCES = ("demonstrations", "generated", "dagger")
 CROP_SIZE = 40
@@ -157,7 +157,8 @@ def predict_world_facing(model, scene, pose, velocity, goal, headings) -> np.nda
     crops = EgoView.of(model.spec).crops(scene, poses).astype(np.float32) / 255.0
     velocities = np.broadcast_to(np.asarray(velocity, np.float64), (len(poses), 3))
     states = ego_features(poses, velocities, goal)
-    offsets = model.predict(crops, states)  # (K, H, 2) ahead/left of each turned robot
+    with one_thread():  # the same run on any machine (models.one_thread)
+        offsets = model.predict(crops, states)  # (K, H, 2) ahead/left of each turned robot
     # ``to_world`` for each heading at once (to_world takes one heading, for the control loop).
     c, s = np.cos(headings)[:, None], np.sin(headings)[:, None]
     ahead, left = offsets[..., 0], offsets[..., 1]

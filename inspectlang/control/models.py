@@ -3,6 +3,7 @@ sidecar beside it is owned by ``inspectlang.artefacts.sidecar``)."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import math
@@ -267,6 +268,24 @@ def _patch_index(channels: int, height: int, width: int, k: int, stride: int):
     index = (ch.reshape(-1, 1) * height + i.reshape(-1, 1) + r.reshape(1, -1)) * width \
         + j.reshape(-1, 1) + c.reshape(1, -1)
     return index, rows, cols
+
+
+@contextlib.contextmanager
+def one_thread():
+    """Torch on one thread inside: a batch split over several threads sums in another order, so
+    the control loop's few batched predictions (the heading probe's 11 headings, the paper's
+    world-frame network) would differ in the last bits with the machine's cores, and a run would
+    not repeat: `evaluate`'s workers run torch on one thread, and `run` then gives their runs.
+    Small batches are no slower on one thread."""
+    threads = torch.get_num_threads()
+    if threads == 1:
+        yield
+        return
+    torch.set_num_threads(1)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads)
 
 
 def network_for(spec: ModelSpec) -> nn.Module:

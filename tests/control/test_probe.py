@@ -226,3 +226,24 @@ def test_a_world_frame_model_cannot_be_asked_so_mpc_raw_stands_where_it_predicts
     for kwargs in ({"model": None, "avoid": False}, {"model": LookAhead(), "avoid": True}):
         with pytest.raises(ValueError, match="models alone"):
             MPPIController(Target("2", *GOAL, 1.0), standstill="probe", **kwargs)
+
+
+def test_the_probe_asks_the_same_whatever_threads_torch_has_so_a_run_repeats_on_any_machine():
+    # `evaluate`'s workers run torch on one thread; `run` on a machine's every core. A batch of
+    # headings split over threads sums in another order, and a probed run then went its own way.
+    import torch
+
+    from inspectlang.control.shared import load_prior
+
+    model, scene = load_prior("shipped"), _scene(Obstacle.make("c", "crate", 2.5, 6.8))
+    headings = START[2] + PROBE_TURNS
+    threads = torch.get_num_threads()
+    try:
+        answers = []
+        for n in (1, 2, 3):
+            torch.set_num_threads(n)
+            answers.append(predict_world_facing(model, scene, START, (0.0, 0.3, 0.0), GOAL, headings))
+            assert torch.get_num_threads() == n  # and left as it was
+    finally:
+        torch.set_num_threads(threads)
+    assert all(np.array_equal(answers[0], other) for other in answers[1:])
