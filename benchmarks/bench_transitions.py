@@ -4,11 +4,12 @@
         [--seed 11] [--repeat 2]
 
 Every ring transition (1 2 3 4 1 4 3 2 1) of each rig is driven by `mpc-goal` (`mpc-raw` until
-the twenty-fifth session), the model alone through the planner with no obstacle term, from the start area's centre with a random
-heading (drawn from ``--seed``), wheel noise 0.1, until it arrives, touches something, stalls
-(8 s without moving 0.3 m) or 90 s pass (``control.shared._drive``, what DAgger runs). Prints
-one line per episode, then the episodes arrived per rig and in all. docs/benchmarks.md
-reports seeds 11 and 12 with ``--repeat 2`` on the 9 held-out rigs (288 episodes).
+the twenty-fifth session), the model alone through the planner with no obstacle term, from the
+start area's centre with a random heading (drawn from ``--seed``), wheel noise 0.1, until it
+arrives, touches something, stalls (8 s without moving 0.3 m) or 90 s pass
+(``control.shared._drive``, what DAgger runs). Prints one line per episode, then the episodes
+arrived per rig and in all. docs/benchmarks.md reports seeds 11 and 12 with ``--repeat 2`` on
+the 9 held-out rigs (288 episodes).
 """
 
 from __future__ import annotations

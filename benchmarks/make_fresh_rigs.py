@@ -36,7 +36,8 @@ SETS = {
     # fresh6 (twenty-fifth session): denser, as fresh3_* is (6-8 scattered), the held-out bases
     # in reverse order; written before any model ran on it, to check the choice of standstill
     # rule for `mpc-raw` (docs/benchmarks.md, twenty-fifth session).
-    "fresh6": (tuple(reversed(HELD_OUT)) + ("hard_clutter", "hard_keepleft_outer", "heldout_crossing"),
+    "fresh6": (tuple(reversed(HELD_OUT))
+               + ("hard_clutter", "hard_keepleft_outer", "heldout_crossing"),
                (6, 7, 8, 6, 7, 8, 6, 7, 8, 6, 7, 8), 9600),
     # fresh7 (twenty-fifth session): fresh6_*'s recipe, new seeds, the bases in turn from the
     # middle; written with nothing run on it, to check a choice that fresh6_* guides.

@@ -166,7 +166,8 @@ def _shared_prior(args, out: Path) -> int:
         + (f" --dagger-chain {args.dagger_chain:g}" if args.dagger_chain else "")
         + (f" --dagger-contacts {args.dagger_contacts}" if args.dagger_contacts != 1 else "")
         + (f" --dagger-start-reach {args.dagger_start_reach:g}" if args.dagger_start_reach != 0.5 else "")
-        + (f" --dagger-standstill {args.dagger_standstill}" if args.dagger_standstill != "goal" else "")
+        + (f" --dagger-standstill {args.dagger_standstill}"
+           if args.dagger_standstill != "goal" else "")
         + (f" --clearance {args.clearance:g}" if args.clearance else "")
         + (f" --hypotheses {args.hypotheses}" if args.hypotheses else "")
         + (f" --width {args.width}" if args.width != 1 else "")

@@ -435,9 +435,9 @@ def predict_points(model, observation: Observation, goal, choice: HypothesisChoi
 # `mpc-raw`, the measure of the models alone, asks every step: with nothing else to steer by, a
 # reference 0.1 s old cost it about 5 of 90 runs (docs/benchmarks.md, ninth session).
 MPC_PREDICT_EVERY = 2
-# The models alone have no recovery (``MPPIConfig.recover_after``): recovery drives at the goal for 3 s
-# after a stall, which with the collision term finds a detour but without it, as here, drives
-# straight into the obstacle the model was slowing down for. On the 9 held-out rigs, whole
+# The models alone have no recovery (``MPPIConfig.recover_after``): recovery drives at the goal
+# for 3 s after a stall, which with the collision term finds a detour but without it, as here,
+# drives straight into the obstacle the model was slowing down for. On the 9 held-out rigs, whole
 # programs, one library: 74 % completed and 0.97 collisions per run with it, 83 % and 0.77
 # without (docs/benchmarks.md, tenth session). It is also the truer measure: recovery is the
 # one rule by which the planner overrules the models.
@@ -467,10 +467,10 @@ STANDSTILL_RULES = {"probe": "mpc-raw", "stand": "mpc-strict", "goal": "mpc-goal
 # `fresh3_05`); over the first second it faces the way the path runs now (docs/benchmarks.md,
 # twenty-first session, `mpc-raw`'s probe). Under the goal rule (`mpc-goal`), with the default
 # path's library, 1,344 runs on six held-out sets touched something 176 times against 218 and
-# completed as many (1,309 against 1,308); `mpc-strict` did no better (twenty-fourth session). The heading is read
-# off the model's own prediction, so it adds no obstacle information. A path that backs up slowly,
-# under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of the wanted knots over
-# 5 s, measured.
+# completed as many (1,309 against 1,308); `mpc-strict` did no better (twenty-fourth session).
+# The heading is read off the model's own prediction, so it adds no obstacle information. A path
+# that backs up slowly, under the robot's 0.3 m/s reverse, would read as "turn round": 0.3 % of
+# the wanted knots over 5 s, measured.
 PATH_HEADING_SPEED = 0.2
 PATH_HEADING_FOR = 1.0
 # The models alone (`mpc-raw`, `mpc-strict`, `mpc-goal`) plan with twice the rollouts of `mpc`

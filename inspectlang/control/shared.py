@@ -11,8 +11,9 @@ by default:
 3. a first fit, from the weights of ``config.prior`` when given (the shipped prior by default,
    ``train_prior``: the same recipe on the training rigs alone); then ``config.dagger_rounds`` rounds of DAgger: the model drives every
    transition on fresh generated layouts through the planner with no obstacle term (as
-   ``mpc-goal`` drives: `mpc-raw` until the twenty-fifth session), the scripted operator labels the states it reached (``sim.expert``), and the
-   model is trained further on everything gathered so far;
+   ``mpc-goal`` drives: `mpc-raw` until the twenty-fifth session), the scripted operator
+   labels the states it reached (``sim.expert``), and the model is trained further on
+   everything gathered so far;
 4. with ``config.keep_prior = k > 0`` (and a prior): the weights written are ``k`` of the
    prior's and ``1 - k`` of the fine-tuned ones (``blend_toward``, WiSE-FT).
 
@@ -179,19 +180,19 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
                  every: int, progress: bool, counterfactuals: float = 0.0, pick: str = "uniform",
                  chain: float = 0.0, contacts: int = 1, reach: float = DAGGER_START_REACH,
                  standstill: str = "goal") -> tuple[EgoPairs, dict]:
-    """Let ``model`` drive (as ``mpc-goal`` does) ``episodes`` transitions drawn from ``tasks``; the expert
-    labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a share P of those
-    states with an obstacle in the crop is also learnt with one such obstacle taken out of the
-    layout (``counterfactual_pairs``; ``pick`` says which). With ``chain`` C > 0, an episode that
-    arrived is followed, with probability C, by one that drives on from there to a goal a
-    transition of the layout leads to, as the next leg of a program does (still moving). An
-    episode ends at its ``contacts``-th contact: with more than 1, the states after touching
-    something, where a run gets stuck, are labelled too. A fresh episode starts within ``reach``
-    of its start goal's radius (``dagger_start``). Where the model predicts standing still away
-    from the goal, ``standstill`` says what it does (``controllers.STANDSTILL_RULES``: "goal",
-    as every shipped prior was trained, or "probe", as `mpc-raw` drives). Returns the pairs and how the episodes ended
-    (with how many counterfactual pairs were made, and how many episodes drove on after a
-    contact)."""
+    """Let ``model`` drive (as ``mpc-goal`` does) ``episodes`` transitions drawn from ``tasks``;
+    the expert labels every ``every``-th state it reached. With ``counterfactuals`` P > 0, a
+    share P of those states with an obstacle in the crop is also learnt with one such obstacle
+    taken out of the layout (``counterfactual_pairs``; ``pick`` says which). With ``chain``
+    C > 0, an episode that arrived is followed, with probability C, by one that drives on from
+    there to a goal a transition of the layout leads to, as the next leg of a program does
+    (still moving). An episode ends at its ``contacts``-th contact: with more than 1, the states
+    after touching something, where a run gets stuck, are labelled too. A fresh episode starts
+    within ``reach`` of its start goal's radius (``dagger_start``). Where the model predicts
+    standing still away from the goal, ``standstill`` says what it does
+    (``controllers.STANDSTILL_RULES``: "goal", as every shipped prior was trained, or "probe",
+    as `mpc-raw` drives). Returns the pairs and how the episodes ended (with how many
+    counterfactual pairs were made, and how many episodes drove on after a contact)."""
     from inspectlang.control.controllers import MPPIController, Target, models_alone_config
     from inspectlang.control.ego import ego_features, to_robot
     from inspectlang.sim.expert import expert_for
@@ -223,8 +224,8 @@ def dagger_pairs(model: BehaviourModel, tasks: list[Task], rng: np.random.Genera
             sim = Simulator(layout, seed=int(rng.integers(2**31)), start=pose0,
                             actuation_noise=DAGGER_NOISE)
         controller = MPPIController(Target(b, goal.x, goal.y, goal.radius), model, avoid=False,
-                                    seed=int(rng.integers(2**31)), config=planner, standstill=standstill,
-                                    face_path=False)
+                                    seed=int(rng.integers(2**31)), config=planner,
+                                    standstill=standstill, face_path=False)
         touched = sim.collisions
         poses, velocities, outcome = _drive(sim, controller, limit=sim.time + EPISODE_LIMIT,
                                             contacts=touched + contacts)

@@ -142,7 +142,8 @@ class TrainConfig:
                              f"not {self.layout_style!r}")
         if self.dagger_standstill not in DAGGER_STANDSTILLS:
             raise UsageError(f"dagger_standstill must be one of "
-                             f"{', '.join(map(repr, DAGGER_STANDSTILLS))}, not {self.dagger_standstill!r}")
+                             f"{', '.join(map(repr, DAGGER_STANDSTILLS))}, "
+                             f"not {self.dagger_standstill!r}")
         if self.counterfactual_pick not in COUNTERFACTUAL_PICKS:
             raise UsageError(f"counterfactual_pick must be one of "
                              f"{', '.join(map(repr, COUNTERFACTUAL_PICKS))}, not {self.counterfactual_pick!r}")

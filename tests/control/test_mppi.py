@@ -210,7 +210,7 @@ def test_where_the_model_predicts_standing_mpc_goal_drives_at_the_goal_and_the_o
     assert (sim.collisions == 0) == (rule != "goal")
 
 
-def test_a_standstill_rule_is_only_for_the_models_alone_and_the_probe_and_stand_drop_the_goal_rule():
+def test_a_standstill_rule_is_only_for_the_models_alone_and_only_goal_keeps_the_planners_rule():
     from inspectlang.control.controllers import MPPIController, Target
 
     target = Target("2", 2.5, 17.5, 1.0)

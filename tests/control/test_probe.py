@@ -242,7 +242,8 @@ def test_the_probe_asks_the_same_whatever_threads_torch_has_so_a_run_repeats_on_
         answers = []
         for n in (1, 2, 3):
             torch.set_num_threads(n)
-            answers.append(predict_world_facing(model, scene, START, (0.0, 0.3, 0.0), GOAL, headings))
+            answers.append(predict_world_facing(model, scene, START, (0.0, 0.3, 0.0), GOAL,
+                                                headings))
             assert torch.get_num_threads() == n  # and left as it was
     finally:
         torch.set_num_threads(threads)
