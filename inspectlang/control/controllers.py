@@ -458,7 +458,7 @@ STRICT_STANDSTILL = 0.0
 # earlier held-out sets it touched things a tenth as often for as many runs completed
 # (docs/benchmarks.md, twenty-fifth session). `mpc-probe` names the same controller as
 # `mpc-raw`, so that earlier commands still run.
-STANDSTILL_RULES = {"probe": "mpc-raw", "stand": "mpc-strict", "goal": "mpc-goal"}
+STANDSTILL_RULES = {"goal": "mpc-goal", "probe": "mpc-raw", "stand": "mpc-strict"}
 # The models alone (`mpc-raw`, `mpc-strict`, `mpc-goal`) also want the robot to face along the
 # model's own path over its first ``PATH_HEADING_FOR`` s, wherever it moves faster than
 # ``PATH_HEADING_SPEED`` m/s (the heading term, ``CostWeights.heading``): tracking positions alone

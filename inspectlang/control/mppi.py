@@ -74,7 +74,7 @@ class CostWeights:
     effort: float = 0.02
     # Squared heading error (rad^2), summed over the knots where a heading is wanted and divided
     # by the horizon's knots: "face this way first" (``MPPI.step``'s ``heading``: under
-    # `mpc-probe`, the probe's way out of a standstill, and under the models alone elsewhere
+    # `mpc-raw`, the probe's way out of a standstill, and under the models alone elsewhere
     # the way the model's own path runs). A reference of positions alone cannot say it: one
     # that waits while the robot turns reads as waiting, and one that runs sideways is cut
     # across.

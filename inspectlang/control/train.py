@@ -18,6 +18,7 @@ from tqdm import tqdm
 
 from inspectlang.artefacts.segments import load_segments
 from inspectlang.artefacts.sidecar import training_fingerprint
+from inspectlang.control.controllers import STANDSTILL_RULES
 from inspectlang.control.dataset import (Pairs, augment, build_pairs, erase_passed,
                                          split_validation, transitions_in, wall_cutout)
 from inspectlang.control.ego import CROP_RESOLUTION, CROP_SIZE
@@ -155,7 +156,7 @@ class TrainConfig:
 
 MODEL_KINDS = ("shared", "transition")
 LAYOUT_STYLES = tuple(STYLES)
-DAGGER_STANDSTILLS = ("goal", "probe", "stand")  # controllers.STANDSTILL_RULES, without torch
+DAGGER_STANDSTILLS = tuple(STANDSTILL_RULES)  # what DAgger may do at a predicted standstill
 COUNTERFACTUAL_PICKS = ("uniform", "largest")  # control.shared.counterfactual_pairs' ``pick``
 AT_LEAST_ONE = ("epochs", "patience", "batch_size", "width", "cutout_count", "dagger_episodes",
                 "dagger_epochs", "hypotheses", "crop_samples", "dagger_contacts")
